@@ -1,0 +1,382 @@
+"""The cell configuration: robots, gripper, object, obstacles, camera, selection parameters, server.
+
+Pure data (pydantic), read from YAML by :mod:`config.loader`. Every length is in metres, every angle in
+radians unless a field name says otherwise (``*_deg``), every time in seconds. Poses are given as a position
+``[x, y, z]`` (m) and a unit quaternion ``wxyz`` in the world frame (or the frame the field names).
+
+Symbols follow ``shared/paper/EQUATIONS.md`` (T_s, T_c, k, N, M, b, L, σ_threshold, T_max, hysteresis k,
+A/B map, t_transf).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+Vec3 = tuple[float, float, float]
+QuatWxyz = tuple[float, float, float, float]
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+"""Folder of this package: relative URDF paths are resolved against the repository root above it."""
+REPO_DIR = PACKAGE_DIR.parent
+
+
+class StrictModel(BaseModel):
+    """Base of every config model: unknown fields are errors, values are validated on assignment."""
+
+    model_config = ConfigDict(extra="forbid", frozen=False, validate_assignment=True)
+
+
+class Pose(StrictModel):
+    """A rigid pose: position [m] and orientation as a unit quaternion (w, x, y, z)."""
+
+    position: Vec3 = (0.0, 0.0, 0.0)
+    """Position [m]."""
+    orientation: QuatWxyz = (1.0, 0.0, 0.0, 0.0)
+    """Orientation, unit quaternion in (w, x, y, z) order; normalised on load."""
+
+    @field_validator("position")
+    @classmethod
+    def _finite_position(cls, v: Vec3) -> Vec3:
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError("position must be finite")
+        return v
+
+    @field_validator("orientation")
+    @classmethod
+    def _unit_quaternion(cls, v: QuatWxyz) -> QuatWxyz:
+        if not all(math.isfinite(c) for c in v):
+            raise ValueError("orientation must be finite")
+        n = math.sqrt(sum(c * c for c in v))
+        if n < 1e-9:
+            raise ValueError("orientation must be a non-zero quaternion (w, x, y, z)")
+        w, x, y, z = (c / n for c in v)
+        return (w, x, y, z)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Robots and their backends
+
+
+class SimBackendConfig(StrictModel):
+    """The simulated RX60: tracks commanded joints under the joint speed limits."""
+
+    kind: Literal["sim"] = "sim"
+    feedback_period_s: float = Field(0.018, gt=0.0)
+    """Period of measured-joint reports [s] (T_c)."""
+    tracking_lag_s: float = Field(0.0, ge=0.0)
+    """Extra first-order lag of the simulated servo [s]; 0 reaches each command within speed limits."""
+
+
+class Val3BackendConfig(StrictModel):
+    """A CS8 controller running ros-industrial/staubli_val3_driver (simple_message over TCP)."""
+
+    kind: Literal["val3"] = "val3"
+    host: str = "127.0.0.1"
+    motion_port: int = Field(11000, ge=1, le=65535)
+    state_port: int = Field(11002, ge=1, le=65535)
+    connect_timeout_s: float = Field(2.0, gt=0.0)
+    reply_timeout_s: float = Field(0.5, gt=0.0)
+    """A JOINT_TRAJ_PT service request without a reply within this time faults the arm [s]."""
+    feedback_timeout_s: float = Field(0.1, gt=0.0)
+    """No JOINT_POSITION for this long faults the arm [s] (the driver sends one every 20 ms)."""
+    reconnect_backoff_s: tuple[float, float] = (0.2, 5.0)
+    """First and largest delay between reconnection attempts [s] (doubling)."""
+
+
+BackendConfig = Annotated[SimBackendConfig | Val3BackendConfig, Field(discriminator="kind")]
+
+
+class RobotConfig(StrictModel):
+    """One arm of the cell."""
+
+    id: str = Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_\-]+$")
+    """Robot id used in messages and URLs (e.g. "R1")."""
+    urdf: str = "robots/description/rx60.urdf"
+    """URDF path, relative to the repository root or absolute."""
+    base: Pose = Pose()
+    """Pose of the URDF's base link in the world frame."""
+    home_q: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    """Joint configuration at start-up [rad] (URDF zero), before the idle posture takes over."""
+    joint_lower: tuple[float, float, float, float, float, float] | None = None
+    """Position limits [rad]; ``None`` takes the URDF's (which are the paper's ∩ the manual's)."""
+    joint_upper: tuple[float, float, float, float, float, float] | None = None
+    speed_scale: float = Field(1.0, gt=0.0, le=1.0)
+    """Fraction of the URDF's (nominal) joint speeds the service may command."""
+    backend: BackendConfig = SimBackendConfig()
+
+    def urdf_path(self) -> Path:
+        p = Path(self.urdf)
+        return p if p.is_absolute() else REPO_DIR / p
+
+
+class GripperConfig(StrictModel):
+    """A pneumatic parallel gripper mounted on the flange (tool z along flange z)."""
+
+    length: float = Field(0.14, gt=0.0, le=0.5)
+    """Flange to the tool centre point (between the jaw tips) [m]."""
+    body_radius: float = Field(0.035, gt=0.0)
+    """Radius of the gripper body's collision capsule [m]."""
+    body_length: float = Field(0.07, gt=0.0)
+    """Length of the gripper body from the flange [m]; fingers cover the rest up to ``length``."""
+    finger_thickness: float = Field(0.012, gt=0.0)
+    """Finger collision capsule diameter [m]."""
+    jaw_opening: float = Field(0.09, gt=0.0)
+    """Distance between the jaws when open [m]; must exceed the cube size."""
+    close_time_s: float = Field(0.25, gt=0.0)
+    open_time_s: float = Field(0.2, gt=0.0)
+
+
+class ObjectConfig(StrictModel):
+    """The manipulated object: a cube with one grasp point per face (6 grasps)."""
+
+    size: float = Field(0.06, gt=0.0, le=0.3)
+    """Edge length of the cube [m]."""
+    initial_pose: Pose = Pose()
+    """The object's pose in the world at start-up."""
+    initial_holder: str | None = None
+    """Robot holding the object at start-up (default: the first robot)."""
+    initial_grasp: int | None = Field(None, ge=0, le=5)
+    """Grasp (face index 0..5: +x, −x, +y, −y, +z, −z of the object) at start-up; default: the best."""
+    pregrasp_standoff: float = Field(0.08, gt=0.0)
+    """Pre-grasp distance along the face normal [m]."""
+
+
+class BoxObstacle(StrictModel):
+    kind: Literal["box"] = "box"
+    name: str
+    pose: Pose = Pose()
+    size: Vec3 = Field(description="full extents along x, y, z [m]")
+
+
+class CylinderObstacle(StrictModel):
+    kind: Literal["cylinder"] = "cylinder"
+    name: str
+    pose: Pose = Pose()
+    radius: float = Field(gt=0.0)
+    length: float = Field(gt=0.0, description="along the local z axis, centred on the pose [m]")
+
+
+class CapsuleObstacle(StrictModel):
+    kind: Literal["capsule"] = "capsule"
+    name: str
+    pose: Pose = Pose()
+    radius: float = Field(gt=0.0)
+    length: float = Field(gt=0.0, description="of the cylindrical part, along local z [m]")
+
+
+class SphereObstacle(StrictModel):
+    kind: Literal["sphere"] = "sphere"
+    name: str
+    pose: Pose = Pose()
+    radius: float = Field(gt=0.0)
+
+
+class MeshObstacle(StrictModel):
+    kind: Literal["mesh"] = "mesh"
+    name: str
+    pose: Pose = Pose()
+    path: str = Field(description="STL/OBJ/DAE file, relative to the repository root or absolute")
+    scale: Vec3 = (1.0, 1.0, 1.0)
+
+
+Obstacle = Annotated[
+    BoxObstacle | CylinderObstacle | CapsuleObstacle | SphereObstacle | MeshObstacle,
+    Field(discriminator="kind"),
+]
+
+
+class CameraConfig(StrictModel):
+    """An inspection camera. Its line of sight to the object is a volume no link may enter (§III-D)."""
+
+    name: str = "camera"
+    pose: Pose
+    """Camera pose in the world; the optical axis is the local +z (OpenCV convention)."""
+    fov_deg: float = Field(40.0, gt=0.0, lt=179.0)
+    """Full field of view [deg]."""
+    line_of_sight_radius: float = Field(0.05, gt=0.0)
+    """Radius of the capsule from the camera to the object that must stay free [m]."""
+    line_of_sight_clearance: float = Field(0.06, ge=0.0)
+    """The volume stops this far short of the object's centre, so the holding jaws do not count [m]."""
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The method's parameters (EQUATIONS.md)
+
+
+class PredictionConfig(StrictModel):
+    """§III-A: polynomial position prediction, SLERP orientation extrapolation, learnt deviations."""
+
+    horizon_steps: int = Field(5, ge=1, le=20)
+    """k: predicted points, one per selection period."""
+    window_min: int = Field(4, ge=3)
+    """n_min: fewest operator samples in the least-squares fit."""
+    window_max: int = Field(20, ge=3)
+    """n_max: most operator samples in the fit."""
+    window_gain: float = Field(2.0, gt=0.0)
+    """c_n in n = clamp(round(c_n / (mean‖a‖ + ε)), n_min, n_max) [m/s²]."""
+    prior_position_std: float = Field(0.01, gt=0.0)
+    """Prior per-step position deviation until enough prediction errors are observed [m]."""
+    prior_orientation_std: float = Field(0.05, gt=0.0)
+    """Prior per-step orientation deviation [rad]."""
+    prior_joint_std: float = Field(0.02, gt=0.0)
+    """Prior per-step joint deviation d' [rad]."""
+    min_error_samples: int = Field(5, ge=1)
+    """Observed errors needed at a horizon step before they replace the prior."""
+
+    @model_validator(mode="after")
+    def _window_order(self) -> PredictionConfig:
+        if self.window_min > self.window_max:
+            raise ValueError("window_min must not exceed window_max")
+        return self
+
+
+class JointLimitConfig(StrictModel):
+    """§III-B, Eqs. (1)–(2)."""
+
+    b: float = Field(4.0, ge=1.0)
+    """Shape parameter of J_eval (Eq. 1): larger b penalises only near the limits."""
+
+
+class DexterityConfig(StrictModel):
+    """§III-C, Eqs. (3)–(8)."""
+
+    samples_next: int = Field(16, ge=1, le=512)
+    """N: samples of the next point's distribution (Eqs. 5–6)."""
+    samples_current: int = Field(16, ge=1, le=512)
+    """M: samples of a predicted point's own distribution (Eqs. 7–8)."""
+    coverage_sigmas: float = Field(2.0, gt=0.0)
+    """c: samples cover ±c·d of each distribution."""
+    characteristic_length: float = Field(0.3, gt=0.0)
+    """L: rotation rows of the object Jacobian are scaled by L [m] so that rotation and translation mix."""
+    translation_only: bool = False
+    """Use the 3-D (translation) ellipsoid only, as drawn in the paper's Fig. 7."""
+    sigma_threshold: float = Field(0.02, ge=0.0)
+    """σ_threshold: any sample with σ_min below it makes Φ = 0 (singularity guard) [m/s per rad/s]."""
+    horizon_weights: Literal["inverse_step", "inverse_deviation"] = "inverse_step"
+    """ω_i ∝ 1/(i+1) (default) or the paper's literal reading (∝ 1/deviation)."""
+    psi_ref_percentile: float = Field(95.0, gt=0.0, le=100.0)
+    """ψ_ref: this percentile of σ_max over random reachable configurations of the arm model."""
+
+
+class CollisionConfig(StrictModel):
+    """§III-D, Eqs. (9)–(10)."""
+
+    t_max_s: float = Field(5.0, gt=0.0)
+    """T_max: impact time used when nothing approaches [s]."""
+    safety_distance: float = Field(0.02, ge=0.0)
+    """Distances are measured minus this margin; the guard refuses commands inside it [m]."""
+    handover_safety_distance: float = Field(0.005, ge=0.0)
+    """Smaller margin between the two grippers on the shared cube during a transfer [m]."""
+    t_transf_s: float | None = Field(None, gt=0.0)
+    """Fixed transfer time as in the paper [s]; ``None`` estimates it from the approach motion."""
+    t_transf_overhead_s: float = Field(0.3, ge=0.0)
+    """Added to the estimated approach time (settling, confirmation) [s]."""
+
+
+class SelectionConfig(StrictModel):
+    """§IV, Eqs. (12)–(13)."""
+
+    hysteresis_k: float = Field(1.3, ge=1.0)
+    """k > 1 multiplies the Q of the robot executing the task."""
+    accel_low: float = Field(0.2, ge=0.0)
+    """Predicted acceleration magnitude at or below which A = a_max [m/s²]."""
+    accel_high: float = Field(2.0, gt=0.0)
+    """Predicted acceleration magnitude at or above which A = a_min [m/s²]."""
+    a_max: float = Field(0.9, ge=0.0, le=1.0)
+    a_min: float = Field(0.5, ge=0.0, le=1.0)
+    slope_cycles: int = Field(5, ge=2, le=50)
+    """Evaluations used in the least-squares slope dReval/dt."""
+    auto_hysteresis: bool = False
+    """Tune k online from the observed transfer rate (beyond the paper); off keeps the paper's fixed k."""
+
+    @model_validator(mode="after")
+    def _ab_map(self) -> SelectionConfig:
+        if self.accel_low >= self.accel_high:
+            raise ValueError("accel_low must be below accel_high")
+        if self.a_min > self.a_max:
+            raise ValueError("a_min must not exceed a_max")
+        return self
+
+
+class TimingConfig(StrictModel):
+    """§V: selection and communication periods."""
+
+    selection_period_s: float = Field(0.144, gt=0.0)
+    """T_s [s]."""
+    comm_period_s: float = Field(0.018, gt=0.0)
+    """T_c [s]."""
+    twist_timeout_s: float = Field(0.2, gt=0.0)
+    """A twist command expires after this long without a new one (deadman) [s]."""
+
+    @model_validator(mode="after")
+    def _periods(self) -> TimingConfig:
+        if self.comm_period_s > self.selection_period_s:
+            raise ValueError("comm_period_s must not exceed selection_period_s")
+        return self
+
+
+class MethodConfig(StrictModel):
+    """Every parameter of the paper's method."""
+
+    prediction: PredictionConfig = PredictionConfig()
+    joint_limits: JointLimitConfig = JointLimitConfig()
+    dexterity: DexterityConfig = DexterityConfig()
+    collision: CollisionConfig = CollisionConfig()
+    selection: SelectionConfig = SelectionConfig()
+    timing: TimingConfig = TimingConfig()
+
+
+class ServerConfig(StrictModel):
+    """Where the service listens. Loopback by default: nothing reaches it from the network."""
+
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=1, le=65535)
+    viewer_port: int = Field(8080, ge=1, le=65535)
+    token: str | None = None
+    """Operator token; ``VROBOT_TOKEN`` overrides it; when both are unset one is generated at start-up."""
+    max_step_m: float = Field(0.05, gt=0.0)
+    """A pose command farther than this from the current target is a jump and is refused [m]."""
+    max_step_rad: float = Field(0.5, gt=0.0)
+    """A pose command rotated more than this from the current target is a jump and is refused [rad]."""
+    max_linear_speed: float = Field(0.25, gt=0.0)
+    """Twist commands are refused above this linear speed [m/s]."""
+    max_angular_speed: float = Field(1.0, gt=0.0)
+    """Twist commands are refused above this angular speed [rad/s]."""
+
+
+class CellConfig(StrictModel):
+    """A whole cell: what the service loads at start-up."""
+
+    name: str
+    description: str = ""
+    robots: list[RobotConfig] = Field(min_length=1)
+    gripper: GripperConfig = GripperConfig()
+    object: ObjectConfig = ObjectConfig()
+    obstacles: list[Obstacle] = []
+    camera: CameraConfig | None = None
+    method: MethodConfig = MethodConfig()
+    server: ServerConfig = ServerConfig()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CellConfig:
+        ids = [r.id for r in self.robots]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"robot ids must be unique, got {ids}")
+        names = [o.name for o in self.obstacles]
+        if len(set(names)) != len(names):
+            raise ValueError(f"obstacle names must be unique, got {names}")
+        if self.object.initial_holder is not None and self.object.initial_holder not in ids:
+            raise ValueError(f"object.initial_holder {self.object.initial_holder!r} is not a robot id {ids}")
+        if self.gripper.jaw_opening <= self.object.size:
+            raise ValueError("gripper.jaw_opening must exceed object.size")
+        return self
+
+    def robot(self, robot_id: str) -> RobotConfig:
+        for r in self.robots:
+            if r.id == robot_id:
+                return r
+        raise KeyError(robot_id)
