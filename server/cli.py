@@ -1,0 +1,39 @@
+"""`vrobot`: the command line. Each subcommand lives in its own module, imported only when it runs."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+
+# subcommand -> (module, function taking the parsed args, one-line help, module's parser-adder)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "serve": ("server.serve_command", "run the Virtual Robot service (default: simulated inspection cell)"),
+    "emulate-controller": (
+        "server.backends.val3.controller_emulator",
+        "emulate a CS8 controller running staubli_val3_driver (simple_message on TCP)",
+    ),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vrobot", description="Virtual Robot: several arms acting as one.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    run: Callable[[argparse.Namespace], int] = args._run
+    return run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
