@@ -1,0 +1,157 @@
+"""§III-B joint-limit index: Eq. (1) J_eval per joint and point, Eq. (2) the weighted mean over the horizon.
+
+Everything here is batched numpy over leading axes (candidates × grasps × horizon points), so the evaluator
+scores e.g. 2 robots × 6 grasps × (k+1) points in one call.
+
+- ``dist(θ) = 2·min(θ − θmin, θmax − θ) / (θmax − θmin)`` ∈ [0, 1]: 1 mid-range, 0 at a limit.
+- Eq. (1) ``J_eval(θ) = ((1 − cos(π·dist(θ))) / 2)^(1/b)``, ``b ≥ 1``.
+- Predicted points use limits tightened by the joint-space deviation ``d'_t`` (EQUATIONS.md §B, **Choice**:
+  shrink, not the printed widen): ``θ'max,t = θmax − d'_t``, ``θ'min,t = θmin + d'_t``.
+- Eq. (2) ``J̄_eval = Σ_t w_t·J_eval,t / Σ_t w_t`` with ``w_t = 1/(t+1)``, ``t = 0..k``.
+- ``RJ = Π_joints J̄_eval`` ∈ [0, 1].
+
+An empty (tightened) range, a point outside it, or a point without an IK solution (NaN joints) gives
+``J_eval = 0``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+Array = npt.NDArray[np.float64]
+
+
+class JointLimitInputError(ValueError):
+    """Bad input to the joint-limit index (shape, b < 1, negative deviation); nothing was computed."""
+
+
+def _check_b(b: float) -> float:
+    if not np.isfinite(b) or b < 1.0:
+        raise JointLimitInputError(f"b must be a finite number ≥ 1 (Eq. 1), got {b!r}")
+    return float(b)
+
+
+def joint_distance(theta: npt.ArrayLike, lower: npt.ArrayLike, upper: npt.ArrayLike) -> Array:
+    """Normalised distance to the nearest limit, ``dist(θ)`` ∈ [0, 1] (§III-B).
+
+    Args:
+        theta: joint values (..., n_joints) [rad]; NaN (no IK solution) gives 0.
+        lower: lower limits θmin, broadcastable to ``theta`` [rad].
+        upper: upper limits θmax, broadcastable to ``theta`` [rad].
+
+    Returns:
+        (...) broadcast shape of the inputs: 1 mid-range, 0 at or beyond a limit, 0 for an empty range
+        (θmax ≤ θmin).
+    """
+    th = np.asarray(theta, dtype=np.float64)
+    lo = np.asarray(lower, dtype=np.float64)
+    up = np.asarray(upper, dtype=np.float64)
+    span = up - lo
+    margin = np.minimum(th - lo, up - th)  # distance to the nearest limit [rad], < 0 outside
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = np.where(span > 0.0, 2.0 * margin / np.where(span > 0.0, span, 1.0), 0.0)
+    d = np.where(np.isfinite(d), d, 0.0)  # NaN joints (no IK) → 0
+    return np.clip(d, 0.0, 1.0)
+
+
+def joint_limit_evaluation(
+    theta: npt.ArrayLike, lower: npt.ArrayLike, upper: npt.ArrayLike, *, b: float
+) -> Array:
+    """Eq. (1): ``J_eval(θ) = ((1 − cos(π·dist(θ))) / 2)^(1/b)`` ∈ [0, 1], batched over any leading axes.
+
+    Args:
+        theta: joint values (..., n_joints) [rad]; NaN gives 0.
+        lower, upper: limits broadcastable to ``theta`` [rad]; an empty range gives 0.
+        b: shape parameter ≥ 1; larger b flattens J_eval away from the limits (paper's Fig. 4).
+
+    Returns:
+        (...) broadcast shape: 1 mid-range, 0 at or beyond a limit.
+    """
+    inv_b = 1.0 / _check_b(b)
+    d = joint_distance(theta, lower, upper)
+    base = 0.5 * (1.0 - np.cos(np.pi * d))  # ∈ [0, 1]
+    return np.power(np.clip(base, 0.0, 1.0), inv_b)
+
+
+def horizon_weights(n_points: int) -> Array:
+    """Eq. (2) weights ``w_t = 1/(t+1)`` for t = 0..n_points−1, shape (n_points,), not normalised."""
+    if n_points < 1:
+        raise JointLimitInputError(f"need at least one point, got {n_points}")
+    return 1.0 / (np.arange(n_points, dtype=np.float64) + 1.0)
+
+
+def weighted_joint_limit_index_batch(
+    theta_t: npt.ArrayLike,
+    lower: npt.ArrayLike,
+    upper: npt.ArrayLike,
+    d_prime: npt.ArrayLike,
+    *,
+    b: float,
+) -> tuple[Array, Array]:
+    """Eq. (2) and RJ for many candidates at once.
+
+    Args:
+        theta_t: (..., k+1, n_joints) joints along the predicted trajectory [rad], t = 0 the current point;
+            a NaN row (no IK) scores 0 at that point for every joint.
+        lower, upper: (n_joints,) limits θmin, θmax [rad] (or broadcastable to ``theta_t``).
+        d_prime: (..., k+1, n_joints) joint-space deviations d'_t ≥ 0 [rad], broadcastable to ``theta_t``;
+            the range at point t is tightened to [θmin + d'_t, θmax − d'_t].
+        b: Eq. (1) shape parameter ≥ 1.
+
+    Returns:
+        ``(J_bar (..., n_joints), RJ (...))``: per-joint weighted mean J̄_eval and their product RJ ∈ [0, 1].
+    """
+    th = np.asarray(theta_t, dtype=np.float64)
+    if th.ndim < 2:
+        raise JointLimitInputError(f"theta_t must be (..., k+1, n_joints), got shape {th.shape}")
+    dp = np.asarray(d_prime, dtype=np.float64)
+    if np.any(~np.isfinite(dp)) or np.any(dp < 0.0):
+        raise JointLimitInputError("d_prime must be finite and ≥ 0 [rad] (a deviation tightens the limits)")
+    lo = np.asarray(lower, dtype=np.float64)
+    up = np.asarray(upper, dtype=np.float64)
+    if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(up)):
+        raise JointLimitInputError("joint limits must be finite")
+    try:
+        shape = np.broadcast_shapes(th.shape, dp.shape, lo.shape, up.shape)
+    except ValueError as exc:
+        raise JointLimitInputError(
+            f"shapes do not broadcast: theta_t {th.shape}, d_prime {dp.shape}, limits {lo.shape}/{up.shape}"
+        ) from exc
+    if shape != th.shape:
+        raise JointLimitInputError(f"d_prime and limits must broadcast to theta_t {th.shape}, got {shape}")
+    # tightened limits θ'min,t = θmin + d'_t, θ'max,t = θmax − d'_t (shrink; EQUATIONS.md §B Choice)
+    J = joint_limit_evaluation(th, lo + dp, up - dp, b=b)  # (..., k+1, n_joints)
+    # a point with no IK solution (any NaN in its row) scores 0 on every joint
+    no_ik = np.any(np.isnan(th), axis=-1, keepdims=True)
+    J = np.where(no_ik, 0.0, J)
+    w = horizon_weights(th.shape[-2])  # w_t = 1/(t+1)
+    J_bar = np.einsum("t,...tj->...j", w, J) / np.sum(w)  # Eq. (2)
+    RJ = np.prod(J_bar, axis=-1)  # RJ = Π_joints J̄_eval
+    return J_bar, RJ
+
+
+def weighted_joint_limit_index(
+    theta_t: npt.ArrayLike,
+    lower: npt.ArrayLike,
+    upper: npt.ArrayLike,
+    d_prime: npt.ArrayLike,
+    *,
+    b: float,
+) -> tuple[Array, float]:
+    """Eq. (2) and RJ for one robot along one predicted trajectory.
+
+    Args:
+        theta_t: (k+1, 6) joints at the current and predicted points [rad]; NaN rows where IK failed.
+        lower, upper: (6,) joint limits [rad].
+        d_prime: (k+1, 6) joint-space deviations d'_t ≥ 0 [rad].
+        b: Eq. (1) shape parameter ≥ 1.
+
+    Returns:
+        ``(J_bar (6,), RJ)``.
+    """
+    th = np.asarray(theta_t, dtype=np.float64)
+    if th.ndim != 2:
+        raise JointLimitInputError(f"theta_t must be (k+1, n_joints), got shape {th.shape}")
+    J_bar, RJ = weighted_joint_limit_index_batch(th, lower, upper, d_prime, b=b)
+    return J_bar, float(RJ)
