@@ -1,0 +1,20 @@
+"""scripts/make_figures.py writes its figures (a PNG a reader can open) without a display."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "make_figures.py"
+
+
+def test_fig4_is_written_as_a_png(tmp_path: Path) -> None:
+    spec = importlib.util.spec_from_file_location("make_figures", SCRIPT)
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = module.fig4_joint_limit_index(tmp_path / "fig4.png")
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(data) > 10_000  # four curves, axes and a legend, not an empty canvas
