@@ -1,0 +1,371 @@
+"""§III-C, Eqs. (5)–(8): predictive anisotropic dexterity Φ, batched over candidates (robots × grasps).
+
+For each horizon step i = 0..k−1 the object moves from Ω(p_i, d_i) toward Ω(p_{i+1}, d_{i+1}):
+
+- Eqs. (5)–(6): from one sample ``p_{i,m}`` (its configuration's scaled object Jacobian ``J_s``),
+  ``φ_{i,i+1}(p_{i,m}) = Σ_k ψ(u_{m,k})·P_k / Σ_k P_k`` over the N samples ``p_{i+1,k}``, with
+  ``u_{m,k}`` the unit ``(Δp, L·Δθ)`` from ``p_{i,m}`` to ``p_{i+1,k}`` (Δθ the world rotation vector),
+  ψ Eq. (4).
+  Normalised by ``Σ P`` (EQUATIONS.md Choice: the printed ``N·Σ P`` would shrink the index with N).
+- Eqs. (7)–(8): ``Φ_{i,i+1} = Σ_m φ_{i,i+1}(p_{i,m})·P_m / Σ_m P_m`` over the M samples of Ω(p_i, d_i)
+  (M_0 = 1: the current pose).
+- ``Φ = Π_i (Φ_{i,i+1}/ψ_ref)^{ω_i}``, ``Σ ω_i = 1`` (weighted geometric mean), each factor and Φ
+  clipped to [0, 1].
+  ``ω_i ∝ 1/(i+1)`` (default, like Eq. (2)) or ``∝ 1/deviation`` of Ω(p_{i+1}) (the paper's literal reading).
+
+Decisions made here:
+
+- A sample with no IK solution is a pose the arm cannot reach: a target sample counts as ψ = 0 in Eq. (5), a
+  source sample as φ = 0 in Eq. (7) (its density still in the denominator). An unreachable current pose
+  therefore gives Φ = 0.
+- Singularity guard: if any reachable sample (source or target, any step) has
+  ``σ_min(J_s) < σ_threshold``, Φ = 0.
+- A target sample at zero distance from its source has no direction: it is scored with the worst direction,
+  ``σ_min`` (conservative).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from robots.geometry.se3 import quat_conjugate, quat_log, quat_multiply
+from robots.indices.index_errors import IndexInputError
+from robots.indices.manipulability import directional_manipulability_svd, scaled_jacobian
+
+Array = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+HorizonWeights = Literal["inverse_step", "inverse_deviation"]
+
+_ZERO_MOTION = 1e-12
+"""A (Δp, L·Δθ) shorter than this [m] has no direction."""
+
+
+@dataclass(frozen=True)
+class DexterityStep:
+    """What one horizon step i → i+1 needs, for C candidates. Sample poses are the object's: shared by all."""
+
+    jacobians: Array
+    """(C, M_i, 6, 6) object Jacobians (rows v then ω, world-aligned, unscaled) at the samples of p_i."""
+    positions: Array
+    """(M_i, 3) the samples p_{i,m} [m]."""
+    quaternions: Array
+    """(M_i, 4) their orientations, wxyz."""
+    densities: Array
+    """(M_i,) P(p_{i,m}) under Ω(p_i, d_i) (any positive scale)."""
+    valid: Array
+    """(C, M_i) bool: the candidate has an IK solution at p_{i,m}."""
+    next_positions: Array
+    """(N, 3) the samples p_{i+1,k} [m]."""
+    next_quaternions: Array
+    """(N, 4) wxyz."""
+    next_densities: Array
+    """(N,) P(p_{i+1,k}) under Ω(p_{i+1}, d_{i+1})."""
+    next_valid: Array
+    """(C, N) bool: IK solution at p_{i+1,k}."""
+    next_sigma_min: Array
+    """(C, N) σ_min of the scaled Jacobian at p_{i+1,k} (see :func:`guard_sigma_min`), for the guard."""
+    next_std: Array
+    """(6,) d_{i+1}: 3 position [m], 3 orientation [rad]; used by the ``inverse_deviation`` weights."""
+
+
+@dataclass(frozen=True)
+class DexterityResult:
+    """Φ and its parts for C candidates over k steps."""
+
+    Phi: Array
+    """(C,) predictive dexterity in [0, 1]."""
+    Phi_steps: Array
+    """(C, k) Φ_{i,i+1}/ψ_ref clipped to [0, 1]."""
+    Phi_steps_raw: Array
+    """(C, k) Φ_{i,i+1} before normalisation [m/s per rad/s]."""
+    weights: Array
+    """(k,) ω_i, summing to 1."""
+    singular: BoolArray
+    """(C,) the singularity guard zeroed Φ."""
+    unreachable_now: BoolArray
+    """(C,) no IK solution at the current pose (step 0's single sample)."""
+    sigma_min: Array
+    """(C,) smallest σ_min of the scaled Jacobian over every reachable sample seen (inf if none)."""
+
+
+def guard_sigma_min(J: npt.ArrayLike, *, L: float, translation_only: bool = False) -> Array:
+    """σ_min (…,) of the scaled Jacobians ``diag(I3, L·I3)·J`` (…, 6, 6) (or their 3 linear rows)."""
+    Js = scaled_jacobian(J, L, translation_only=translation_only)
+    return np.asarray(np.linalg.svd(Js, compute_uv=False)[..., -1], dtype=np.float64)
+
+
+def psi_reference(sigma_max_samples: npt.ArrayLike, percentile: float) -> float:
+    """ψ_ref [m/s per rad/s]: the ``percentile`` of σ_max over random reachable configurations of the arm."""
+    s = np.asarray(sigma_max_samples, dtype=np.float64).ravel()
+    if s.size == 0 or not np.all(np.isfinite(s)) or np.any(s < 0.0):
+        raise IndexInputError("sigma_max_samples", "need a non-empty array of finite σ_max ≥ 0")
+    if not (0.0 < percentile <= 100.0):
+        raise IndexInputError("percentile", f"must be in (0, 100], got {percentile}")
+    ref = float(np.percentile(s, percentile))
+    if ref <= 0.0:
+        raise IndexInputError("sigma_max_samples", "ψ_ref is 0: every configuration is singular")
+    return ref
+
+
+def psi_reference_from_jacobians(
+    J: npt.ArrayLike, L: float, percentile: float, *, translation_only: bool = False
+) -> float:
+    """ψ_ref from object Jacobians (n, 6, 6) at random reachable configurations (the caller samples them)."""
+    Js = scaled_jacobian(J, L, translation_only=translation_only)
+    return psi_reference(np.linalg.svd(Js, compute_uv=False)[..., 0], percentile)
+
+
+def horizon_weights(
+    next_std: npt.ArrayLike, *, L: float, mode: HorizonWeights, translation_only: bool = False
+) -> Array:
+    """ω_i (k,), Σ ω = 1: ``∝ 1/(i+1)`` (``inverse_step``) or ``∝ 1/‖(d_pos, L·d_rot)‖`` of d_{i+1}.
+
+    Args:
+        next_std: (k, 6) d_{i+1} of each step's target distribution.
+    """
+    d = np.asarray(next_std, dtype=np.float64)
+    k = d.shape[0]
+    if mode == "inverse_step":
+        w = 1.0 / (np.arange(k) + 1.0)
+    elif mode == "inverse_deviation":
+        dev_sq = np.sum(d[:, :3] ** 2, axis=-1)
+        if not translation_only:
+            dev_sq = dev_sq + L**2 * np.sum(d[:, 3:] ** 2, axis=-1)
+        w = 1.0 / np.maximum(np.sqrt(dev_sq), 1e-12)
+    else:
+        raise IndexInputError("mode", f"unknown horizon weighting {mode!r}")
+    return w / np.sum(w)
+
+
+def _check_step(i: int, s: DexterityStep) -> tuple[int, int, int]:
+    """Validate one step's shapes; returns (C, M_i, N)."""
+    J = np.asarray(s.jacobians)
+    if J.ndim != 4 or J.shape[-2:] != (6, 6):
+        raise IndexInputError(f"steps[{i}].jacobians", f"expected (C, M_i, 6, 6), got {J.shape}")
+    C, M = J.shape[:2]
+    N = np.asarray(s.next_densities).shape[0] if np.asarray(s.next_densities).ndim == 1 else -1
+    expected = {
+        "positions": (M, 3),
+        "quaternions": (M, 4),
+        "densities": (M,),
+        "valid": (C, M),
+        "next_positions": (N, 3),
+        "next_quaternions": (N, 4),
+        "next_densities": (N,),
+        "next_valid": (C, N),
+        "next_sigma_min": (C, N),
+        "next_std": (6,),
+    }
+    for name, shape in expected.items():
+        a = np.asarray(getattr(s, name))
+        if a.shape != shape:
+            raise IndexInputError(f"steps[{i}].{name}", f"expected shape {shape}, got {a.shape}")
+        if a.dtype != np.bool_ and not np.all(np.isfinite(a)):
+            raise IndexInputError(f"steps[{i}].{name}", "contains NaN or inf")
+    for name in ("densities", "next_densities"):
+        a = np.asarray(getattr(s, name))
+        if np.any(a <= 0.0):
+            raise IndexInputError(f"steps[{i}].{name}", "densities must be > 0")
+    if not np.all(np.isfinite(J)):
+        raise IndexInputError(f"steps[{i}].jacobians", "contains NaN or inf")
+    return C, M, N
+
+
+def _check_options(steps: Sequence[DexterityStep], psi_ref: float, sigma_threshold: float) -> int:
+    if len(steps) == 0:
+        raise IndexInputError("steps", "need at least one horizon step (k ≥ 1)")
+    if not (math.isfinite(psi_ref) and psi_ref > 0.0):
+        raise IndexInputError("psi_ref", f"must be > 0, got {psi_ref}")
+    if not (math.isfinite(sigma_threshold) and sigma_threshold >= 0.0):
+        raise IndexInputError("sigma_threshold", f"must be ≥ 0, got {sigma_threshold}")
+    Cs = {_check_step(i, s)[0] for i, s in enumerate(steps)}
+    if len(Cs) != 1:
+        raise IndexInputError("steps", f"every step needs the same candidate count C, got {sorted(Cs)}")
+    return Cs.pop()
+
+
+def _motion(
+    positions: Array,
+    quaternions: Array,
+    next_positions: Array,
+    next_quaternions: Array,
+    L: float,
+    translation_only: bool,
+) -> Array:
+    """(…, 6) or (…, 3) motion (Δp, L·Δθ) from source to target poses (broadcast), Δθ in the world."""
+    dp = next_positions - positions
+    if translation_only:
+        return dp
+    dtheta = quat_log(
+        quat_multiply(next_quaternions, quat_conjugate(quaternions))
+    )  # q_t ⊗ q_s⁻¹, world frame
+    return np.concatenate([dp, L * dtheta], axis=-1)
+
+
+def dexterity_index(
+    steps: Sequence[DexterityStep],
+    *,
+    L: float,
+    psi_ref: float,
+    sigma_threshold: float,
+    translation_only: bool = False,
+    weights: HorizonWeights = "inverse_step",
+) -> DexterityResult:
+    """Predictive dexterity Φ (Eqs. 3–8) of C candidates, batched: one SVD per source sample, no Python loop
+    over candidates or samples.
+
+    Args:
+        steps: k :class:`DexterityStep`, i = 0..k−1 (step 0 has M_0 = 1, the current pose).
+        L: characteristic length [m] scaling the ω rows.
+        psi_ref: ψ_ref [m/s per rad/s] (:func:`psi_reference_from_jacobians`).
+        sigma_threshold: singularity guard [m/s per rad/s].
+        translation_only: use the 3-D translational ellipsoid.
+        weights: ``inverse_step`` or ``inverse_deviation`` horizon weights ω_i.
+    """
+    C = _check_options(steps, psi_ref, sigma_threshold)
+    k = len(steps)
+    raw = np.zeros((C, k))
+    singular = np.zeros(C, dtype=bool)
+    sigma_seen = np.full(C, np.inf)
+    for i, s in enumerate(steps):  # k ≈ 5 iterations; everything inside is batched over (C, M, N)
+        Js = scaled_jacobian(s.jacobians, L, translation_only=translation_only)  # (C, M, m, 6)
+        U, sigma, _ = np.linalg.svd(Js, full_matrices=False)  # (C, M, m, m), (C, M, m)
+        valid = np.asarray(s.valid, dtype=bool)
+        next_valid = np.asarray(s.next_valid, dtype=bool)
+        v = _motion(
+            np.asarray(s.positions)[:, None, :],
+            np.asarray(s.quaternions)[:, None, :],
+            np.asarray(s.next_positions)[None, :, :],
+            np.asarray(s.next_quaternions)[None, :, :],
+            L,
+            translation_only,
+        )  # (M, N, m)
+        norm = np.linalg.norm(v, axis=-1, keepdims=True)
+        moving = norm[..., 0] > _ZERO_MOTION  # (M, N)
+        u = np.where(moving[..., None], v / np.maximum(norm, _ZERO_MOTION), 0.0)
+        # Eq. (4) for every (candidate, source m, target k): (C, M, N)
+        psi = directional_manipulability_svd(U[:, :, None], sigma[:, :, None], u[None])
+        psi = np.where(moving[None], psi, sigma[:, :, None, -1])
+        psi = np.where(next_valid[:, None, :], psi, 0.0)  # unreachable target: ψ = 0
+        P_next = np.asarray(s.next_densities, dtype=np.float64)
+        phi = psi @ P_next / np.sum(P_next)  # Eqs. (5)–(6), (C, M)
+        phi = np.where(valid, phi, 0.0)  # unreachable source: φ = 0
+        P_cur = np.asarray(s.densities, dtype=np.float64)
+        raw[:, i] = phi @ P_cur / np.sum(P_cur)  # Eqs. (7)–(8), (C,)
+        # singularity guard over reachable source and target samples
+        smin_cur = np.where(valid, sigma[..., -1], np.inf)
+        smin_next = np.where(next_valid, np.asarray(s.next_sigma_min, dtype=np.float64), np.inf)
+        smin = np.minimum(smin_cur.min(axis=1), smin_next.min(axis=1))
+        sigma_seen = np.minimum(sigma_seen, smin)
+        singular |= smin < sigma_threshold
+    omega = horizon_weights(
+        np.stack([np.asarray(s.next_std, dtype=np.float64) for s in steps]),
+        L=L,
+        mode=weights,
+        translation_only=translation_only,
+    )
+    normalised = np.clip(raw / psi_ref, 0.0, 1.0)
+    Phi = np.clip(np.prod(normalised ** omega[None, :], axis=1), 0.0, 1.0)
+    Phi = np.where(singular, 0.0, Phi)
+    unreachable_now = np.asarray(~np.asarray(steps[0].valid, dtype=bool).any(axis=1), dtype=bool)
+    return DexterityResult(
+        Phi=Phi,
+        Phi_steps=normalised,
+        Phi_steps_raw=raw,
+        weights=omega,
+        singular=singular,
+        unreachable_now=unreachable_now,
+        sigma_min=sigma_seen,
+    )
+
+
+def dexterity_index_reference(
+    steps: Sequence[DexterityStep],
+    *,
+    L: float,
+    psi_ref: float,
+    sigma_threshold: float,
+    translation_only: bool = False,
+    weights: HorizonWeights = "inverse_step",
+) -> DexterityResult:
+    """The same equations as :func:`dexterity_index`, one sample at a time in plain Python loops.
+
+    ψ is computed here as ``1/‖J⁺u‖`` with numpy's pseudo-inverse, independently of the SVD path; tests and
+    ``benchmarks/bench_indices.py`` compare the two.
+    """
+    C = _check_options(steps, psi_ref, sigma_threshold)
+    k = len(steps)
+    scale = np.diag([1.0, 1.0, 1.0, L, L, L])
+    raw = np.zeros((C, k))
+    singular = np.zeros(C, dtype=bool)
+    sigma_seen = np.full(C, np.inf)
+    for c in range(C):
+        for i, s in enumerate(steps):
+            P_cur = np.asarray(s.densities, dtype=np.float64)
+            P_next = np.asarray(s.next_densities, dtype=np.float64)
+            num_i = 0.0
+            for m in range(P_cur.shape[0]):
+                J = np.asarray(s.jacobians[c, m], dtype=np.float64)
+                Js = J[:3] if translation_only else scale @ J
+                smin = float(np.linalg.svd(Js, compute_uv=False)[-1])
+                if not s.valid[c, m]:
+                    continue  # φ = 0
+                sigma_seen[c] = min(sigma_seen[c], smin)
+                singular[c] |= smin < sigma_threshold
+                J_pinv = np.linalg.pinv(Js, rcond=0.0)
+                num_m = 0.0
+                for n in range(P_next.shape[0]):
+                    if not s.next_valid[c, n]:
+                        continue  # ψ = 0
+                    v = _motion(
+                        np.asarray(s.positions[m]),
+                        np.asarray(s.quaternions[m]),
+                        np.asarray(s.next_positions[n]),
+                        np.asarray(s.next_quaternions[n]),
+                        L,
+                        translation_only,
+                    )
+                    norm = float(np.linalg.norm(v))
+                    if norm <= _ZERO_MOTION:
+                        psi = smin
+                    else:
+                        inv_norm = float(np.linalg.norm(J_pinv @ (v / norm)))
+                        psi = 1.0 / inv_norm if inv_norm > 0.0 and math.isfinite(inv_norm) else 0.0
+                    num_m += psi * float(P_next[n])
+                phi_m = num_m / float(np.sum(P_next))
+                num_i += phi_m * float(P_cur[m])
+            raw[c, i] = num_i / float(np.sum(P_cur))
+            for n in range(P_next.shape[0]):
+                if s.next_valid[c, n]:
+                    sm = float(s.next_sigma_min[c, n])
+                    sigma_seen[c] = min(sigma_seen[c], sm)
+                    singular[c] |= sm < sigma_threshold
+    omega = horizon_weights(
+        np.stack([np.asarray(s.next_std, dtype=np.float64) for s in steps]),
+        L=L,
+        mode=weights,
+        translation_only=translation_only,
+    )
+    normalised = np.clip(raw / psi_ref, 0.0, 1.0)
+    Phi = np.zeros(C)
+    for c in range(C):
+        prod = 1.0
+        for i in range(k):
+            prod *= float(normalised[c, i]) ** float(omega[i])
+        Phi[c] = 0.0 if singular[c] else min(max(prod, 0.0), 1.0)
+    unreachable_now = np.array([not any(bool(x) for x in steps[0].valid[c]) for c in range(C)], dtype=bool)
+    return DexterityResult(
+        Phi=Phi,
+        Phi_steps=normalised,
+        Phi_steps_raw=raw,
+        weights=omega,
+        singular=singular,
+        unreachable_now=unreachable_now,
+        sigma_min=sigma_seen,
+    )
