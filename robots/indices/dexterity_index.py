@@ -51,7 +51,8 @@ class DexterityStep:
     """What one horizon step i → i+1 needs, for C candidates. Sample poses are the object's: shared by all."""
 
     jacobians: Array
-    """(C, M_i, 6, 6) object Jacobians (rows v then ω, world-aligned, unscaled) at the samples of p_i."""
+    """(C, M_i, 6, 6) object Jacobians (rows v then ω, world-aligned, unscaled) at the samples of p_i;
+    any value (NaN too) where ``valid`` is False."""
     positions: Array
     """(M_i, 3) the samples p_{i,m} [m]."""
     quaternions: Array
@@ -69,7 +70,8 @@ class DexterityStep:
     next_valid: Array
     """(C, N) bool: IK solution at p_{i+1,k}."""
     next_sigma_min: Array
-    """(C, N) σ_min of the scaled Jacobian at p_{i+1,k} (see :func:`guard_sigma_min`), for the guard."""
+    """(C, N) σ_min of the scaled Jacobian at p_{i+1,k} (see :func:`guard_sigma_min`), for the guard;
+    any value where ``next_valid`` is False."""
     next_std: Array
     """(6,) d_{i+1}: 3 position [m], 3 orientation [rad]; used by the ``inverse_deviation`` weights."""
 
@@ -166,14 +168,16 @@ def _check_step(i: int, s: DexterityStep) -> tuple[int, int, int]:
         a = np.asarray(getattr(s, name))
         if a.shape != shape:
             raise IndexInputError(f"steps[{i}].{name}", f"expected shape {shape}, got {a.shape}")
+        if name == "next_sigma_min":  # only reachable samples have a configuration
+            a = np.where(np.asarray(s.next_valid, dtype=bool), a, 0.0)
         if a.dtype != np.bool_ and not np.all(np.isfinite(a)):
             raise IndexInputError(f"steps[{i}].{name}", "contains NaN or inf")
     for name in ("densities", "next_densities"):
         a = np.asarray(getattr(s, name))
         if np.any(a <= 0.0):
             raise IndexInputError(f"steps[{i}].{name}", "densities must be > 0")
-    if not np.all(np.isfinite(J)):
-        raise IndexInputError(f"steps[{i}].jacobians", "contains NaN or inf")
+    if not np.all(np.isfinite(J[np.asarray(s.valid, dtype=bool)])):
+        raise IndexInputError(f"steps[{i}].jacobians", "contains NaN or inf at a reachable sample")
     return C, M, N
 
 
@@ -234,9 +238,11 @@ def dexterity_index(
     singular = np.zeros(C, dtype=bool)
     sigma_seen = np.full(C, np.inf)
     for i, s in enumerate(steps):  # k ≈ 5 iterations; everything inside is batched over (C, M, N)
-        Js = scaled_jacobian(s.jacobians, L, translation_only=translation_only)  # (C, M, m, 6)
-        U, sigma, _ = np.linalg.svd(Js, full_matrices=False)  # (C, M, m, m), (C, M, m)
         valid = np.asarray(s.valid, dtype=bool)
+        # unreachable samples have no configuration (their Jacobians may be NaN): zero them, they are masked
+        J = np.where(valid[..., None, None], np.asarray(s.jacobians, dtype=np.float64), 0.0)
+        Js = scaled_jacobian(J, L, translation_only=translation_only)  # (C, M, m, 6)
+        U, sigma, _ = np.linalg.svd(Js, full_matrices=False)  # (C, M, m, m), (C, M, m)
         next_valid = np.asarray(s.next_valid, dtype=bool)
         v = _motion(
             np.asarray(s.positions)[:, None, :],
@@ -311,11 +317,11 @@ def dexterity_index_reference(
             P_next = np.asarray(s.next_densities, dtype=np.float64)
             num_i = 0.0
             for m in range(P_cur.shape[0]):
+                if not s.valid[c, m]:
+                    continue  # φ = 0
                 J = np.asarray(s.jacobians[c, m], dtype=np.float64)
                 Js = J[:3] if translation_only else scale @ J
                 smin = float(np.linalg.svd(Js, compute_uv=False)[-1])
-                if not s.valid[c, m]:
-                    continue  # φ = 0
                 sigma_seen[c] = min(sigma_seen[c], smin)
                 singular[c] |= smin < sigma_threshold
                 J_pinv = np.linalg.pinv(Js, rcond=0.0)

@@ -161,7 +161,14 @@ def test_unreachable_current_pose_and_targets() -> None:
     step = rng.normal(scale=0.01, size=3)
     steps = _steps(jac, k=k, N=N, M=M, step=step, valid_of_step=validity)
     full = dexterity_index(_steps(jac, k=k, N=N, M=M, step=step), L=L, psi_ref=1.0, sigma_threshold=0.02)
+    # no IK → no configuration: the caller may leave NaN there
+    steps[0] = DexterityStep(**{**steps[0].__dict__, "jacobians": np.where(validity[0][0][..., None, None],
+                             steps[0].jacobians, np.nan)})  # fmt: skip
+    steps[1] = DexterityStep(**{**steps[1].__dict__, "next_sigma_min": np.where(validity[1][1],
+                             steps[1].next_sigma_min, np.nan)})  # fmt: skip
     r = dexterity_index(steps, L=L, psi_ref=1.0, sigma_threshold=0.02)
+    ref = dexterity_index_reference(steps, L=L, psi_ref=1.0, sigma_threshold=0.02)
+    np.testing.assert_allclose(r.Phi, ref.Phi, rtol=1e-12)
     assert r.unreachable_now.tolist() == [False, True, False]
     assert r.Phi[1] == 0.0
     assert r.Phi[2] == 0.0
