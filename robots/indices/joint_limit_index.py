@@ -19,16 +19,18 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from robots.indices.index_errors import IndexInputError
+
 Array = npt.NDArray[np.float64]
 
 
-class JointLimitInputError(ValueError):
+class JointLimitInputError(IndexInputError):
     """Bad input to the joint-limit index (shape, b < 1, negative deviation); nothing was computed."""
 
 
 def _check_b(b: float) -> float:
     if not np.isfinite(b) or b < 1.0:
-        raise JointLimitInputError(f"b must be a finite number ≥ 1 (Eq. 1), got {b!r}")
+        raise JointLimitInputError("b", f"b must be a finite number ≥ 1 (Eq. 1), got {b!r}")
     return float(b)
 
 
@@ -77,7 +79,7 @@ def joint_limit_evaluation(
 def horizon_weights(n_points: int) -> Array:
     """Eq. (2) weights ``w_t = 1/(t+1)`` for t = 0..n_points−1, shape (n_points,), not normalised."""
     if n_points < 1:
-        raise JointLimitInputError(f"need at least one point, got {n_points}")
+        raise JointLimitInputError("n_points", f"need at least one point, got {n_points}")
     return 1.0 / (np.arange(n_points, dtype=np.float64) + 1.0)
 
 
@@ -104,22 +106,27 @@ def weighted_joint_limit_index_batch(
     """
     th = np.asarray(theta_t, dtype=np.float64)
     if th.ndim < 2:
-        raise JointLimitInputError(f"theta_t must be (..., k+1, n_joints), got shape {th.shape}")
+        raise JointLimitInputError("theta_t", f"must be (..., k+1, n_joints), got shape {th.shape}")
     dp = np.asarray(d_prime, dtype=np.float64)
     if np.any(~np.isfinite(dp)) or np.any(dp < 0.0):
-        raise JointLimitInputError("d_prime must be finite and ≥ 0 [rad] (a deviation tightens the limits)")
+        raise JointLimitInputError(
+            "d_prime", "must be finite and ≥ 0 [rad] (a deviation tightens the limits)"
+        )
     lo = np.asarray(lower, dtype=np.float64)
     up = np.asarray(upper, dtype=np.float64)
     if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(up)):
-        raise JointLimitInputError("joint limits must be finite")
+        raise JointLimitInputError("lower/upper", "joint limits must be finite")
     try:
         shape = np.broadcast_shapes(th.shape, dp.shape, lo.shape, up.shape)
     except ValueError as exc:
         raise JointLimitInputError(
-            f"shapes do not broadcast: theta_t {th.shape}, d_prime {dp.shape}, limits {lo.shape}/{up.shape}"
+            "theta_t",
+            f"shapes do not broadcast: theta_t {th.shape}, d_prime {dp.shape}, limits {lo.shape}/{up.shape}",
         ) from exc
     if shape != th.shape:
-        raise JointLimitInputError(f"d_prime and limits must broadcast to theta_t {th.shape}, got {shape}")
+        raise JointLimitInputError(
+            "d_prime", f"it and the limits must broadcast to theta_t {th.shape}, got {shape}"
+        )
     # tightened limits θ'min,t = θmin + d'_t, θ'max,t = θmax − d'_t (shrink; EQUATIONS.md §B Choice)
     J = joint_limit_evaluation(th, lo + dp, up - dp, b=b)  # (..., k+1, n_joints)
     # a point with no IK solution (any NaN in its row) scores 0 on every joint
@@ -152,6 +159,6 @@ def weighted_joint_limit_index(
     """
     th = np.asarray(theta_t, dtype=np.float64)
     if th.ndim != 2:
-        raise JointLimitInputError(f"theta_t must be (k+1, n_joints), got shape {th.shape}")
+        raise JointLimitInputError("theta_t", f"must be (k+1, n_joints), got shape {th.shape}")
     J_bar, RJ = weighted_joint_limit_index_batch(th, lower, upper, d_prime, b=b)
     return J_bar, float(RJ)

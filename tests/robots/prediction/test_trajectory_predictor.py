@@ -202,3 +202,19 @@ def test_learnt_deviation_starts_at_the_prior_and_converges_to_the_observed_erro
     assert np.all(np.diff(std[1:, 0]) > 0.0), "the far steps are less certain"
     # the orientation never changed: its learnt deviation is ~0 (the prior is gone)
     assert np.all(std[1:, 3:] < 1e-9)
+
+
+def test_faster_operator_sampling_is_matched_by_time() -> None:
+    """Operator sampled every 50 ms (not a divisor of T_s): an exactly predictable path learns d_i ≈ 0."""
+    c0, c1, c2 = np.array([0.1, 0.0, 0.3]), np.array([0.05, -0.02, 0.0]), np.array([0.1, 0.0, -0.05])
+    q0, omega = quat_exp(np.array([0.2, 0.1, -0.3])), np.array([0.0, 0.4, 0.8])
+    predictor = TrajectoryPredictor(CFG, selection_period_s=T_S)
+    t_all = np.arange(0.0, 12.0, 0.05)
+    for end in range(3, t_all.size, 3):  # a cycle every 150 ms
+        t = t_all[max(0, end - 40) : end]
+        predictor.predict(_traj(t, _quadratic(t, c0, c1, c2), _body_rotation(t, q0, omega)))
+    assert predictor.deviation.error_counts()[1:].min() >= CFG.min_error_samples
+    std = predictor.deviation.std()
+    # linear interpolation of a quadratic between 50 ms samples errs by ≤ c2·(0.025 s)² ≈ 6e-5 m
+    assert np.all(std[1:, :3] < 1e-4)
+    np.testing.assert_allclose(std[1:, 3:], 0.0, atol=1e-9)  # geodesic interpolation is exact here
