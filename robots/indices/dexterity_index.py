@@ -206,9 +206,7 @@ def _motion(
     dp = next_positions - positions
     if translation_only:
         return dp
-    dtheta = quat_log(
-        quat_multiply(next_quaternions, quat_conjugate(quaternions))
-    )  # q_t ⊗ q_s⁻¹, world frame
+    dtheta = quat_log(quat_multiply(next_quaternions, quat_conjugate(quaternions)))  # q_t ⊗ q_s⁻¹, world frame
     return np.concatenate([dp, L * dtheta], axis=-1)
 
 

@@ -133,6 +133,4 @@ def sample_distribution(
     # world-frame perturbation: q_k = exp(r_k) ⊗ q
     quaternions = quat_normalize(quat_multiply(quat_exp(offsets[..., 3:]), quat_normalize(q)[..., None, :]))
     densities = gaussian_density(offsets, d[..., None, :])
-    return DistributionSamples(
-        positions=positions, quaternions=quaternions, densities=densities, offsets=offsets
-    )
+    return DistributionSamples(positions=positions, quaternions=quaternions, densities=densities, offsets=offsets)

@@ -57,9 +57,7 @@ def joint_distance(theta: npt.ArrayLike, lower: npt.ArrayLike, upper: npt.ArrayL
     return np.clip(d, 0.0, 1.0)
 
 
-def joint_limit_evaluation(
-    theta: npt.ArrayLike, lower: npt.ArrayLike, upper: npt.ArrayLike, *, b: float
-) -> Array:
+def joint_limit_evaluation(theta: npt.ArrayLike, lower: npt.ArrayLike, upper: npt.ArrayLike, *, b: float) -> Array:
     """Eq. (1): ``J_eval(θ) = ((1 − cos(π·dist(θ))) / 2)^(1/b)`` ∈ [0, 1], batched over any leading axes.
 
     Args:
@@ -109,9 +107,7 @@ def weighted_joint_limit_index_batch(
         raise JointLimitInputError("theta_t", f"must be (..., k+1, n_joints), got shape {th.shape}")
     dp = np.asarray(d_prime, dtype=np.float64)
     if np.any(~np.isfinite(dp)) or np.any(dp < 0.0):
-        raise JointLimitInputError(
-            "d_prime", "must be finite and ≥ 0 [rad] (a deviation tightens the limits)"
-        )
+        raise JointLimitInputError("d_prime", "must be finite and ≥ 0 [rad] (a deviation tightens the limits)")
     lo = np.asarray(lower, dtype=np.float64)
     up = np.asarray(upper, dtype=np.float64)
     if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(up)):

@@ -102,9 +102,7 @@ def directional_manipulability(J: npt.ArrayLike, u: npt.ArrayLike) -> Array:
         raise IndexInputError("u", "contains NaN or inf")
     norms = np.linalg.norm(d, axis=-1)
     if np.any(np.abs(norms - 1.0) > 1e-6):
-        raise IndexInputError(
-            "u", f"directions must be unit vectors, got norms in [{norms.min()}, {norms.max()}]"
-        )
+        raise IndexInputError("u", f"directions must be unit vectors, got norms in [{norms.min()}, {norms.max()}]")
     U, sigma, _ = np.linalg.svd(A, full_matrices=False)
     return directional_manipulability_svd(U, sigma, d)
 

@@ -92,12 +92,7 @@ class PredictionDeviation:
         prior = np.asarray(prior_std, dtype=np.float64).ravel()
         if prior.size == 0 or np.any(~np.isfinite(prior)) or np.any(prior < 0.0):
             raise DeviationInputError("prior_std must be a non-empty vector of finite values ≥ 0")
-        if (
-            horizon_steps < 1
-            or step_s <= 0.0
-            or min_error_samples < 1
-            or max_error_samples < min_error_samples
-        ):
+        if horizon_steps < 1 or step_s <= 0.0 or min_error_samples < 1 or max_error_samples < min_error_samples:
             raise DeviationInputError(
                 "need horizon_steps ≥ 1, step_s > 0, 1 ≤ min_error_samples ≤ max_error_samples"
             )
@@ -143,9 +138,7 @@ class PredictionDeviation:
         """
         v = np.array(predicted, dtype=np.float64)
         if v.shape != (self.horizon_steps + 1, self.width):
-            raise DeviationInputError(
-                f"predicted must be ({self.horizon_steps + 1}, {self.width}), got {v.shape}"
-            )
+            raise DeviationInputError(f"predicted must be ({self.horizon_steps + 1}, {self.width}), got {v.shape}")
         t = float(time_s)
         if not np.isfinite(t):
             raise DeviationInputError("time_s must be finite")
@@ -281,9 +274,7 @@ class CartesianPredictionDeviation(PredictionDeviation):
     def _error(self, predicted: Array, actual: Array) -> Array:
         dp = actual[:3] - predicted[:3]
         # rotation from the predicted to the actual orientation, in the predicted (body) frame
-        dr = quat_log(
-            quat_multiply(quat_conjugate(quat_normalize(predicted[3:])), quat_normalize(actual[3:]))
-        )
+        dr = quat_log(quat_multiply(quat_conjugate(quat_normalize(predicted[3:])), quat_normalize(actual[3:])))
         return np.r_[dp, dr]
 
 

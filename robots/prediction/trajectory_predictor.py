@@ -97,8 +97,7 @@ class TrajectoryPredictor:
             raise TrajectoryInputError("the operator trajectory is empty")
         if p.shape != (n, 3) or q.shape != (n, 4):
             raise TrajectoryInputError(
-                "expected times (n,), positions (n, 3), orientations (n, 4); "
-                f"got {t.shape}, {p.shape}, {q.shape}"
+                f"expected times (n,), positions (n, 3), orientations (n, 4); got {t.shape}, {p.shape}, {q.shape}"
             )
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
             raise TrajectoryInputError("the operator trajectory has non-finite values")

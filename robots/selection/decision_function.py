@@ -132,9 +132,7 @@ class RevalHistory:
         self._values.clear()
 
 
-def decision_value(
-    reval: float, dreval_dt: float, *, A: float, k_i: float = 1.0, literal: bool = False
-) -> float:
+def decision_value(reval: float, dreval_dt: float, *, A: float, k_i: float = 1.0, literal: bool = False) -> float:
     """Eq. (12): ``Q_i = k_i · (A·Reval_i + B·dReval_i/dt)``, ``B = 1 − A``.
 
     Args:

@@ -27,9 +27,7 @@ def test_impact_time_of_an_approaching_link() -> None:
     t = link_impact_times(np.array([0.10, 0.3]), np.array([0.09, 0.3]), T_s=T_S, T_max=T_MAX)
     assert t[0] == pytest.approx(0.10 / (0.01 / T_S))
     assert t[1] == T_MAX  # not approaching
-    assert impact_time(np.array([0.10, 0.3]), np.array([0.09, 0.3]), T_s=T_S, T_max=T_MAX) == pytest.approx(
-        1.44
-    )
+    assert impact_time(np.array([0.10, 0.3]), np.array([0.09, 0.3]), T_s=T_S, T_max=T_MAX) == pytest.approx(1.44)
 
 
 def test_no_approach_gives_t_max_and_receding_too() -> None:

@@ -55,9 +55,7 @@ def _steps(
         nxt = sample_distribution(positions[i + 1], quats[i + 1], STD * (i + 1), N, coverage_sigmas=2.0)
         J = jac_of_step[i]
         C = J.shape[0]
-        valid, next_valid = (
-            valid_of_step[i] if valid_of_step else (np.ones((C, Mi), bool), np.ones((C, N), bool))
-        )
+        valid, next_valid = valid_of_step[i] if valid_of_step else (np.ones((C, Mi), bool), np.ones((C, N), bool))
         steps.append(
             DexterityStep(
                 jacobians=J[:, :Mi],

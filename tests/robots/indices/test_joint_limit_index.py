@@ -167,9 +167,7 @@ def _reference_rj(theta: np.ndarray, dp: np.ndarray, b: float) -> tuple[list[flo
     nan_mask=arrays(np.bool_, (2, 3, 4), elements=st.booleans()),
     b=st.floats(1.0, 10.0),
 )
-def test_batched_equals_a_plain_loop(
-    theta: np.ndarray, dp: np.ndarray, nan_mask: np.ndarray, b: float
-) -> None:
+def test_batched_equals_a_plain_loop(theta: np.ndarray, dp: np.ndarray, nan_mask: np.ndarray, b: float) -> None:
     theta = theta.copy()
     theta[nan_mask] = np.nan  # no-IK points
     J_bar, RJ = weighted_joint_limit_index_batch(theta, LOWER, UPPER, dp, b=b)

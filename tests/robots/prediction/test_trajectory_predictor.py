@@ -172,9 +172,7 @@ def test_learnt_deviation_starts_at_the_prior_and_converges_to_the_observed_erro
     sigma = 0.002  # [m] noise on a constant-velocity path
     n_cycles = 400
     t_all = np.arange(n_cycles) * T_S
-    p_all = np.stack([0.05 * t_all, -0.03 * t_all, 0.3 + 0 * t_all], axis=1) + rng.normal(
-        0, sigma, (n_cycles, 3)
-    )
+    p_all = np.stack([0.05 * t_all, -0.03 * t_all, 0.3 + 0 * t_all], axis=1) + rng.normal(0, sigma, (n_cycles, 3))
 
     def positions_at(t: np.ndarray) -> np.ndarray:
         return p_all[np.rint(t / T_S).astype(int)]

@@ -167,9 +167,7 @@ def test_unavailable_robots_are_never_chosen() -> None:
     ),
     st.floats(0.0, 1.0),
 )
-def test_selected_robot_is_available_with_positive_reval(
-    rows: list[tuple[float, float, bool]], A: float
-) -> None:
+def test_selected_robot_is_available_with_positive_reval(rows: list[tuple[float, float, bool]], A: float) -> None:
     cands = [SelectionCandidate(f"R{i}", r, d, available=av) for i, (r, d, av) in enumerate(rows)]
     sel = select_robot(cands, active_id="R0", A=A, hysteresis_k=1.3)
     ok = [c for c in cands if c.available and c.reval > 0.0]
