@@ -1,0 +1,193 @@
+"""The simulated RX60: tracks the latest joint command under the joint speed limits.
+
+An asyncio task wakes every feedback period T_c (absolute deadlines, no drift) and moves each measured
+joint toward the command by at most ``v_max · dt`` [rad] (optionally through a first-order lag), then
+publishes the measured joints. The gripper is a :class:`~server.backends.timed_gripper.TimedGripper`.
+
+Fault switches for tests: :meth:`SimBackend.fail_link` (link lost: disconnected and faulted),
+:meth:`SimBackend.freeze` (the link stays up but no feedback arrives), :meth:`SimBackend.raise_error`
+(a controller error: faulted, the arm stops), and :meth:`SimBackend.clear_faults`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import time
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import GripperConfig, SimBackendConfig
+from server.backends.arm_backend import ArmBackend, BackendStatus, JointFeedback
+from server.backends.timed_gripper import TimedGripper
+
+logger = logging.getLogger(__name__)
+
+Array = npt.NDArray[np.float64]
+
+
+class JointCommandError(ValueError):
+    """A joint command the backend refuses (wrong shape, not finite, outside the position limits)."""
+
+
+class SimBackend(ArmBackend):
+    """A simulated arm; see the module docstring."""
+
+    def __init__(
+        self,
+        robot_id: str,
+        config: SimBackendConfig,
+        *,
+        q_initial: npt.ArrayLike,
+        q_lower: npt.ArrayLike,
+        q_upper: npt.ArrayLike,
+        v_max: npt.ArrayLike,
+        gripper: GripperConfig,
+        comm_period_s: float,
+        gripper_closed: bool = False,
+    ) -> None:
+        self.robot_id = robot_id
+        self.config = config
+        self.q_lower: Array = np.asarray(q_lower, dtype=np.float64).copy()
+        self.q_upper: Array = np.asarray(q_upper, dtype=np.float64).copy()
+        self.v_max: Array = np.asarray(v_max, dtype=np.float64).copy()
+        q0 = np.asarray(q_initial, dtype=np.float64)
+        self._check(q0, what="q_initial")
+        self.comm_period_s = comm_period_s
+        self.feedback_period_s = config.feedback_period_s
+        self.gripper = TimedGripper(
+            close_time_s=gripper.close_time_s, open_time_s=gripper.open_time_s, closed=gripper_closed
+        )
+        self._q: Array = q0.copy()
+        """Simulated joint positions (6,) [rad]."""
+        self._q_command: Array = q0.copy()
+        self._feedback: JointFeedback | None = None
+        self._connected = True
+        self._fault_reason: str | None = None
+        self._frozen = False
+        self._task: asyncio.Task[None] | None = None
+        self._last_step_s: float | None = None
+        self.commands_received = 0
+        """Number of joint commands accepted (tests and benchmarks)."""
+        self.last_command_time_s: float | None = None
+        """Monotonic time of the last accepted command [s]."""
+
+    # ------------------------------------------------------------------ ArmBackend
+
+    async def start(self) -> None:
+        if self._task is not None:
+            return
+        self._last_step_s = time.monotonic()
+        self._publish(self._last_step_s)
+        self._task = asyncio.create_task(self._run(), name=f"sim-backend-{self.robot_id}")
+
+    async def stop(self) -> None:
+        await self.hold()
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+
+    async def send_joint_command(self, q_rad: npt.ArrayLike) -> None:
+        q = np.asarray(q_rad, dtype=np.float64)
+        self._check(q, what="joint command")
+        if not self._connected or self._fault_reason is not None:
+            # a lost link delivers nothing; a faulted controller refuses motion
+            return
+        self._q_command = q.copy()
+        self.commands_received += 1
+        self.last_command_time_s = time.monotonic()
+
+    async def hold(self) -> None:
+        self._q_command = self._q.copy()
+
+    def feedback(self) -> JointFeedback | None:
+        return self._feedback
+
+    def status(self) -> BackendStatus:
+        return BackendStatus(
+            connected=self._connected,
+            faulted=self._fault_reason is not None,
+            reason=self._fault_reason,
+            last_feedback_time_s=None if self._feedback is None else self._feedback.time_s,
+            in_motion=bool(np.any(np.abs(self._q_command - self._q) > 1e-9)),
+        )
+
+    # ------------------------------------------------------------------ fault switches (tests)
+
+    def fail_link(self, reason: str = "link lost") -> None:
+        """The link drops: disconnected and faulted; the arm stops where it is."""
+        self._connected = False
+        self._fault_reason = reason
+        self._q_command = self._q.copy()
+        logger.warning("%s: simulated link failure: %s", self.robot_id, reason)
+
+    def freeze(self) -> None:
+        """Feedback stops arriving (the link looks up); the arm keeps its last command."""
+        self._frozen = True
+        logger.warning("%s: simulated feedback freeze", self.robot_id)
+
+    def raise_error(self, reason: str) -> None:
+        """The controller reports an error: faulted, the arm stops."""
+        self._fault_reason = reason
+        self._q_command = self._q.copy()
+        logger.warning("%s: simulated controller error: %s", self.robot_id, reason)
+
+    def clear_faults(self) -> None:
+        """Back to normal: connected, not faulted, feedback flowing; the arm holds where it is."""
+        self._connected = True
+        self._fault_reason = None
+        self._frozen = False
+        self._q_command = self._q.copy()
+
+    @property
+    def q_command(self) -> Array:
+        """The command being tracked (6,) [rad]."""
+        return self._q_command.copy()
+
+    # ------------------------------------------------------------------ simulation
+
+    def _check(self, q: Array, *, what: str) -> None:
+        if q.shape != (6,):
+            raise JointCommandError(f"{self.robot_id}: {what} must have shape (6,), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise JointCommandError(f"{self.robot_id}: {what} is not finite: {q}")
+        bad = np.flatnonzero((q < self.q_lower - 1e-9) | (q > self.q_upper + 1e-9))
+        if bad.size:
+            j = int(bad[0])
+            raise JointCommandError(
+                f"{self.robot_id}: {what} J{j + 1} = {q[j]:.4f} rad outside "
+                f"[{self.q_lower[j]:.4f}, {self.q_upper[j]:.4f}]"
+            )
+
+    def step(self, dt_s: float) -> None:
+        """Advance the servo by ``dt_s`` [s]: each joint moves at most v_max·dt toward the command."""
+        error = self._q_command - self._q
+        lag = self.config.tracking_lag_s
+        if lag > 0.0:
+            error = error * (1.0 - math.exp(-dt_s / lag))
+        max_step = self.v_max * dt_s
+        self._q = np.clip(self._q + np.clip(error, -max_step, max_step), self.q_lower, self.q_upper)
+
+    def _publish(self, now_s: float) -> None:
+        self._feedback = JointFeedback(q=self._q.copy(), time_s=now_s)
+
+    async def _run(self) -> None:
+        period = self.feedback_period_s
+        next_s = time.monotonic() + period
+        while True:
+            await asyncio.sleep(max(0.0, next_s - time.monotonic()))
+            now = time.monotonic()
+            assert self._last_step_s is not None
+            if self._connected:
+                self.step(now - self._last_step_s)
+            self._last_step_s = now
+            if self._connected and not self._frozen:
+                self._publish(now)
+            next_s += period
+            if next_s < now:  # fell behind (a stalled loop): skip the missed reports, keep the phase
+                next_s += math.ceil((now - next_s) / period) * period
