@@ -1,0 +1,36 @@
+"""GET /api/health: liveness and the loops' timing (missed deadlines, jitter, command latency)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter
+
+from server.api.deps import ServiceDep
+
+router = APIRouter(prefix="/api", tags=["health"])
+
+
+def _p99_ms(samples: Any) -> float | None:
+    return float(np.percentile(np.asarray(samples), 99) * 1000.0) if len(samples) else None
+
+
+@router.get("/health")
+def health(service: ServiceDep) -> dict[str, Any]:
+    return {
+        "ok": True,
+        "core": service.core_error or "loaded",
+        "held": service.held,
+        "reason": service.hold_reason,
+        "faults": service.faults,
+        "clients": service.client_count,
+        "operator_connected": service.operator is not None,
+        "cycle": service.cycle,
+        "command_ticks": service.command_timer.ticks,
+        "command_missed": service.command_timer.missed,
+        "command_jitter_p99_ms": _p99_ms(service.command_timer.lateness_s),
+        "selection_missed": service.selection_timer.missed,
+        "selection_compute_p99_ms": _p99_ms(service.metrics.selection_compute_s),
+        "latency_p99_ms": _p99_ms(service.metrics.latency_s),
+    }

@@ -1,0 +1,78 @@
+"""``create_app``: the FastAPI application with the service in its lifespan."""
+
+from __future__ import annotations
+
+import logging
+import os
+import secrets
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from config.schema import CellConfig
+from server.api.routes import cell as cell_routes
+from server.api.routes import control, health, obstacles, robots, state
+from server.teleop import websocket
+from server.virtual_robot_service import VirtualRobotService
+
+logger = logging.getLogger(__name__)
+
+
+def resolve_token(cell: CellConfig, token: str | None = None) -> tuple[str, bool]:
+    """(token, generated): the given one, else ``VROBOT_TOKEN``, else the cell's, else a new random one."""
+    chosen = token or os.environ.get("VROBOT_TOKEN") or cell.server.token
+    if chosen:
+        return chosen, False
+    return secrets.token_urlsafe(18), True
+
+
+def create_app(
+    cell: CellConfig,
+    *,
+    token: str | None,
+    demo: str | None = None,
+    viewer: bool = False,
+    viewer_host: str = "127.0.0.1",
+) -> FastAPI:
+    """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the viser console."""
+    resolved, generated = resolve_token(cell, token)
+    if generated:
+        logger.warning("no operator token configured; generated one for this run")
+    service = VirtualRobotService(cell, token=resolved)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        await service.start()
+        demo_task = None
+        if demo is not None:
+            from server.demo.demo_player import DemoPlayer
+
+            demo_task = DemoPlayer.for_cell(service, demo).start()
+        if viewer:
+            import console
+
+            start_console = getattr(console, "start_console", None)
+            if start_console is None:
+                logger.warning("the viser console has not landed yet; running without it")
+            else:
+                start_console(service, viewer_host, cell.server.viewer_port)
+        try:
+            yield
+        finally:
+            if demo_task is not None:
+                demo_task.cancel()
+            await service.stop()
+
+    app = FastAPI(
+        title="Virtual Robot",
+        description="Two Staubli RX60 arms acting as one teleoperated arm (Hernansanz, Amat, Casals, ICAR 2009).",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    app.state.service = service
+    app.state.token_generated = generated
+    for module in (state, robots, cell_routes, control, obstacles, health):
+        app.include_router(module.router)
+    app.include_router(websocket.router)
+    return app

@@ -1,0 +1,1 @@
+"""Built-in operator trajectories (``vrobot serve --demo pipe|inspection``)."""

@@ -1,0 +1,1 @@
+"""The service's runtime: deadline timers, the algorithm core it drives, and the lifespan object."""

@@ -1,0 +1,74 @@
+"""The algorithm core the service drives, built from the cell in one call: :func:`load_core`.
+
+The service never reaches into the core beyond these objects: the arm models (IK for the reach check), the
+collision scene (moveable obstacles), the evaluator (one selection cycle, §III–IV) and the cell controller (the
+handover state machine and guarded joint commands, §G). Each is imported lazily so that the service can report a
+missing piece (and hold) instead of failing to start.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CellConfig
+
+logger = logging.getLogger(__name__)
+
+Array = npt.NDArray[np.float64]
+
+
+class CoreUnavailableError(RuntimeError):
+    """A piece of the algorithm core could not be loaded; ``missing`` names it."""
+
+    def __init__(self, missing: str, cause: BaseException) -> None:
+        super().__init__(f"algorithm core not loaded: {missing}: {cause}")
+        self.missing = missing
+
+
+@dataclass(frozen=True)
+class Core:
+    """The loaded core."""
+
+    arms: dict[str, Any]
+    """robot id → ``ArmModel``."""
+    scene: Any
+    """``CollisionScene``."""
+    evaluator: Any
+    """``Evaluator``: ``evaluate(EvaluationInput) -> SelectionResult``."""
+    controller: Any
+    """``CellController``: ``tick(...) -> ControllerOutput``, ``on_selection``, ``hold``, ``resume``."""
+    T_tool_object: Array
+    """(6, 4, 4) the object in the tool frame for each grasp (cube face +x, −x, +y, −y, +z, −z)."""
+
+
+def _import(module: str, name: str) -> Any:
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as e:
+        raise CoreUnavailableError(f"{module}.{name}", e) from e
+
+
+def load_core(cell: CellConfig) -> Core:
+    """Build every core object for ``cell``; raise :class:`CoreUnavailableError` when one has not landed."""
+    from robots.geometry.se3 import pose_inverse
+
+    arm_model = _import("robots.kinematics.arm_model", "ArmModel")
+    cube_grasps = _import("robots.kinematics.cube_grasps", "cube_grasps")
+    collision_scene = _import("robots.collision.collision_scene", "CollisionScene")
+    evaluator_cls = _import("robots.selection.evaluator", "Evaluator")
+    controller_cls = _import("robots.planning.cell_controller", "CellController")
+    arms = {r.id: arm_model(r, cell.gripper) for r in cell.robots}
+    scene = collision_scene(cell)
+    return Core(
+        arms=arms,
+        scene=scene,
+        evaluator=evaluator_cls(cell, arms, scene),
+        controller=controller_cls(cell, arms, scene),
+        T_tool_object=pose_inverse(np.asarray(cube_grasps(cell.object.size), dtype=np.float64)),
+    )

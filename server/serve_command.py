@@ -1,0 +1,51 @@
+"""``vrobot serve``: run the service (uvicorn) on a cell, optionally playing a demo trajectory."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from config.loader import DEFAULT_CELL, CellConfigError, load_cell
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--cell", default=DEFAULT_CELL, help="built-in cell name (inspection, pipe) or YAML path"
+    )
+    parser.add_argument(
+        "--demo", choices=("pipe", "inspection"), default=None, help="play a built-in trajectory"
+    )
+    parser.add_argument("--host", default=None, help="listen address (default: the cell's, 127.0.0.1)")
+    parser.add_argument(
+        "--port", type=int, default=None, help="HTTP/WebSocket port (default: the cell's, 8000)"
+    )
+    parser.add_argument("--no-viewer", action="store_true", help="do not start the viser console")
+    parser.add_argument(
+        "--token", default=None, help="operator token (default: VROBOT_TOKEN, the cell's, or new)"
+    )
+    parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from server.app import create_app, resolve_token
+
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        cell = load_cell(args.cell)
+    except CellConfigError as e:
+        print(e, file=sys.stderr)
+        return 2
+    token, generated = resolve_token(cell, args.token)
+    host = args.host or cell.server.host
+    port = args.port or cell.server.port
+    app = create_app(cell, token=token, demo=args.demo, viewer=not args.no_viewer, viewer_host=host)
+    if generated:
+        print(f"operator token (generated for this run): {token}")
+    print(f"Virtual Robot on http://{host}:{port} (API docs /docs, teleop ws://{host}:{port}/ws/teleop)")
+    uvicorn.run(app, host=host, port=port, log_level=args.log_level)
+    return 0

@@ -1,0 +1,486 @@
+"""The Virtual Robot service: the lifespan object that owns the cell, the core, the backends and the cycles.
+
+Two deadline-driven loops (:class:`~server.runtime.deadline_timer.DeadlineTimer`, absolute next-tick times):
+
+- the command loop every T_c (``method.timing.comm_period_s``, 18 ms): read every backend's feedback and status,
+  hold on a fault or a stale feedback stream (within this cycle), integrate the operator's twist, tick the cell
+  controller with the operator target, stream each arm's guarded joint command and gripper command;
+- the selection loop every T_s (``selection_period_s``, 144 ms): sample the operator trajectory, run
+  ``evaluator.evaluate`` in a worker thread (``asyncio.to_thread``) so numpy work does not stall the event loop's
+  I/O, pass the result to the controller, and publish a ``state`` message to every client.
+
+Holds latch: an operator ``hold``, a REST hold, the operator's disconnection and a backend fault all stop the
+target and the arms, and only ``resume`` releases them (refused while the holding arm is faulted).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CellConfig, Pose
+from robots.geometry.se3 import pose_matrix, pose_to_position_quat
+from robots.selection.selection_result import (
+    EvaluationInput,
+    OperatorTrajectory,
+    RobotInput,
+    SelectionResult,
+)
+from server.backends import make_backend
+from server.backends.arm_backend import ArmBackend, GripperState
+from server.backends.joint_limits import JointLimits
+from server.runtime.core import Core, CoreUnavailableError, load_core
+from server.runtime.deadline_timer import DeadlineTimer
+from server.teleop.messages import (
+    ErrorCode,
+    HoldCommand,
+    OperatorCommand,
+    PoseCommand,
+    ProtocolError,
+    ResumeCommand,
+    TwistCommand,
+)
+from server.teleop.operator_target import OperatorTarget
+
+logger = logging.getLogger(__name__)
+
+Array = npt.NDArray[np.float64]
+
+HISTORY_S = 60.0
+"""Index history kept per robot [s]."""
+CLIENT_QUEUE = 8
+"""State messages buffered per client; a slow client loses the oldest, never stalls the loops."""
+
+
+@dataclass
+class ServiceMetrics:
+    """What the benchmark and /api/health read."""
+
+    latency_s: deque[float] = field(default_factory=lambda: deque(maxlen=4096))
+    """Operator command accepted → first joint command sent with it [s]."""
+    selection_compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=1024))
+    """evaluator.evaluate durations [s]."""
+    commands_sent: int = 0
+
+
+def _pose_dict(T: Array) -> dict[str, list[float]]:
+    p, q = pose_to_position_quat(T)
+    return {"position": [float(x) for x in p], "orientation": [float(x) for x in q]}
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+class VirtualRobotService:
+    """See the module docstring. Built by :func:`server.app.create_app`; ``start``/``stop`` from the lifespan."""
+
+    def __init__(self, cell: CellConfig, *, token: str, core: Core | None = None, load: bool = True) -> None:
+        self.cell = cell
+        self.token = token
+        timing = cell.method.timing
+        self.comm_period_s = timing.comm_period_s
+        self.selection_period_s = timing.selection_period_s
+        self.core_error: str | None = None
+        if core is None and load:
+            try:
+                core = load_core(cell)
+            except CoreUnavailableError as e:
+                logger.warning("%s: the service runs held", e)
+                self.core_error = str(e)
+        elif core is None:
+            self.core_error = "algorithm core not loaded"
+        self.core = core
+        self.limits: dict[str, Any] = {
+            r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
+        }
+        holder = cell.object.initial_holder or cell.robots[0].id
+        self.backends: dict[str, ArmBackend] = {
+            r.id: make_backend(
+                r, self.limits[r.id], cell.gripper, self.comm_period_s, gripper_closed=(r.id == holder)
+            )
+            for r in cell.robots
+        }
+        o = cell.object.initial_pose
+        self.T_world_object: Array = pose_matrix(o.position, o.orientation)
+        self.target = OperatorTarget(
+            cell.server, timing, T_world_target=self.T_world_object, reachable=self.reachable
+        )
+        self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
+        self._pending_obstacles: dict[str, Array] = {}
+        self.faults: dict[str, str] = {}
+        self._hold_reason: str | None = None
+        self.last_output: Any = None
+        self.last_result: SelectionResult | None = None
+        self.last_state: dict[str, Any] | None = None
+        self.cycle = 0
+        self.history: dict[str, deque[dict[str, float | None]]] = {
+            r.id: deque(maxlen=int(HISTORY_S / self.selection_period_s) + 1) for r in cell.robots
+        }
+        window = cell.method.prediction.window_max
+        self._trajectory: deque[tuple[float, Array, Array]] = deque(maxlen=window)
+        self.command_timer = DeadlineTimer(self.comm_period_s)
+        self.selection_timer = DeadlineTimer(self.selection_period_s)
+        self.metrics = ServiceMetrics()
+        self._sent_version = self.target.version
+        self._subscribers: set[asyncio.Queue[str]] = set()
+        self.operator: object | None = None
+        self._tasks: list[asyncio.Task[None]] = []
+        self.started_at_s = time.monotonic()
+        if self.core_error is not None:
+            self._latch_hold(self.core_error)
+
+    # ------------------------------------------------------------------ lifecycle
+
+    async def start(self) -> None:
+        for backend in self.backends.values():
+            await backend.start()
+        self._tasks = [
+            asyncio.create_task(self._command_loop(), name="command-loop"),
+            asyncio.create_task(self._selection_loop(), name="selection-loop"),
+        ]
+
+    async def stop(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        for task in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        self._tasks = []
+        for backend in self.backends.values():
+            await backend.stop()
+
+    # ------------------------------------------------------------------ operator
+
+    def claim_operator(self, client: object) -> bool:
+        """Make ``client`` the operator if nobody is; one operator at a time."""
+        if self.operator is not None:
+            return False
+        self.operator = client
+        return True
+
+    def release_operator(self, client: object, *, reason: str = "operator disconnected") -> None:
+        """The operator left: hold (within this comm cycle) until a new operator resumes."""
+        if self.operator is client:
+            self.operator = None
+            self.hold(reason)
+
+    def handle_command(self, msg: OperatorCommand) -> None:
+        """Apply one validated operator command; raise :class:`ProtocolError` and change nothing if refused."""
+        now = time.monotonic()
+        if isinstance(msg, PoseCommand):
+            self._refuse_if_held()
+            self.target.set_pose(msg.position, msg.orientation, now_s=now)
+        elif isinstance(msg, TwistCommand):
+            self._refuse_if_held()
+            self.target.set_twist(msg.linear, msg.angular, now_s=now)
+        elif isinstance(msg, HoldCommand):
+            self.hold("operator hold")
+        elif isinstance(msg, ResumeCommand):
+            self.resume()
+
+    def hold(self, reason: str) -> None:
+        """Hold the Virtual Robot: the target freezes and the controller stops the arms."""
+        self._latch_hold(reason)
+
+    def resume(self) -> None:
+        """Release a hold; raise :class:`ProtocolError` (cannot_resume) while it is unsafe."""
+        if self.core is None:
+            raise ProtocolError(ErrorCode.CANNOT_RESUME, self.core_error or "algorithm core not loaded")
+        holders = self._holders()
+        faulted_holders = [r for r in holders if r in self.faults]
+        if faulted_holders or (not holders and self.faults):
+            raise ProtocolError(
+                ErrorCode.CANNOT_RESUME,
+                "faulted: " + ", ".join(f"{r}: {self.faults[r]}" for r in (faulted_holders or self.faults)),
+            )
+        self._hold_reason = None
+        self.target.resume(self.T_world_object, now_s=time.monotonic())
+        self.core.controller.resume()
+        logger.info("resumed")
+
+    @property
+    def held(self) -> bool:
+        return self._hold_reason is not None
+
+    @property
+    def hold_reason(self) -> str | None:
+        return self._hold_reason
+
+    def _latch_hold(self, reason: str) -> None:
+        if self._hold_reason is None:
+            logger.warning("hold: %s", reason)
+            self._hold_reason = reason
+        self.target.hold(reason)
+        if self.core is not None:
+            self.core.controller.hold(reason)
+
+    def _refuse_if_held(self) -> None:
+        if self._hold_reason is not None:
+            raise ProtocolError(ErrorCode.HELD, f"held ({self._hold_reason}); send resume first")
+
+    # ------------------------------------------------------------------ reach check (IK of every arm)
+
+    def reachable(self, T_world_object: Array) -> bool:
+        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK, nearest its joints)."""
+        if self.core is None:
+            return False
+        holders = self._holders()
+        busy = {g for r, g in holders.items() if g is not None}
+        for rid, arm in self.core.arms.items():
+            if rid in self.faults:
+                continue
+            fb = self.backends[rid].feedback()
+            q_ref = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
+            own = holders.get(rid)
+            grasps = [own] if own is not None else [g for g in range(6) if g not in busy]
+            for g in grasps:
+                sol = arm.ik(T_world_object[None], self.core.T_tool_object[g], q_ref)
+                if bool(np.asarray(sol.reachable)[0]):
+                    return True
+        return False
+
+    def _holders(self) -> dict[str, int | None]:
+        """robot id → grasp, for the arms holding the object (the controller's word)."""
+        out = self.last_output
+        if out is None:
+            holder = self.cell.object.initial_holder or self.cell.robots[0].id
+            return {holder: self.cell.object.initial_grasp}
+        holders = getattr(out, "holders", {}) or {}
+        if isinstance(holders, dict):
+            return dict(holders)
+        return {r: None for r in holders}
+
+    # ------------------------------------------------------------------ obstacles
+
+    def move_obstacle(self, name: str, pose: Pose) -> None:
+        """Move a named obstacle; applied to the collision scene between two selection cycles."""
+        if name not in self.obstacle_poses:
+            raise KeyError(name)
+        self.obstacle_poses[name] = pose
+        self._pending_obstacles[name] = pose_matrix(pose.position, pose.orientation)
+
+    # ------------------------------------------------------------------ publishing
+
+    def subscribe(self) -> asyncio.Queue[str]:
+        q: asyncio.Queue[str] = asyncio.Queue(maxsize=CLIENT_QUEUE)
+        self._subscribers.add(q)
+        return q
+
+    def unsubscribe(self, q: asyncio.Queue[str]) -> None:
+        self._subscribers.discard(q)
+
+    @property
+    def client_count(self) -> int:
+        return len(self._subscribers)
+
+    def _publish(self, message: dict[str, Any]) -> None:
+        text = json.dumps(message)
+        for q in self._subscribers:
+            if q.full():
+                with contextlib.suppress(asyncio.QueueEmpty):
+                    q.get_nowait()
+            q.put_nowait(text)
+
+    # ------------------------------------------------------------------ command loop (T_c)
+
+    def _check_backends(self, now: float) -> None:
+        stale_s = max(3.0 * self.comm_period_s, 0.05)
+        for rid, backend in self.backends.items():
+            st = backend.status()
+            fb = backend.feedback()
+            reason: str | None = None
+            if not st.connected:
+                reason = f"disconnected: {st.reason or 'link lost'}"
+            elif st.faulted:
+                reason = f"faulted: {st.reason or 'controller error'}"
+            elif fb is None or now - fb.time_s > stale_s:
+                reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
+            if reason is not None and rid not in self.faults:
+                self.faults[rid] = reason
+                self._latch_hold(f"{rid} {reason}")
+            elif reason is None and rid in self.faults:
+                logger.info("%s: fault cleared (%s)", rid, self.faults.pop(rid))
+
+    async def _command_loop(self) -> None:
+        while True:
+            await self.command_timer.wait()
+            try:
+                await self._command_tick()
+            except Exception:  # a bug must not silently stop the arms' stream: hold and log
+                logger.exception("command tick failed")
+                self._latch_hold("internal error in the command loop")
+
+    async def _command_tick(self) -> None:
+        now = time.monotonic()
+        self._check_backends(now)
+        self.target.step(now)
+        if self.core is None:
+            return
+        measured = {}
+        for rid, b in self.backends.items():
+            fb = b.feedback()
+            measured[rid] = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
+        grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
+        out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
+        self.last_output = out
+        self.T_world_object = np.asarray(out.T_world_object, dtype=np.float64)
+        for rid, q in out.commands.items():
+            if rid in self.faults:
+                continue
+            await self.backends[rid].send_joint_command(q)
+            self.metrics.commands_sent += 1
+        for rid, closed in out.gripper.items():
+            if rid not in self.faults:
+                await self.backends[rid].gripper.set_closed(bool(closed))
+        if self.target.version != self._sent_version:
+            self._sent_version = self.target.version
+            if self.target.changed_at_s is not None and out.commands:
+                self.metrics.latency_s.append(time.monotonic() - self.target.changed_at_s)
+
+    # ------------------------------------------------------------------ selection loop (T_s)
+
+    async def _selection_loop(self) -> None:
+        while True:
+            due = await self.selection_timer.wait()
+            try:
+                await self._selection_tick(due)
+            except Exception:
+                logger.exception("selection tick failed")
+                self._latch_hold("internal error in the selection loop")
+
+    async def _selection_tick(self, now: float) -> None:
+        self.cycle += 1
+        self._trajectory.append((now, self.target.position, self.target.orientation_wxyz))
+        if self.core is not None:
+            for name, T in self._pending_obstacles.items():
+                self.core.scene.set_obstacle_pose(name, T)
+            self._pending_obstacles.clear()
+            inp = self._evaluation_input(now)
+            t0 = time.monotonic()
+            result: SelectionResult = await asyncio.to_thread(self.core.evaluator.evaluate, inp)
+            self.metrics.selection_compute_s.append(time.monotonic() - t0)
+            self.core.controller.on_selection(result)
+            self.last_result = result
+            for rid, ev in result.robots.items():
+                if rid in self.history:
+                    self.history[rid].append(
+                        {"time": now, "RJ": ev.RJ, "Phi": ev.Phi, "CR": ev.CR, "Reval": ev.Reval, "Q": ev.Q}
+                    )
+        self.last_state = self.state_message(now)
+        self._publish(self.last_state)
+
+    def _evaluation_input(self, now: float) -> EvaluationInput:
+        holders = self._holders()
+        robots = []
+        for rid, b in self.backends.items():
+            fb = b.feedback()
+            robots.append(
+                RobotInput(
+                    robot_id=rid,
+                    q=fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q, dtype=np.float64),
+                    holding=rid in holders,
+                    grasp=holders.get(rid),
+                    faulted=rid in self.faults,
+                    fault_reason=self.faults.get(rid),
+                )
+            )
+        times, positions, quats = zip(*self._trajectory, strict=True)
+        active = getattr(self.last_output, "active_id", None) if self.last_output is not None else None
+        return EvaluationInput(
+            time_s=now,
+            robots=tuple(robots),
+            trajectory=OperatorTrajectory(
+                times_s=np.asarray(times),
+                positions=np.asarray(positions),
+                orientations_wxyz=np.asarray(quats),
+            ),
+            active_id=active if active is not None else next(iter(holders), None),
+            T_world_object=self.T_world_object,
+            busy_grasps=frozenset(g for g in holders.values() if g is not None),
+        )
+
+    # ------------------------------------------------------------------ state
+
+    def state_message(self, now: float | None = None) -> dict[str, Any]:
+        """The ``state`` message of docs/teleop-protocol.md."""
+        now = time.monotonic() if now is None else now
+        out = self.last_output
+        result = self.last_result
+        holders = self._holders()
+        held = self.held or bool(getattr(out, "held", False))
+        reason = self._hold_reason or (getattr(out, "hold_reason", None) if out is not None else None)
+        transfer = getattr(out, "transfer", None)
+        robots = []
+        for rid, b in self.backends.items():
+            fb = b.feedback()
+            ev = result.robots.get(rid) if result is not None else None
+            robots.append(
+                {
+                    "id": rid,
+                    "q": [float(x) for x in (fb.q if fb is not None else self.cell.robot(rid).home_q)],
+                    "grasp": holders.get(rid, ev.grasp if ev is not None else None),
+                    "holding": rid in holders,
+                    "gripper": str(b.gripper.state),
+                    "available": rid not in self.faults and (ev.available if ev is not None else False),
+                    "fault": self.faults.get(rid),
+                    "RJ": _finite_or_none(ev.RJ) if ev else None,
+                    "Phi": _finite_or_none(ev.Phi) if ev else None,
+                    "CR": _finite_or_none(ev.CR) if ev else None,
+                    "Reval": _finite_or_none(ev.Reval) if ev else None,
+                    "Q": _finite_or_none(ev.Q) if ev else None,
+                    "reason": ev.reason if ev else None,
+                }
+            )
+        return {
+            "type": "state",
+            "cycle": self.cycle,
+            "time": now - self.started_at_s,
+            "active": getattr(out, "active_id", None) if out is not None else next(iter(holders), None),
+            "transfer": {
+                "phase": str(getattr(transfer, "phase", "none")),
+                "from": getattr(transfer, "from_id", None),
+                "to": getattr(transfer, "to_id", None),
+            },
+            "held": held,
+            "reason": reason,
+            "object": _pose_dict(self.T_world_object),
+            "target": _pose_dict(self.target.T_world_target),
+            "robots": robots,
+        }
+
+    def robot_info(self, rid: str) -> dict[str, Any]:
+        """Joints, limits and backend status of one robot (REST)."""
+        b = self.backends[rid]
+        lim = self.limits[rid]
+        st = b.status()
+        fb = b.feedback()
+        return {
+            "id": rid,
+            "q": None if fb is None else [float(x) for x in fb.q],
+            "q_lower": [float(x) for x in lim.q_lower],
+            "q_upper": [float(x) for x in lim.q_upper],
+            "v_max": [float(x) for x in lim.v_max],
+            "gripper": str(b.gripper.state),
+            "backend": {
+                "kind": self.cell.robot(rid).backend.kind,
+                "connected": st.connected,
+                "faulted": st.faulted,
+                "reason": st.reason,
+                "feedback_age_s": None if fb is None else time.monotonic() - fb.time_s,
+                "in_motion": st.in_motion,
+            },
+            "fault": self.faults.get(rid),
+        }
+
+
+__all__ = ["GripperState", "ServiceMetrics", "VirtualRobotService"]
