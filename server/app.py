@@ -35,7 +35,7 @@ def create_app(
     viewer: bool = False,
     viewer_host: str = "127.0.0.1",
 ) -> FastAPI:
-    """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the viser console."""
+    """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the console."""
     resolved, generated = resolve_token(cell, token)
     if generated:
         logger.warning("no operator token configured; generated one for this run")
@@ -66,7 +66,7 @@ def create_app(
 
     app = FastAPI(
         title="Virtual Robot",
-        description="Two Staubli RX60 arms acting as one teleoperated arm (Hernansanz, Amat, Casals, ICAR 2009).",
+        description="Two Staubli RX60 arms acting as one teleoperated arm (Hernansanz et al., ICAR 2009).",
         version="0.1.0",
         lifespan=lifespan,
     )

@@ -2,15 +2,16 @@
 
 Two deadline-driven loops (:class:`~server.runtime.deadline_timer.DeadlineTimer`, absolute next-tick times):
 
-- the command loop every T_c (``method.timing.comm_period_s``, 18 ms): read every backend's feedback and status,
-  hold on a fault or a stale feedback stream (within this cycle), integrate the operator's twist, tick the cell
-  controller with the operator target, stream each arm's guarded joint command and gripper command;
+- the command loop every T_c (``method.timing.comm_period_s``, 18 ms): read every backend's feedback and
+  status, hold on a fault or a stale feedback stream (within this cycle), integrate the operator's twist,
+  tick the cell controller with the operator target, stream each arm's guarded joint command and gripper
+  command;
 - the selection loop every T_s (``selection_period_s``, 144 ms): sample the operator trajectory, run
-  ``evaluator.evaluate`` in a worker thread (``asyncio.to_thread``) so numpy work does not stall the event loop's
-  I/O, pass the result to the controller, and publish a ``state`` message to every client.
+  ``evaluator.evaluate`` in a worker thread (``asyncio.to_thread``) so numpy work does not stall the event
+  loop's I/O, pass the result to the controller, and publish a ``state`` message to every client.
 
-Holds latch: an operator ``hold``, a REST hold, the operator's disconnection and a backend fault all stop the
-target and the arms, and only ``resume`` releases them (refused while the holding arm is faulted).
+Holds latch: an operator ``hold``, a REST hold, the operator's disconnection and a backend fault all stop
+the target and the arms, and only ``resume`` releases them (refused while the holding arm is faulted).
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def _finite_or_none(x: float | None) -> float | None:
 
 
 class VirtualRobotService:
-    """See the module docstring. Built by :func:`server.app.create_app`; ``start``/``stop`` from the lifespan."""
+    """See the module docstring. Built by :func:`server.app.create_app`, started by its lifespan."""
 
     def __init__(self, cell: CellConfig, *, token: str, core: Core | None = None, load: bool = True) -> None:
         self.cell = cell
@@ -175,7 +176,7 @@ class VirtualRobotService:
             self.hold(reason)
 
     def handle_command(self, msg: OperatorCommand) -> None:
-        """Apply one validated operator command; raise :class:`ProtocolError` and change nothing if refused."""
+        """Apply one validated operator command; raise :class:`ProtocolError` (nothing changes) if refused."""
         now = time.monotonic()
         if isinstance(msg, PoseCommand):
             self._refuse_if_held()
@@ -231,7 +232,7 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ reach check (IK of every arm)
 
     def reachable(self, T_world_object: Array) -> bool:
-        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK, nearest its joints)."""
+        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK of each)."""
         if self.core is None:
             return False
         holders = self._holders()

@@ -1,13 +1,14 @@
 """Built-in operator trajectories played as twist commands through the operator's own path.
 
-The player takes the operator slot (a human operator then gets ``operator_taken``) and sends one twist every T_c
-with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket operator would, so every check (speed caps,
-reach, hold) applies. Trajectories:
+The player takes the operator slot (a human operator then gets ``operator_taken``) and sends one twist every
+T_c with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket operator would, so every check
+(speed caps, reach, hold) applies. Trajectories:
 
-- ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns), turning with the orbit so
-  the same face keeps looking at the pipe: ω = ω·a, v = ω × (p − c) (a the pipe axis, c its centre);
-- ``inspection``: the cube turns in place about the world z axis, +π/2 then back to −π/2 and so on, in front of
-  the camera.
+- ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns), turning with the
+  orbit so the same face keeps looking at the pipe: ω = ω·a, v = ω × (p − c) (a the pipe axis, c its
+  centre);
+- ``inspection``: the cube turns in place about the world z axis, +π/2 then back to −π/2 and so on, in front
+  of the camera.
 
 Speeds are half the server's caps (the lead tunes them to the cells).
 """

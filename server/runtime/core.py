@@ -1,9 +1,9 @@
 """The algorithm core the service drives, built from the cell in one call: :func:`load_core`.
 
 The service never reaches into the core beyond these objects: the arm models (IK for the reach check), the
-collision scene (moveable obstacles), the evaluator (one selection cycle, §III–IV) and the cell controller (the
-handover state machine and guarded joint commands, §G). Each is imported lazily so that the service can report a
-missing piece (and hold) instead of failing to start.
+collision scene (moveable obstacles), the evaluator (one selection cycle, §III–IV) and the cell controller
+(the handover state machine and guarded joint commands, §G). Each is imported lazily so that the service can
+report a missing piece (and hold) instead of failing to start.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A periodic timer on absolute deadlines: tick k is due at start + k·period, so lateness never accumulates.
 
-Each wait returns how late the wake-up was (jitter [s]); ticks whose deadline passed entirely while the previous
-tick ran are counted as missed and skipped (the phase is kept).
+Each wait returns how late the wake-up was (jitter [s]); ticks whose deadline passed entirely while the
+previous tick ran are counted as missed and skipped (the phase is kept).
 """
 
 from __future__ import annotations

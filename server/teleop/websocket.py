@@ -1,10 +1,10 @@
 """The ``/ws/teleop`` endpoint (docs/teleop-protocol.md).
 
 The first message must be ``hello``. ``role: operator`` needs the token (compared with
-``secrets.compare_digest``): a missing or wrong token gets an ``unauthorized`` error and the connection is closed
-(code 1008). While another operator is connected a second one gets ``operator_taken`` and continues as an
-observer. Observers only receive; a command from one gets ``read_only``. Every bad message gets an ``error`` and
-changes nothing. When the operator's connection ends the Virtual Robot holds at once.
+``secrets.compare_digest``): a missing or wrong token gets an ``unauthorized`` error and the connection is
+closed (code 1008). While another operator is connected a second one gets ``operator_taken`` and continues
+as an observer. Observers only receive; a command from one gets ``read_only``. Every bad message gets an
+``error`` and changes nothing. When the operator's connection ends the Virtual Robot holds at once.
 """
 
 from __future__ import annotations

@@ -56,7 +56,8 @@ def test_welcome_and_state_every_cycle_with_joints_in_limits(service: tuple[str,
         gaps = np.diff([s["time"] for s in states[1:]])
         assert np.all(np.abs(gaps - 0.144) < 0.06)
         for s in states:
-            assert set(s) >= {"cycle", "time", "active", "transfer", "held", "reason", "object", "target", "robots"}
+            assert set(s) >= {"cycle", "time", "active", "transfer", "held", "reason", "object", "target"}
+            assert "robots" in s
             assert s["transfer"]["phase"] in {"none", "approach", "grasp", "release", "retreat"}
             for r in s["robots"]:
                 lim = app.state.service.limits[r["id"]]
@@ -117,7 +118,8 @@ def test_every_bad_input_gets_an_error_and_changes_nothing(service: tuple[str, A
             assert err["code"] in {code, "held"}, (text, err)
             assert err["message"]
         # a pose within one step but that no arm reaches (or the service is held): refused too
-        await op.send(json.dumps({"type": "pose", "position": [0.0, 0.0, 0.47], "orientation": [1, 0, 0, 0]}))
+        near = {"type": "pose", "position": [0.0, 0.0, 0.47], "orientation": [1, 0, 0, 0]}
+        await op.send(json.dumps(near))
         err = await _next(op, "error")
         assert err["code"] in {"unreachable", "held"}
         after = await _next(op, "state")
@@ -150,7 +152,8 @@ def test_rest_endpoints(service: tuple[str, Any]) -> None:
         assert c.post("/api/hold").status_code == 401
         auth = {"Authorization": f"Bearer {TOKEN}"}
         assert c.put("/api/obstacles/nothing", json=pose, headers=auth).status_code == 404
-        assert c.put("/api/obstacles/camera_stand", json={"position": [0, 0]}, headers=auth).status_code == 422
+        short = {"position": [0, 0]}
+        assert c.put("/api/obstacles/camera_stand", json=short, headers=auth).status_code == 422
         assert c.put("/api/obstacles/camera_stand", json=pose, headers=auth).status_code == 200
         moved = c.get("/api/cell").json()["obstacles"]
         assert next(o for o in moved if o["name"] == "camera_stand")["pose"]["position"] == [0.85, 0.05, 0.2]
