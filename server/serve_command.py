@@ -49,3 +49,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"Virtual Robot on http://{host}:{port} (API docs /docs, teleop ws://{host}:{port}/ws/teleop)")
     uvicorn.run(app, host=host, port=port, log_level=args.log_level)
     return 0
+
+
+if __name__ == "__main__":  # `python -m server.serve_command …` (same as `vrobot serve …`)
+    _parser = argparse.ArgumentParser(prog="vrobot serve")
+    add_arguments(_parser)
+    sys.exit(run(_parser.parse_args()))

@@ -1,0 +1,104 @@
+"""Service timing: operator message → joint command latency, 18 ms command-stream jitter, missed deadlines.
+
+Runs the real app (uvicorn, loopback, ephemeral port) on a cell with 20 observer clients and one operator
+streaming twists at 50 Hz, for ``--seconds``. Goals (issue #4): latency p99 ≤ 20 ms, jitter p99 ≤ 2 ms,
+0 missed selection deadlines.
+
+    python -m benchmarks.bench_service [--cell inspection] [--seconds 10] [--observers 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import httpx
+import numpy as np
+import websockets
+
+TOKEN = "bench-token"
+
+
+async def _clients(url: str, seconds: float, observers: int) -> int:
+    async def observer() -> int:
+        n = 0
+        async with websockets.connect(url) as ws:
+            await ws.send(json.dumps({"type": "hello", "role": "observer"}))
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                try:
+                    await asyncio.wait_for(ws.recv(), 0.5)
+                    n += 1
+                except TimeoutError:
+                    pass
+        return n
+
+    async def operator() -> int:
+        async with websockets.connect(url) as ws:
+            await ws.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
+            await ws.recv()
+            await ws.send(json.dumps({"type": "resume"}))
+            end = time.monotonic() + seconds
+            k = 0
+            while time.monotonic() < end:
+                w = 0.3 * np.sin(0.5 * k * 0.02)
+                await ws.send(json.dumps({"type": "twist", "linear": [0, 0, 0], "angular": [0, 0, w]}))
+                k += 1
+                await asyncio.sleep(0.02)
+        return k
+
+    counts = await asyncio.gather(*(observer() for _ in range(observers)), operator())
+    return int(sum(counts[:-1]))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--cell", default="inspection")
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--observers", type=int, default=20)
+    args = parser.parse_args()
+    # the service runs in its own process, as deployed, so the clients' Python does not share its GIL
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cmd = [sys.executable, "-m", "server.serve_command", "--cell", args.cell, "--port", str(port)]
+    proc = subprocess.Popen([*cmd, "--no-viewer", "--token", TOKEN, "--log-level", "error"])
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30.0
+        while True:
+            try:
+                httpx.get(f"{base}/api/health", timeout=1.0)
+                break
+            except httpx.HTTPError:
+                if time.monotonic() > deadline or proc.poll() is not None:
+                    raise RuntimeError("service did not start") from None
+                time.sleep(0.1)
+        before = httpx.get(f"{base}/api/health").json()
+        states = asyncio.run(_clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers))
+        h = httpx.get(f"{base}/api/health").json()
+    finally:
+        proc.terminate()
+        proc.wait(10.0)
+
+    def ms(x: float | None) -> str:
+        return "     n/a" if x is None else f"{x:8.2f}"
+
+    print(f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers; core: {h['core']}")
+    print(f"{'metric':46s} {'p99':>8s}  goal")
+    print(f"{'operator msg -> joint command latency [ms]':46s} {ms(h['latency_p99_ms'])}  <= 20")
+    print(f"{'18 ms command tick lateness (jitter) [ms]':46s} {ms(h['command_jitter_p99_ms'])}  <= 2")
+    print(f"{'selection evaluate() compute [ms]':46s} {ms(h['selection_compute_p99_ms'])}  < 144")
+    print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
+    print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
+    print(f"state messages received by observers: {states}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
