@@ -10,20 +10,12 @@ from config.loader import DEFAULT_CELL, CellConfigError, load_cell
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--cell", default=DEFAULT_CELL, help="built-in cell name (inspection, pipe) or YAML path"
-    )
-    parser.add_argument(
-        "--demo", choices=("pipe", "inspection"), default=None, help="play a built-in trajectory"
-    )
+    parser.add_argument("--cell", default=DEFAULT_CELL, help="built-in cell name (inspection, pipe) or YAML path")
+    parser.add_argument("--demo", choices=("pipe", "inspection"), default=None, help="play a built-in trajectory")
     parser.add_argument("--host", default=None, help="listen address (default: the cell's, 127.0.0.1)")
-    parser.add_argument(
-        "--port", type=int, default=None, help="HTTP/WebSocket port (default: the cell's, 8000)"
-    )
+    parser.add_argument("--port", type=int, default=None, help="HTTP/WebSocket port (default: the cell's, 8000)")
     parser.add_argument("--no-viewer", action="store_true", help="do not start the viser console")
-    parser.add_argument(
-        "--token", default=None, help="operator token (default: VROBOT_TOKEN, the cell's, or new)"
-    )
+    parser.add_argument("--token", default=None, help="operator token (default: VROBOT_TOKEN, the cell's, or new)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
 
 
@@ -32,9 +24,7 @@ def run(args: argparse.Namespace) -> int:
 
     from server.app import create_app, resolve_token
 
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
-    )
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         cell = load_cell(args.cell)
     except CellConfigError as e:
