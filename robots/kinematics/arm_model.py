@@ -1,0 +1,393 @@
+"""One arm of the cell: the RX60 URDF at its base pose in the world, with the gripper, in pinocchio + coal.
+
+The arm's task frame is the held object's (``shared/paper/EQUATIONS.md``, "The task point and grasps")::
+
+    T_world_object = T_world_flange · T_flange_tool · T_tool_object(g)
+
+so forward kinematics, the object Jacobian (Eqs. (3)–(8) use it) and the IK are all for the object frame.
+
+Loading (:class:`ArmModel`):
+
+- ``pinocchio.buildModelFromUrdf`` and ``buildGeomFromUrdf(..., pinocchio.COLLISION)``.
+- The base pose ``robot.base`` is composed into the first joint's placement (and into every frame and
+  geometry fixed to the universe, i.e. the base link), so pinocchio's ``data.oMi`` / ``data.oMf`` are WORLD
+  poses.
+- **Capsules.** Standard URDF has no capsule element and urdfdom rejects ``<capsule>``, so the URDF writes
+  each collision capsule as a ``<cylinder>`` whose ``radius`` is the capsule's and whose ``length`` is that of
+  the capsule's cylindrical part (hemispherical caps added at both ends, see the URDF's header). Each parsed
+  ``coal.Cylinder`` is replaced by ``coal.Capsule(radius, length)``. coal 3's constructor takes the FULL
+  length of the cylindrical part (``Capsule(r, lz).halfLength == lz / 2``), checked against the analytic
+  distance in ``tests/robots/kinematics/test_arm_model.py``. A ``<sphere>`` becomes a capsule of length 0.
+- The gripper (:mod:`robots.kinematics.parallel_gripper`): a ``tool`` frame at ``gripper.length`` along
+  flange z and three capsules (body, two fingers at the open jaw width) on the flange's joint.
+
+Batched kinematics run in numpy (:class:`robots.kinematics.serial_chain.SerialChain`) over (n, 6) joints.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from config.schema import GripperConfig, RobotConfig
+from robots.errors import InvalidInputError, ModelError
+from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.kinematics.parallel_gripper import T_flange_tool as gripper_T_flange_tool
+from robots.kinematics.parallel_gripper import check_jaw_width, gripper_capsules
+from robots.kinematics.serial_chain import SerialChain
+
+Array = npt.NDArray[np.float64]
+
+logger = logging.getLogger(__name__)
+
+_RIGID_TOL = 1e-9
+"""Tolerance on ``RᵀR = I``, ``det R = 1`` and the last row of a homogeneous pose."""
+
+
+@dataclass(frozen=True)
+class CapsuleSpec:
+    """One collision capsule of the arm (a link's, or the gripper's)."""
+
+    name: str
+    """Unique capsule name: the URDF link's name (``link_2``) or ``gripper_body`` / ``gripper_finger_*``."""
+    link: str
+    """URDF link the capsule is fixed to (``flange`` for the gripper's)."""
+    radius: float
+    """Capsule radius [m]."""
+    half_length: float
+    """Half the length of the capsule's cylindrical part (its axis segment) [m]."""
+
+
+class ArmModel:
+    """Kinematic and collision model of one arm of the cell, world frame.
+
+    Attributes:
+        robot_id: the robot's id from the cell config.
+        model: pinocchio model, base pose composed in (``oMi`` are world poses), extra ``tool`` frame.
+        collision_model: pinocchio GeometryModel of ``coal.Capsule`` objects (links, then the gripper at
+            its open jaw width).
+        q_lower, q_upper: (6,) position limits [rad] (``robot.joint_lower/upper`` or the URDF's).
+        v_max: (6,) speed limits [rad/s] = URDF velocity × ``robot.speed_scale``.
+        T_world_base: (4, 4) the base link in the world.
+        T_flange_tool: (4, 4) the TCP in the flange frame.
+        capsules: the collision capsules, in the order of :meth:`capsule_segments`.
+        capsule_radii: (n_caps,) their radii [m].
+    """
+
+    def __init__(self, robot: RobotConfig, gripper: GripperConfig, *, flange_frame: str = "flange") -> None:
+        self.robot_id = robot.id
+        self.gripper = gripper
+        path = robot.urdf_path()
+        if not path.is_file():
+            raise ModelError(robot.id, f"URDF not found: {path}")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+            collision_model = pin.buildGeomFromUrdf(model, str(path), pin.COLLISION)
+        except (RuntimeError, ValueError) as exc:
+            raise ModelError(robot.id, f"cannot parse URDF {path}: {exc}") from exc
+
+        self.T_world_base = pose_matrix(robot.base.position, robot.base.orientation)
+        M_world_base = pin.SE3(self.T_world_base)
+        # the base pose goes into joint 1's placement and into everything fixed to the universe (base_link)
+        model.jointPlacements[1] = M_world_base * model.jointPlacements[1]
+        for frame in model.frames:
+            if frame.parentJoint == 0 and frame.name != "universe":
+                frame.placement = M_world_base * frame.placement
+
+        if not model.existFrame(flange_frame):
+            raise ModelError(robot.id, f"URDF has no frame {flange_frame!r}")
+        flange_id = model.getFrameId(flange_frame)
+        last_joint = model.njoints - 1
+        if model.frames[flange_id].parentJoint != last_joint:
+            raise ModelError(robot.id, f"frame {flange_frame!r} is not on the last joint of the chain")
+        try:
+            self._chain = SerialChain.from_pinocchio(model)
+        except ValueError as exc:
+            raise ModelError(robot.id, str(exc)) from exc
+        if self._chain.n_joints != 6:
+            raise ModelError(robot.id, f"expected a 6-joint arm, the URDF has {self._chain.n_joints}")
+
+        self.T_flange_tool = gripper_T_flange_tool(gripper)
+        T_joint_flange = model.frames[flange_id].placement.homogeneous
+        self._T_joint_flange = T_joint_flange
+        self._T_joint_tool = T_joint_flange @ self.T_flange_tool
+        model.addFrame(
+            pin.Frame("tool", last_joint, flange_id, pin.SE3(self._T_joint_tool), pin.FrameType.OP_FRAME)
+        )
+
+        self._set_limits(robot, model)
+        self._load_capsules(robot, model, collision_model, flange_id)
+        for arr in (self.T_world_base, self.T_flange_tool, self._T_joint_tool, self.q_lower, self.q_upper):
+            arr.flags.writeable = False
+        self.v_max.flags.writeable = False
+        self.model = model
+        self.collision_model = collision_model
+        self._ik_checked: bool | None = None
+        logger.info(
+            "arm %s: %s at %s, %d capsules",
+            self.robot_id,
+            path.name,
+            self.T_world_base[:3, 3],
+            len(self.capsules),
+        )
+
+    # ------------------------------------------------------------------------------------------------------
+    # loading
+
+    def _set_limits(self, robot: RobotConfig, model: pin.Model) -> None:
+        urdf_lower = np.array(model.lowerPositionLimit, dtype=np.float64)
+        urdf_upper = np.array(model.upperPositionLimit, dtype=np.float64)
+        lower = urdf_lower if robot.joint_lower is None else np.array(robot.joint_lower, dtype=np.float64)
+        upper = urdf_upper if robot.joint_upper is None else np.array(robot.joint_upper, dtype=np.float64)
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
+            raise ModelError(robot.id, f"joint limits must be finite with lower < upper: {lower}, {upper}")
+        if np.any(lower < urdf_lower - 1e-9) or np.any(upper > urdf_upper + 1e-9):
+            raise ModelError(
+                robot.id, f"joint limits {lower}..{upper} exceed the URDF's {urdf_lower}..{urdf_upper}"
+            )
+        v_urdf = np.array(model.velocityLimit, dtype=np.float64)
+        if not np.all(np.isfinite(v_urdf) & (v_urdf > 0.0)):
+            raise ModelError(robot.id, f"URDF velocity limits must be positive: {v_urdf}")
+        self.q_lower = lower
+        self.q_upper = upper
+        self.v_max = v_urdf * robot.speed_scale
+        model.lowerPositionLimit = lower.copy()
+        model.upperPositionLimit = upper.copy()
+        model.velocityLimit = self.v_max.copy()
+
+    def _load_capsules(
+        self, robot: RobotConfig, model: pin.Model, collision_model: pin.GeometryModel, flange_id: int
+    ) -> None:
+        M_world_base = pin.SE3(self.T_world_base)
+        specs: list[CapsuleSpec] = []
+        joint_index: list[int] = []  # 0: fixed in the world; i ≥ 1: on chain joint i
+        local_ends: list[Array] = []  # (2, 3) axis end points in the parent joint's (or world) frame
+        per_link: dict[str, int] = {}
+        for obj in collision_model.geometryObjects:
+            geom = obj.geometry
+            if isinstance(geom, coal.Cylinder):
+                radius, half = float(geom.radius), float(geom.halfLength)
+            elif isinstance(geom, coal.Sphere):
+                radius, half = float(geom.radius), 0.0
+            else:
+                raise ModelError(
+                    robot.id,
+                    f"collision geometry {obj.name!r} is {type(geom).__name__}: write it as <cylinder>",
+                )
+            # coal.Capsule(radius, lz): lz is the FULL length of the cylindrical part (halfLength = lz / 2)
+            obj.geometry = coal.Capsule(radius, 2.0 * half)
+            if obj.parentJoint == 0:
+                obj.placement = M_world_base * obj.placement
+            link = model.frames[obj.parentFrame].name
+            k = per_link.get(link, 0)
+            per_link[link] = k + 1
+            obj.name = link if k == 0 else f"{link}_{k}"
+            T = obj.placement.homogeneous
+            ends = np.stack([T[:3, 3] - half * T[:3, 2], T[:3, 3] + half * T[:3, 2]])
+            specs.append(CapsuleSpec(obj.name, link, radius, half))
+            joint_index.append(int(obj.parentJoint))
+            local_ends.append(ends)
+
+        last_joint = model.njoints - 1
+        flange_name = model.frames[flange_id].name
+        self._first_gripper_capsule = len(specs)
+        for cap in gripper_capsules(self.gripper):
+            a, b = np.array(cap.a_flange), np.array(cap.b_flange)
+            half = 0.5 * float(np.linalg.norm(b - a))
+            T_flange_cap = np.eye(4)
+            T_flange_cap[:3, 3] = 0.5 * (a + b)  # every gripper capsule's axis is along flange z
+            T_joint_cap = self._T_joint_flange @ T_flange_cap
+            collision_model.addGeometryObject(
+                pin.GeometryObject(
+                    cap.name,
+                    last_joint,
+                    flange_id,
+                    pin.SE3(T_joint_cap),
+                    coal.Capsule(cap.radius, 2.0 * half),
+                )
+            )
+            specs.append(CapsuleSpec(cap.name, flange_name, cap.radius, half))
+            joint_index.append(last_joint)
+            local_ends.append(self._flange_to_joint(np.stack([a, b])))
+
+        self.capsules: tuple[CapsuleSpec, ...] = tuple(specs)
+        self.capsule_radii = np.array([c.radius for c in specs], dtype=np.float64)
+        self.capsule_radii.flags.writeable = False
+        self._cap_joint = np.array(joint_index, dtype=np.intp)
+        self._cap_local = np.stack(local_ends)  # (n_caps, 2, 3)
+        self._cap_moving = np.flatnonzero(self._cap_joint > 0)
+        self._cap_fixed = np.flatnonzero(self._cap_joint == 0)
+
+    def _flange_to_joint(self, points_flange: Array) -> Array:
+        """Points (..., 3) from the flange frame to the last joint's frame."""
+        T = self._T_joint_flange
+        return points_flange @ T[:3, :3].T + T[:3, 3]
+
+    # ------------------------------------------------------------------------------------------------------
+    # argument checks
+
+    def _check_q(self, q: npt.ArrayLike) -> Array:
+        qa = np.asarray(q, dtype=np.float64)
+        if qa.shape != (6,):
+            raise InvalidInputError("q", f"expected shape (6,), got {qa.shape}")
+        return qa
+
+    @staticmethod
+    def _check_poses(T: npt.ArrayLike, name: str, n: int | None = None) -> Array:
+        """A rigid pose (4, 4) or (m, 4, 4) (m == n when given); InvalidInputError otherwise."""
+        Ta = np.asarray(T, dtype=np.float64)
+        if Ta.shape[-2:] != (4, 4) or Ta.ndim not in (2, 3):
+            raise InvalidInputError(name, f"expected shape (4, 4) or (n, 4, 4), got {Ta.shape}")
+        if Ta.ndim == 3 and n is not None and Ta.shape[0] != n:
+            raise InvalidInputError(
+                name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}"
+            )
+        if not np.isfinite(Ta).all():
+            raise InvalidInputError(name, "pose must be finite")
+        R = Ta[..., :3, :3]
+        orth = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(initial=0.0)
+        det = np.abs(np.linalg.det(R) - 1.0).max(initial=0.0)
+        row = np.abs(Ta[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
+        if orth > _RIGID_TOL or det > _RIGID_TOL or row > _RIGID_TOL:
+            raise InvalidInputError(
+                name, "not a rigid transform (rotation not orthonormal or last row not 0001)"
+            )
+        return Ta
+
+    # ------------------------------------------------------------------------------------------------------
+    # batched kinematics
+
+    def joint_poses(self, Q: npt.ArrayLike) -> Array:
+        """World poses (n, 6, 4, 4) of the six joint frames (pinocchio ``oMi[1:]``) for ``Q`` (n, 6) [rad]."""
+        R, p = self._chain.joint_frames(Q)
+        T = np.zeros((*R.shape[:2], 4, 4))
+        T[..., :3, :3] = R
+        T[..., :3, 3] = p
+        T[..., 3, 3] = 1.0
+        return T
+
+    def _end_frames(self, Q: npt.ArrayLike, T_last_x: Array) -> tuple[Array, Array, Array, Array]:
+        """(R, p) of the chain and the world rotation (n, 3, 3) / origin (n, 3) of a frame on the last joint.
+
+        ``T_last_x`` (4, 4) or (n, 4, 4): the frame in the last joint's frame.
+        """
+        R, p = self._chain.joint_frames(Q)
+        R6, p6 = R[:, -1], p[:, -1]
+        R_x = R6 @ T_last_x[..., :3, :3]
+        t = T_last_x[..., :3, 3]
+        p_x = p6 + (R6 @ t if t.ndim == 1 else (R6 @ t[..., None])[..., 0])
+        return R, p, R_x, p_x
+
+    @staticmethod
+    def _pack(R: Array, p: Array) -> Array:
+        T = np.zeros((R.shape[0], 4, 4))
+        T[:, :3, :3] = R
+        T[:, :3, 3] = p
+        T[:, 3, 3] = 1.0
+        return T
+
+    def flange_poses(self, Q: npt.ArrayLike) -> Array:
+        """``T_world_flange`` (n, 4, 4) for ``Q`` (n, 6) [rad]."""
+        _, _, R, p = self._end_frames(Q, self._T_joint_flange)
+        return self._pack(R, p)
+
+    def tool_poses(self, Q: npt.ArrayLike) -> Array:
+        """``T_world_tool`` (n, 4, 4), the TCP, for ``Q`` (n, 6) [rad]."""
+        _, _, R, p = self._end_frames(Q, self._T_joint_tool)
+        return self._pack(R, p)
+
+    def _T_last_object(self, T_tool_object: npt.ArrayLike, n: int) -> Array:
+        T = self._check_poses(T_tool_object, "T_tool_object", n)
+        return self._T_joint_tool @ T
+
+    def object_poses(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
+        """``T_world_object`` (n, 4, 4) = T_world_flange · T_flange_tool · T_tool_object.
+
+        ``Q`` (n, 6) [rad]; ``T_tool_object`` (4, 4) for every sample or (n, 4, 4) one per sample.
+        """
+        Qa = self._chain.check_configurations(Q)
+        _, _, R, p = self._end_frames(Qa, self._T_last_object(T_tool_object, Qa.shape[0]))
+        return self._pack(R, p)
+
+    def object_jacobians(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
+        """Object-frame Jacobians (n, 6, 6): ``(v_object, ω) = J · q̇``, world-aligned, at the object origin.
+
+        Rows 0–2: linear velocity of the object's origin [m/s per rad/s]; rows 3–5: angular velocity
+        [rad/s per rad/s]; both in world axes (pinocchio ``LOCAL_WORLD_ALIGNED`` of an object frame).
+        """
+        return self.object_poses_and_jacobians(Q, T_tool_object)[1]
+
+    def object_poses_and_jacobians(
+        self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike
+    ) -> tuple[Array, Array]:
+        """``(T_world_object (n, 4, 4), J (n, 6, 6))`` from one pass (see :meth:`object_jacobians`)."""
+        Qa = self._chain.check_configurations(Q)
+        R, p, R_o, p_o = self._end_frames(Qa, self._T_last_object(T_tool_object, Qa.shape[0]))
+        return self._pack(R_o, p_o), self._chain.point_jacobians(R, p, p_o)
+
+    def capsule_segments(self, Q: npt.ArrayLike, *, jaw_width: float | None = None) -> Array:
+        """World end points (n, n_caps, 2, 3) [m] of each capsule's axis, in the order of :attr:`capsules`.
+
+        ``jaw_width`` [m]: the gap between the fingers (default ``gripper.jaw_opening``; the cube's size when
+        the gripper is closed on it). Radii in :attr:`capsule_radii`.
+        """
+        Qa = self._chain.check_configurations(Q)
+        local = self._cap_local
+        if jaw_width is not None and check_jaw_width(self.gripper, jaw_width) != self.gripper.jaw_opening:
+            local = local.copy()
+            fingers = gripper_capsules(self.gripper, jaw_width=jaw_width)
+            for k, cap in enumerate(fingers):
+                local[self._first_gripper_capsule + k] = self._flange_to_joint(
+                    np.array([cap.a_flange, cap.b_flange])
+                )
+        R, p = self._chain.joint_frames(Qa)
+        n = Qa.shape[0]
+        out = np.empty((n, len(self.capsules), 2, 3))
+        mv = self._cap_moving
+        j = self._cap_joint[mv] - 1
+        # p_world = p_joint + R_joint · p_local, for both end points
+        out[:, mv] = p[:, j, None, :] + np.einsum("nkij,kej->nkei", R[:, j], local[mv])
+        out[:, self._cap_fixed] = local[self._cap_fixed]
+        return out
+
+    def within_limits(self, Q: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """(n,) True where every joint of ``Q`` (n, 6) is within [q_lower, q_upper]."""
+        Qa = self._chain.check_configurations(Q)
+        return np.all((Qa >= self.q_lower) & (Qa <= self.q_upper), axis=1)
+
+    # ------------------------------------------------------------------------------------------------------
+    # single-configuration conveniences
+
+    def tool_pose(self, q: npt.ArrayLike) -> Array:
+        """``T_world_tool`` (4, 4) for ``q`` (6,) [rad]."""
+        return self.tool_poses(self._check_q(q)[None])[0]
+
+    def object_pose(self, q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
+        """``T_world_object`` (4, 4) for ``q`` (6,) [rad] and ``T_tool_object`` (4, 4)."""
+        return self.object_poses(self._check_q(q)[None], self._single_pose(T_tool_object))[0]
+
+    def object_jacobian(self, q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
+        """Object Jacobian (6, 6) for ``q`` (6,) [rad] (see :meth:`object_jacobians`)."""
+        return self.object_jacobians(self._check_q(q)[None], self._single_pose(T_tool_object))[0]
+
+    def _single_pose(self, T: npt.ArrayLike) -> Array:
+        Ta = np.asarray(T, dtype=np.float64)
+        if Ta.shape != (4, 4):
+            raise InvalidInputError("T_tool_object", f"expected shape (4, 4), got {Ta.shape}")
+        return Ta
+
+    def flange_targets(self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
+        """``T_base_flange`` (n, 4, 4) that puts the object at ``T_world_object`` (4, 4) or (n, 4, 4).
+
+        ``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``.
+        """
+        T_wo = self._check_poses(T_world_object, "T_world_object")
+        T_wo = T_wo[None] if T_wo.ndim == 2 else T_wo
+        T_to = self._check_poses(T_tool_object, "T_tool_object", T_wo.shape[0])
+        T_object_flange = pose_inverse(self.T_flange_tool @ T_to)
+        return pose_inverse(self.T_world_base) @ T_wo @ T_object_flange
