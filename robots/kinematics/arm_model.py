@@ -264,42 +264,30 @@ class ArmModel:
 
     def joint_poses(self, Q: npt.ArrayLike) -> Array:
         """World poses (n, 6, 4, 4) of the six joint frames (pinocchio ``oMi[1:]``) for ``Q`` (n, 6) [rad]."""
-        R, p = self._chain.joint_frames(Q)
-        T = np.zeros((*R.shape[:2], 4, 4))
-        T[..., :3, :3] = R
-        T[..., :3, 3] = p
-        T[..., 3, 3] = 1.0
+        frames = self._chain.forward(Q)
+        T = np.zeros((frames.n, self._chain.n_joints, 4, 4))
+        for i in range(self._chain.n_joints):
+            T[:, i] = self._pack(self._chain.joint_rotation(frames, i), frames.p[i])
         return T
 
-    def _end_frames(self, Q: npt.ArrayLike, T_last_x: Array) -> tuple[Array, Array, Array, Array]:
-        """(R, p) of the chain and the world rotation (n, 3, 3) / origin (n, 3) of a frame on the last joint.
-
-        ``T_last_x`` (4, 4) or (n, 4, 4): the frame in the last joint's frame.
-        """
-        R, p = self._chain.joint_frames(Q)
-        R6, p6 = R[:, -1], p[:, -1]
-        R_x = R6 @ T_last_x[..., :3, :3]
-        t = T_last_x[..., :3, 3]
-        p_x = p6 + (R6 @ t if t.ndim == 1 else (R6 @ t[..., None])[..., 0])
-        return R, p, R_x, p_x
-
     @staticmethod
-    def _pack(R: Array, p: Array) -> Array:
-        T = np.zeros((R.shape[0], 4, 4))
-        T[:, :3, :3] = R
-        T[:, :3, 3] = p
+    def _pack(R_cols: Array, p: Array) -> Array:
+        """(n, 4, 4) poses from a SoA rotation (3 cols, 3, n) and origin (3, n)."""
+        n = p.shape[-1]
+        T = np.empty((n, 4, 4))
+        T[:, :3, :3] = R_cols.transpose(2, 1, 0)
+        T[:, :3, 3] = p.T
+        T[:, 3, :3] = 0.0
         T[:, 3, 3] = 1.0
         return T
 
     def flange_poses(self, Q: npt.ArrayLike) -> Array:
         """``T_world_flange`` (n, 4, 4) for ``Q`` (n, 6) [rad]."""
-        _, _, R, p = self._end_frames(Q, self._T_joint_flange)
-        return self._pack(R, p)
+        return self._pack(*self._chain.frame_on_last(self._chain.forward(Q), self._T_joint_flange))
 
     def tool_poses(self, Q: npt.ArrayLike) -> Array:
         """``T_world_tool`` (n, 4, 4), the TCP, for ``Q`` (n, 6) [rad]."""
-        _, _, R, p = self._end_frames(Q, self._T_joint_tool)
-        return self._pack(R, p)
+        return self._pack(*self._chain.frame_on_last(self._chain.forward(Q), self._T_joint_tool))
 
     def _T_last_object(self, T_tool_object: npt.ArrayLike, n: int) -> Array:
         T = self._check_poses(T_tool_object, "T_tool_object", n)
@@ -311,24 +299,39 @@ class ArmModel:
         ``Q`` (n, 6) [rad]; ``T_tool_object`` (4, 4) for every sample or (n, 4, 4) one per sample.
         """
         Qa = self._chain.check_configurations(Q)
-        _, _, R, p = self._end_frames(Qa, self._T_last_object(T_tool_object, Qa.shape[0]))
-        return self._pack(R, p)
+        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
+        return self._pack(*self._chain.frame_on_last(self._chain.forward(Qa), T_last_object))
 
     def object_jacobians(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
         """Object-frame Jacobians (n, 6, 6): ``(v_object, ω) = J · q̇``, world-aligned, at the object origin.
 
         Rows 0–2: linear velocity of the object's origin [m/s per rad/s]; rows 3–5: angular velocity
         [rad/s per rad/s]; both in world axes (pinocchio ``LOCAL_WORLD_ALIGNED`` of an object frame).
+        The result may be a non-contiguous view (sample axis last in memory).
         """
-        return self.object_poses_and_jacobians(Q, T_tool_object)[1]
+        Qa = self._chain.check_configurations(Q)
+        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
+        frames = self._chain.forward(Qa)
+        i = self._chain.n_joints - 1
+        G = frames.G[i]
+        Pt = self._chain.P[i].T
+        t = T_last_object[..., :3, 3]
+        if t.ndim == 1:
+            p_o = frames.p[i] + ((Pt @ t) @ G.reshape(3, -1)).reshape(3, -1)
+        else:
+            u = t @ self._chain.P[i]  # (n, 3)
+            p_o = frames.p[i] + G[0] * u[:, 0] + G[1] * u[:, 1] + G[2] * u[:, 2]
+        return self._chain.point_jacobians(frames, p_o)
 
     def object_poses_and_jacobians(
         self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike
     ) -> tuple[Array, Array]:
         """``(T_world_object (n, 4, 4), J (n, 6, 6))`` from one pass (see :meth:`object_jacobians`)."""
         Qa = self._chain.check_configurations(Q)
-        R, p, R_o, p_o = self._end_frames(Qa, self._T_last_object(T_tool_object, Qa.shape[0]))
-        return self._pack(R_o, p_o), self._chain.point_jacobians(R, p, p_o)
+        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
+        frames = self._chain.forward(Qa)
+        R_o, p_o = self._chain.frame_on_last(frames, T_last_object)
+        return self._pack(R_o, p_o), self._chain.point_jacobians(frames, p_o)
 
     def capsule_segments(self, Q: npt.ArrayLike, *, jaw_width: float | None = None) -> Array:
         """World end points (n, n_caps, 2, 3) [m] of each capsule's axis, in the order of :attr:`capsules`.
@@ -345,13 +348,10 @@ class ArmModel:
                 local[self._first_gripper_capsule + k] = self._flange_to_joint(
                     np.array([cap.a_flange, cap.b_flange])
                 )
-        R, p = self._chain.joint_frames(Qa)
-        n = Qa.shape[0]
-        out = np.empty((n, len(self.capsules), 2, 3))
+        frames = self._chain.forward(Qa)
+        out = np.empty((frames.n, len(self.capsules), 2, 3))
         mv = self._cap_moving
-        j = self._cap_joint[mv] - 1
-        # p_world = p_joint + R_joint · p_local, for both end points
-        out[:, mv] = p[:, j, None, :] + np.einsum("nkij,kej->nkei", R[:, j], local[mv])
+        out[:, mv] = self._chain.points_on_joints(frames, self._cap_joint[mv] - 1, local[mv])
         out[:, self._cap_fixed] = local[self._cap_fixed]
         return out
 

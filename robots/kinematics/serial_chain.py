@@ -1,21 +1,29 @@
 """Batched forward kinematics and point Jacobians of a serial chain of revolute joints, in plain numpy.
 
 The fixed joint placements and the joint axes are read once from a pinocchio model; afterwards thousands of
-configurations are evaluated per call without a Python loop over samples (pinocchio's own functions take one
-configuration per call, and their Python call overhead dominates at this size: see
-``benchmarks/bench_kinematics.py``).
+configurations are evaluated per call without a Python loop over samples (pinocchio's functions take one
+configuration per call; see ``benchmarks/bench_kinematics.py`` for the comparison).
 
-For joint ``i`` with parent ``i − 1`` (pinocchio's convention, ``oMi``)::
+For joint ``i`` with parent ``i − 1`` (pinocchio's ``oMi``)::
 
-    T_world_joint_i = T_world_joint_{i−1} · M_i · Rot(a_i, q_i)
+    R_world_i = R_world_{i−1} · A_i · Rot(a_i, q_i),    p_world_i = p_world_{i−1} + R_world_{i−1} · t_i
 
-with ``M_i`` the fixed placement of joint ``i`` in its parent's frame (pinocchio ``jointPlacements[i]``) and
-``a_i`` the unit axis in the joint frame. ``Rot`` by Rodrigues' formula, ``K`` the cross-product matrix of
-``a_i``: ``Rot = I + sin(q)·K + (1 − cos(q))·K²``, so
-``R_M·Rot = R_M + sin(q)·(R_M·K) + (1 − cos(q))·(R_M·K²)`` with the three constant matrices precomputed.
+with ``(A_i, t_i)`` the fixed placement of joint ``i`` in its parent's frame (pinocchio
+``jointPlacements[i]``) and ``a_i`` the unit axis in the joint frame. With a constant rotation ``P_i`` that maps z onto ``a_i``,
+``Rot(a_i, q) = P_i · Rz(q) · P_iᵀ``; the chain is propagated in the "axis frames" ``G_i = R_world_i · P_i``:
+
+    G_i = G_{i−1} · C_i · Rz(q_i),    C_i = P_{i−1}ᵀ · A_i · P_i  (constant, P_0 = I)
+
+so each joint costs one constant 3×3 product (a single GEMM over all samples) and a mix of two columns by
+``cos q``, ``sin q``; the world axis of joint ``i`` is the third column of ``G_i``.
+
+Internally arrays are "structure of arrays" with the sample axis last (contiguous per component):
+``G`` (n_joints, 3 columns, 3 components, n), ``p`` (n_joints, 3, n). Public results are (n, ...).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -26,18 +34,51 @@ from robots.errors import InvalidInputError
 Array = npt.NDArray[np.float64]
 
 
-def _skew(v: Array) -> Array:
-    """Cross-product matrix (3, 3) of a vector (3,): ``skew(v) @ w = v × w``."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def _rotation_z_to(axis: Array) -> Array:
+    """A rotation (3, 3) whose third column is the unit ``axis`` (3,) (``P · e_z = axis``)."""
+    z = axis / np.linalg.norm(axis)
+    helper = np.eye(3)[int(np.argmin(np.abs(z)))]  # the basis vector least aligned with z
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    P = np.column_stack([x, y, z])
+    # exact for the common aligned axes (0/±1 entries), so that results match pinocchio to the last bits
+    return np.where(np.abs(P) < 1e-15, 0.0, P)
+
+
+def _times_const(G: Array, M: Array) -> Array:
+    """SoA rotation(s) ``G · M``: ``G`` (3 cols, 3, n), ``M`` (3, 3) constant -> (3 cols, 3, n)."""
+    # column j of G·M = Σ_k G[:, k]·M[k, j]: one GEMM (3, 3) @ (3, 3n)
+    return (M.T @ G.reshape(3, -1)).reshape(G.shape)
+
+
+def _times_each(G: Array, M: Array) -> Array:
+    """SoA rotations ``G · M_s`` with one ``M`` per sample: ``G`` (3, 3, n), ``M`` (n, 3, 3) -> (3, 3, n)."""
+    out = np.empty_like(G)
+    for j in range(3):
+        out[j] = G[0] * M[:, 0, j] + G[1] * M[:, 1, j] + G[2] * M[:, 2, j]
+    return out
+
+
+@dataclass(frozen=True)
+class ChainFrames:
+    """Joint frames of ``n`` configurations (SoA, sample axis last) from :meth:`SerialChain.forward`."""
+
+    G: Array
+    """(n_joints, 3, 3, n): axis frames ``R_world_i · P_i`` by column; ``G[i, 2]`` is joint i's world axis."""
+    p: Array
+    """(n_joints, 3, n): world origins of the joint frames [m]."""
+
+    @property
+    def n(self) -> int:
+        return int(self.p.shape[-1])
 
 
 class SerialChain:
     """A chain of ``n_joints`` revolute joints, joint ``i`` the child of ``i − 1``, the first on the world.
 
-    Attributes are read-only arrays:
-
-    - ``R_parent_joint`` (n_joints, 3, 3), ``p_parent_joint`` (n_joints, 3) [m]: ``M_i`` at ``q_i = 0``.
-    - ``axis`` (n_joints, 3): unit rotation axis of each joint in its own frame.
+    ``R_parent_joint`` (n_joints, 3, 3), ``p_parent_joint`` (n_joints, 3) [m]: the placement of each joint in
+    its parent's frame at ``q = 0``; ``axis`` (n_joints, 3): unit rotation axis in the joint's own frame.
     """
 
     def __init__(self, R_parent_joint: npt.ArrayLike, p_parent_joint: npt.ArrayLike, axis: npt.ArrayLike):
@@ -50,20 +91,20 @@ class SerialChain:
         if not np.allclose(np.linalg.norm(self.axis, axis=1), 1.0, atol=1e-12):
             raise ValueError("joint axes must be unit vectors")
         self.n_joints = m
-        K = np.stack([_skew(a) for a in self.axis])
-        # R_M·Rot(a, q) = A + sin(q)·B + (1 − cos(q))·C
-        self._A = self.R_parent_joint.copy()
-        self._B = self.R_parent_joint @ K
-        self._C = self.R_parent_joint @ K @ K
-        for arr in (self.R_parent_joint, self.p_parent_joint, self.axis, self._A, self._B, self._C):
+        self.P = np.stack([_rotation_z_to(a) for a in self.axis])
+        """(n_joints, 3, 3): constant rotation mapping z onto each joint's axis."""
+        P_prev = np.concatenate([np.eye(3)[None], self.P[:-1]])
+        # C_i = P_{i−1}ᵀ · A_i · P_i ;  u_i = P_{i−1}ᵀ · t_i (offset of joint i in the parent's axis frame)
+        self._C = np.swapaxes(P_prev, 1, 2) @ self.R_parent_joint @ self.P
+        self._u = np.einsum("mji,mj->mi", P_prev, self.p_parent_joint)
+        for arr in (self.R_parent_joint, self.p_parent_joint, self.axis, self.P, self._C, self._u):
             arr.flags.writeable = False
 
     @classmethod
     def from_pinocchio(cls, model: pin.Model) -> SerialChain:
         """Read placements and axes of a pinocchio model whose joints 1..njoints−1 form a revolute chain.
 
-        Raises ``ValueError`` when the model is not a serial chain of 1-dof revolute joints (the placements
-        are then meaningless for this formula).
+        Raises ``ValueError`` when the model is not a serial chain of 1-dof revolute joints.
         """
         R, p, axes = [], [], []
         for i in range(1, model.njoints):
@@ -97,47 +138,76 @@ class SerialChain:
             raise InvalidInputError(name, "joint values must be finite")
         return Qa
 
-    def joint_frames(self, Q: npt.ArrayLike) -> tuple[Array, Array]:
-        """World rotations (n, n_joints, 3, 3) and origins (n, n_joints, 3) [m] of every joint frame.
+    def forward(self, Q: npt.ArrayLike) -> ChainFrames:
+        """Joint frames for ``Q`` (n, n_joints) [rad] (checked by :meth:`check_configurations`)."""
+        Qt = np.ascontiguousarray(self.check_configurations(Q).T)  # (m, n)
+        m, n = Qt.shape
+        c, s = np.cos(Qt), np.sin(Qt)
+        G = np.empty((m, 3, 3, n))
+        p = np.empty((m, 3, n))
+        for i in range(m):
+            if i == 0:
+                H = np.broadcast_to(self._C[0].T[:, :, None], (3, 3, n))  # G_0 = I, so H = C_1
+                p[0] = self.p_parent_joint[0][:, None]
+            else:
+                H = _times_const(G[i - 1], self._C[i])
+                p[i] = p[i - 1] + (self._u[i] @ G[i - 1].reshape(3, -1)).reshape(3, n)
+            # G_i = H · Rz(q): col0 = c·h0 + s·h1, col1 = c·h1 − s·h0, col2 = h2
+            np.multiply(H[0], c[i], out=G[i, 0])
+            G[i, 0] += H[1] * s[i]
+            np.multiply(H[1], c[i], out=G[i, 1])
+            G[i, 1] -= H[0] * s[i]
+            G[i, 2] = H[2]
+        return ChainFrames(G, p)
 
-        ``Q`` (n, n_joints) [rad]. Equal to pinocchio's ``data.oMi[1:]`` after ``forwardKinematics``.
+    def joint_rotation(self, frames: ChainFrames, i: int) -> Array:
+        """SoA world rotation (3 cols, 3, n) of joint ``i``: ``R_world_i = G_i · P_iᵀ``."""
+        return _times_const(frames.G[i], self.P[i].T)
+
+    def frame_on_last(self, frames: ChainFrames, T_last_x: Array) -> tuple[Array, Array]:
+        """SoA world rotation (3 cols, 3, n) and origin (3, n) of a frame ``x`` fixed to the last joint.
+
+        ``T_last_x`` (4, 4), or (n, 4, 4) one per sample: the frame's pose in the last joint's frame.
         """
-        Qa = self.check_configurations(Q)
-        n = Qa.shape[0]
-        s = np.sin(Qa)[:, :, None, None]
-        c1 = (1.0 - np.cos(Qa))[:, :, None, None]
-        # local rotations of all joints at once: (n, m, 3, 3)
-        R_local = self._A + s * self._B + c1 * self._C
-        R = np.empty((n, self.n_joints, 3, 3))
-        p = np.empty((n, self.n_joints, 3))
-        R[:, 0] = R_local[:, 0]
-        p[:, 0] = self.p_parent_joint[0]
-        for i in range(1, self.n_joints):
-            R_prev = R[:, i - 1]
-            np.matmul(R_prev, R_local[:, i], out=R[:, i])
-            p[:, i] = p[:, i - 1] + R_prev @ self.p_parent_joint[i]
+        i = self.n_joints - 1
+        G = frames.G[i]
+        Pt = self.P[i].T
+        if T_last_x.ndim == 2:
+            R = _times_const(G, Pt @ T_last_x[:3, :3])
+            p = frames.p[i] + ((Pt @ T_last_x[:3, 3]) @ G.reshape(3, -1)).reshape(3, -1)
+            return R, p
+        D = Pt @ T_last_x[:, :3, :3]  # (n, 3, 3)
+        u = T_last_x[:, :3, 3] @ self.P[i]  # (n, 3) = Pᵀ·t per sample
+        R = _times_each(G, D)
+        p = frames.p[i] + G[0] * u[:, 0] + G[1] * u[:, 1] + G[2] * u[:, 2]
         return R, p
 
-    def world_axes(self, R: Array) -> Array:
-        """World joint axes (n, n_joints, 3) from the joint rotations of :meth:`joint_frames`."""
-        return np.einsum("nmij,mj->nmi", R, self.axis)
+    def points_on_joints(self, frames: ChainFrames, joints: npt.NDArray[np.intp], local: Array) -> Array:
+        """World points (n, k, e, 3) of points fixed to joints.
 
-    def point_jacobians(self, R: Array, p: Array, points_world: Array) -> Array:
-        """Jacobians (n, 6, n_joints) of points rigidly attached to the last joint.
+        ``joints`` (k,) chain indices; ``local`` (k, e, 3) [m], row ``k`` in joint ``joints[k]``'s frame.
+        """
+        out = np.empty((frames.n, len(joints), local.shape[1], 3))
+        for k, j in enumerate(joints):
+            G = frames.G[j]
+            # p_world = p_j + R_j · x = p_j + G_j · (P_jᵀ · x)
+            v = local[k] @ self.P[j]  # (e, 3)
+            pts = frames.p[j][None] + (v @ G.reshape(3, -1)).reshape(-1, 3, frames.n)  # (e, 3, n)
+            out[:, k] = pts.transpose(2, 0, 1)
+        return out
+
+    def point_jacobians(self, frames: ChainFrames, point: Array) -> Array:
+        """Jacobians (n, 6, n_joints) of a point rigidly attached to the last joint, ``point`` SoA (3, n) [m].
 
         Rows: linear velocity of the point [m/s per rad/s], then angular velocity [rad/s per rad/s], both in
         world axes (pinocchio ``LOCAL_WORLD_ALIGNED`` at the point). Column ``i``:
         ``(z_i × (p_point − p_i), z_i)`` with ``z_i`` the world axis and ``p_i`` the origin of joint ``i``.
-
-        ``R``, ``p`` from :meth:`joint_frames`; ``points_world`` (n, 3) [m].
         """
-        z = self.world_axes(R)  # (n, m, 3)
-        r = points_world[:, None, :] - p  # (n, m, 3)
-        n = R.shape[0]
-        J = np.empty((n, 6, self.n_joints))
-        # z × r, written out (np.cross is slower on small trailing axes)
-        J[:, 0, :] = z[..., 1] * r[..., 2] - z[..., 2] * r[..., 1]
-        J[:, 1, :] = z[..., 2] * r[..., 0] - z[..., 0] * r[..., 2]
-        J[:, 2, :] = z[..., 0] * r[..., 1] - z[..., 1] * r[..., 0]
-        J[:, 3:, :] = np.swapaxes(z, 1, 2)
-        return J
+        z = frames.G[:, 2]  # (m, 3, n)
+        r = point[None] - frames.p  # (m, 3, n)
+        J = np.empty((6, self.n_joints, frames.n))
+        J[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]
+        J[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+        J[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
+        J[3:] = z.transpose(1, 0, 2)
+        return J.transpose(2, 0, 1)
