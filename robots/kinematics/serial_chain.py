@@ -9,7 +9,8 @@ For joint ``i`` with parent ``i − 1`` (pinocchio's ``oMi``)::
     R_world_i = R_world_{i−1} · A_i · Rot(a_i, q_i),    p_world_i = p_world_{i−1} + R_world_{i−1} · t_i
 
 with ``(A_i, t_i)`` the fixed placement of joint ``i`` in its parent's frame (pinocchio
-``jointPlacements[i]``) and ``a_i`` the unit axis in the joint frame. With a constant rotation ``P_i`` that maps z onto ``a_i``,
+``jointPlacements[i]``) and ``a_i`` the unit axis in the joint frame. With a constant rotation ``P_i``
+that maps z onto ``a_i``,
 ``Rot(a_i, q) = P_i · Rz(q) · P_iᵀ``; the chain is propagated in the "axis frames" ``G_i = R_world_i · P_i``:
 
     G_i = G_{i−1} · C_i · Rz(q_i),    C_i = P_{i−1}ᵀ · A_i · P_i  (constant, P_0 = I)
