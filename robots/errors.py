@@ -1,4 +1,4 @@
-"""Errors of the algorithm core: one base class, subclasses that carry what a caller needs to react."""
+"""The one exception base of the algorithm core; each package subclasses it with the data a caller needs."""
 
 from __future__ import annotations
 
