@@ -37,6 +37,14 @@ import pinocchio as pin
 from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.kinematics.ik_solution import IkSolution, OpwSolutions
+from robots.kinematics.opw_inverse_kinematics import (
+    forward_kinematics_opw,
+    nearest_solution,
+    opw_inverse_kinematics,
+    solutions_within_limits,
+)
+from robots.kinematics.opw_parameters import RX60_OPW, OpwParameters
 from robots.kinematics.parallel_gripper import T_flange_tool as gripper_T_flange_tool
 from robots.kinematics.parallel_gripper import check_jaw_width, gripper_capsules
 from robots.kinematics.serial_chain import SerialChain
@@ -79,7 +87,14 @@ class ArmModel:
         capsule_radii: (n_caps,) their radii [m].
     """
 
-    def __init__(self, robot: RobotConfig, gripper: GripperConfig, *, flange_frame: str = "flange") -> None:
+    def __init__(
+        self,
+        robot: RobotConfig,
+        gripper: GripperConfig,
+        *,
+        flange_frame: str = "flange",
+        opw_params: OpwParameters = RX60_OPW,
+    ) -> None:
         self.robot_id = robot.id
         self.gripper = gripper
         path = robot.urdf_path()
@@ -127,7 +142,8 @@ class ArmModel:
         self.v_max.flags.writeable = False
         self.model = model
         self.collision_model = collision_model
-        self._ik_checked: bool | None = None
+        self.opw_params = opw_params
+        self._ik_mismatch = self._check_opw_parameters()
         logger.info(
             "arm %s: %s at %s, %d capsules",
             self.robot_id,
@@ -391,3 +407,45 @@ class ArmModel:
         T_to = self._check_poses(T_tool_object, "T_tool_object", T_wo.shape[0])
         T_object_flange = pose_inverse(self.T_flange_tool @ T_to)
         return pose_inverse(self.T_world_base) @ T_wo @ T_object_flange
+
+    # ------------------------------------------------------------------------------------------------------
+    # inverse kinematics (closed form, robots.kinematics.opw_inverse_kinematics)
+
+    def _check_opw_parameters(self) -> str | None:
+        """Why the OPW parameters do not describe this URDF (None when they do): FK of both at fixed q."""
+        Q = np.array(
+            [[0.0] * 6, [0.3, -0.5, 0.8, -1.2, 0.7, 2.0], [-2.0, 1.1, -1.7, 2.5, -1.4, -0.6]],
+            dtype=np.float64,
+        )
+        T_base_flange = pose_inverse(self.T_world_base) @ self.flange_poses(Q)
+        err = np.abs(forward_kinematics_opw(Q, self.opw_params) - T_base_flange).max()
+        if err > 1e-9:
+            logger.warning("arm %s: OPW parameters do not match the URDF (%.3g), no IK", self.robot_id, err)
+            return f"OPW parameters do not match the URDF's kinematics (FK differs by {err:.3g})"
+        return None
+
+    def ik_all(self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> OpwSolutions:
+        """Every IK branch within limits that puts the object at ``T_world_object`` (4, 4) or (n, 4, 4).
+
+        ``T_tool_object`` (4, 4) or (n, 4, 4). Returns ``OpwSolutions(q (n, 8, 6) [rad], valid (n, 8))``;
+        joints wrapped into [q_lower, q_upper] by ±2π, out-of-limit branches invalid (NaN).
+        Raises ModelError when the OPW parameters do not describe this arm's URDF.
+        """
+        if self._ik_mismatch is not None:
+            raise ModelError(self.robot_id, self._ik_mismatch)
+        sol = opw_inverse_kinematics(self.flange_targets(T_world_object, T_tool_object), self.opw_params)
+        return solutions_within_limits(sol, self.q_lower, self.q_upper)
+
+    def ik(
+        self,
+        T_world_object: npt.ArrayLike,
+        T_tool_object: npt.ArrayLike,
+        q_ref: npt.ArrayLike,
+        *,
+        weights: npt.ArrayLike | None = None,
+    ) -> IkSolution:
+        """The IK branch within limits nearest ``q_ref`` (6,) or (n, 6) [rad] (weighted joint distance).
+
+        Returns ``IkSolution(q (n, 6) [rad], reachable (n,), branch (n,))``; unreachable rows are NaN.
+        """
+        return nearest_solution(self.ik_all(T_world_object, T_tool_object), q_ref, weights=weights)

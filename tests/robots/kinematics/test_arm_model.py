@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from config.schema import GripperConfig, Pose, RobotConfig
 from robots.errors import InvalidInputError, ModelError
-from robots.geometry.se3 import pose_matrix, translation
+from robots.geometry.se3 import pose_error, pose_matrix, translation
 from robots.kinematics.arm_model import ArmModel
 
 URDF = RobotConfig(id="R").urdf_path()
@@ -315,3 +315,52 @@ def test_non_rigid_or_mismatched_object_transform_is_refused(arm):
         arm.object_jacobians(Q, np.stack([np.eye(4)] * 2))
     with pytest.raises(InvalidInputError):
         arm.object_jacobian(np.zeros(6), np.stack([np.eye(4)] * 2))
+
+
+# ------------------------------------------------------------------------------------------------------------
+# inverse kinematics through the object frame
+
+
+@settings(max_examples=20, deadline=None)
+@given(position=positions, orientation=quats, seed=seeds)
+def test_ik_round_trip_through_object_frames(position, orientation, seed):
+    """FK(q) of the object → ik → the same object pose, within limits; q itself is the nearest branch."""
+    arm = make_arm(position, orientation)
+    rng = np.random.default_rng(seed)
+    Q = random_q(arm, rng, 20)
+    T_to = random_T(rng)
+    T_world_object = arm.object_poses(Q, T_to)
+    sol = arm.ik(T_world_object, T_to, Q)
+    assert sol.reachable.all()
+    assert arm.within_limits(sol.q).all()
+    dp, dr = pose_error(arm.object_poses(sol.q, T_to), T_world_object)
+    assert dp.max() < 1e-9
+    assert dr.max() < 1e-7  # arccos of a trace: ~1e-8 resolution near 0
+    # nearest to q itself is q (to the IK's precision) unless at a wrist singularity
+    regular = np.abs(np.sin(Q[:, 4])) > 1e-3
+    np.testing.assert_allclose(sol.q[regular], Q[regular], atol=1e-7)
+    everything = arm.ik_all(T_world_object, T_to)
+    assert everything.q.shape == (20, 8, 6)
+    assert (everything.valid.sum(axis=1) >= 1).all()
+
+
+def test_ik_with_one_grasp_per_row_and_unreachable_poses(arm):
+    rng = np.random.default_rng(7)
+    Q = random_q(arm, rng, 6)
+    T_to = np.stack([random_T(rng) for _ in range(6)])
+    T_wo = arm.object_poses(Q, T_to)
+    far = T_wo.copy()
+    far[:, :3, 3] += 5.0  # 5 m away from the arm: out of reach
+    sol = arm.ik(np.concatenate([T_wo, far]), np.concatenate([T_to, T_to]), np.zeros(6))
+    np.testing.assert_array_equal(sol.reachable, [True] * 6 + [False] * 6)
+    assert np.isnan(sol.q[6:]).all()
+    np.testing.assert_allclose(arm.object_poses(sol.q[:6], T_to), T_wo, atol=1e-9)
+
+
+def test_ik_refuses_when_the_opw_parameters_do_not_fit_the_urdf():
+    from robots.kinematics.opw_parameters import OpwParameters
+
+    wrong = OpwParameters(a1=0.0, a2=0.0, b=0.049, c1=0.341, c2=0.400, c3=0.400, c4=0.065)  # an RX60L
+    arm = ArmModel(RobotConfig(id="R1"), GRIPPER, opw_params=wrong)
+    with pytest.raises(ModelError, match="OPW"):
+        arm.ik(np.eye(4), np.eye(4), np.zeros(6))
