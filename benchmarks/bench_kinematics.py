@@ -52,7 +52,7 @@ def main() -> None:
                 pin.computeFrameJacobian(model, data, q, obj, pin.LOCAL_WORLD_ALIGNED)
 
         repeats = 5 if n == 1_000 else 3
-        cases = {
+        cases: dict[str, Callable[[], object]] = {
             "pinocchio loop: forwardKinematics + computeFrameJacobian": pinocchio_loop,
             "ArmModel.object_poses_and_jacobians (one grasp)": lambda Q=Q: arm.object_poses_and_jacobians(
                 Q, T_to
