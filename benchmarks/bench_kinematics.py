@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
@@ -54,15 +55,15 @@ def main() -> None:
         repeats = 5 if n == 1_000 else 3
         cases: dict[str, Callable[[], object]] = {
             "pinocchio loop: forwardKinematics + computeFrameJacobian": pinocchio_loop,
-            "ArmModel.object_poses_and_jacobians (one grasp)": lambda Q=Q: arm.object_poses_and_jacobians(
-                Q, T_to
+            "ArmModel.object_poses_and_jacobians (one grasp)": partial(
+                arm.object_poses_and_jacobians, Q, T_to
             ),
-            "ArmModel.object_poses_and_jacobians (grasp per row)": (
-                lambda Q=Q, n=n: arm.object_poses_and_jacobians(Q, T_to_each[:n])
+            "ArmModel.object_poses_and_jacobians (grasp per row)": partial(
+                arm.object_poses_and_jacobians, Q, T_to_each[:n]
             ),
-            "ArmModel.object_jacobians": lambda Q=Q: arm.object_jacobians(Q, T_to),
-            "ArmModel.tool_poses (FK only)": lambda Q=Q: arm.tool_poses(Q),
-            "ArmModel.capsule_segments": lambda Q=Q: arm.capsule_segments(Q),
+            "ArmModel.object_jacobians": partial(arm.object_jacobians, Q, T_to),
+            "ArmModel.tool_poses (FK only)": partial(arm.tool_poses, Q),
+            "ArmModel.capsule_segments": partial(arm.capsule_segments, Q),
         }
         for name, fn in cases.items():
             fn()  # warm up
