@@ -55,9 +55,7 @@ def main() -> None:
         repeats = 5 if n == 1_000 else 3
         cases: dict[str, Callable[[], object]] = {
             "pinocchio loop: forwardKinematics + computeFrameJacobian": pinocchio_loop,
-            "ArmModel.object_poses_and_jacobians (one grasp)": partial(
-                arm.object_poses_and_jacobians, Q, T_to
-            ),
+            "ArmModel.object_poses_and_jacobians (one grasp)": partial(arm.object_poses_and_jacobians, Q, T_to),
             "ArmModel.object_poses_and_jacobians (grasp per row)": partial(
                 arm.object_poses_and_jacobians, Q, T_to_each[:n]
             ),

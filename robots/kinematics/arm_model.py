@@ -260,9 +260,7 @@ class ArmModel:
         if Ta.shape[-2:] != (4, 4) or Ta.ndim not in (2, 3):
             raise InvalidInputError(name, f"expected shape (4, 4) or (n, 4, 4), got {Ta.shape}")
         if Ta.ndim == 3 and n is not None and Ta.shape[0] != n:
-            raise InvalidInputError(
-                name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}"
-            )
+            raise InvalidInputError(name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}")
         if not np.isfinite(Ta).all():
             raise InvalidInputError(name, "pose must be finite")
         R = Ta[..., :3, :3]
@@ -270,9 +268,7 @@ class ArmModel:
         det = np.abs(np.linalg.det(R) - 1.0).max(initial=0.0)
         row = np.abs(Ta[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
         if orth > _RIGID_TOL or det > _RIGID_TOL or row > _RIGID_TOL:
-            raise InvalidInputError(
-                name, "not a rigid transform (rotation not orthonormal or last row not 0001)"
-            )
+            raise InvalidInputError(name, "not a rigid transform (rotation not orthonormal or last row not 0001)")
         return Ta
 
     # ------------------------------------------------------------------------------------------------------
@@ -339,9 +335,7 @@ class ArmModel:
             p_o = frames.p[i] + G[0] * u[:, 0] + G[1] * u[:, 1] + G[2] * u[:, 2]
         return self._chain.point_jacobians(frames, p_o)
 
-    def object_poses_and_jacobians(
-        self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike
-    ) -> tuple[Array, Array]:
+    def object_poses_and_jacobians(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> tuple[Array, Array]:
         """``(T_world_object (n, 4, 4), J (n, 6, 6))`` from one pass (see :meth:`object_jacobians`)."""
         Qa = self._chain.check_configurations(Q)
         T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])

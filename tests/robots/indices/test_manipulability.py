@@ -46,9 +46,11 @@ def test_psi_equals_inverse_norm_of_pseudo_inverse(seed: int, rows: int) -> None
     u = _unit(np.random.default_rng(seed + 1), rows)
     expected = 1.0 / np.linalg.norm(np.linalg.pinv(J) @ u)
     assert directional_manipulability(J, u) == pytest.approx(expected, rel=1e-9)
-    # and the printed-form definition with (J·Jᵀ)⁻¹
+    # and the printed-form definition with (J·Jᵀ)⁻¹: solving with J·Jᵀ squares the condition number, so the
+    # reference itself is only accurate to about cond(J)²·ε
+    reference_rel = max(1e-8, 10.0 * np.linalg.cond(J) ** 2 * np.finfo(float).eps)
     assert directional_manipulability(J, u) == pytest.approx(
-        1.0 / np.sqrt(u @ np.linalg.solve(J @ J.T, u)), rel=1e-8
+        1.0 / np.sqrt(u @ np.linalg.solve(J @ J.T, u)), rel=reference_rel
     )
 
 

@@ -90,9 +90,7 @@ def test_flange_at_zero_is_straight_up_in_the_base_frame():
     T = arm.flange_poses(np.zeros(6))[0]
     np.testing.assert_allclose(T[:3, 3], (0.0, 0.049, 1.006), atol=1e-12)
     np.testing.assert_allclose(T[:3, :3], np.eye(3), atol=1e-12)
-    np.testing.assert_allclose(
-        arm.tool_pose(np.zeros(6))[:3, 3], (0.0, 0.049, 1.006 + GRIPPER.length), atol=1e-12
-    )
+    np.testing.assert_allclose(arm.tool_pose(np.zeros(6))[:3, 3], (0.0, 0.049, 1.006 + GRIPPER.length), atol=1e-12)
 
 
 def test_object_poses_accept_one_grasp_or_one_per_sample(arm):

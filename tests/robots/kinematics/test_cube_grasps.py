@@ -68,9 +68,7 @@ def test_pregrasp_backs_off_along_the_outward_normal(position, orientation, stan
 def test_T_tool_object_is_the_inverse_grasp(orientation):
     G = cube_grasps(0.05)
     G_moved = pose_matrix((0.01, -0.02, 0.03), orientation) @ G
-    np.testing.assert_allclose(
-        T_tool_object(G_moved) @ G_moved, np.broadcast_to(np.eye(4), (6, 4, 4)), atol=1e-12
-    )
+    np.testing.assert_allclose(T_tool_object(G_moved) @ G_moved, np.broadcast_to(np.eye(4), (6, 4, 4)), atol=1e-12)
 
 
 @pytest.mark.parametrize("size", [0.0, -0.1, float("nan")])

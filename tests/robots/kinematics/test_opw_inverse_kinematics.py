@@ -68,9 +68,7 @@ def wrist_centre_xy_offset(q: np.ndarray) -> float:
 
 def away_from_singularities(q: np.ndarray, margin: float = 1e-3) -> bool:
     """Neither wrist (q5), elbow (q3) nor shoulder singular, so the 8 branches are distinct and well-posed."""
-    return (
-        abs(math.sin(q[4])) > margin and abs(math.sin(q[2])) > margin and wrist_centre_xy_offset(q) > margin
-    )
+    return abs(math.sin(q[4])) > margin and abs(math.sin(q[2])) > margin and wrist_centre_xy_offset(q) > margin
 
 
 @given(joint_vectors())
@@ -208,9 +206,7 @@ def test_stretched_elbow_has_8_valid_but_only_4_distinct_solutions(q: np.ndarray
     sol = opw_inverse_kinematics(pin_fk(q))
     assert sol.valid.all()
     elbow_gap = np.abs(angle_difference(sol.q[0, 0::2], sol.q[0, 1::2]))
-    assert (
-        elbow_gap <= 1e-6
-    ).all()  # elbow branches coincide (to √ε: the pose fixes q3 only to second order)
+    assert (elbow_gap <= 1e-6).all()  # elbow branches coincide (to √ε: the pose fixes q3 only to second order)
 
 
 @given(joint_vectors(), st.floats(-1e-13, 1e-13))
