@@ -1,0 +1,162 @@
+"""Closest points between segments, capsules and spheres, batched and broadcast with numpy (§III-D).
+
+The arms' links are capsules: a segment (its axis) swept by a radius. The distance between two capsules is the
+distance between their axes minus both radii, so one exact, vectorised segment–segment routine gives every
+link–link, link–capsule-obstacle, link–sphere and link–line-of-sight distance of a cycle in a few numpy calls.
+
+Algorithm: Ericson, "Real-Time Collision Detection" (2005), §5.1.9 ``ClosestPtSegmentSegment`` (after Lumelsky
+1985), written branch-free. It is exact for crossing, skew, parallel and degenerate (zero-length) segments:
+parallel axes (``a·e − b² ≈ 0``) take ``s = 0`` and the clamping then finds the right ``t``; a zero-length
+segment is a point.
+
+Shapes: segments are (..., 2, 3) start/end points [m]; leading axes broadcast like numpy, so
+``segment_distances(A[:, :, None], B[None, None, :])`` gives every pair of (n, c) × (m,) segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+Array = npt.NDArray[np.float64]
+
+_DEGENERATE_SQ = 1e-18
+"""Squared length [m²] below which a segment is a point (1 nm)."""
+_PARALLEL_REL = 1e-12
+"""Relative size of a·e − b² (= ‖d1‖²‖d2‖² sin²θ) below which two segments are treated as parallel."""
+
+
+@dataclass(frozen=True)
+class ClosestPoints:
+    """Closest points between two batches of primitives (segments, capsules, spheres)."""
+
+    distance: Array
+    """(...) distance [m]; for capsules and spheres the surface distance, negative = penetration depth
+    estimate (axis distance minus both radii)."""
+    point_a: Array
+    """(..., 3) witness point on the first primitive [m] (on its surface for capsules/spheres)."""
+    point_b: Array
+    """(..., 3) witness point on the second primitive [m]."""
+
+
+def _dot(u: Array, v: Array) -> Array:
+    return np.einsum("...i,...i->...", u, v)
+
+
+def _clamp01(x: Array) -> Array:
+    return np.clip(x, 0.0, 1.0)
+
+
+def _safe_div(num: Array, den: Array, ok: npt.NDArray[np.bool_]) -> Array:
+    """num / den where ``ok``, 0 elsewhere (no warnings for the masked entries)."""
+    return np.where(ok, num / np.where(ok, den, 1.0), 0.0)
+
+
+def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> tuple[Array, Array]:
+    """Parameters ``(s, t)`` in [0, 1] of the closest points ``a0 + s·(a1 − a0)`` and ``b0 + t·(b1 − b0)``.
+
+    segments_a, segments_b: (..., 2, 3) broadcastable batches [m]. Returns s, t of the broadcast shape (...).
+    """
+    A = np.asarray(segments_a, dtype=np.float64)
+    B = np.asarray(segments_b, dtype=np.float64)
+    if A.shape[-2:] != (2, 3) or B.shape[-2:] != (2, 3):
+        raise ValueError(f"segments must be (..., 2, 3), got {A.shape} and {B.shape}")
+    p1, q1 = A[..., 0, :], A[..., 1, :]
+    p2, q2 = B[..., 0, :], B[..., 1, :]
+    d1 = q1 - p1  # direction of segment a
+    d2 = q2 - p2  # direction of segment b
+    r = p1 - p2
+    a = _dot(d1, d1)  # ‖d1‖²
+    e = _dot(d2, d2)  # ‖d2‖²
+    f = _dot(d2, r)
+    c = _dot(d1, r)
+    b = _dot(d1, d2)
+    a, e, f, c, b = np.broadcast_arrays(a, e, f, c, b)
+    a_pt = a <= _DEGENERATE_SQ  # segment a is a point
+    e_pt = e <= _DEGENERATE_SQ  # segment b is a point
+    denom = a * e - b * b  # = ‖d1‖²‖d2‖² sin²θ ≥ 0
+    skew = denom > _PARALLEL_REL * a * e
+    # General case: s minimises the line–line distance (clamped); parallel lines take s = 0.
+    s = _clamp01(_safe_div(b * f - c * e, denom, skew & ~a_pt & ~e_pt))
+    # t of the closest point on line b to a(s): t = (b·s + f) / e, then clamp t and recompute s for it.
+    t_raw = _safe_div(b * s + f, e, ~e_pt)
+    t = _clamp01(t_raw)
+    s_for_t = _clamp01(_safe_div(b * t - c, a, ~a_pt))  # s = (b·t − c) / a
+    s = np.where((t_raw < 0.0) | (t_raw > 1.0), s_for_t, s)
+    # Degenerate cases (Ericson's first branches).
+    s_b_point = _clamp01(_safe_div(-c, a, ~a_pt))  # b is a point: s = clamp(−c / a), t = 0
+    t_a_point = _clamp01(_safe_div(f, e, ~e_pt))  # a is a point: s = 0, t = clamp(f / e)
+    s = np.where(a_pt, 0.0, np.where(e_pt, s_b_point, s))
+    t = np.where(a_pt, np.where(e_pt, 0.0, t_a_point), np.where(e_pt, 0.0, t))
+    return s, t
+
+
+def segment_distances(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> ClosestPoints:
+    """Exact distance [m] and closest points between segments (..., 2, 3) × (..., 2, 3) (broadcast)."""
+    A = np.asarray(segments_a, dtype=np.float64)
+    B = np.asarray(segments_b, dtype=np.float64)
+    s, t = segment_parameters(A, B)
+    point_a = A[..., 0, :] + s[..., None] * (A[..., 1, :] - A[..., 0, :])
+    point_b = B[..., 0, :] + t[..., None] * (B[..., 1, :] - B[..., 0, :])
+    distance = np.linalg.norm(point_a - point_b, axis=-1)
+    return ClosestPoints(distance=distance, point_a=point_a, point_b=point_b)
+
+
+def _to_surfaces(axis: ClosestPoints, radius_a: npt.ArrayLike, radius_b: npt.ArrayLike) -> ClosestPoints:
+    """Move axis witness points out to the surfaces along the axis-to-axis direction.
+
+    Where the axes touch (distance 0) the direction is undefined and both witnesses stay on the axes.
+    """
+    ra = np.asarray(radius_a, dtype=np.float64)
+    rb = np.asarray(radius_b, dtype=np.float64)
+    d = axis.distance
+    n = _safe_div(axis.point_b - axis.point_a, d[..., None], (d > 0.0)[..., None])  # unit a → b
+    return ClosestPoints(
+        distance=d - ra - rb,
+        point_a=axis.point_a + ra[..., None] * n,
+        point_b=axis.point_b - rb[..., None] * n,
+    )
+
+
+def capsule_distances(
+    segments_a: npt.ArrayLike,
+    radius_a: npt.ArrayLike,
+    segments_b: npt.ArrayLike,
+    radius_b: npt.ArrayLike,
+) -> ClosestPoints:
+    """Capsule–capsule surface distance [m] = axis distance − r_a − r_b (negative: penetration estimate).
+
+    segments_*: (..., 2, 3) capsule axes [m]; radius_*: (...) radii [m], broadcast with the segments' batch.
+    """
+    return _to_surfaces(segment_distances(segments_a, segments_b), radius_a, radius_b)
+
+
+def point_segment_distances(points: npt.ArrayLike, segments: npt.ArrayLike) -> ClosestPoints:
+    """Distance [m] from points (..., 3) to segments (..., 2, 3); ``point_a`` is the point itself."""
+    p = np.asarray(points, dtype=np.float64)
+    S = np.asarray(segments, dtype=np.float64)
+    d = S[..., 1, :] - S[..., 0, :]
+    dd = _dot(d, d)
+    t = _clamp01(_safe_div(_dot(p - S[..., 0, :], d), dd, dd > _DEGENERATE_SQ))
+    on_seg = S[..., 0, :] + t[..., None] * d
+    p_b = np.broadcast_to(p, on_seg.shape)
+    return ClosestPoints(
+        distance=np.linalg.norm(on_seg - p_b, axis=-1), point_a=np.array(p_b), point_b=on_seg
+    )
+
+
+def capsule_sphere_distances(
+    segments: npt.ArrayLike,
+    radius: npt.ArrayLike,
+    centres: npt.ArrayLike,
+    sphere_radius: npt.ArrayLike,
+) -> ClosestPoints:
+    """Capsule–sphere surface distance [m]; ``point_a`` on the capsule, ``point_b`` on the sphere.
+
+    segments: (..., 2, 3) [m]; radius: (...) [m]; centres: (..., 3) [m]; sphere_radius: (...) [m].
+    """
+    c = np.asarray(centres, dtype=np.float64)
+    sphere_as_segment = np.stack([c, c], axis=-2)
+    return capsule_distances(segments, radius, sphere_as_segment, sphere_radius)
