@@ -1,0 +1,361 @@
+"""The collision scene of a cell: minimum distance from every link of an arm to every obstacle (§III-D).
+
+Obstacles are the static scene (config ``obstacles``, moveable with :meth:`CollisionScene.set_obstacle_pose`),
+the other robots' links (capsules, given per call) and the camera's line of sight to the object (a capsule no
+link may enter, :mod:`robots.collision.line_of_sight`). For each configuration and each link capsule the scene
+returns the distance to the nearest of them, both witness points and the nearest one's name: the inputs of
+``d_act,j`` / ``d_next,j`` of the collision risk (Eqs. (9)–(10)).
+
+How it is computed, for speed (a cycle needs ~24 configurations × ~10 capsules):
+- capsule and sphere obstacles, the other arms and the line of sight: one batched numpy call
+  (:func:`robots.collision.segment_distance.capsule_distances`) over every (configuration, link, obstacle);
+- boxes, cylinders and meshes: ``coal`` (``ComputeDistance`` functors built once per link × obstacle, one
+  request/result/transform reused, witness points read only when a distance beats the current nearest).
+
+Distances are signed: negative is a penetration depth (exact for coal's convex shapes, axis distance minus
+radii for capsules). A mesh is a triangle soup: a link entirely inside a closed mesh reads as positive.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import coal
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CellConfig
+from robots.collision.errors import ShapeMismatchError, UnknownObstacleError
+from robots.collision.line_of_sight import camera_pose, in_field_of_view, line_of_sight_segment
+from robots.collision.obstacle import SceneObstacle, obstacle_from_config, validated_pose
+from robots.collision.segment_distance import capsule_distances
+
+Array = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+logger = logging.getLogger(__name__)
+
+OtherArm = tuple[npt.ArrayLike, npt.ArrayLike]
+"""Another arm's capsules: (segments (c2, 2, 3) or (n, c2, 2, 3) world axes [m], radii (c2,) [m])."""
+
+LINE_OF_SIGHT_SUFFIX = ":line_of_sight"
+"""The line of sight's name in :attr:`LinkDistances.nearest` is the camera's name plus this suffix."""
+
+
+class CapsuleArm(Protocol):
+    """What the scene needs of an arm model (``robots.kinematics.ArmModel`` satisfies it)."""
+
+    @property
+    def capsule_radii(self) -> npt.NDArray[np.float64]: ...
+
+    def capsule_segments(self, Q: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+
+
+@dataclass(frozen=True)
+class LinkDistances:
+    """Per configuration and per link capsule: the nearest obstacle, its distance and the witness points."""
+
+    distance: Array
+    """(n, c) signed distance [m] from each link capsule's surface to the nearest obstacle (inf: none)."""
+    point_on_link: Array
+    """(n, c, 3) witness point on the link capsule [m] (world)."""
+    point_on_obstacle: Array
+    """(n, c, 3) witness point on the nearest obstacle [m] (world)."""
+    nearest_index: IntArray
+    """(n, c) index into :attr:`sources` of the nearest obstacle (−1: none)."""
+    sources: tuple[str, ...]
+    """Names of everything measured: static obstacles, the line of sight, the other arms (their keys)."""
+
+    @property
+    def nearest(self) -> npt.NDArray[np.str_]:
+        """(n, c) name of the nearest obstacle of each link ("" where there is none)."""
+        names = np.array([*self.sources, ""], dtype=np.str_)
+        return names[self.nearest_index]
+
+    @property
+    def min_distance(self) -> Array:
+        """(n,) smallest distance over the links [m]."""
+        return (
+            self.distance.min(axis=1) if self.distance.shape[1] else np.full(self.distance.shape[0], np.inf)
+        )
+
+
+def _frames_along(axes: Array) -> tuple[Array, Array]:
+    """Rotations (..., 3, 3) with z along ``axes`` (..., 3), and the axes' lengths (...) [m]."""
+    length = np.linalg.norm(axes, axis=-1)
+    ok = length > 1e-12
+    z = np.where(ok[..., None], axes / np.where(ok, length, 1.0)[..., None], (0.0, 0.0, 1.0))
+    helper = np.where((np.abs(z[..., 0]) < 0.9)[..., None], (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    x = helper - np.einsum("...i,...i->...", helper, z)[..., None] * z
+    x /= np.linalg.norm(x, axis=-1, keepdims=True)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=-1), length
+
+
+class CollisionScene:
+    """The obstacles of a cell and the batched distance queries of §III-D."""
+
+    def __init__(self, cell: CellConfig) -> None:
+        self._obstacles: dict[str, SceneObstacle] = {}
+        for cfg in cell.obstacles:
+            self._obstacles[cfg.name] = obstacle_from_config(cfg)
+        self._camera = cell.camera
+        self._T_world_camera = None if cell.camera is None else camera_pose(cell.camera)
+        self._analytic = [o for o in self._obstacles.values() if o.analytic]
+        self._coal = [o for o in self._obstacles.values() if not o.analytic]
+        self._static_names = tuple(self._obstacles)
+        # coal query objects, reused across calls; link capsules are created per link index on demand
+        self._request = coal.DistanceRequest()
+        self._request.enable_signed_distance = True
+        self._result = coal.DistanceResult()
+        self._link_tf = coal.Transform3s()
+        self._link_capsules: list[coal.Capsule] = []
+        self._functors: list[list[coal.ComputeDistance]] = []
+        logger.info(
+            "collision scene: %d analytic and %d coal obstacles, camera %s",
+            len(self._analytic),
+            len(self._coal),
+            None if cell.camera is None else cell.camera.name,
+        )
+
+    # ------------------------------------------------------------------------------------------------------
+    # The scene
+
+    @property
+    def obstacles(self) -> tuple[SceneObstacle, ...]:
+        """The static/moveable obstacles, in config order."""
+        return tuple(self._obstacles.values())
+
+    def obstacle(self, name: str) -> SceneObstacle:
+        try:
+            return self._obstacles[name]
+        except KeyError:
+            raise UnknownObstacleError(name, self._static_names) from None
+
+    def set_obstacle_pose(self, name: str, T_world_obstacle: npt.ArrayLike) -> None:
+        """Move obstacle ``name`` to ``T_world_obstacle`` (4, 4). Bad name or pose: raises, no change."""
+        self.obstacle(name).set_pose(T_world_obstacle)
+
+    @property
+    def line_of_sight_name(self) -> str | None:
+        """Name the line of sight has in :attr:`LinkDistances.nearest`, None without a camera."""
+        return None if self._camera is None else self._camera.name + LINE_OF_SIGHT_SUFFIX
+
+    def line_of_sight_segments(self, T_world_object: npt.ArrayLike) -> Array:
+        """(2, 3), or (n, 2, 3) for object poses (n, 4, 4): the line-of-sight capsule axes [m]."""
+        if self._camera is None:
+            raise ValueError("the cell has no camera")
+        T = np.asarray(T_world_object, dtype=np.float64)
+        p_cam = self._camera.pose.position
+        clearance = self._camera.line_of_sight_clearance
+        if T.shape == (4, 4):
+            return line_of_sight_segment(p_cam, T[:3, 3], clearance=clearance)
+        return np.stack([line_of_sight_segment(p_cam, t[:3, 3], clearance=clearance) for t in T])
+
+    def object_in_view(self, T_world_object: npt.ArrayLike) -> bool:
+        """Whether the object's centre is inside the camera's field of view (False without a camera)."""
+        if self._camera is None or self._T_world_camera is None:
+            return False
+        T = validated_pose(T_world_object, what="T_world_object")
+        return bool(in_field_of_view(self._T_world_camera, T[:3, 3], fov_deg=self._camera.fov_deg))
+
+    # ------------------------------------------------------------------------------------------------------
+    # Queries
+
+    def link_distances(
+        self,
+        segments: npt.ArrayLike,
+        radii: npt.ArrayLike,
+        *,
+        T_world_object: npt.ArrayLike | None = None,
+        others: Mapping[str, OtherArm] | Sequence[OtherArm] = (),
+        include_line_of_sight: bool = True,
+        exclude_links_from_los: Sequence[int] = (),
+    ) -> LinkDistances:
+        """Distance from every link capsule of every configuration to the nearest obstacle.
+
+        segments: (n, c, 2, 3) world end points of the link capsules' axes [m] (``capsule_segments(Q)``);
+        radii: (c,) their radii [m]. T_world_object: (4, 4) or (n, 4, 4) object pose, needed for the line of
+        sight when the cell has a camera (pass ``include_line_of_sight=False`` to leave it out). others: the
+        other arms' capsules, by robot id (a sequence is named ``other_0``, ``other_1``...).
+        exclude_links_from_los: link indices (the holding gripper's fingers) not measured against the line of
+        sight. Bad shapes raise :class:`ShapeMismatchError`.
+        """
+        S, r = self._check_links(segments, radii)
+        n, c = S.shape[:2]
+        groups_seg: list[Array] = []  # each (n, m, 2, 3)
+        groups_rad: list[Array] = []  # each (m,)
+        groups_src: list[IntArray] = []  # each (m,) index into sources
+        sources: list[str] = list(self._static_names)
+
+        if self._analytic:
+            seg = np.stack([o.segment_world for o in self._analytic if o.segment_world is not None])
+            groups_seg.append(np.broadcast_to(seg, (n, *seg.shape)))
+            groups_rad.append(np.array([o.radius for o in self._analytic], dtype=np.float64))
+            groups_src.append(np.array([sources.index(o.name) for o in self._analytic], dtype=np.int64))
+
+        los_column = -1
+        if include_line_of_sight and self._camera is not None:
+            if T_world_object is None:
+                raise ValueError(
+                    "the cell has a camera: pass T_world_object for its line of sight "
+                    "(or include_line_of_sight=False to leave it out)"
+                )
+            los = self._los_for(T_world_object, n)
+            los_column = sum(g.shape[1] for g in groups_seg)
+            groups_seg.append(los[:, None])
+            groups_rad.append(np.array([self._camera.line_of_sight_radius]))
+            groups_src.append(np.array([len(sources)], dtype=np.int64))
+            sources.append(self._camera.name + LINE_OF_SIGHT_SUFFIX)
+
+        for name, (o_seg, o_rad) in self._named_others(others):
+            seg_o, rad_o = self._check_other(name, o_seg, o_rad, n)
+            groups_seg.append(seg_o)
+            groups_rad.append(rad_o)
+            groups_src.append(np.full(rad_o.shape[0], len(sources), dtype=np.int64))
+            sources.append(name)
+
+        best_d = np.full((n, c), np.inf)
+        best_link = np.zeros((n, c, 3))
+        best_obst = np.zeros((n, c, 3))
+        best_idx = np.full((n, c), -1, dtype=np.int64)
+
+        if groups_seg:
+            G = np.concatenate(groups_seg, axis=1)  # (n, M, 2, 3)
+            R = np.concatenate(groups_rad)  # (M,)
+            src = np.concatenate(groups_src)  # (M,)
+            cp = capsule_distances(S[:, :, None], r[None, :, None], G[:, None], R[None, None, :])  # (n, c, M)
+            d = cp.distance
+            if los_column >= 0 and len(exclude_links_from_los):
+                excl = self._check_link_indices(exclude_links_from_los, c)
+                d = d.copy()
+                d[:, excl, los_column] = np.inf
+            k = np.argmin(d, axis=2)  # (n, c)
+            ii, jj = np.indices((n, c))
+            best_d = d[ii, jj, k]
+            best_link = cp.point_a[ii, jj, k]
+            best_obst = cp.point_b[ii, jj, k]
+            best_idx = np.where(np.isfinite(best_d), src[k], -1)
+
+        if self._coal:
+            self._coal_pass(S, r, best_d, best_link, best_obst, best_idx)
+
+        return LinkDistances(
+            distance=best_d,
+            point_on_link=best_link,
+            point_on_obstacle=best_obst,
+            nearest_index=best_idx,
+            sources=tuple(sources),
+        )
+
+    def arm_link_distances(self, arm: CapsuleArm, Q: npt.ArrayLike, **options: object) -> LinkDistances:
+        """:meth:`link_distances` of an arm model at configurations Q (n, 6) [rad] (same keyword options)."""
+        return self.link_distances(arm.capsule_segments(Q), arm.capsule_radii, **options)  # type: ignore[arg-type]
+
+    def min_distance(self, segments: npt.ArrayLike, radii: npt.ArrayLike, **options: object) -> Array:
+        """(n,) smallest link–obstacle distance per configuration [m] (options of :meth:`link_distances`)."""
+        return self.link_distances(segments, radii, **options).min_distance  # type: ignore[arg-type]
+
+    def in_collision(
+        self, segments: npt.ArrayLike, radii: npt.ArrayLike, *, margin: float = 0.0, **options: object
+    ) -> npt.NDArray[np.bool_]:
+        """(n,) True where some link is closer than ``margin`` [m] to an obstacle (``margin`` 0: touching)."""
+        if not np.isfinite(margin) or margin < 0.0:
+            raise ValueError(f"margin must be finite and ≥ 0 [m], got {margin}")
+        return np.asarray(self.min_distance(segments, radii, **options) < margin)
+
+    # ------------------------------------------------------------------------------------------------------
+    # Internals
+
+    @staticmethod
+    def _check_links(segments: npt.ArrayLike, radii: npt.ArrayLike) -> tuple[Array, Array]:
+        S = np.asarray(segments, dtype=np.float64)
+        r = np.asarray(radii, dtype=np.float64)
+        if S.ndim != 4 or S.shape[2:] != (2, 3):
+            raise ShapeMismatchError("segments", "(n, c, 2, 3)", S.shape)
+        if r.shape != (S.shape[1],):
+            raise ShapeMismatchError("radii", f"({S.shape[1]},)", r.shape)
+        if not (np.all(np.isfinite(S)) and np.all(np.isfinite(r))) or np.any(r < 0.0):
+            raise ValueError("link segments must be finite and radii finite and ≥ 0")
+        return S, r
+
+    @staticmethod
+    def _check_other(name: str, segments: npt.ArrayLike, radii: npt.ArrayLike, n: int) -> tuple[Array, Array]:
+        S = np.asarray(segments, dtype=np.float64)
+        r = np.asarray(radii, dtype=np.float64)
+        if S.ndim == 3:
+            S = S[None]
+        if S.ndim != 4 or S.shape[2:] != (2, 3) or S.shape[0] not in (1, n):
+            raise ShapeMismatchError(f"segments of {name!r}", f"(c2, 2, 3) or ({n}, c2, 2, 3)", S.shape)
+        if r.shape != (S.shape[1],):
+            raise ShapeMismatchError(f"radii of {name!r}", f"({S.shape[1]},)", r.shape)
+        if not (np.all(np.isfinite(S)) and np.all(np.isfinite(r))) or np.any(r < 0.0):
+            raise ValueError(f"capsules of {name!r} must be finite, radii ≥ 0")
+        return np.broadcast_to(S, (n, *S.shape[1:])), r
+
+    @staticmethod
+    def _check_link_indices(indices: Sequence[int], c: int) -> IntArray:
+        idx = np.asarray(indices, dtype=np.int64).reshape(-1)
+        if np.any((idx < 0) | (idx >= c)):
+            raise ValueError(f"exclude_links_from_los {idx.tolist()} out of range for {c} link capsules")
+        return idx
+
+    @staticmethod
+    def _named_others(others: Mapping[str, OtherArm] | Sequence[OtherArm]) -> list[tuple[str, OtherArm]]:
+        if isinstance(others, Mapping):
+            return [(str(k), v) for k, v in others.items()]
+        return [(f"other_{i}", v) for i, v in enumerate(others)]
+
+    def _los_for(self, T_world_object: npt.ArrayLike, n: int) -> Array:
+        """(n, 2, 3) line-of-sight axes for one object pose (4, 4) or one per configuration (n, 4, 4)."""
+        T = np.asarray(T_world_object, dtype=np.float64)
+        if T.shape == (4, 4):
+            validated_pose(T, what="T_world_object")
+            return np.broadcast_to(self.line_of_sight_segments(T), (n, 2, 3))
+        if T.shape != (n, 4, 4):
+            raise ShapeMismatchError("T_world_object", f"(4, 4) or ({n}, 4, 4)", T.shape)
+        for t in T:
+            validated_pose(t, what="T_world_object")
+        return self.line_of_sight_segments(T)
+
+    def _functors_for(self, c: int) -> list[list[coal.ComputeDistance]]:
+        """One coal capsule per link index and one ``ComputeDistance`` per (link, coal obstacle), cached."""
+        while len(self._link_capsules) < c:
+            cap = coal.Capsule(0.0, 0.0)
+            self._link_capsules.append(cap)
+            self._functors.append([coal.ComputeDistance(cap, o.geometry) for o in self._coal])
+        return self._functors
+
+    def _coal_pass(
+        self, S: Array, r: Array, best_d: Array, best_link: Array, best_obst: Array, best_idx: IntArray
+    ) -> None:
+        """Measure the coal obstacles and update the nearest (in place) where one is closer."""
+        n, c = S.shape[:2]
+        functors = self._functors_for(c)
+        rotations, lengths = _frames_along(S[:, :, 1] - S[:, :, 0])  # capsule z along its axis
+        centres = 0.5 * (S[:, :, 0] + S[:, :, 1])
+        half = 0.5 * lengths
+        src = [self._static_names.index(o.name) for o in self._coal]
+        obstacle_tfs = [o.transform for o in self._coal]
+        req, res, tf = self._request, self._result, self._link_tf
+        caps = self._link_capsules
+        for j in range(c):
+            caps[j].radius = float(r[j])
+        for i in range(n):
+            for j in range(c):
+                cap = caps[j]
+                cap.halfLength = float(half[i, j])
+                tf.setRotation(rotations[i, j])
+                tf.setTranslation(centres[i, j])
+                row = functors[j]
+                for k, tf_o in enumerate(obstacle_tfs):
+                    res.clear()
+                    d = row[k](tf, tf_o, req, res)
+                    if d < best_d[i, j]:
+                        best_d[i, j] = d
+                        best_link[i, j] = res.getNearestPoint1()
+                        best_obst[i, j] = res.getNearestPoint2()
+                        best_idx[i, j] = src[k]

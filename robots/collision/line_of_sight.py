@@ -1,0 +1,83 @@
+"""The camera's line of sight to the object: a volume no link may enter (§III-D, the occlusion of Fig. 1).
+
+The volume is a capsule whose axis runs from the camera's optical centre toward the object's centre and stops
+``line_of_sight_clearance`` short of it, so the jaws of the arm holding the object do not count as an
+occlusion; its radius is ``line_of_sight_radius`` (:class:`config.schema.CameraConfig`). The camera looks
+along its local +z (OpenCV convention).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CameraConfig
+from robots.geometry.se3 import pose_matrix
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LineOfSight:
+    """The line-of-sight capsule in the world."""
+
+    segment: Array
+    """(2, 3) axis end points [m]: the camera origin, then the point ``clearance`` short of the object."""
+    radius: float
+    """Capsule radius [m]."""
+
+
+def line_of_sight_segment(
+    p_world_camera: npt.ArrayLike, p_world_object: npt.ArrayLike, *, clearance: float
+) -> Array:
+    """(2, 3) axis [m] from the camera origin toward the object centre, stopping ``clearance`` [m] short.
+
+    An object closer to the camera than ``clearance`` gives a zero-length axis at the camera (a sphere).
+    """
+    c = np.asarray(p_world_camera, dtype=np.float64).reshape(3)
+    o = np.asarray(p_world_object, dtype=np.float64).reshape(3)
+    if clearance < 0.0 or not math.isfinite(clearance):
+        raise ValueError(f"clearance must be finite and ≥ 0 [m], got {clearance}")
+    if not (np.all(np.isfinite(c)) and np.all(np.isfinite(o))):
+        raise ValueError("camera and object positions must be finite")
+    v = o - c
+    length = float(np.linalg.norm(v))
+    reach = max(length - clearance, 0.0)  # axis length [m]
+    end = c if length == 0.0 else c + v * (reach / length)
+    return np.stack([c, end])
+
+
+def camera_pose(camera: CameraConfig) -> Array:
+    """(4, 4) ``T_world_camera`` of a configured camera."""
+    return pose_matrix(camera.pose.position, camera.pose.orientation)
+
+
+def line_of_sight(camera: CameraConfig, p_world_object: npt.ArrayLike) -> LineOfSight:
+    """The line-of-sight capsule of ``camera`` to the object centre ``p_world_object`` (3,) [m]."""
+    segment = line_of_sight_segment(
+        camera.pose.position, p_world_object, clearance=camera.line_of_sight_clearance
+    )
+    return LineOfSight(segment=segment, radius=camera.line_of_sight_radius)
+
+
+def in_field_of_view(
+    T_world_camera: npt.ArrayLike, p_world_object: npt.ArrayLike, *, fov_deg: float
+) -> Array:
+    """Whether points (..., 3) [m] lie inside the camera's viewing cone (full angle ``fov_deg`` [deg]).
+
+    A point is inside when the angle between the optical axis (camera +z) and the ray to it is at most
+    ``fov_deg / 2`` and it is in front of the camera. Returns a bool array of shape (...).
+    """
+    T = np.asarray(T_world_camera, dtype=np.float64)
+    p = np.asarray(p_world_object, dtype=np.float64)
+    if not 0.0 < fov_deg < 180.0:
+        raise ValueError(f"fov_deg must be in (0, 180), got {fov_deg}")
+    ray = p - T[:3, 3]
+    axis = T[:3, 2]  # optical axis (camera +z) in the world
+    along = ray @ axis  # ‖ray‖ cos(angle)
+    dist = np.linalg.norm(ray, axis=-1)
+    # angle ≤ fov/2  ⇔  ray·axis ≥ ‖ray‖ cos(fov/2), and in front (along > 0)
+    return np.asarray((along > 0.0) & (along >= dist * math.cos(math.radians(0.5 * fov_deg))))
