@@ -95,6 +95,13 @@ def _frames_along(axes: Array) -> tuple[Array, Array]:
     return np.stack([x, y, z], axis=-1), length
 
 
+def _local_bounds(geometry: coal.CollisionGeometry) -> tuple[Array, Array]:
+    """(min (3,), max (3,)) corners of a coal geometry's bounding box in its own frame [m]."""
+    geometry.computeLocalAABB()
+    box = geometry.aabb_local
+    return np.array(box.min_, dtype=np.float64), np.array(box.max_, dtype=np.float64)
+
+
 class CollisionScene:
     """The obstacles of a cell and the batched distance queries of §III-D."""
 
@@ -106,6 +113,7 @@ class CollisionScene:
         self._T_world_camera = None if cell.camera is None else camera_pose(cell.camera)
         self._analytic = [o for o in self._obstacles.values() if o.analytic]
         self._coal = [o for o in self._obstacles.values() if not o.analytic]
+        self._local_bounds = [_local_bounds(o.geometry) for o in self._coal]
         self._static_names = tuple(self._obstacles)
         # coal query objects, reused across calls; link capsules are created per link index on demand
         self._request = coal.DistanceRequest()
@@ -332,30 +340,63 @@ class CollisionScene:
     def _coal_pass(
         self, S: Array, r: Array, best_d: Array, best_link: Array, best_obst: Array, best_idx: IntArray
     ) -> None:
-        """Measure the coal obstacles and update the nearest (in place) where one is closer."""
+        """Measure the coal obstacles and update the nearest (in place) where one is closer.
+
+        Each obstacle lies inside its local bounding box (half extents ``h`` about centre ``m``), so for the
+        axis segment with end points p0, p1 (obstacle frame) a lower bound of the axis–obstacle distance is
+        ``lb = max over the 6 face planes of min(plane(p0), plane(p1))`` (a plane's signed distance is linear
+        along the segment). Pairs whose ``lb − r`` cannot beat the current nearest are skipped. For a box the
+        distance from an end point (clamped to the box) is an upper bound; when it equals ``lb > 0`` it is the
+        exact distance (the nearest point is an end point in a face region), and coal is not called.
+        """
         n, c = S.shape[:2]
         functors = self._functors_for(c)
         rotations, lengths = _frames_along(S[:, :, 1] - S[:, :, 0])  # capsule z along its axis
-        centres = 0.5 * (S[:, :, 0] + S[:, :, 1])
-        half = 0.5 * lengths
-        src = [self._static_names.index(o.name) for o in self._coal]
-        obstacle_tfs = [o.transform for o in self._coal]
-        req, res, tf = self._request, self._result, self._link_tf
+        rot_flat = np.ascontiguousarray(rotations).reshape(n * c, 3, 3)
+        centres = np.ascontiguousarray(0.5 * (S[:, :, 0] + S[:, :, 1])).reshape(n * c, 3)
+        half = (0.5 * lengths).reshape(-1).tolist()
         caps = self._link_capsules
         for j in range(c):
             caps[j].radius = float(r[j])
-        for i in range(n):
-            for j in range(c):
-                cap = caps[j]
-                cap.halfLength = float(half[i, j])
-                tf.setRotation(rotations[i, j])
-                tf.setTranslation(centres[i, j])
-                row = functors[j]
-                for k, tf_o in enumerate(obstacle_tfs):
-                    res.clear()
-                    d = row[k](tf, tf_o, req, res)
-                    if d < best_d[i, j]:
-                        best_d[i, j] = d
-                        best_link[i, j] = res.getNearestPoint1()
-                        best_obst[i, j] = res.getNearestPoint2()
-                        best_idx[i, j] = src[k]
+        req, res, tf = self._request, self._result, self._link_tf
+        for k, obstacle in enumerate(self._coal):
+            source = self._static_names.index(obstacle.name)
+            T = obstacle.T_world_obstacle
+            box_min, box_max = self._local_bounds[k]
+            P = (S - T[:3, 3]) @ T[:3, :3]  # (n, c, 2, 3) end points in the obstacle frame
+            plane = np.concatenate([P - box_max, box_min - P], axis=-1)  # (n, c, 2, 6) to the 6 face planes
+            lb = plane.min(axis=2).max(axis=-1)  # (n, c) lower bound of the axis distance [m]
+            if obstacle.kind == "box":
+                clamped = np.clip(P, box_min, box_max)  # nearest box point to each end point
+                ub_end = np.linalg.norm(P - clamped, axis=-1)  # (n, c, 2) end point distances [m]
+                e = np.argmin(ub_end, axis=2)  # (n, c) the nearer end point
+                ub = np.take_along_axis(ub_end, e[..., None], axis=2)[..., 0]
+                exact = (lb > 0.0) & (ub - lb <= 1e-12)
+                win = exact & (ub - r < best_d)
+                if np.any(win):
+                    ii, jj = np.nonzero(win)
+                    ee = e[ii, jj]
+                    p_local = P[ii, jj, ee]
+                    q_local = clamped[ii, jj, ee]
+                    u = (q_local - p_local) / ub[ii, jj, None]  # unit, link → box
+                    best_d[ii, jj] = ub[ii, jj] - r[jj]
+                    best_link[ii, jj] = (p_local + r[jj, None] * u) @ T[:3, :3].T + T[:3, 3]
+                    best_obst[ii, jj] = q_local @ T[:3, :3].T + T[:3, 3]
+                    best_idx[ii, jj] = source
+                need = ~exact & (lb - r < best_d)
+            else:
+                need = lb - r < best_d
+            tf_o = obstacle.transform
+            ii, jj = np.nonzero(need)
+            for i, j in zip(ii.tolist(), jj.tolist(), strict=True):
+                flat = i * c + j
+                caps[j].halfLength = half[flat]
+                tf.setRotation(rot_flat[flat])
+                tf.setTranslation(centres[flat])
+                res.clear()
+                d = functors[j][k](tf, tf_o, req, res)
+                if d < best_d[i, j]:
+                    best_d[i, j] = d
+                    best_link[i, j] = res.getNearestPoint1()
+                    best_obst[i, j] = res.getNearestPoint2()
+                    best_idx[i, j] = source

@@ -5,9 +5,11 @@ distance between their axes minus both radii, so one exact, vectorised segment�
 link–link, link–capsule-obstacle, link–sphere and link–line-of-sight distance of a cycle in a few numpy calls.
 
 Algorithm: Ericson, "Real-Time Collision Detection" (2005), §5.1.9 ``ClosestPtSegmentSegment`` (after Lumelsky
-1985), written branch-free. It is exact for crossing, skew, parallel and degenerate (zero-length) segments:
-parallel axes (``a·e − b² ≈ 0``) take ``s = 0`` and the clamping then finds the right ``t``; a zero-length
-segment is a point.
+1985), written branch-free, for crossing, skew, parallel and degenerate (zero-length) segments. Parallel
+axes (``‖d1 × d2‖² ≈ 0``) take ``s = 0`` and the clamping then finds the right ``t``; near-parallel ones make
+the line–line ``s`` ill-conditioned, so the four end point–segment pairs are also tried and the closest of
+the five kept: every candidate is a feasible pair, so the result is never below the true distance and is
+within ~1e-8·length of it in the worst (near-parallel, interior) case; a segment under 1 nm is a point.
 
 Shapes: segments are (..., 2, 3) start/end points [m]; leading axes broadcast like numpy, so
 ``segment_distances(A[:, :, None], B[None, None, :])`` gives every pair of (n, c) × (m,) segments.
@@ -24,8 +26,8 @@ Array = npt.NDArray[np.float64]
 
 _DEGENERATE_SQ = 1e-18
 """Squared length [m²] below which a segment is a point (1 nm)."""
-_PARALLEL_REL = 1e-12
-"""Relative size of a·e − b² (= ‖d1‖²‖d2‖² sin²θ) below which two segments are treated as parallel."""
+_PARALLEL_REL = 1e-20
+"""sin²θ below which two segments are treated as parallel (then the end point candidates decide)."""
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,10 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
     a, e, f, c, b = np.broadcast_arrays(a, e, f, c, b)
     a_pt = a <= _DEGENERATE_SQ  # segment a is a point
     e_pt = e <= _DEGENERATE_SQ  # segment b is a point
-    denom = a * e - b * b  # = ‖d1‖²‖d2‖² sin²θ ≥ 0
+    # a·e − b² = ‖d1 × d2‖² = ‖d1‖²‖d2‖² sin²θ, taken from the cross product: no cancellation near parallel
+    d1_b, d2_b = np.broadcast_arrays(d1, d2)
+    cross = np.cross(d1_b, d2_b)
+    denom = _dot(cross, cross)
     skew = denom > _PARALLEL_REL * a * e
     # General case: s minimises the line–line distance (clamped); parallel lines take s = 0.
     s = _clamp01(_safe_div(b * f - c * e, denom, skew & ~a_pt & ~e_pt))
@@ -85,11 +90,20 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
     t = _clamp01(t_raw)
     s_for_t = _clamp01(_safe_div(b * t - c, a, ~a_pt))  # s = (b·t − c) / a
     s = np.where((t_raw < 0.0) | (t_raw > 1.0), s_for_t, s)
-    # Degenerate cases (Ericson's first branches).
-    s_b_point = _clamp01(_safe_div(-c, a, ~a_pt))  # b is a point: s = clamp(−c / a), t = 0
-    t_a_point = _clamp01(_safe_div(f, e, ~e_pt))  # a is a point: s = 0, t = clamp(f / e)
-    s = np.where(a_pt, 0.0, np.where(e_pt, s_b_point, s))
-    t = np.where(a_pt, np.where(e_pt, 0.0, t_a_point), np.where(e_pt, 0.0, t))
+    # Near-parallel segments make s ill-conditioned; a minimum not inside both segments lies at an end point
+    # of one of them, so also try the four end point–segment pairs and keep the closest of the five pairs
+    # (all are feasible, so the minimum is never below the true distance).
+    zero, one = np.zeros_like(s), np.ones_like(s)
+    S_c = np.stack(
+        [s, zero, one, _clamp01(_safe_div(-c, a, ~a_pt)), _clamp01(_safe_div(b - c, a, ~a_pt))], -1
+    )
+    T_c = np.stack([t, _clamp01(_safe_div(f, e, ~e_pt)), _clamp01(_safe_div(b + f, e, ~e_pt)), zero, one], -1)
+    # ‖(p1 + s·d1) − (p2 + t·d2)‖² − ‖r‖² = s²a + t²e − 2st·b + 2s·c − 2t·f
+    a5, e5, b5, c5, f5 = (x[..., None] for x in (a, e, b, c, f))
+    sq = S_c * (a5 * S_c - 2.0 * b5 * T_c + 2.0 * c5) + T_c * (e5 * T_c - 2.0 * f5)
+    k = np.argmin(sq, axis=-1)[..., None]
+    s = np.take_along_axis(S_c, k, axis=-1)[..., 0]
+    t = np.take_along_axis(T_c, k, axis=-1)[..., 0]
     return s, t
 
 

@@ -284,3 +284,50 @@ def test_bad_inputs_are_refused(tmp_path: Path) -> None:
 
     with pytest.raises(MeshLoadError):
         CollisionScene(_cell([MeshObstacle(name="m", path=str(tmp_path / "missing.stl"))]))
+
+
+@pytest.mark.parametrize("kind", ["box", "cylinder"])
+def test_random_capsules_around_a_rotated_obstacle_equal_direct_coal(kind: str) -> None:
+    """Face regions (answered without coal for a box), edges, corners and penetrations, lengths varying."""
+    pose = Pose(position=(0.2, -0.1, 0.4), orientation=(0.8, 0.2, -0.3, 0.4))
+    obstacle: Obstacle = (
+        BoxObstacle(name="thing", pose=pose, size=(0.4, 0.3, 0.2))
+        if kind == "box"
+        else CylinderObstacle(name="thing", pose=pose, radius=0.15, length=0.3)
+    )
+    scene = CollisionScene(_cell([obstacle]))
+    rng = np.random.default_rng(11)
+    centres = rng.uniform(-0.6, 0.6, size=(40, 3, 1, 3)) + np.array([0.2, -0.1, 0.4])
+    axes = rng.normal(size=(40, 3, 1, 3)) * rng.uniform(0.0, 0.3, size=(40, 3, 1, 1))
+    S = np.concatenate([centres - axes, centres + axes], axis=2)  # (40, 3, 2, 3)
+    radii = np.array([0.05, 0.02, 0.1])
+    ld = scene.link_distances(S, radii)
+    n_pen = 0
+    for i in range(40):
+        for j in range(3):
+            d = _direct_coal(scene, "thing", S[i, j], radii[j])
+            assert ld.distance[i, j] == pytest.approx(d, abs=1e-6)
+            n_pen += d < 0
+            if d > 0:
+                gap = np.linalg.norm(ld.point_on_link[i, j] - ld.point_on_obstacle[i, j])
+                assert gap == pytest.approx(d, abs=1e-6)
+    assert 0 < n_pen < 100  # both separated and penetrating cases were exercised
+
+
+def test_nearest_is_right_when_a_far_coal_obstacle_is_skipped() -> None:
+    scene = CollisionScene(
+        _cell(
+            [
+                BoxObstacle(name="table", pose=Pose(position=(0.0, 0.0, -0.05)), size=(3, 3, 0.1)),
+                SphereObstacle(name="lamp", pose=Pose(position=(0.0, 0.0, 1.2)), radius=0.1),
+                CylinderObstacle(name="pipe", pose=Pose(position=(0.5, 0.0, 1.0)), radius=0.05, length=2.0),
+            ]
+        )
+    )
+    lamp_side, table_side = _vertical(0.0, 0.0, 0.9, 1.0), _vertical(0.0, 0.0, 0.1, 0.2)
+    S = np.array([[lamp_side, table_side, _vertical(0.4, 0.0, 0.5, 0.6)]])
+    ld = scene.link_distances(S, np.full(3, 0.02))
+    assert ld.nearest.tolist() == [["lamp", "table", "pipe"]]
+    np.testing.assert_allclose(ld.distance[0], [0.08, 0.08, 0.03], atol=1e-6)
+    np.testing.assert_allclose(ld.point_on_obstacle[0, 1], [0.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(ld.point_on_link[0, 1], [0.0, 0.0, 0.08], atol=1e-9)
