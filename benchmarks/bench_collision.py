@@ -55,9 +55,7 @@ def main() -> None:
         name="inspection-bench",
         robots=[RobotConfig(id="R1"), RobotConfig(id="R2", base=Pose(position=(0.0, 0.9, 0.0)))],
         obstacles=[BoxObstacle(name="table", pose=Pose(position=(0.4, 0.45, -0.05)), size=(1.6, 1.5, 0.1))],
-        camera=CameraConfig(
-            pose=Pose(position=(1.2, 0.45, 0.6), orientation=(0.7071068, 0.0, -0.7071068, 0.0))
-        ),
+        camera=CameraConfig(pose=Pose(position=(1.2, 0.45, 0.6), orientation=(0.7071068, 0.0, -0.7071068, 0.0))),
     )
     scene = CollisionScene(cell)
     S = _arm_like_chains(rng, N_CONFIGS, np.array([0.0, 0.0, 0.05]))

@@ -78,9 +78,7 @@ class LinkDistances:
     @property
     def min_distance(self) -> Array:
         """(n,) smallest distance over the links [m]."""
-        return (
-            self.distance.min(axis=1) if self.distance.shape[1] else np.full(self.distance.shape[0], np.inf)
-        )
+        return self.distance.min(axis=1) if self.distance.shape[1] else np.full(self.distance.shape[0], np.inf)
 
 
 def _frames_along(axes: Array) -> tuple[Array, Array]:

@@ -57,15 +57,11 @@ def camera_pose(camera: CameraConfig) -> Array:
 
 def line_of_sight(camera: CameraConfig, p_world_object: npt.ArrayLike) -> LineOfSight:
     """The line-of-sight capsule of ``camera`` to the object centre ``p_world_object`` (3,) [m]."""
-    segment = line_of_sight_segment(
-        camera.pose.position, p_world_object, clearance=camera.line_of_sight_clearance
-    )
+    segment = line_of_sight_segment(camera.pose.position, p_world_object, clearance=camera.line_of_sight_clearance)
     return LineOfSight(segment=segment, radius=camera.line_of_sight_radius)
 
 
-def in_field_of_view(
-    T_world_camera: npt.ArrayLike, p_world_object: npt.ArrayLike, *, fov_deg: float
-) -> Array:
+def in_field_of_view(T_world_camera: npt.ArrayLike, p_world_object: npt.ArrayLike, *, fov_deg: float) -> Array:
     """Whether points (..., 3) [m] lie inside the camera's viewing cone (full angle ``fov_deg`` [deg]).
 
     A point is inside when the angle between the optical axis (camera +z) and the ray to it is at most

@@ -94,9 +94,7 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
     # of one of them, so also try the four end point–segment pairs and keep the closest of the five pairs
     # (all are feasible, so the minimum is never below the true distance).
     zero, one = np.zeros_like(s), np.ones_like(s)
-    S_c = np.stack(
-        [s, zero, one, _clamp01(_safe_div(-c, a, ~a_pt)), _clamp01(_safe_div(b - c, a, ~a_pt))], -1
-    )
+    S_c = np.stack([s, zero, one, _clamp01(_safe_div(-c, a, ~a_pt)), _clamp01(_safe_div(b - c, a, ~a_pt))], -1)
     T_c = np.stack([t, _clamp01(_safe_div(f, e, ~e_pt)), _clamp01(_safe_div(b + f, e, ~e_pt)), zero, one], -1)
     # ‖(p1 + s·d1) − (p2 + t·d2)‖² − ‖r‖² = s²a + t²e − 2st·b + 2s·c − 2t·f
     a5, e5, b5, c5, f5 = (x[..., None] for x in (a, e, b, c, f))
@@ -156,9 +154,7 @@ def point_segment_distances(points: npt.ArrayLike, segments: npt.ArrayLike) -> C
     t = _clamp01(_safe_div(_dot(p - S[..., 0, :], d), dd, dd > _DEGENERATE_SQ))
     on_seg = S[..., 0, :] + t[..., None] * d
     p_b = np.broadcast_to(p, on_seg.shape)
-    return ClosestPoints(
-        distance=np.linalg.norm(on_seg - p_b, axis=-1), point_a=np.array(p_b), point_b=on_seg
-    )
+    return ClosestPoints(distance=np.linalg.norm(on_seg - p_b, axis=-1), point_a=np.array(p_b), point_b=on_seg)
 
 
 def capsule_sphere_distances(

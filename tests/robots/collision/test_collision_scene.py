@@ -24,9 +24,7 @@ from robots.collision.collision_scene import CollisionScene
 from robots.collision.errors import InvalidPoseError, ShapeMismatchError, UnknownObstacleError
 from robots.geometry.se3 import pose_matrix, translation
 
-CAMERA = CameraConfig(
-    pose=Pose(position=(1.0, 0.0, 0.5)), line_of_sight_radius=0.05, line_of_sight_clearance=0.06
-)
+CAMERA = CameraConfig(pose=Pose(position=(1.0, 0.0, 0.5)), line_of_sight_radius=0.05, line_of_sight_clearance=0.06)
 
 
 def _cell(obstacles: list[Obstacle], camera: CameraConfig | None = None) -> CellConfig:
@@ -94,9 +92,7 @@ def mesh_path(tmp_path: Path) -> Path:
 
 
 @pytest.mark.parametrize("kind", ["box", "cylinder", "mesh"])
-def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(
-    kind: str, mesh_path: Path
-) -> None:
+def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(kind: str, mesh_path: Path) -> None:
     pose = Pose(position=(0.5, 0.0, 0.3), orientation=(0.9238795, 0.0, 0.3826834, 0.0))
     obstacle: Obstacle
     if kind == "box":
@@ -112,9 +108,7 @@ def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(
     ld = scene.link_distances(S, radii)
     for i in range(len(xs)):
         for j in range(2):
-            assert ld.distance[i, j] == pytest.approx(
-                _direct_coal(scene, "thing", S[i, j], radii[j]), abs=1e-6
-            )
+            assert ld.distance[i, j] == pytest.approx(_direct_coal(scene, "thing", S[i, j], radii[j]), abs=1e-6)
             gap = np.linalg.norm(ld.point_on_link[i, j] - ld.point_on_obstacle[i, j])
             if ld.distance[i, j] > 0:
                 assert gap == pytest.approx(ld.distance[i, j], abs=1e-6)
@@ -125,9 +119,7 @@ def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(
 
 
 def test_box_penetration_is_negative_and_in_collision() -> None:
-    scene = CollisionScene(
-        _cell([BoxObstacle(name="table", pose=Pose(position=(0, 0, -0.05)), size=(2, 2, 0.1))])
-    )
+    scene = CollisionScene(_cell([BoxObstacle(name="table", pose=Pose(position=(0, 0, -0.05)), size=(2, 2, 0.1))]))
     S = np.array([[_vertical(0.0, 0.0, 0.03, 0.5)], [_vertical(0.0, 0.0, 0.2, 0.5)]])
     r = np.array([0.05])
     ld = scene.link_distances(S, r)

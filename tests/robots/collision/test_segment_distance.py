@@ -29,9 +29,7 @@ def _segment(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 def segment_pairs(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
     """Random segments plus the hard cases: parallel, crossing, collinear, zero-length."""
     p1, q1, p2, q2 = (draw(points) for _ in range(4))
-    case = draw(
-        st.sampled_from(["random", "parallel", "crossing", "collinear", "point_a", "point_b", "points"])
-    )
+    case = draw(st.sampled_from(["random", "parallel", "crossing", "collinear", "point_a", "point_b", "points"]))
     if case == "parallel":
         q2 = p2 + draw(st.floats(-2.0, 2.0)) * (q1 - p1)
     elif case == "crossing":
