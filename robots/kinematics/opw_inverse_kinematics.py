@@ -86,14 +86,12 @@ def _as_pose_batch(T_base_flange: npt.ArrayLike) -> Array:
     bad = bottom > 1e-12
     if bad.any():
         raise InvalidPoseError("bottom row is not [0, 0, 0, 1]", tuple(np.flatnonzero(bad).tolist()))
-    # columns of R, (n, 3) each: |cᵢ·cⱼ − δᵢⱼ| ≤ tol, and c0·(c1 × c2) > 0 (a rotation, not a reflection)
-    col = [T[:, :3, j] for j in range(3)]
-    gram_err = np.zeros(T.shape[0])
-    for i in range(3):
-        for j in range(i, 3):
-            d = np.abs((col[i] * col[j]).sum(axis=1) - (1.0 if i == j else 0.0))
-            np.maximum(gram_err, d, out=gram_err)
-    det = (col[0] * np.cross(col[1], col[2])).sum(axis=1)
+    # RᵀR = I within the tolerance and det R > 0 (a rotation, not a reflection)
+    R = T[:, :3, :3]
+    gram = np.matmul(R.transpose(0, 2, 1), R)
+    gram[:, [0, 1, 2], [0, 1, 2]] -= 1.0
+    gram_err = np.abs(gram).max(axis=(1, 2))
+    det = np.linalg.det(R)
     bad = (gram_err > ROTATION_TOLERANCE) | (det <= 0.0)
     if bad.any():
         raise InvalidPoseError(

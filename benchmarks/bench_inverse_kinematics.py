@@ -1,0 +1,121 @@
+"""Poses per second of the RX60 IK: batched OPW, OPW one pose at a time, pinocchio's iterative DLS.
+
+Run: ``python -m benchmarks.bench_inverse_kinematics`` (add ``--blocks`` for the block-size sweep).
+All methods solve the same random reachable poses: pinocchio FK of uniform random q within the URDF limits.
+Goal (kin-ik brief): batched OPW ≥ 100,000 poses/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import robots.kinematics.opw_inverse_kinematics as opw_module
+from robots.kinematics.opw_inverse_kinematics import opw_inverse_kinematics
+
+URDF = Path(__file__).resolve().parents[1] / "robots" / "description" / "rx60.urdf"
+
+
+def random_reachable_poses(model: pin.Model, n: int, seed: int = 0) -> np.ndarray:
+    """(n, 4, 4) T_base_flange: pinocchio FK of uniform random q within the limits."""
+    data = model.createData()
+    flange = model.getFrameId("flange")
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit, (n, model.nq))
+    T = np.empty((n, 4, 4))
+    for i, q in enumerate(Q):
+        pin.framesForwardKinematics(model, data, q)
+        T[i] = data.oMf[flange].homogeneous
+    return T
+
+
+def best_time(fn: Callable[[], object], repeats: int) -> float:
+    """Best wall-clock time of ``repeats`` calls [s]."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def dls_ik(model: pin.Model, data: pin.Data, T_target: np.ndarray) -> tuple[bool, int]:
+    """pinocchio's classic damped-least-squares IK example loop from the neutral configuration.
+
+    Damping 1e-6, step dt 0.1, at most 1000 iterations, converged when ‖log6(error)‖ < 1e-9.
+    Returns (converged, iterations).
+    """
+    joint_id = model.getJointId("joint_6")  # the flange frame sits on joint 6 with an identity placement
+    oMdes = pin.SE3(T_target[:3, :3], T_target[:3, 3])
+    q = pin.neutral(model)
+    eps, it_max, dt, damp = 1e-9, 1000, 1e-1, 1e-6
+    for i in range(it_max + 1):
+        pin.forwardKinematics(model, data, q)
+        iMd = data.oMi[joint_id].actInv(oMdes)
+        err = pin.log(iMd).vector
+        if np.linalg.norm(err) < eps:
+            return True, i
+        if i == it_max:
+            break
+        J = pin.computeJointJacobian(model, data, q, joint_id)
+        J = -pin.Jlog6(iMd.inverse()) @ J
+        v = -J.T @ np.linalg.solve(J @ J.T + damp * np.eye(6), err)
+        q = pin.integrate(model, q, v * dt)
+    return False, it_max
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dls-poses", type=int, default=200, help="poses for the (slow) iterative IK")
+    parser.add_argument("--blocks", action="store_true", help="also sweep the OPW block size")
+    args = parser.parse_args()
+
+    model = pin.buildModelFromUrdf(str(URDF))
+    T_all = random_reachable_poses(model, 100_000)
+    rows: list[tuple[str, int, float, str]] = []
+
+    for n in (10_000, 100_000):
+        T = T_all[:n]
+        sol = opw_inverse_kinematics(T)  # warm-up, and the check that every pose was solved
+        solved = sol.valid.any(axis=1).mean()
+        t = best_time(partial(opw_inverse_kinematics, T), repeats=5)
+        rows.append(("OPW batched", n, n / t, f"{solved:.1%} solved, {sol.valid.sum(1).mean():.2f} branches"))
+
+    n_single = 2_000
+    singles = [T_all[i : i + 1] for i in range(n_single)]
+    t = best_time(lambda: [opw_inverse_kinematics(Ti) for Ti in singles], repeats=3)
+    rows.append(("OPW one pose per call (n = 1)", n_single, n_single / t, "same function, Python loop"))
+
+    data = model.createData()
+    n_dls = args.dls_poses
+    t0 = time.perf_counter()
+    results = [dls_ik(model, data, T_all[i]) for i in range(n_dls)]
+    t = time.perf_counter() - t0
+    converged = [it for ok, it in results if ok]
+    note = f"{len(converged) / n_dls:.0%} converged"
+    if converged:
+        note += f", median {int(np.median(converged))} iterations"
+    rows.append(("pinocchio DLS (1000 it, eps 1e-9)", n_dls, n_dls / t, note))
+
+    print(f"{'method':36s} {'n':>8s} {'poses/s':>12s}  notes")
+    for name, n, rate, note in rows:
+        print(f"{name:36s} {n:8d} {rate:12,.0f}  {note}")
+
+    if args.blocks:
+        print(f"\n{'block size':>10s} {'poses/s at n = 100,000':>24s}")
+        default = opw_module._BLOCK
+        for block in (256, 512, 1024, 2048, 4096, 16384, 100_000):
+            opw_module._BLOCK = block
+            t = best_time(lambda: opw_inverse_kinematics(T_all), repeats=5)
+            print(f"{block:10d} {100_000 / t:24,.0f}")
+        opw_module._BLOCK = default
+
+
+if __name__ == "__main__":
+    main()
