@@ -157,8 +157,9 @@ def test_limits_wrap_a_joint_by_2pi_when_that_lands_inside() -> None:
     arrays(np.float64, 3, elements=st.floats(-math.pi, math.pi)),
 )
 def test_a_pose_beyond_reach_has_no_solution(distance: float, azimuth: float, elevation: float, rv) -> None:
-    """The flange is at most c2 + c3 + c4 = 0.665 m from the shoulder point (0, ±0.049, 0.341) region, so a
-    flange more than 1.02 m from it is out of reach for any orientation."""
+    """The wrist centre is at most √((c2 + c3)² + b²) = 0.602 m from the shoulder centre (0, 0, 0.341) and the
+    flange c4 = 0.065 m beyond it, so a flange 1.02 m or more from that centre is out of reach in any
+    orientation (the arm's whole length, 1.006 m from the base, is less)."""
     T = np.eye(4)
     T[:3, :3] = pin.exp3(rv)
     direction = [
