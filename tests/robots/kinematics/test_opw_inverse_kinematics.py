@@ -209,9 +209,10 @@ def test_stretched_elbow_has_8_valid_but_only_4_distinct_solutions(q: np.ndarray
     sol = opw_inverse_kinematics(pin_fk(q))
     assert sol.valid.all()
     elbow_gap = np.abs(angle_difference(sol.q[0, 0::2], sol.q[0, 1::2]))
-    assert (
-        elbow_gap <= 1e-6
-    ).all()  # elbow branches coincide (to √ε: the pose fixes q3 only to second order)
+    # The elbow branches coincide, up to rounding: a stretched elbow moves the wrist centre only to second
+    # order, so double precision fixes q3 to ~√ε ≈ 4e-8 rad and the wrist absorbs that over sin q5 (≥ 1e-2).
+    assert (elbow_gap[:, :3] <= 1e-6).all()
+    assert (elbow_gap <= 1e-4).all()
 
 
 @given(joint_vectors(), st.floats(-1e-13, 1e-13))
