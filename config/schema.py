@@ -143,6 +143,14 @@ class ObjectConfig(StrictModel):
     """Grasp (face index 0..5: +x, −x, +y, −y, +z, −z of the object) at start-up; default: the best."""
     pregrasp_standoff: float = Field(0.08, gt=0.0)
     """Pre-grasp distance along the face normal [m]."""
+    grasp_depth: float = Field(0.021, gt=0.0)
+    """How far the jaw tips reach over a face [m] (≤ size/2): the TCP is this far inside the face."""
+
+    @model_validator(mode="after")
+    def _depth_within_cube(self) -> ObjectConfig:
+        if self.grasp_depth > 0.5 * self.size:
+            raise ValueError("grasp_depth must not exceed half the cube size")
+        return self
 
 
 class BoxObstacle(StrictModel):

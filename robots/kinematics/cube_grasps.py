@@ -3,7 +3,10 @@
 Grasp ``g`` (face order +x, −x, +y, −y, +z, −z of the object frame) is the pose ``T_object_tool`` of the
 gripper's TCP in the object frame:
 
-- the tool origin (TCP, between the jaw tips) is at the cube's centre;
+- the tool origin (TCP, between the jaw tips) is ``grasp_depth`` inside the face, on its centre line
+  (``(size/2 − grasp_depth)·n`` from the cube's centre): the jaws cover only the outer part of the cube, so
+  two grippers on opposite faces keep ``size − 2·grasp_depth`` between their finger tips during a handover
+  (with the TCP at the centre they would meet);
 - the tool's z axis points INTO the cube, ``z_tool = −n`` with ``n`` the face's outward normal (the approach
   direction: the gripper comes from outside that face);
 - the jaws close along the tool's y axis (:data:`robots.kinematics.parallel_gripper.JAW_CLOSING_AXIS_TOOL`),
@@ -11,8 +14,7 @@ gripper's TCP in the object frame:
   object +z, faces ±z along object +x (``y_tool = +e_{(k+1) mod 3}`` for a face normal along axis ``k``);
 - ``x_tool = y_tool × z_tool`` (a proper rotation).
 
-``size`` is only validated: with the TCP at the centre, the grasp does not depend on the cube's size; the
-jaws closed on the cube are ``size`` apart (``ArmModel.capsule_segments(..., jaw_width=size)``).
+The jaws closed on the cube are ``size`` apart (``ArmModel.capsule_segments(..., jaw_width=size)``).
 """
 
 from __future__ import annotations
@@ -37,11 +39,18 @@ FACE_NORMALS_OBJECT.flags.writeable = False
 N_GRASPS = 6
 
 
-def cube_grasps(size: float) -> Array:
-    """``T_object_tool`` (6, 4, 4) of the six face grasps of a cube of edge ``size`` [m] (see module doc)."""
+def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
+    """``T_object_tool`` (6, 4, 4) of the six face grasps of a cube of edge ``size`` [m] (see module doc).
+
+    ``grasp_depth`` [m]: how far the jaw tips reach over each face, in (0, size/2]; ``None``: size/2 (the TCP
+    at the cube's centre).
+    """
     s = float(size)
     if not np.isfinite(s) or s <= 0.0:
         raise InvalidInputError("size", f"cube edge must be positive, got {size}")
+    depth = 0.5 * s if grasp_depth is None else float(grasp_depth)
+    if not np.isfinite(depth) or depth <= 0.0 or depth > 0.5 * s + 1e-12:
+        raise InvalidInputError("grasp_depth", f"must be in (0, size/2 = {0.5 * s}] m, got {grasp_depth}")
     T = np.zeros((N_GRASPS, 4, 4))
     for g, n in enumerate(FACE_NORMALS_OBJECT):
         k = int(np.flatnonzero(n)[0])  # axis of the face normal
@@ -50,7 +59,8 @@ def cube_grasps(size: float) -> Array:
         z = -n  # approach: into the cube
         x = np.cross(y, z)
         T[g, :3, :3] = np.column_stack([x, y, z])
-        T[g, 3, 3] = 1.0  # TCP at the cube's centre
+        T[g, :3, 3] = (0.5 * s - depth) * n  # TCP grasp_depth inside the face
+        T[g, 3, 3] = 1.0
     return T
 
 

@@ -70,5 +70,7 @@ def load_core(cell: CellConfig) -> Core:
         scene=scene,
         evaluator=evaluator_cls(cell, arms, scene),
         controller=controller_cls(cell, arms, scene),
-        T_tool_object=pose_inverse(np.asarray(cube_grasps(cell.object.size), dtype=np.float64)),
+        T_tool_object=pose_inverse(
+            np.asarray(cube_grasps(cell.object.size, cell.object.grasp_depth), dtype=np.float64)
+        ),
     )

@@ -23,7 +23,7 @@ quats = st.tuples(unit, unit, unit, unit).filter(lambda q: sum(c * c for c in q)
 positions = st.tuples(*(st.floats(-2.0, 2.0, allow_nan=False),) * 3)
 
 
-def test_grasps_are_proper_rotations_at_the_cube_centre():
+def test_grasps_are_proper_rotations_at_the_cube_centre_by_default():
     G = cube_grasps(0.06)
     assert G.shape == (6, 4, 4)
     R = G[:, :3, :3]
@@ -69,6 +69,15 @@ def test_T_tool_object_is_the_inverse_grasp(orientation):
     G = cube_grasps(0.05)
     G_moved = pose_matrix((0.01, -0.02, 0.03), orientation) @ G
     np.testing.assert_allclose(T_tool_object(G_moved) @ G_moved, np.broadcast_to(np.eye(4), (6, 4, 4)), atol=1e-12)
+
+
+def test_grasp_depth_puts_the_tcp_inside_each_face_and_keeps_opposite_tips_apart():
+    G = cube_grasps(0.06, 0.021)
+    np.testing.assert_allclose(G[:, :3, 3], 0.009 * FACE_NORMALS_OBJECT, atol=1e-15)
+    # opposite faces: the two TCPs (finger-tip planes) are size − 2·depth apart
+    assert np.linalg.norm(G[2, :3, 3] - G[3, :3, 3]) == pytest.approx(0.06 - 2 * 0.021)
+    with pytest.raises(InvalidInputError):
+        cube_grasps(0.06, 0.031)
 
 
 @pytest.mark.parametrize("size", [0.0, -0.1, float("nan")])
