@@ -59,7 +59,7 @@ class DexterityStep:
     """(M_i, 4) their orientations, wxyz."""
     densities: Array
     """(M_i,) P(p_{i,m}) under Ω(p_i, d_i) (any positive scale)."""
-    valid: Array
+    valid: BoolArray
     """(C, M_i) bool: the candidate has an IK solution at p_{i,m}."""
     next_positions: Array
     """(N, 3) the samples p_{i+1,k} [m]."""
@@ -67,7 +67,7 @@ class DexterityStep:
     """(N, 4) wxyz."""
     next_densities: Array
     """(N,) P(p_{i+1,k}) under Ω(p_{i+1}, d_{i+1})."""
-    next_valid: Array
+    next_valid: BoolArray
     """(C, N) bool: IK solution at p_{i+1,k}."""
     next_sigma_min: Array
     """(C, N) σ_min of the scaled Jacobian at p_{i+1,k} (see :func:`guard_sigma_min`), for the guard;
