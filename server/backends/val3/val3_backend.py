@@ -477,12 +477,23 @@ class Val3Backend(ArmBackend):
             self._controller_fault = fault
 
     async def _watchdog(self) -> None:
+        """Fault after ``feedback_timeout_s`` without JOINT_POSITION, counted while this loop could listen.
+
+        If this process itself stalled (the watchdog woke late by more than half the timeout), silence during
+        the stall says nothing about the controller: it gets a fresh window from the moment we are back.
+        """
         timeout = self.config.feedback_timeout_s
+        tick = min(timeout / 4.0, 0.025)  # [s]
+        listening_since = self._session_started_s
         while True:
-            await asyncio.sleep(min(timeout / 4.0, 0.025))
-            last = (
-                self._session_feedback_s if self._session_feedback_s is not None else self._session_started_s
-            )
-            silent = time.monotonic() - last
+            asleep_at = time.monotonic()
+            await asyncio.sleep(tick)
+            now = time.monotonic()
+            if now - asleep_at - tick > 0.5 * timeout:
+                logger.debug("%s: event loop stalled %.3f s", self.robot_id, now - asleep_at - tick)
+                listening_since = now
+                continue
+            last = self._session_feedback_s
+            silent = now - max(listening_since, self._session_started_s if last is None else last)
             if silent > timeout:
                 raise _SessionFaultError(f"no feedback for {silent:.3f} s (limit {timeout:.3f} s)")
