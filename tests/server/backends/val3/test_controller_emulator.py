@@ -102,8 +102,9 @@ def test_movej_timing_and_order() -> None:
                 mid = None
                 while emulator.buffer_occupancy:
                     await asyncio.sleep(0.002)
-                    if mid is None and time.monotonic() - t0 > 0.1:
-                        mid = emulator.q
+                    q = emulator.q
+                    if mid is None and emulator.buffer_occupancy == 2 and 0.05 < q[0] < 0.45:
+                        mid = q  # during the first move
                 t = time.monotonic() - t0
                 assert mid is not None
                 assert mid[1] / mid[0] == pytest.approx(0.2, rel=1e-6)  # joint interpolated together
