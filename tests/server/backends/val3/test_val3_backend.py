@@ -135,7 +135,12 @@ def test_large_steps_are_paced_not_queued() -> None:
             assert not any(p.reply == ReplyCode.FAILURE for p in points)
             assert emulator.max_buffer_occupancy <= 3  # superseded targets dropped: the buffer never fills
             assert len(points) < 10
-            assert all(p.velocity == pytest.approx(1.0) for p in points)
+            # a 1-2 rad move cannot finish in T_c: full speed; a repeat of the last point needs no motion
+            q_prev = np.zeros(6)
+            for p in points:
+                moving = not np.allclose(p.q, q_prev)
+                assert p.velocity == pytest.approx(1.0 if moving else 0.01)
+                q_prev = p.q
             assert not backend.status().faulted
         finally:
             await backend.stop()
