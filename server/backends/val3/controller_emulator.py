@@ -156,9 +156,7 @@ class ControllerEmulator:
         self.motion_port = self._motion_server.sockets[0].getsockname()[1]
         self.state_port = self._state_server.sockets[0].getsockname()[1]
         self._tick_task = asyncio.create_task(self._tick_loop(), name="emulator-tick")
-        logger.info(
-            "controller emulator on %s motion %d state %d", self.host, self.motion_port, self.state_port
-        )
+        logger.info("controller emulator on %s motion %d state %d", self.host, self.motion_port, self.state_port)
 
     async def stop(self) -> None:
         """Power off: close every socket, end every task; motion stops."""
@@ -381,9 +379,7 @@ class ControllerEmulator:
             if self.feedback_cycles % self.status_every == 0:
                 frames += encode(self._status())
             for w in list(self._state_writers):
-                if (
-                    w.is_closing() or w.transport.get_write_buffer_size() > 65536
-                ):  # a client that stopped reading
+                if w.is_closing() or w.transport.get_write_buffer_size() > 65536:  # a client that stopped reading
                     self._state_writers.discard(w)
                     w.close()
                     continue

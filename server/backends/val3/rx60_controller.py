@@ -10,9 +10,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-RX60_MANUAL_LOWER_RAD: npt.NDArray[np.float64] = np.array(
-    [-2.7925, -2.2253, -2.3475, -4.7124, -1.9111, -4.7124]
-)
+RX60_MANUAL_LOWER_RAD: npt.NDArray[np.float64] = np.array([-2.7925, -2.2253, -2.3475, -4.7124, -1.9111, -4.7124])
 """Manual joint ranges, lower ends [rad] (±160, ±127.5, ±134.5, ±270, −109.5, ±270 deg)."""
 RX60_MANUAL_UPPER_RAD: npt.NDArray[np.float64] = np.array([2.7925, 2.2253, 2.3475, 4.7124, 2.1031, 4.7124])
 """Manual joint ranges, upper ends [rad] (… +120.5 deg on axis 5)."""

@@ -302,9 +302,7 @@ def decode_frame(frame: bytes) -> Message:
         raise BadReplyCodeError(reply_code) from None
     fields = body_struct.unpack_from(frame, HEADER.size)
     if msg_type == MsgType.JOINT_POSITION:
-        return JointPosition(
-            seq=fields[0], joints=_finite_joints(fields[1:]), comm_type=comm, reply_code=reply
-        )
+        return JointPosition(seq=fields[0], joints=_finite_joints(fields[1:]), comm_type=comm, reply_code=reply)
     if msg_type == MsgType.JOINT_TRAJ_PT:
         velocity, duration = fields[-2], fields[-1]
         if not math.isfinite(velocity):

@@ -355,9 +355,7 @@ class Val3Backend(ArmBackend):
         self._outstanding = False
         self.reply_rtts_s.append(time.perf_counter() - t0)
         if not (
-            isinstance(reply, JointTrajPt)
-            and reply.comm_type == CommType.SERVICE_REPLY
-            and reply.seq == msg.seq
+            isinstance(reply, JointTrajPt) and reply.comm_type == CommType.SERVICE_REPLY and reply.seq == msg.seq
         ):
             raise _SessionFaultError(
                 f"unexpected reply on motion port to seq {msg.seq}: {reply!r}", motion_link_sound=False

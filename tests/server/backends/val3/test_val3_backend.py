@@ -98,9 +98,7 @@ def test_points_arrive_in_order_within_limits_and_feedback_follows() -> None:
             # 0.36 s ramp of joint 1 by 0.3 rad and joint 3 by −0.2 rad (≈ 0.83 rad/s, well under nominal)
             goal = np.array([0.3, 0.0, -0.2, 0.0, 0.1, 0.0])
             await stream(backend, ramp(np.zeros(6), goal, 20))
-            await until(
-                lambda: np.allclose(emulator.q, goal, atol=1e-6), 1.0, "the emulator to reach the goal"
-            )
+            await until(lambda: np.allclose(emulator.q, goal, atol=1e-6), 1.0, "the emulator to reach the goal")
             await until(lambda: np.allclose(_q(backend), goal, atol=1e-6), 0.2, "feedback")
             points = [p for p in emulator.received if p.seq >= 0]
             assert len(points) >= 15  # nearly every target got sent: the moves keep pace
@@ -113,9 +111,7 @@ def test_points_arrive_in_order_within_limits_and_feedback_follows() -> None:
             assert np.all(np.diff(Q[:, 0]) > 0)
             np.testing.assert_allclose(Q[-1], goal, atol=1e-6)
             # small steps → small velocity fractions, never the 100 % a naive client would send
-            assert (
-                float(np.median([p.velocity for p in points])) < 0.2
-            )  # median: a host stall makes one step big
+            assert float(np.median([p.velocity for p in points])) < 0.2  # median: a host stall makes one step big
             assert emulator.max_buffer_occupancy <= 3
             await until(lambda: backend.status().in_motion is False, 0.3, "STATUS in_motion false")
         finally:
