@@ -8,10 +8,10 @@ description: >
   the Virtual Robot hands the cube over before the holding arm occludes it.
 robots:
   - id: R1
-    base: { position: [0.0, -0.5, 0.0], orientation: [0.70710678, 0.0, 0.0, 0.70710678] }  # faces +y
+    base: { position: [0.0, -0.6, 0.0], orientation: [0.70710678, 0.0, 0.0, 0.70710678] }  # faces +y
     home_q: [0.0, 0.3, 1.2, 0.0, 1.2, 0.0]
   - id: R2
-    base: { position: [0.0, 0.5, 0.0], orientation: [0.70710678, 0.0, 0.0, -0.70710678] }  # faces −y
+    base: { position: [0.0, 0.6, 0.0], orientation: [0.70710678, 0.0, 0.0, -0.70710678] }  # faces −y
     home_q: [0.0, 0.3, 1.2, 0.0, 1.2, 0.0]
 gripper:
   length: 0.14

@@ -4,13 +4,15 @@ The player takes the operator slot (a human operator then gets ``operator_taken`
 T_c with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket operator would, so every check
 (speed caps, reach, hold) applies. Trajectories:
 
-- ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns), turning with the
-  orbit so the same face keeps looking at the pipe: ω = ω·a, v = ω × (p − c) (a the pipe axis, c its
-  centre);
+- ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns), over the top first,
+  keeping its orientation (like a tape roll carried around the pipe): v = ω × (p − c), ω = −rate·a (a the
+  pipe axis, c its centre), no angular velocity. The cell is laid out so that each arm covers its own side
+  and the arcs above and below the pipe (tests/cells/test_cells_need_both_arms.py);
 - ``inspection``: the cube turns in place about the world z axis, +π/2 then back to −π/2 and so on, in front
   of the camera.
 
-Speeds are half the server's caps (the lead tunes them to the cells).
+Rates are chosen so that every handover window of the shipped cells (the arc where both arms can hold the
+object) lasts at least ~2.5 s: 0.3 rad/s about the pipe, 0.25 rad/s for the inspection turn.
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ TwistAt = Callable[[float, Array], tuple[Array, Array]]
 """(time since start [s], object position (3,) [m]) -> (linear [m/s], angular [rad/s]); empty when done."""
 
 DEMOS = ("pipe", "inspection")
+PIPE_ORBIT_RATE = 0.3
+"""Angular rate of the pipe orbit [rad/s] (0.06 m/s on the 0.2 m orbit)."""
+INSPECTION_TURN_RATE = 0.25
+"""Turn rate of the inspection sweep [rad/s]."""
 
 
 def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[TwistAt, float]:
@@ -48,18 +54,26 @@ def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[Twi
     p0 = service.target.position
     radius = float(np.linalg.norm(np.cross(axis, p0 - centre)))
     srv = service.cell.server
-    rate = 0.5 * min(srv.max_linear_speed / max(radius, 1e-3), srv.max_angular_speed)  # [rad/s]
-    omega = rate * axis
+    rate = min(PIPE_ORBIT_RATE, 0.5 * srv.max_linear_speed / max(radius, 1e-3))  # [rad/s]
+    omega = -rate * axis  # over the top first from the −y side
+    zero = np.zeros(3)
 
     def twist(_t: float, p: Array) -> tuple[Array, Array]:
-        return np.cross(omega, p - centre), omega
+        # v = ω × (p − c), re-centred on the orbit radius each tick so that integration drift does not grow
+        r = p - centre
+        r_perp = r - axis * float(axis @ r)
+        dist = float(np.linalg.norm(r_perp))
+        v = np.cross(omega, r_perp)
+        if dist > 1e-6:
+            v = v + (radius - dist) / dist * r_perp * 2.0  # [m/s] pulls back onto the circle (gain 2/s)
+        return v, zero
 
     return twist, turns * 2.0 * math.pi / rate
 
 
 def inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[TwistAt, float]:
     """Turn the cube about world z: 0 → +π/2 → −π/2 → … (twist function, duration [s])."""
-    rate = 0.5 * service.cell.server.max_angular_speed
+    rate = min(INSPECTION_TURN_RATE, 0.5 * service.cell.server.max_angular_speed)
     quarter = (math.pi / 2.0) / rate
 
     def twist(t: float, _p: Array) -> tuple[Array, Array]:
