@@ -148,6 +148,34 @@ class Evaluator:
 
     # ------------------------------------------------------------------------------------------------------
 
+    @property
+    def cell(self) -> CellConfig:
+        """The cell this evaluator scores."""
+        return self._cell
+
+    @property
+    def arms(self) -> dict[str, ArmModel]:
+        """The arm models by robot id."""
+        return self._arms
+
+    @property
+    def scene(self) -> CollisionScene:
+        """The collision scene (static obstacles, camera line of sight)."""
+        return self._scene
+
+    @property
+    def reval_histories(self) -> dict[str, RevalHistory]:
+        """Each robot's recent (time, Reval), feeding dReval/dt of Eq. (12) (read-only use)."""
+        return self._history
+
+    def hysteresis_k(self, time_s: float) -> float:
+        """The hysteresis k of Eq. (12) at ``time_s`` [s] (the tuner's when ``auto_hysteresis``)."""
+        return self._tuner.k(time_s) if self._tuner is not None else self._cell.method.selection.hysteresis_k
+
+    def candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
+        """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
+        return self._candidate_grasps(r, inp)
+
     def psi_ref(self, robot_id: str) -> float:
         """ψ_ref of an arm [m/s per rad/s] (§C): the configured percentile of σ_max of J_s over its workspace."""
         return self._psi_ref[robot_id]
