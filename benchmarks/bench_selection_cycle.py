@@ -1,0 +1,242 @@
+"""One full selection cycle (§III–IV, ``Evaluator.evaluate``) on the inspection cell: median and p99.
+
+Issue #3: 2 arms, 6 grasps each, k = 5, N = M = 16; goal p99 ≤ 5 ms on this machine (the paper's budget is
+T_s = 144 ms). In the same run: the plain per-sample loop of the same equations
+(``robots.selection.evaluator_reference``) and the floor, bare pinocchio ``forwardKinematics`` +
+``computeFrameJacobian`` for as many configurations as the cycle solves (every IK target of every
+candidate); both ratios. Then how the cost grows with robots (1–4, a synthetic cell), grasps (1–6), k (1–10)
+and N = M (4–32).
+
+Two cases of the main cell: "holding" (R1 holds the cube: 1 candidate for R1 + 5 free grasps for R2, the
+steady state) and "all grasps" (nobody holds: every robot on all 6 grasps, 12 candidates, the worst case).
+The operator's trajectory moves every cycle (a slow circle and a turn about z), so nothing is cached by
+accident. The machine is shared: the load average is printed with the numbers.
+
+Run: ``python -m benchmarks.bench_selection_cycle`` (``--quick`` for fewer cycles).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from config.loader import load_cell
+from config.schema import CellConfig, Pose, RobotConfig
+from robots.collision.collision_scene import CollisionScene
+from robots.geometry.se3 import pose_matrix, quat_exp
+from robots.kinematics.arm_model import ArmModel
+from robots.selection.evaluator import Evaluator
+from robots.selection.evaluator_reference import evaluate_reference
+from robots.selection.selection_result import EvaluationInput, OperatorTrajectory, RobotInput
+
+Array = npt.NDArray[np.float64]
+
+HISTORY = 12
+"""Operator samples handed to each cycle."""
+
+
+def _extra_robots(cell: CellConfig, n: int) -> CellConfig:
+    """A synthetic cell with n arms: the inspection pair plus arms on −x and +x facing the cube."""
+    extra = [
+        RobotConfig(id="R3", base=Pose(position=(-0.6, 0.0, 0.0)), home_q=(0.0, 0.3, 1.2, 0.0, 1.2, 0.0)),
+        RobotConfig(
+            id="R4",
+            base=Pose(position=(0.45, -0.45, 0.0), orientation=(0.38268343, 0.0, 0.0, 0.92387953)),
+            home_q=(0.0, 0.3, 1.2, 0.0, 1.2, 0.0),
+        ),
+    ]
+    robots = [*cell.robots, *extra][:n]
+    return cell.model_copy(update={"robots": robots})
+
+
+class CycleRig:
+    """An evaluator on a cell and a moving operator, producing one EvaluationInput per cycle."""
+
+    def __init__(self, cell: CellConfig, *, holding: bool, n_grasps: int = 6) -> None:
+        self.cell = cell
+        self.arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+        self.ev = Evaluator(cell, self.arms, CollisionScene(cell))
+        self.holding = holding
+        self.n_grasps = n_grasps
+        self.T_s = cell.method.timing.selection_period_s
+        self.p0 = np.array(cell.object.initial_pose.position)
+        self.holder = cell.object.initial_holder or cell.robots[0].id
+        self.q_home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
+        T0 = self._pose(0.0)
+        arm = self.arms[self.holder]
+        for g in range(6):
+            s = arm.ik(T0, self.ev.T_tool_object[g], self.q_home[self.holder])
+            if s.reachable[0]:
+                self.grasp, self.q_hold = g, s.q[0]
+                break
+        else:
+            raise RuntimeError("the holder cannot reach the object")
+
+    def _position(self, t: Array) -> Array:
+        w = 2.0 * np.pi / 8.0  # an 8 s circle of 1.5 cm radius in the y–z plane
+        return self.p0 + 0.015 * np.stack([0.0 * t, np.sin(w * t), np.cos(w * t) - 1.0], axis=-1)
+
+    def _quat(self, t: Array) -> Array:
+        return quat_exp(np.stack([0.0 * t, 0.0 * t, 0.05 * t], axis=-1))  # 0.05 rad/s about z
+
+    def _pose(self, t: float) -> Array:
+        ta = np.array([t])
+        return pose_matrix(self._position(ta)[0], self._quat(ta)[0])
+
+    def input(self, cycle: int) -> EvaluationInput:
+        t = (cycle + np.arange(HISTORY, dtype=np.float64)) * self.T_s
+        traj = OperatorTrajectory(t, self._position(t), self._quat(t))
+        T_now = pose_matrix(traj.positions[-1], traj.orientations_wxyz[-1])
+        busy = frozenset(range(self.n_grasps, 6))
+        if self.holding:
+            s = self.arms[self.holder].ik(T_now, self.ev.T_tool_object[self.grasp], self.q_hold)
+            if s.reachable[0]:
+                self.q_hold = s.q[0]
+            busy = busy | {self.grasp}
+        robots = tuple(
+            RobotInput(rid, self.q_hold, True, self.grasp)
+            if self.holding and rid == self.holder
+            else RobotInput(rid, self.q_home[rid], False, None)
+            for rid in self.arms
+        )
+        return EvaluationInput(
+            time_s=float(t[-1]),
+            robots=robots,
+            trajectory=traj,
+            active_id=self.holder if self.holding else None,
+            T_world_object=T_now,
+            busy_grasps=busy,
+        )
+
+    def configurations_per_cycle(self, inp: EvaluationInput) -> int:
+        """Configurations the cycle solves (IK + Jacobian): per candidate now, k means, k·N targets,
+        (k−1)·M sources when M ≠ N, and the pre-grasp."""
+        m = self.cell.method
+        k, N, M = m.prediction.horizon_steps, m.dexterity.samples_next, m.dexterity.samples_current
+        P = (k + 1) + k * N + (0 if M == N else (k - 1) * M) + 1
+        return sum(len(self.ev.candidate_grasps(r, inp)) * P for r in inp.robots if not r.faulted)
+
+
+def time_cycles(rig: CycleRig, cycles: int, *, warmup: int = 5) -> list[float]:
+    """Wall time [s] of ``Evaluator.evaluate`` for each of ``cycles`` consecutive cycles."""
+    for c in range(warmup):
+        rig.ev.evaluate(rig.input(c))
+    out = []
+    for c in range(warmup, warmup + cycles):
+        inp = rig.input(c)
+        t0 = time.perf_counter()
+        rig.ev.evaluate(inp)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def floor_time(rig: CycleRig, n_configs: int, repeats: int = 5) -> float:
+    """Median time [s] of bare pinocchio FK + frame Jacobian over ``n_configs`` configurations."""
+    arm = next(iter(rig.arms.values()))
+    model = arm.model
+    data = model.createData()
+    fid = model.getFrameId("tool")
+    rng = np.random.default_rng(0)
+    Q = rng.uniform(arm.q_lower, arm.q_upper, size=(n_configs, 6))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for q in Q:
+            pin.forwardKinematics(model, data, q)
+            pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def _ms(x: float) -> str:
+    return f"{1e3 * x:8.2f}"
+
+
+def _stats(ts: list[float]) -> tuple[float, float]:
+    a = np.array(ts)
+    return float(np.median(a)), float(np.percentile(a, 99))
+
+
+def _load() -> str:
+    return "load avg " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = sys.argv[1:] if argv is None else argv
+    quick = "--quick" in args
+    main_cycles = 100 if quick else 400
+    scale_cycles = 20 if quick else 60
+    print(f"selection cycle benchmark, {_load()}, {os.cpu_count()} cores")
+    base = load_cell("inspection")
+    m = base.method
+    print(
+        f"inspection cell: k = {m.prediction.horizon_steps}, N = {m.dexterity.samples_next}, "
+        f"M = {m.dexterity.samples_current}, {main_cycles} cycles\n"
+    )
+    print(
+        f"{'case':<22}{'cand.':>6}{'configs':>8}{'median ms':>11}{'p99 ms':>9}{'loop ms':>10}"
+        f"{'floor ms':>10}{'loop/cycle':>11}{'cycle/floor':>12}"
+    )
+    for label, holding in (("holding (1 + 5)", True), ("all grasps (6 + 6)", False)):
+        rig = CycleRig(load_cell("inspection"), holding=holding)
+        ts = time_cycles(rig, main_cycles)
+        med, p99 = _stats(ts)
+        inp = rig.input(10_000)
+        n_cfg = rig.configurations_per_cycle(inp)
+        cand = sum(len(rig.ev.candidate_grasps(r, inp)) for r in inp.robots)
+        loops = []
+        for rep in range(1 if quick else 3):
+            inp = rig.input(main_cycles + 10 + rep)
+            t0 = time.perf_counter()
+            evaluate_reference(rig.ev, inp)
+            loops.append(time.perf_counter() - t0)
+            rig.ev.evaluate(inp)
+        loop = statistics.median(loops)
+        floor = floor_time(rig, n_cfg)
+        print(
+            f"{label:<22}{cand:>6}{n_cfg:>8}{_ms(med):>11}{_ms(p99):>9}{_ms(loop):>10}{_ms(floor):>10}"
+            f"{loop / med:>11.1f}{med / floor:>12.2f}"
+        )
+
+    print(f"\nscaling ({scale_cycles} cycles each, nobody holding: every robot on every allowed grasp)")
+    print(f"{'parameter':<14}{'value':>6}{'cand.':>7}{'median ms':>11}{'p99 ms':>9}")
+    rows: list[tuple[str, int, Callable[[], CycleRig]]] = []
+    for n in (1, 2, 3, 4):
+        rows.append(("robots", n, lambda n=n: CycleRig(_extra_robots(load_cell("inspection"), n), holding=False)))  # type: ignore[misc]
+    for g in (1, 2, 4, 6):
+        rows.append(("grasps", g, lambda g=g: CycleRig(load_cell("inspection"), holding=False, n_grasps=g)))  # type: ignore[misc]
+    for k in (1, 3, 5, 10):
+
+        def rig_k(k: int = k) -> CycleRig:
+            c = load_cell("inspection")
+            c.method.prediction.horizon_steps = k
+            return CycleRig(c, holding=False)
+
+        rows.append(("k", k, rig_k))
+    for nm in (4, 8, 16, 32):
+
+        def rig_n(nm: int = nm) -> CycleRig:
+            c = load_cell("inspection")
+            c.method.dexterity.samples_next = nm
+            c.method.dexterity.samples_current = nm
+            return CycleRig(c, holding=False)
+
+        rows.append(("N = M", nm, rig_n))
+    for name, value, make in rows:
+        rig = make()
+        med, p99 = _stats(time_cycles(rig, scale_cycles, warmup=3))
+        inp = rig.input(0)
+        cand = sum(len(rig.ev.candidate_grasps(r, inp)) for r in inp.robots)
+        print(f"{name:<14}{value:>6}{cand:>7}{_ms(med):>11}{_ms(p99):>9}")
+    print(f"\n{_load()}")
+
+
+if __name__ == "__main__":
+    main()
