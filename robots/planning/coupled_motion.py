@@ -1,0 +1,153 @@
+"""Arms coupled to the object: one object step per tick that every coupled arm can follow exactly (§G).
+
+While two grippers are on the cube (or one is closing in on it along its face normal), the arms must put the
+object at the SAME pose every tick, or they squeeze it. So the object, not each arm, takes the step: from its
+pose now toward the operator's target by the largest fraction ``s`` in (1, 1/2, 1/4, 1/8, 1/16) for which
+every coupled arm has an IK solution nearest its last command, the step is within ``v_max·T_c`` and the guard
+accepts it. The pose path is the SE(3) geodesic (position linear, rotation SLERP)::
+
+    p(s) = p_now + s·(p_target − p_now),   q(s) = q_now ⊗ exp(s·log(q_now⁻¹ ⊗ q_target))
+
+With no feasible fraction the object stays where it is and the reason is returned; then every coupled arm
+keeps its last command only if it cannot make its own relative move (approach/retreat) either.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence, Set
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from robots.geometry.se3 import (
+    matrix_to_quat,
+    quat_conjugate,
+    quat_exp,
+    quat_log,
+    quat_multiply,
+    quat_to_matrix,
+)
+from robots.planning.joint_motion import within_speed_limits
+
+if TYPE_CHECKING:
+    from robots.kinematics.arm_model import ArmModel
+    from robots.safety.command_guard import CommandGuard
+
+Array = npt.NDArray[np.float64]
+
+STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)
+"""Fractions of the way to the target tried, largest first."""
+
+
+def interpolate_pose(T_a: npt.ArrayLike, T_b: npt.ArrayLike, s: float) -> Array:
+    """(4, 4) the pose a fraction ``s`` ∈ [0, 1] along the SE(3) geodesic from ``T_a`` to ``T_b`` (see module)."""
+    A = np.asarray(T_a, dtype=np.float64)
+    B = np.asarray(T_b, dtype=np.float64)
+    qa = matrix_to_quat(A[:3, :3])
+    qb = matrix_to_quat(B[:3, :3])
+    rel = quat_multiply(quat_conjugate(qa), qb)
+    if rel[0] < 0.0:  # short arc
+        rel = -rel
+    q = quat_multiply(qa, quat_exp(s * quat_log(rel)))
+    T = np.eye(4)
+    T[:3, :3] = quat_to_matrix(q)
+    T[:3, 3] = A[:3, 3] + s * (B[:3, 3] - A[:3, 3])
+    return T
+
+
+@dataclass(frozen=True)
+class CoupledArm:
+    """One arm coupled to the object this tick."""
+
+    robot_id: str
+    T_tool_object: Array
+    """(4, 4) the object in this arm's tool frame for this tick (a grasp, or a grasp backed off along the face
+    normal during an approach or retreat)."""
+    q_last: Array
+    """(6,) the arm's last accepted command [rad]."""
+
+
+@dataclass(frozen=True)
+class CoupledStep:
+    """The outcome of one coupled tick."""
+
+    T_world_object: Array
+    """(4, 4) where the object is put this tick (unchanged when ``reason`` is set)."""
+    commands: dict[str, Array]
+    """(6,) command per coupled arm [rad] (the last one when ``reason`` is set)."""
+    fraction: float
+    """The fraction of the way to the target taken (0 when held)."""
+    reason: str | None
+    """Why no fraction was feasible (None on success)."""
+    limited_by: str | None = None
+    """Why the larger fractions were not feasible (None when the whole step was)."""
+
+
+def coupled_step(
+    members: Sequence[CoupledArm],
+    T_world_object: npt.ArrayLike,
+    T_world_target: npt.ArrayLike,
+    *,
+    arms: Mapping[str, ArmModel],
+    guard: CommandGuard,
+    comm_period_s: float,
+    q_others: Mapping[str, Array],
+    holder_ids: Set[str],
+    transfer_ids: Set[str],
+    fractions: Sequence[float] = STEP_FRACTIONS,
+) -> CoupledStep:
+    """Move the object toward the target as far as every coupled arm can follow (see module).
+
+    Args:
+        members: the coupled arms with their tool→object transforms for this tick.
+        T_world_object: (4, 4) the object's pose now.
+        T_world_target: (4, 4) where the operator wants it.
+        arms: arm models by id.
+        guard: every member's command is checked (against obstacles, the line of sight, every other arm).
+        comm_period_s: T_c [s].
+        q_others: commands of the arms that are not members (this tick) [rad].
+        holder_ids, transfer_ids: passed to the guard.
+        fractions: fractions tried, largest first; include 0.0 to allow a pure relative move of a member.
+    """
+    T_now = np.asarray(T_world_object, dtype=np.float64)
+    T_goal = np.asarray(T_world_target, dtype=np.float64)
+    reason = "no coupled arm"
+    first_failure: str | None = None
+    for s in fractions:
+        T = T_goal if s == 1.0 else (T_now if s == 0.0 else interpolate_pose(T_now, T_goal, s))
+        commands: dict[str, Array] = {}
+        failed: str | None = None
+        for m in members:
+            arm = arms[m.robot_id]
+            sol = arm.ik(T[None], m.T_tool_object, m.q_last)
+            if not bool(np.asarray(sol.reachable)[0]):
+                failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"
+                break
+            q = np.asarray(sol.q, dtype=np.float64)[0]
+            if not within_speed_limits(m.q_last, q, arm.v_max, comm_period_s):
+                failed = f"{m.robot_id} cannot follow within its joint speed limits"
+                break
+            commands[m.robot_id] = q
+        if failed is None:
+            for m in members:
+                others = {**q_others, **{k: v for k, v in commands.items() if k != m.robot_id}}
+                verdict = guard.check(
+                    m.robot_id,
+                    m.q_last,
+                    commands[m.robot_id],
+                    q_others=others,
+                    T_world_object=T,
+                    holder_ids=holder_ids,
+                    transfer_ids=transfer_ids,
+                )
+                if not verdict.accepted:
+                    failed = verdict.reason or f"{m.robot_id}: refused by the guard"
+                    break
+        if failed is None:
+            return CoupledStep(T, commands, float(s), None, first_failure)
+        reason = failed
+        first_failure = first_failure or failed
+    held = {m.robot_id: m.q_last.copy() for m in members}
+    return CoupledStep(T_now.copy(), held, 0.0, reason, first_failure)

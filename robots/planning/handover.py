@@ -1,0 +1,418 @@
+"""The handover state machine: the task moves from the arm holding the object to another (§G, beyond the paper).
+
+Phases (the ``transfer.phase`` of the state messages)::
+
+    NONE ─▶ APPROACH ─▶ GRASP ─▶ RELEASE ─▶ RETREAT ─▶ NONE (active = the incoming arm)
+
+- APPROACH: the incoming arm moves in joint space (speed-limited straight joint line) to the IK of its
+  pre-grasp (the tool ``standoff`` back along the face normal from the chosen grasp, at the object's pose now),
+  then straight along the face normal to the grasp (IK per tick, ``approach_speed`` [m/s]). During that
+  Cartesian leg it is coupled to the object (:mod:`robots.planning.coupled_motion`).
+- GRASP: the incoming gripper closes; once it reports CLOSED both arms hold, and follow the object together for
+  ``both_hold_s``.
+- RELEASE: the outgoing gripper opens (only now: the object is never released before the other arm's gripper
+  reports CLOSED); wait for OPEN.
+- RETREAT: the outgoing arm backs off along its face normal by ``standoff``; then the transfer ends.
+
+Throughout, the operator keeps driving the object as long as every arm coupled to it can follow; otherwise the
+object is held still and :attr:`HandoverStep.hold_reason` says why.
+
+Abort (:meth:`Handover.abort`): allowed until the outgoing gripper starts opening. In the joint leg of APPROACH
+the incoming arm just stops being part of a transfer; in the Cartesian leg it retreats along its normal; in
+GRASP it opens again, waits for OPEN and retreats. The current holder keeps the object all along: an abort
+never leaves zero holders, and after RELEASE started there is no abort.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from robots.geometry.se3 import pose_error, pose_inverse, translation
+from robots.planning.coupled_motion import CoupledArm, coupled_step
+from robots.planning.joint_motion import joint_step
+
+if TYPE_CHECKING:
+    from robots.kinematics.arm_model import ArmModel
+    from robots.safety.command_guard import CommandGuard
+
+Array = npt.NDArray[np.float64]
+
+logger = logging.getLogger(__name__)
+
+GRIPPER_OPEN = "open"
+GRIPPER_CLOSED = "closed"
+"""Gripper states are strings (``server.backends.arm_backend.GripperState`` members compare equal to them)."""
+
+_REACHED_RAD = 1e-9
+"""The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
+
+
+def _moved(T_a: Array, T_b: Array) -> bool:
+    """The two poses differ by more than 1e-9 m or 1e-9 rad."""
+    dp, dr = pose_error(T_a, T_b)
+    return bool(dp > 1e-9 or dr > 1e-9)
+
+
+class HandoverPhase(enum.StrEnum):
+    NONE = "none"
+    APPROACH = "approach"
+    GRASP = "grasp"
+    RELEASE = "release"
+    RETREAT = "retreat"
+
+
+@dataclass(frozen=True)
+class TransferState:
+    """What the operator sees of a transfer."""
+
+    phase: HandoverPhase = HandoverPhase.NONE
+    from_id: str | None = None
+    """The arm giving the object away."""
+    to_id: str | None = None
+    """The arm taking it over."""
+    grasp: int | None = None
+    """The incoming arm's grasp (cube face 0..5)."""
+    aborted: bool = False
+    """The transfer is being undone (the incoming arm backs off; ``from_id`` keeps the object)."""
+    reason: str | None = None
+    """Why it was aborted, or what it waits for."""
+
+
+@dataclass(frozen=True)
+class HandoverStep:
+    """One tick of a handover."""
+
+    commands: dict[str, Array]
+    """(6,) commands of the two arms of the transfer [rad] (guard-checked)."""
+    gripper_closed: dict[str, bool]
+    """Commanded gripper state of both arms."""
+    T_world_object: Array
+    """(4, 4) where the object is after this tick (FK of the primary holder's command)."""
+    holders: frozenset[str]
+    """Arms whose gripper holds the object now (never empty)."""
+    hold_reason: str | None
+    """Why the object is held still this tick (None when it followed the operator)."""
+    state: TransferState = field(default_factory=TransferState)
+    finished: bool = False
+    """The transfer is over; ``active_id`` is who holds the object now."""
+    active_id: str | None = None
+    """The holder after this tick (the incoming arm once a transfer completes)."""
+
+
+class Handover:
+    """One transfer of the object from ``from_id`` (holding it with ``from_grasp``) to ``to_id`` at ``grasp``.
+
+    Args:
+        from_id, to_id: the outgoing and incoming robot ids.
+        grasp: the incoming arm's grasp (cube face 0..5).
+        T_object_tool_to: (4, 4) that grasp's tool pose in the object frame.
+        from_grasp: the outgoing arm's grasp; T_object_tool_from: (4, 4) its tool pose in the object frame.
+        standoff_m: pre-grasp distance along the face normal [m] (``object.pregrasp_standoff``).
+        start_time_s: when it starts [s].
+        approach_speed_mps: speed of the straight approach and retreat along the normal [m/s].
+        grasp_timeout_s: the incoming gripper must report CLOSED within this after the close command [s],
+            else the transfer aborts.
+        both_hold_s: both arms hold and follow together at least this long before the release [s].
+    """
+
+    def __init__(
+        self,
+        from_id: str,
+        to_id: str,
+        grasp: int,
+        *,
+        T_object_tool_to: npt.ArrayLike,
+        from_grasp: int,
+        T_object_tool_from: npt.ArrayLike,
+        standoff_m: float,
+        start_time_s: float,
+        approach_speed_mps: float = 0.1,
+        grasp_timeout_s: float = 2.0,
+        both_hold_s: float = 0.144,
+    ) -> None:
+        if from_id == to_id:
+            raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
+        if not standoff_m > 0.0 or not approach_speed_mps > 0.0:
+            raise ValueError("standoff_m and approach_speed_mps must be positive")
+        self.from_id = from_id
+        self.to_id = to_id
+        self.grasp = grasp
+        self.from_grasp = from_grasp
+        self._T_object_tool_to = np.asarray(T_object_tool_to, dtype=np.float64)
+        self._T_object_tool_from = np.asarray(T_object_tool_from, dtype=np.float64)
+        self.standoff_m = float(standoff_m)
+        self.approach_speed_mps = float(approach_speed_mps)
+        self.grasp_timeout_s = float(grasp_timeout_s)
+        self.both_hold_s = float(both_hold_s)
+        self.phase = HandoverPhase.APPROACH
+        self.cartesian = False
+        """APPROACH: False in the joint leg, True on the straight leg along the normal."""
+        self.offset_m = self.standoff_m
+        """Distance of the moving gripper (incoming in APPROACH, retreating one in RETREAT) from its grasp [m]."""
+        self.aborted = False
+        self.abort_reason: str | None = None
+        self._phase_since_s = start_time_s
+        self._both_closed_since_s: float | None = None
+        self._gripper_closed = {from_id: True, to_id: False}
+        logger.info("handover %s → %s (grasp %d) started", from_id, to_id, grasp)
+
+    # ------------------------------------------------------------------------------------------------------
+
+    @property
+    def can_abort(self) -> bool:
+        """True until the outgoing gripper is told to open."""
+        return not self.aborted and self.phase in (HandoverPhase.APPROACH, HandoverPhase.GRASP)
+
+    def abort(self, reason: str, time_s: float) -> bool:
+        """Undo the transfer (see module); False (and nothing changes) when it is too late to abort."""
+        if not self.can_abort:
+            return False
+        self.aborted = True
+        self.abort_reason = reason
+        logger.warning("handover %s → %s aborted in %s: %s", self.from_id, self.to_id, self.phase, reason)
+        if self.phase is HandoverPhase.APPROACH:
+            if self.cartesian:
+                self._enter(HandoverPhase.RETREAT, time_s)
+            else:
+                self._enter(HandoverPhase.NONE, time_s)
+        else:  # GRASP: open the incoming gripper again, then retreat it
+            self._gripper_closed[self.to_id] = False
+            self._enter(HandoverPhase.RELEASE, time_s)
+        return True
+
+    def _enter(self, phase: HandoverPhase, time_s: float) -> None:
+        logger.info("handover %s → %s: %s → %s", self.from_id, self.to_id, self.phase, phase)
+        self.phase = phase
+        self._phase_since_s = time_s
+
+    @property
+    def releasing_id(self) -> str:
+        """The arm that opens in RELEASE and backs off in RETREAT (the incoming one when aborted)."""
+        return self.to_id if self.aborted else self.from_id
+
+    @property
+    def keeping_id(self) -> str:
+        """The arm that keeps the object at the end."""
+        return self.from_id if self.aborted else self.to_id
+
+    def state(self, reason: str | None = None) -> TransferState:
+        return TransferState(
+            self.phase, self.from_id, self.to_id, self.grasp, self.aborted, self.abort_reason or reason
+        )
+
+    def holders(self, gripper_states: Mapping[str, str]) -> frozenset[str]:
+        """Arms whose gripper is commanded closed and (for the one that closed during the transfer) reports it."""
+        held = {self.from_id} if self._gripper_closed[self.from_id] else set()
+        if self._gripper_closed[self.to_id] and gripper_states.get(self.to_id) == GRIPPER_CLOSED:
+            held.add(self.to_id)
+        if not held:  # the outgoing arm only opens after the incoming one reported CLOSED
+            raise AssertionError("handover reached zero holders")  # pragma: no cover - guarded by the phases
+        return frozenset(held)
+
+    def _T_tool_object(self, robot_id: str, offset_m: float) -> Array:
+        """The object in the tool frame of ``robot_id`` with its tool backed off ``offset_m`` along −z_tool."""
+        T_object_tool = self._T_object_tool_to if robot_id == self.to_id else self._T_object_tool_from
+        return pose_inverse(T_object_tool @ translation(0.0, 0.0, -offset_m))
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def step(
+        self,
+        *,
+        time_s: float,
+        gripper_states: Mapping[str, str],
+        T_world_object: Array,
+        T_world_target: Array,
+        last_commands: Mapping[str, Array],
+        arms: Mapping[str, ArmModel],
+        guard: CommandGuard,
+        comm_period_s: float,
+        target_hold_reason: str | None = None,
+    ) -> HandoverStep:
+        """One tick: phase transitions from the grippers' reports, then the motion of both arms.
+
+        Args:
+            time_s: now [s].
+            gripper_states: reported state per robot ("open", "closing", "closed", "opening", "unknown").
+            T_world_object: (4, 4) the object's pose now.
+            T_world_target: (4, 4) the operator's target (pass ``T_world_object`` to keep the object still).
+            last_commands: every arm's last accepted command (6,) [rad].
+            arms, guard, comm_period_s: models, the command guard and T_c [s].
+            target_hold_reason: why the object must not follow the operator (an operator or selection hold).
+        """
+        f, t = self.from_id, self.to_id
+        self._transitions(time_s, gripper_states)
+        q_from = np.asarray(last_commands[f], dtype=np.float64)
+        q_to = np.asarray(last_commands[t], dtype=np.float64)
+        others = {k: np.asarray(v) for k, v in last_commands.items() if k not in (f, t)}
+        transfer_ids = frozenset((f, t))
+        hold_reason = target_hold_reason
+        target = T_world_object if target_hold_reason is not None else T_world_target
+        T_obj = np.asarray(T_world_object, dtype=np.float64)
+        holders = self.holders(gripper_states)
+        commands = {f: q_from, t: q_to}
+
+        if self.phase is HandoverPhase.NONE:  # aborted in the joint leg: nothing to undo
+            return self._finish(time_s, commands, T_obj, holders, hold_reason, arms)
+
+        if self.phase is HandoverPhase.APPROACH and not self.cartesian:
+            # the holder follows the operator alone; the incoming arm chases the pre-grasp in joint space
+            res = coupled_step(
+                [CoupledArm(f, self._T_tool_object(f, 0.0), q_from)],
+                T_obj,
+                target,
+                arms=arms,
+                guard=guard,
+                comm_period_s=comm_period_s,
+                q_others={**others, t: q_to},
+                holder_ids=holders,
+                transfer_ids=transfer_ids,
+            )
+            T_obj = res.T_world_object
+            commands[f] = res.commands[f]
+            hold_reason = hold_reason or res.reason
+            pre = arms[t].ik(T_obj[None], self._T_tool_object(t, self.standoff_m), q_to)
+            if not bool(np.asarray(pre.reachable)[0]):
+                self.abort(f"{t} cannot reach its pre-grasp", time_s)
+                return self.step_result(commands, T_obj, gripper_states, hold_reason)
+            q_pre = np.asarray(pre.q, dtype=np.float64)[0]
+            q_next = joint_step(q_to, q_pre, arms[t].v_max, comm_period_s)
+            verdict = guard.check(
+                t,
+                q_to,
+                q_next,
+                q_others={**others, f: commands[f]},
+                T_world_object=T_obj,
+                holder_ids=holders,
+                transfer_ids=transfer_ids,
+            )
+            commands[t] = verdict.q_command
+            if verdict.accepted and np.max(np.abs(verdict.q_command - q_pre)) <= _REACHED_RAD:
+                self.cartesian = True
+                self.offset_m = self.standoff_m
+            return self.step_result(commands, T_obj, gripper_states, hold_reason, wait=verdict.reason)
+
+        # every other phase: the arms on the object move with it; the moving gripper slides along its normal
+        if self.phase is HandoverPhase.APPROACH:
+            moving, new_offset = t, max(0.0, self.offset_m - self.approach_speed_mps * comm_period_s)
+        elif self.phase is HandoverPhase.RETREAT:
+            moving = self.releasing_id
+            new_offset = min(self.standoff_m, self.offset_m + self.approach_speed_mps * comm_period_s)
+        else:
+            moving, new_offset = t, 0.0
+        offsets = {f: 0.0, t: 0.0}
+        offsets[moving] = (
+            self.offset_m if self.phase in (HandoverPhase.APPROACH, HandoverPhase.RETREAT) else 0.0
+        )
+        res = None
+        for off in (new_offset, offsets[moving]) if new_offset != offsets[moving] else (new_offset,):
+            trial = {**offsets, moving: off}
+            members = [CoupledArm(r, self._T_tool_object(r, trial[r]), commands[r]) for r in (f, t)]
+            res = coupled_step(
+                members,
+                T_obj,
+                target,
+                arms=arms,
+                guard=guard,
+                comm_period_s=comm_period_s,
+                q_others=others,
+                holder_ids=holders,
+                transfer_ids=transfer_ids,
+                fractions=(1.0, 0.5, 0.25, 0.125, 0.0625, 0.0),
+            )
+            if res.reason is None:
+                self.offset_m = off
+                break
+        assert res is not None
+        if res.reason is not None:
+            hold_reason = hold_reason or res.reason
+        elif res.fraction == 0.0 and target_hold_reason is None and _moved(T_obj, target):
+            hold_reason = res.limited_by or "the arms on the object cannot follow the target"
+        T_obj = res.T_world_object
+        commands.update(res.commands)
+        if self.phase is HandoverPhase.APPROACH and self.offset_m <= 0.0:
+            self._gripper_closed[t] = True
+            self._enter(HandoverPhase.GRASP, time_s)
+        elif self.phase is HandoverPhase.RETREAT and self.offset_m >= self.standoff_m:
+            self._enter(HandoverPhase.NONE, time_s)
+            return self._finish(time_s, commands, T_obj, self.holders(gripper_states), hold_reason, arms)
+        return self.step_result(commands, T_obj, gripper_states, hold_reason)
+
+    def _transitions(self, time_s: float, gripper_states: Mapping[str, str]) -> None:
+        """Phase changes driven by the grippers' reports and the clock."""
+        f, t = self.from_id, self.to_id
+        if self.phase is HandoverPhase.GRASP:
+            if gripper_states.get(t) == GRIPPER_CLOSED:
+                if self._both_closed_since_s is None:
+                    self._both_closed_since_s = time_s
+                    logger.info("handover %s → %s: %s closed, both hold", f, t, t)
+                if time_s - self._both_closed_since_s >= self.both_hold_s - 1e-9:
+                    self._gripper_closed[f] = False  # only now: the other gripper reported CLOSED
+                    self._enter(HandoverPhase.RELEASE, time_s)
+            elif time_s - self._phase_since_s > self.grasp_timeout_s:
+                self.abort(f"{t}'s gripper did not report closed within {self.grasp_timeout_s:.1f} s", time_s)
+        elif self.phase is HandoverPhase.RELEASE:
+            if gripper_states.get(self.releasing_id) == GRIPPER_OPEN:
+                self.offset_m = 0.0
+                self._enter(HandoverPhase.RETREAT, time_s)
+
+    def step_result(
+        self,
+        commands: dict[str, Array],
+        T_world_object: Array,
+        gripper_states: Mapping[str, str],
+        hold_reason: str | None,
+        *,
+        wait: str | None = None,
+    ) -> HandoverStep:
+        reason = wait
+        if self.phase is HandoverPhase.GRASP:
+            reason = reason or f"waiting for {self.to_id}'s gripper to close"
+        elif self.phase is HandoverPhase.RELEASE:
+            reason = reason or f"waiting for {self.releasing_id}'s gripper to open"
+        return HandoverStep(
+            commands=commands,
+            gripper_closed=dict(self._gripper_closed),
+            T_world_object=T_world_object,
+            holders=self.holders(gripper_states),
+            hold_reason=hold_reason,
+            state=self.state(reason),
+            finished=False,
+            active_id=self.from_id,
+        )
+
+    def _finish(
+        self,
+        time_s: float,
+        commands: dict[str, Array],
+        T_world_object: Array,
+        holders: frozenset[str],
+        hold_reason: str | None,
+        arms: Mapping[str, ArmModel],
+    ) -> HandoverStep:
+        keeper = self.keeping_id
+        logger.info(
+            "handover %s → %s %s at %.3f s: %s holds the object",
+            self.from_id,
+            self.to_id,
+            "aborted" if self.aborted else "done",
+            time_s,
+            keeper,
+        )
+        return HandoverStep(
+            commands=commands,
+            gripper_closed=dict(self._gripper_closed),
+            T_world_object=T_world_object,
+            holders=frozenset({keeper}),
+            hold_reason=hold_reason,
+            state=TransferState(HandoverPhase.NONE, reason=self.abort_reason),
+            finished=True,
+            active_id=keeper,
+        )

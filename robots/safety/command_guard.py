@@ -1,0 +1,329 @@
+"""The command guard in front of every backend: no command outside the limits, above the speed limits, or into
+a collision the service can see.
+
+Every joint command the controller produces passes :meth:`CommandGuard.check` before it reaches a backend. A
+refused command is replaced by the last accepted one (the arm holds), the reason is logged and returned. The
+guard never "fixes" a command: callers step within the limits
+(:func:`robots.planning.joint_motion.joint_step`) and a command that does not is a bug worth refusing loudly.
+
+Checks, in order (the first failure is the reason):
+
+1. shape (6,) and finite;
+2. position limits ``q_lower ≤ q ≤ q_upper`` [rad];
+3. speed: ``|q_new − q_last| ≤ v_max·T_c + tolerance`` per joint [rad];
+4. static obstacles and the camera's line of sight (§III-D: the occlusion of Fig. 1 is a collision with that
+   volume): every capsule at least ``safety_distance`` away. The fingers of an arm holding the object are
+   excluded from the line of sight (they touch the object the camera looks at);
+5. the other arms: every capsule pair at least ``safety_distance`` apart, except gripper–gripper pairs of two
+   arms both engaged in a transfer (two grippers on the shared cube), which use ``handover_safety_distance``.
+
+Checks 4–5 let an arm that is already inside a margin move away from it: a pair inside its margin refuses the
+command only if the command brings that pair closer than it was at ``q_last`` (otherwise an arm that starts,
+or is pushed, inside a margin could never leave it).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Set
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from robots.safety.capsule_distance import capsule_pair_distances
+
+if TYPE_CHECKING:
+    from robots.collision.collision_scene import CollisionScene
+    from robots.kinematics.arm_model import ArmModel
+
+Array = npt.NDArray[np.float64]
+
+logger = logging.getLogger(__name__)
+
+GRIPPER_CAPSULE_PREFIX = "gripper_"
+"""Capsules whose name starts with this belong to the gripper (body and fingers)."""
+FINGER_CAPSULE_PREFIX = "gripper_finger"
+"""Capsules whose name starts with this are the gripper's fingers."""
+
+_APPROACH_EPS_M = 1e-7
+"""A pair inside its margin may keep its distance or grow it; shrinking by more than this is refused [m]."""
+
+
+@dataclass(frozen=True)
+class GuardVerdict:
+    """What the guard decided about one joint command."""
+
+    accepted: bool
+    """The command may be sent."""
+    q_command: Array
+    """(6,) what to send [rad]: ``q_new`` when accepted, ``q_last_command`` when refused."""
+    reason: str | None = None
+    """Why it was refused, for the operator (None when accepted)."""
+    min_distance_m: float = float("inf")
+    """Smallest capsule distance found at ``q_new`` [m] (inf when no collision check ran)."""
+    nearest: str | None = None
+    """What that distance is to (obstacle name, ``line_of_sight``, ``R2:link_3``)."""
+    details: dict[str, float] = field(default_factory=dict)
+    """Numbers behind a refusal (joint value, limit, step), for logs and tests."""
+
+
+def _capsule_names(arm: ArmModel) -> list[str]:
+    return [c if isinstance(c, str) else str(c.name) for c in arm.capsules]
+
+
+class CommandGuard:
+    """Checks every joint command of every arm of the cell against limits, speeds and the collision scene.
+
+    Args:
+        arms: the cell's arm models by robot id.
+        scene: static obstacles and the camera's line of sight; None checks arms against each other only.
+        comm_period_s: T_c [s], the time between two commands of one arm.
+        safety_distance: smallest capsule distance allowed to obstacles, the line of sight, other arms [m].
+        handover_safety_distance: between two grippers on the shared cube during a transfer [m].
+        speed_tolerance_rad: slack on ``v_max·T_c`` for rounding [rad] (not a licence to overspeed).
+        object_size: edge of the cube [m]; a holder's fingers are checked at this jaw width (None: open).
+    """
+
+    def __init__(
+        self,
+        arms: Mapping[str, ArmModel],
+        scene: CollisionScene | None,
+        *,
+        comm_period_s: float,
+        safety_distance: float,
+        handover_safety_distance: float,
+        speed_tolerance_rad: float = 1e-6,
+        object_size: float | None = None,
+    ) -> None:
+        if not comm_period_s > 0.0:
+            raise ValueError(f"comm_period_s must be positive [s], got {comm_period_s}")
+        if safety_distance < 0.0 or handover_safety_distance < 0.0:
+            raise ValueError("safety distances must be non-negative [m]")
+        self._arms = dict(arms)
+        self._scene = scene
+        self.comm_period_s = float(comm_period_s)
+        self.safety_distance = float(safety_distance)
+        self.handover_safety_distance = float(handover_safety_distance)
+        self.speed_tolerance_rad = float(speed_tolerance_rad)
+        self.object_size = object_size
+        self._names = {rid: _capsule_names(a) for rid, a in self._arms.items()}
+        self._gripper_mask = {
+            rid: np.array([n.startswith(GRIPPER_CAPSULE_PREFIX) for n in names], dtype=bool)
+            for rid, names in self._names.items()
+        }
+        self._finger_indices = {
+            rid: [i for i, n in enumerate(names) if n.startswith(FINGER_CAPSULE_PREFIX)]
+            for rid, names in self._names.items()
+        }
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def check(
+        self,
+        robot_id: str,
+        q_last_command: npt.ArrayLike,
+        q_new: npt.ArrayLike,
+        *,
+        q_others: Mapping[str, npt.ArrayLike],
+        T_world_object: npt.ArrayLike | None,
+        holder_ids: Set[str],
+        transfer_ids: Set[str] = frozenset(),
+    ) -> GuardVerdict:
+        """Accept ``q_new`` for ``robot_id`` or refuse it (then ``q_command`` is ``q_last_command``).
+
+        Args:
+            robot_id: the arm commanded.
+            q_last_command: (6,) its last accepted command [rad] (where it is going now).
+            q_new: (6,) the proposed next command [rad].
+            q_others: the other arms' commands at this tick (6,) [rad] by id; arms missing are not checked.
+            T_world_object: (4, 4) the object's pose (the line of sight ends there), None without an object.
+            holder_ids: arms holding the object (or closing on it): their fingers may touch it and are not
+                checked against the line of sight, and their fingers are at the cube's width.
+            transfer_ids: the two arms of a running handover: their grippers use the handover margin.
+        """
+        arm = self._arms.get(robot_id)
+        if arm is None:
+            raise KeyError(f"unknown robot {robot_id!r}; the guard knows {sorted(self._arms)}")
+        q_last = np.asarray(q_last_command, dtype=np.float64).reshape(-1).copy()
+        if q_last.shape != (6,) or not np.all(np.isfinite(q_last)):
+            raise ValueError(f"{robot_id}: q_last_command must be 6 finite joints [rad], got {q_last}")
+
+        q = np.asarray(q_new, dtype=np.float64)
+        if q.shape != (6,):
+            return self._refuse(robot_id, q_last, f"joint command has shape {q.shape}, expected (6,)")
+        if not np.all(np.isfinite(q)):
+            bad = [i + 1 for i in range(6) if not np.isfinite(q[i])]
+            return self._refuse(robot_id, q_last, f"non-finite joint command (J{bad[0]} = {q[bad[0] - 1]})")
+
+        # 2. position limits
+        below = q < arm.q_lower
+        above = q > arm.q_upper
+        if below.any() or above.any():
+            j = int(np.flatnonzero(below | above)[0])
+            return self._refuse(
+                robot_id,
+                q_last,
+                f"J{j + 1} = {q[j]:.4f} rad outside its limits [{arm.q_lower[j]:.4f}, {arm.q_upper[j]:.4f}]",
+                details={"joint": j + 1, "value": float(q[j])},
+            )
+
+        # 3. speed: at most v_max·T_c per period
+        step = np.abs(q - q_last)
+        reach = np.asarray(arm.v_max) * self.comm_period_s
+        over = step > reach + self.speed_tolerance_rad
+        if over.any():
+            j = int(np.argmax(step / reach))
+            return self._refuse(
+                robot_id,
+                q_last,
+                f"J{j + 1} step {step[j]:.4f} rad above its speed limit {reach[j]:.4f} rad per "
+                f"{self.comm_period_s * 1e3:.0f} ms ({arm.v_max[j]:.3f} rad/s)",
+                details={"joint": j + 1, "step": float(step[j]), "reach": float(reach[j])},
+            )
+
+        # 4–5. collisions, at the new command and (for the escape rule) at the last one
+        return self._check_collisions(
+            robot_id,
+            q_last,
+            q,
+            q_others=q_others,
+            T_world_object=T_world_object,
+            holder_ids=holder_ids,
+            transfer_ids=transfer_ids,
+        )
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def _jaw_width(self, robot_id: str, holder_ids: Set[str]) -> float | None:
+        return self.object_size if robot_id in holder_ids and self.object_size is not None else None
+
+    def _segments(self, robot_id: str, q: Array, holder_ids: Set[str]) -> Array:
+        arm = self._arms[robot_id]
+        jaw = self._jaw_width(robot_id, holder_ids)
+        if jaw is None:
+            return np.asarray(arm.capsule_segments(q[None]))[0]
+        return np.asarray(arm.capsule_segments(q[None], jaw_width=jaw))[0]
+
+    def _obstacle_distances(
+        self, robot_id: str, segments: Array, T_world_object: Array | None, holder_ids: Set[str]
+    ) -> tuple[Array, list[str]]:
+        """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to."""
+        arm = self._arms[robot_id]
+        n_caps = segments.shape[0]
+        if self._scene is None:
+            return np.full(n_caps, np.inf), [""] * n_caps
+        exclude = self._finger_indices[robot_id] if robot_id in holder_ids else []
+        result = self._scene.link_distances(
+            segments[None],
+            arm.capsule_radii,
+            T_world_object=T_world_object,
+            others=[],
+            include_line_of_sight=T_world_object is not None,
+            exclude_links_from_los=exclude,
+        )
+        distance = np.asarray(result.distance, dtype=np.float64)[0]
+        nearest = [str(n) for n in np.asarray(result.nearest, dtype=object)[0]]
+        return distance, nearest
+
+    def _arm_margins(self, robot_id: str, other_id: str, transfer_ids: Set[str]) -> Array:
+        """(n_caps, n_caps_other) margin per capsule pair [m]."""
+        own = self._gripper_mask[robot_id]
+        other = self._gripper_mask[other_id]
+        margins = np.full((own.size, other.size), self.safety_distance)
+        if robot_id in transfer_ids and other_id in transfer_ids:
+            margins[np.ix_(own, other)] = self.handover_safety_distance
+        return margins
+
+    def _check_collisions(
+        self,
+        robot_id: str,
+        q_last: Array,
+        q: Array,
+        *,
+        q_others: Mapping[str, npt.ArrayLike],
+        T_world_object: npt.ArrayLike | None,
+        holder_ids: Set[str],
+        transfer_ids: Set[str],
+    ) -> GuardVerdict:
+        arm = self._arms[robot_id]
+        T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
+        seg_new = self._segments(robot_id, q, holder_ids)
+        seg_last: Array | None = None
+        names = self._names[robot_id]
+        min_d = float("inf")
+        nearest: str | None = None
+
+        d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids)
+        if d_obs.size:
+            k = int(np.argmin(d_obs))
+            min_d, nearest = float(d_obs[k]), what[k]
+        inside = d_obs < self.safety_distance
+        if inside.any():
+            seg_last = self._segments(robot_id, q_last, holder_ids)
+            d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids)
+            closer = inside & (d_obs < d_obs_last - _APPROACH_EPS_M)
+            if closer.any():
+                k = int(np.flatnonzero(closer)[np.argmin(d_obs[closer])])
+                return self._refuse(
+                    robot_id,
+                    q_last,
+                    f"into collision: {names[k]} {d_obs[k]:.3f} m from {what[k]} "
+                    f"(safety distance {self.safety_distance:.3f} m)",
+                    min_distance_m=float(d_obs[k]),
+                    nearest=what[k],
+                )
+
+        for other_id, q_other_like in q_others.items():
+            if other_id == robot_id or other_id not in self._arms:
+                continue
+            q_other = np.asarray(q_other_like, dtype=np.float64)
+            seg_other = self._segments(other_id, q_other, holder_ids)
+            radii_other = self._arms[other_id].capsule_radii
+            D = capsule_pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other)
+            margins = self._arm_margins(robot_id, other_id, transfer_ids)
+            i, j = np.unravel_index(int(np.argmin(D)), D.shape)
+            if D[i, j] < min_d:
+                min_d, nearest = float(D[i, j]), f"{other_id}:{self._names[other_id][j]}"
+            inside_pairs = margins > D
+            if not inside_pairs.any():
+                continue
+            if seg_last is None:
+                seg_last = self._segments(robot_id, q_last, holder_ids)
+            D_last = capsule_pair_distances(seg_last, arm.capsule_radii, seg_other, radii_other)
+            closer = inside_pairs & (D_last - _APPROACH_EPS_M > D)
+            if closer.any():
+                flat = np.flatnonzero(closer)
+                k = int(flat[np.argmin(D.reshape(-1)[flat])])
+                i, j = np.unravel_index(k, D.shape)
+                return self._refuse(
+                    robot_id,
+                    q_last,
+                    f"into collision: {names[i]} {D[i, j]:.3f} m from "
+                    f"{other_id}'s {self._names[other_id][j]} "
+                    f"(safety distance {margins[i, j]:.3f} m)",
+                    min_distance_m=float(D[i, j]),
+                    nearest=f"{other_id}:{self._names[other_id][j]}",
+                )
+        return GuardVerdict(True, q.copy(), None, min_distance_m=min_d, nearest=nearest)
+
+    def _refuse(
+        self,
+        robot_id: str,
+        q_last: Array,
+        reason: str,
+        *,
+        min_distance_m: float = float("inf"),
+        nearest: str | None = None,
+        details: Mapping[str, float] | None = None,
+    ) -> GuardVerdict:
+        logger.warning("guard refused a command for %s: %s", robot_id, reason)
+        return GuardVerdict(
+            False,
+            q_last.copy(),
+            f"{robot_id}: {reason}",
+            min_distance_m=min_distance_m,
+            nearest=nearest,
+            details=dict(details or {}),
+        )
