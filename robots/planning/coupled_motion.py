@@ -29,6 +29,7 @@ from robots.geometry.se3 import (
     quat_multiply,
     quat_to_matrix,
 )
+from robots.planning.arm_ik import arm_ik
 from robots.planning.joint_motion import within_speed_limits
 
 if TYPE_CHECKING:
@@ -42,7 +43,7 @@ STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)
 
 
 def interpolate_pose(T_a: npt.ArrayLike, T_b: npt.ArrayLike, s: float) -> Array:
-    """(4, 4) the pose a fraction ``s`` ∈ [0, 1] along the SE(3) geodesic from ``T_a`` to ``T_b`` (see module)."""
+    """(4, 4) the pose a fraction ``s`` ∈ [0, 1] along the SE(3) geodesic from ``T_a`` to ``T_b``."""
     A = np.asarray(T_a, dtype=np.float64)
     B = np.asarray(T_b, dtype=np.float64)
     qa = matrix_to_quat(A[:3, :3])
@@ -121,7 +122,7 @@ def coupled_step(
         failed: str | None = None
         for m in members:
             arm = arms[m.robot_id]
-            sol = arm.ik(T[None], m.T_tool_object, m.q_last)
+            sol = arm_ik(arm, T[None], m.T_tool_object, m.q_last)
             if not bool(np.asarray(sol.reachable)[0]):
                 failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"
                 break

@@ -1,15 +1,15 @@
-"""The handover state machine: the task moves from the arm holding the object to another (§G, beyond the paper).
+"""The handover state machine: the task moves from the holding arm to another (§G, beyond the paper).
 
 Phases (the ``transfer.phase`` of the state messages)::
 
     NONE ─▶ APPROACH ─▶ GRASP ─▶ RELEASE ─▶ RETREAT ─▶ NONE (active = the incoming arm)
 
 - APPROACH: the incoming arm moves in joint space (speed-limited straight joint line) to the IK of its
-  pre-grasp (the tool ``standoff`` back along the face normal from the chosen grasp, at the object's pose now),
+  pre-grasp (the tool ``standoff`` back along the face normal from the chosen grasp, object's pose now),
   then straight along the face normal to the grasp (IK per tick, ``approach_speed`` [m/s]). During that
   Cartesian leg it is coupled to the object (:mod:`robots.planning.coupled_motion`).
-- GRASP: the incoming gripper closes; once it reports CLOSED both arms hold, and follow the object together for
-  ``both_hold_s``.
+- GRASP: the incoming gripper closes; once it reports CLOSED both arms hold, and follow the object
+  together for ``both_hold_s``.
 - RELEASE: the outgoing gripper opens (only now: the object is never released before the other arm's gripper
   reports CLOSED); wait for OPEN.
 - RETREAT: the outgoing arm backs off along its face normal by ``standoff``; then the transfer ends.
@@ -17,9 +17,9 @@ Phases (the ``transfer.phase`` of the state messages)::
 Throughout, the operator keeps driving the object as long as every arm coupled to it can follow; otherwise the
 object is held still and :attr:`HandoverStep.hold_reason` says why.
 
-Abort (:meth:`Handover.abort`): allowed until the outgoing gripper starts opening. In the joint leg of APPROACH
-the incoming arm just stops being part of a transfer; in the Cartesian leg it retreats along its normal; in
-GRASP it opens again, waits for OPEN and retreats. The current holder keeps the object all along: an abort
+Abort (:meth:`Handover.abort`): allowed until the outgoing gripper starts opening. In the joint leg of
+APPROACH the incoming arm just stops being part of a transfer; in the Cartesian leg it retreats along its
+normal; in GRASP it opens again, waits for OPEN and retreats. The current holder keeps the object all along: an abort
 never leaves zero holders, and after RELEASE started there is no abort.
 """
 
@@ -35,7 +35,8 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.geometry.se3 import pose_error, pose_inverse, translation
-from robots.planning.coupled_motion import CoupledArm, coupled_step
+from robots.planning.arm_ik import arm_ik
+from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
 from robots.planning.joint_motion import joint_step
 
 if TYPE_CHECKING:
@@ -155,7 +156,7 @@ class Handover:
         self.cartesian = False
         """APPROACH: False in the joint leg, True on the straight leg along the normal."""
         self.offset_m = self.standoff_m
-        """Distance of the moving gripper (incoming in APPROACH, retreating one in RETREAT) from its grasp [m]."""
+        """Distance of the moving gripper (incoming: APPROACH, retreating: RETREAT) from its grasp [m]."""
         self.aborted = False
         self.abort_reason: str | None = None
         self._phase_since_s = start_time_s
@@ -208,7 +209,7 @@ class Handover:
         )
 
     def holders(self, gripper_states: Mapping[str, str]) -> frozenset[str]:
-        """Arms whose gripper is commanded closed and (for the one that closed during the transfer) reports it."""
+        """Arms whose gripper is commanded closed (and reports CLOSED, for the incoming arm)."""
         held = {self.from_id} if self._gripper_closed[self.from_id] else set()
         if self._gripper_closed[self.to_id] and gripper_states.get(self.to_id) == GRIPPER_CLOSED:
             held.add(self.to_id)
@@ -217,7 +218,7 @@ class Handover:
         return frozenset(held)
 
     def _T_tool_object(self, robot_id: str, offset_m: float) -> Array:
-        """The object in the tool frame of ``robot_id`` with its tool backed off ``offset_m`` along −z_tool."""
+        """The object in ``robot_id``'s tool frame, the tool backed off ``offset_m`` along −z_tool."""
         T_object_tool = self._T_object_tool_to if robot_id == self.to_id else self._T_object_tool_from
         return pose_inverse(T_object_tool @ translation(0.0, 0.0, -offset_m))
 
@@ -278,7 +279,7 @@ class Handover:
             T_obj = res.T_world_object
             commands[f] = res.commands[f]
             hold_reason = hold_reason or res.reason
-            pre = arms[t].ik(T_obj[None], self._T_tool_object(t, self.standoff_m), q_to)
+            pre = arm_ik(arms[t], T_obj[None], self._T_tool_object(t, self.standoff_m), q_to)
             if not bool(np.asarray(pre.reachable)[0]):
                 self.abort(f"{t} cannot reach its pre-grasp", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
@@ -311,7 +312,7 @@ class Handover:
         offsets[moving] = (
             self.offset_m if self.phase in (HandoverPhase.APPROACH, HandoverPhase.RETREAT) else 0.0
         )
-        res = None
+        res: CoupledStep | None = None
         for off in (new_offset, offsets[moving]) if new_offset != offsets[moving] else (new_offset,):
             trial = {**offsets, moving: off}
             members = [CoupledArm(r, self._T_tool_object(r, trial[r]), commands[r]) for r in (f, t)]
@@ -358,10 +359,9 @@ class Handover:
                     self._enter(HandoverPhase.RELEASE, time_s)
             elif time_s - self._phase_since_s > self.grasp_timeout_s:
                 self.abort(f"{t}'s gripper did not report closed within {self.grasp_timeout_s:.1f} s", time_s)
-        elif self.phase is HandoverPhase.RELEASE:
-            if gripper_states.get(self.releasing_id) == GRIPPER_OPEN:
-                self.offset_m = 0.0
-                self._enter(HandoverPhase.RETREAT, time_s)
+        elif self.phase is HandoverPhase.RELEASE and gripper_states.get(self.releasing_id) == GRIPPER_OPEN:
+            self.offset_m = 0.0
+            self._enter(HandoverPhase.RETREAT, time_s)
 
     def step_result(
         self,

@@ -26,7 +26,7 @@ def test_matches_dense_sampling(P: np.ndarray, Q: np.ndarray) -> None:
     d = float(segment_distances(P, Q))
     sampled = _sampled_distance(P, Q)
     # the closed form is exact: never above the sampled minimum, and within the sampling resolution of it
-    assert d <= sampled + 1e-9
+    assert d <= sampled + 1e-6  # degenerate (sub-µm) segments are treated as points
     step = max(np.linalg.norm(P[1] - P[0]), np.linalg.norm(Q[1] - Q[0])) / 200
     assert d >= sampled - step - 1e-9
 

@@ -1,0 +1,153 @@
+"""The command guard: refuses what would hurt (limits, speed, NaN, obstacles, the other arm, the line of
+sight) and accepts an ordinary speed-limited step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robots.collision.collision_scene import CollisionScene
+from robots.geometry.se3 import pose_inverse, translation
+from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.cube_grasps import cube_grasps
+from robots.planning.arm_ik import arm_ik
+from robots.safety.command_guard import CommandGuard
+from tests.robots.planning.two_arm_cell import OBJECT_Z_M, two_arm_cell
+
+T_C = 0.018
+
+
+def _setup(**cell_options: bool) -> tuple[dict[str, ArmModel], CommandGuard, np.ndarray, np.ndarray]:
+    cell = two_arm_cell(**cell_options)
+    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+    guard = CommandGuard(
+        arms,
+        CollisionScene(cell),
+        comm_period_s=T_C,
+        safety_distance=cell.method.collision.safety_distance,
+        handover_safety_distance=cell.method.collision.handover_safety_distance,
+        object_size=cell.object.size,
+    )
+    T_obj = translation(0.0, 0.0, OBJECT_Z_M)
+    sol = arm_ik(arms["R1"], T_obj[None], pose_inverse(cube_grasps(0.06)[1]), np.zeros(6))
+    assert sol.reachable[0]
+    return arms, guard, sol.q[0], T_obj
+
+
+def _check(guard: CommandGuard, q_last: np.ndarray, q_new: np.ndarray, T_obj: np.ndarray, q_r2: np.ndarray):
+    return guard.check("R1", q_last, q_new, q_others={"R2": q_r2}, T_world_object=T_obj, holder_ids={"R1"})
+
+
+R2_AWAY = np.array([0.0, -0.5, 1.0, 0.0, 0.5, 0.0])  # folded back, far from the cube
+
+
+def test_accepts_an_ordinary_step() -> None:
+    arms, guard, q, T_obj = _setup(camera=True, obstacle=True)
+    q_new = q + 0.5 * arms["R1"].v_max * T_C * np.array([1, -1, 1, -1, 1, -1])
+    v = _check(guard, q, q_new, T_obj, R2_AWAY)
+    assert v.accepted, v.reason
+    np.testing.assert_array_equal(v.q_command, q_new)
+    assert v.min_distance_m > guard.safety_distance
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_refuses_non_finite(bad: float) -> None:
+    _, guard, q, T_obj = _setup()
+    q_new = q.copy()
+    q_new[2] = bad
+    v = _check(guard, q, q_new, T_obj, R2_AWAY)
+    assert not v.accepted
+    assert "non-finite" in (v.reason or "")
+    np.testing.assert_array_equal(v.q_command, q)
+
+
+def test_refuses_outside_limits_even_within_speed() -> None:
+    arms, guard, q, T_obj = _setup()
+    arm = arms["R1"]
+    q_last = q.copy()
+    q_last[3] = arm.q_upper[3] - 1e-4
+    q_new = q_last.copy()
+    q_new[3] = arm.q_upper[3] + 1e-4
+    v = _check(guard, q_last, q_new, T_obj, R2_AWAY)
+    assert not v.accepted
+    assert "J4" in (v.reason or "")
+    assert "limits" in (v.reason or "")
+    np.testing.assert_array_equal(v.q_command, q_last)
+
+
+def test_refuses_over_speed() -> None:
+    arms, guard, q, T_obj = _setup()
+    q_new = q.copy()
+    q_new[0] += arms["R1"].v_max[0] * T_C * 1.05
+    v = _check(guard, q, q_new, T_obj, R2_AWAY)
+    assert not v.accepted
+    assert "J1" in (v.reason or "")
+    assert "speed" in (v.reason or "")
+
+
+def _walk_until_refused(guard: CommandGuard, arm: ArmModel, q: np.ndarray, q_goal: np.ndarray, T_obj, q_r2):
+    """Step toward q_goal within speed limits; the first refusal's verdict (None if none)."""
+    from robots.planning.joint_motion import joint_step
+
+    for _ in range(400):
+        q_next = joint_step(q, q_goal, arm.v_max, T_C)
+        v = _check(guard, q, q_next, T_obj, q_r2)
+        if not v.accepted:
+            return v
+        if np.allclose(q_next, q_goal):
+            return None
+        q = q_next
+    return None
+
+
+def test_refuses_into_an_obstacle() -> None:
+    arms, guard, q, T_obj = _setup(obstacle=True)
+    # swing J1 toward +y where the box stands beside the cube
+    q_goal = q.copy()
+    q_goal[0] = q[0] + 1.0
+    v = _walk_until_refused(guard, arms["R1"], q, q_goal, T_obj, R2_AWAY)
+    assert v is not None
+    assert not v.accepted
+    assert "box" in (v.reason or "")
+    assert v.min_distance_m < guard.safety_distance
+
+
+def test_refuses_into_the_other_arm() -> None:
+    arms, guard, q, T_obj = _setup()
+    # R2 waits at the pre-grasp of the cube's +x face; R1 pushing the cube toward it must be stopped
+    T_pre = translation(0.0, 0.0, 0.0) @ T_obj
+    T_tool_object_r2 = pose_inverse(cube_grasps(0.06)[0] @ translation(0.0, 0.0, -0.08))
+    q_r2 = arm_ik(arms["R2"], T_pre[None], T_tool_object_r2, np.zeros(6)).q[0]
+    T_pushed = translation(0.12, 0.0, 0.0) @ T_obj
+    goal = arm_ik(arms["R1"], T_pushed[None], pose_inverse(cube_grasps(0.06)[1]), q)
+    assert goal.reachable[0]
+    v = _walk_until_refused(guard, arms["R1"], q, goal.q[0], T_obj, q_r2)
+    assert v is not None
+    assert "R2" in (v.reason or "")
+    assert v.min_distance_m < guard.safety_distance
+
+
+def test_refuses_into_the_line_of_sight() -> None:
+    arms, guard, q, T_obj = _setup(camera=True)
+    # the camera looks along +y from y = −0.6: swinging J1 puts the forearm between camera and cube
+    q_goal = q.copy()
+    q_goal[0] = q[0] - 1.0
+    v = _walk_until_refused(guard, arms["R1"], q, q_goal, T_obj, R2_AWAY)
+    assert v is not None
+    assert "line_of_sight" in (v.reason or "")
+
+
+def test_an_arm_inside_a_margin_may_move_out_of_it() -> None:
+    arms, guard, q, T_obj = _setup(camera=True)
+    q_goal = q.copy()
+    q_goal[0] = q[0] - 1.0
+    refused = _walk_until_refused(guard, arms["R1"], q, q_goal, T_obj, R2_AWAY)
+    assert refused is not None
+    q_in = refused.q_command
+    # push it inside the margin (as if a disturbance did), then step back the way it came
+    from robots.planning.joint_motion import joint_step
+
+    q_deeper = joint_step(q_in, q_goal, arms["R1"].v_max, T_C)
+    q_back = joint_step(q_deeper, q, arms["R1"].v_max, T_C)
+    v = _check(guard, q_deeper, q_back, T_obj, R2_AWAY)
+    assert v.accepted, v.reason
