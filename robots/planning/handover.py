@@ -19,8 +19,8 @@ object is held still and :attr:`HandoverStep.hold_reason` says why.
 
 Abort (:meth:`Handover.abort`): allowed until the outgoing gripper starts opening. In the joint leg of
 APPROACH the incoming arm just stops being part of a transfer; in the Cartesian leg it retreats along its
-normal; in GRASP it opens again, waits for OPEN and retreats. The current holder keeps the object all along: an abort
-never leaves zero holders, and after RELEASE started there is no abort.
+normal; in GRASP it opens again, waits for OPEN and retreats. The current holder keeps the object all
+along: an abort never leaves zero holders, and after RELEASE started there is no abort.
 """
 
 from __future__ import annotations
@@ -265,7 +265,7 @@ class Handover:
 
         if self.phase is HandoverPhase.APPROACH and not self.cartesian:
             # the holder follows the operator alone; the incoming arm chases the pre-grasp in joint space
-            res = coupled_step(
+            alone = coupled_step(
                 [CoupledArm(f, self._T_tool_object(f, 0.0), q_from)],
                 T_obj,
                 target,
@@ -276,9 +276,9 @@ class Handover:
                 holder_ids=holders,
                 transfer_ids=transfer_ids,
             )
-            T_obj = res.T_world_object
-            commands[f] = res.commands[f]
-            hold_reason = hold_reason or res.reason
+            T_obj = alone.T_world_object
+            commands[f] = alone.commands[f]
+            hold_reason = hold_reason or alone.reason
             pre = arm_ik(arms[t], T_obj[None], self._T_tool_object(t, self.standoff_m), q_to)
             if not bool(np.asarray(pre.reachable)[0]):
                 self.abort(f"{t} cannot reach its pre-grasp", time_s)

@@ -1,4 +1,4 @@
-"""A small two-arm cell for the planning and safety tests: two RX60 bases facing each other 1.1 m apart."""
+"""A small two-arm cell for the planning and safety tests: two RX60 bases facing each other 1.0 m apart."""
 
 from __future__ import annotations
 
@@ -6,12 +6,12 @@ import math
 
 from config.schema import BoxObstacle, CameraConfig, CellConfig, ObjectConfig, Pose, RobotConfig
 
-HALF_GAP_M = 0.55
+HALF_GAP_M = 0.5
 OBJECT_Z_M = 0.45
 
 
 def two_arm_cell(*, camera: bool = False, obstacle: bool = False) -> CellConfig:
-    """R1 at x = −0.55 m facing +x, R2 at x = +0.55 m facing −x, the cube between them at z = 0.45 m.
+    """R1 at x = −0.5 m facing +x, R2 at x = +0.5 m facing −x, the cube between them at z = 0.45 m.
 
     R1 holds it with grasp 1 (face −x, the tool pointing +x toward R2), so R2's natural grasp is face +x.
     ``camera``: a camera above the cube looking down (+y side), ``obstacle``: a box beside the cube.

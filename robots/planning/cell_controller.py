@@ -1,0 +1,352 @@
+"""The cell controller: the pure per-tick logic the service runs every T_c (§G, timing of §V).
+
+Every tick (:meth:`CellController.tick`) it takes the measured joints, the grippers' reports and the
+operator's target object pose, and returns one guard-checked joint command and one gripper command per arm,
+where the object is, who holds it, and whether (and why) it is held still:
+
+- no transfer: the active arm tracks the target through the IK nearest its last command, one speed-limited
+  step per tick (:func:`~robots.planning.joint_motion.joint_step`); an unreachable target or a refused
+  command holds the object still (the arm keeps its last accepted command) with the reason;
+- a transfer (:class:`~robots.planning.handover.Handover`) started by :meth:`on_selection` when the
+  selection (Eq. (13)) picks another available arm;
+- idle arms step toward their idle posture (:mod:`robots.planning.idle_posture`), guard-checked too.
+
+The object pose reported is the FK of the holding arm's last command with its grasp: it never "teleports".
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CellConfig
+from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.kinematics.cube_grasps import cube_grasps
+from robots.planning.arm_ik import arm_ik
+from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
+from robots.planning.idle_posture import idle_posture
+from robots.planning.joint_motion import joint_step
+from robots.safety.command_guard import CommandGuard
+from robots.selection.selection_result import SelectionResult
+
+if TYPE_CHECKING:
+    from robots.collision.collision_scene import CollisionScene
+    from robots.kinematics.arm_model import ArmModel
+
+Array = npt.NDArray[np.float64]
+
+logger = logging.getLogger(__name__)
+
+
+class ControllerError(ValueError):
+    """Bad input to the controller (shape, non-finite, unknown robot); nothing changed."""
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    """What the service sends and shows after one tick."""
+
+    commands: dict[str, Array]
+    """(6,) guard-checked joint command per robot [rad]."""
+    gripper: dict[str, bool]
+    """Commanded gripper state per robot (True: closed)."""
+    T_world_object: Array
+    """(4, 4) where the object is (FK of the holder's command with its grasp)."""
+    held: bool
+    """The object is held still (not following the operator)."""
+    hold_reason: str | None
+    transfer: TransferState
+    holders: frozenset[str]
+    """Robots whose gripper holds the object (never empty)."""
+    active_id: str
+    """The robot executing the task."""
+    refusals: dict[str, str] = field(default_factory=dict)
+    """Guard refusals of this tick by robot id."""
+
+
+class CellController:
+    """Per-tick controller of a cell (see module).
+
+    Args:
+        cell: the cell config.
+        arms: arm models by robot id (one per ``cell.robots``).
+        scene: the collision scene (None: arms only checked against each other).
+        approach_speed_mps: handover approach/retreat speed along the face normal [m/s].
+    """
+
+    def __init__(
+        self,
+        cell: CellConfig,
+        arms: Mapping[str, ArmModel],
+        scene: CollisionScene | None,
+        *,
+        approach_speed_mps: float = 0.1,
+    ) -> None:
+        self.cell = cell
+        self.arms = dict(arms)
+        self.scene = scene
+        ids = [r.id for r in cell.robots]
+        if sorted(ids) != sorted(self.arms):
+            raise ControllerError(f"arms {sorted(self.arms)} do not match the cell's robots {ids}")
+        self.robot_ids = ids
+        self.comm_period_s = cell.method.timing.comm_period_s
+        self.standoff_m = cell.object.pregrasp_standoff
+        self.approach_speed_mps = approach_speed_mps
+        self.guard = CommandGuard(
+            self.arms,
+            scene,
+            comm_period_s=self.comm_period_s,
+            safety_distance=cell.method.collision.safety_distance,
+            handover_safety_distance=cell.method.collision.handover_safety_distance,
+            object_size=cell.object.size,
+        )
+        self.T_object_tool = cube_grasps(cell.object.size)
+        self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
+
+        # initial holder and grasp, placed at object.initial_pose by IK
+        holder = cell.object.initial_holder or ids[0]
+        T0 = pose_matrix(cell.object.initial_pose.position, cell.object.initial_pose.orientation)
+        grasps = [cell.object.initial_grasp] if cell.object.initial_grasp is not None else list(range(6))
+        q0: Array | None = None
+        chosen = None
+        best = np.inf
+        for g in grasps:
+            sol = arm_ik(self.arms[holder], T0[None], pose_inverse(self.T_object_tool[g]), self._home[holder])
+            if bool(sol.reachable[0]):
+                d = float(np.linalg.norm(sol.q[0] - self._home[holder]))
+                if d < best:
+                    best, chosen, q0 = d, g, np.asarray(sol.q[0], dtype=np.float64)
+        if q0 is None or chosen is None:
+            raise ControllerError(f"{holder} cannot hold the object at its initial pose with grasps {grasps}")
+        self.active_id = holder
+        self.grasp: dict[str, int | None] = {rid: None for rid in ids}
+        self.grasp[holder] = chosen
+        self.initial_q = {rid: (q0.copy() if rid == holder else self._home[rid].copy()) for rid in ids}
+        """(6,) where each arm starts [rad]: the holder at its IK, the others at ``home_q``."""
+        self._last = {rid: q.copy() for rid, q in self.initial_q.items()}
+        self._gripper_closed = {rid: rid == holder for rid in ids}
+        self._seeded = False
+        self._handover: Handover | None = None
+        self._operator_hold: str | None = None
+        self._selection_hold: str | None = None
+        self._idle_targets: dict[str, Array] = {}
+        self._last_selection: SelectionResult | None = None
+        self.T_world_object = self._object_pose()
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def _T_tool_object(self, robot_id: str) -> Array:
+        g = self.grasp[robot_id]
+        if g is None:
+            raise ControllerError(f"{robot_id} holds no grasp")
+        return pose_inverse(self.T_object_tool[g])
+
+    def _object_pose(self) -> Array:
+        rid = self.active_id
+        T = self.arms[rid].object_pose(self._last[rid], self._T_tool_object(rid))
+        return np.asarray(T, dtype=np.float64)
+
+    @property
+    def transfer_running(self) -> bool:
+        return self._handover is not None
+
+    def hold(self, reason: str) -> None:
+        """The operator holds the object still until :meth:`resume`."""
+        self._operator_hold = reason or "held by the operator"
+
+    def resume(self) -> None:
+        self._operator_hold = None
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def on_selection(self, result: SelectionResult, *, time_s: float | None = None) -> None:
+        """Take a selection result (every T_s): start a handover, abort one, update idle targets."""
+        self._last_selection = result
+        now = result.time_s if time_s is None else time_s
+        self._selection_hold = None
+        if result.selected is None:
+            self._selection_hold = result.hold_reason or "no robot can continue safely"
+        ho = self._handover
+        if ho is not None:
+            ev = result.robots.get(ho.to_id)
+            if ho.can_abort and ev is not None and not ev.available:
+                ho.abort(f"{ho.to_id} became unavailable: {ev.reason}", now)
+        elif result.selected is not None and result.selected != self.active_id:
+            ev = result.robots.get(result.selected)
+            if ev is not None and ev.available and ev.grasp is not None:
+                from_grasp = self.grasp[self.active_id]
+                assert from_grasp is not None
+                self._handover = Handover(
+                    self.active_id,
+                    result.selected,
+                    ev.grasp,
+                    T_object_tool_to=self.T_object_tool[ev.grasp],
+                    from_grasp=from_grasp,
+                    T_object_tool_from=self.T_object_tool[from_grasp],
+                    standoff_m=self.standoff_m,
+                    start_time_s=now,
+                    approach_speed_mps=self.approach_speed_mps,
+                    grasp_timeout_s=max(2.0, 4.0 * self.cell.gripper.close_time_s),
+                    both_hold_s=self.cell.method.timing.selection_period_s,
+                )
+        self._update_idle_targets(result)
+
+    def _update_idle_targets(self, result: SelectionResult) -> None:
+        active = self.active_id
+        seg = np.asarray(self.arms[active].capsule_segments(self._last[active][None]))[0]
+        for rid in self.robot_ids:
+            in_transfer = self._handover is not None and rid in (self._handover.from_id, self._handover.to_id)
+            if rid == active or in_transfer:
+                continue
+            ev = result.robots.get(rid)
+            g = None if ev is None else ev.grasp
+            target = idle_posture(
+                self.arms[rid],
+                T_world_object=self.T_world_object,
+                grasp=g,
+                T_object_tool=None if g is None else self.T_object_tool[g],
+                standoff_m=self.standoff_m,
+                q_ref=self._last[rid],
+                home_q=self._home[rid],
+                active=(seg, np.asarray(self.arms[active].capsule_radii)),
+                scene=self.scene,
+            )
+            self._idle_targets[rid] = target.q
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def _check_inputs(
+        self, measured_q: Mapping[str, npt.ArrayLike], T_world_target: npt.ArrayLike
+    ) -> tuple[dict[str, Array], Array]:
+        meas: dict[str, Array] = {}
+        for rid, q in measured_q.items():
+            if rid not in self.arms:
+                raise ControllerError(f"unknown robot {rid!r}")
+            qa = np.asarray(q, dtype=np.float64)
+            if qa.shape != (6,) or not np.all(np.isfinite(qa)):
+                raise ControllerError(f"{rid}: measured q must be 6 finite joints [rad], got {qa}")
+            meas[rid] = qa
+        T = np.asarray(T_world_target, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ControllerError(f"T_world_target must be a finite (4, 4) pose, got shape {T.shape}")
+        R = T[:3, :3]
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or abs(np.linalg.det(R) - 1.0) > 1e-6:
+            raise ControllerError("T_world_target is not a rigid transform")
+        return meas, T
+
+    def tick(
+        self,
+        time_s: float,
+        measured_q: Mapping[str, npt.ArrayLike],
+        gripper_states: Mapping[str, str],
+        T_world_target: npt.ArrayLike,
+    ) -> ControllerOutput:
+        """One period T_c (see module).
+
+        ``gripper_states``: "open" | "closing" | "closed" | "opening" | "unknown" per robot (``GripperState``
+        members work). Bad input raises :class:`ControllerError` and changes nothing.
+        """
+        meas, T_target = self._check_inputs(measured_q, T_world_target)
+        if not self._seeded:
+            # start from where the arms are; the holder's measured q defines where the object is
+            for rid, q in meas.items():
+                self._last[rid] = q.copy()
+            self._seeded = True
+            self.T_world_object = self._object_pose()
+        hold_reason = self._operator_hold or self._selection_hold
+        refusals: dict[str, str] = {}
+        transfer = TransferState()
+        commands = {rid: q.copy() for rid, q in self._last.items()}
+
+        ho = self._handover
+        if ho is not None:
+            step = ho.step(
+                time_s=time_s,
+                gripper_states=gripper_states,
+                T_world_object=self.T_world_object,
+                T_world_target=T_target,
+                last_commands=self._last,
+                arms=self.arms,
+                guard=self.guard,
+                comm_period_s=self.comm_period_s,
+                target_hold_reason=hold_reason,
+            )
+            commands.update(step.commands)
+            self._gripper_closed.update(step.gripper_closed)
+            self.T_world_object = step.T_world_object
+            hold_reason = step.hold_reason
+            holders = step.holders
+            transfer = step.state
+            if step.finished:
+                if step.active_id == ho.to_id:
+                    self.grasp[ho.to_id] = ho.grasp
+                    self.grasp[ho.from_id] = None
+                    self.active_id = ho.to_id
+                self._handover = None
+        else:
+            holders = frozenset({self.active_id})
+            rid = self.active_id
+            if hold_reason is None:
+                arm = self.arms[rid]
+                sol = arm_ik(arm, T_target[None], self._T_tool_object(rid), self._last[rid])
+                if not bool(sol.reachable[0]):
+                    hold_reason = f"target unreachable for {rid}"
+                else:
+                    q_next = joint_step(self._last[rid], sol.q[0], arm.v_max, self.comm_period_s)
+                    v = self.guard.check(
+                        rid,
+                        self._last[rid],
+                        q_next,
+                        q_others={k: q for k, q in self._last.items() if k != rid},
+                        T_world_object=arm.object_pose(q_next, self._T_tool_object(rid)),
+                        holder_ids=holders,
+                    )
+                    commands[rid] = v.q_command
+                    if not v.accepted:
+                        hold_reason = v.reason
+                        refusals[rid] = v.reason or ""
+        # idle arms
+        busy = {self.active_id}
+        if ho is not None:
+            busy |= {ho.from_id, ho.to_id}
+        for rid in self.robot_ids:
+            if rid in busy:
+                continue
+            goal = self._idle_targets.get(rid)
+            if goal is None:
+                continue
+            q_next = joint_step(self._last[rid], goal, self.arms[rid].v_max, self.comm_period_s)
+            v = self.guard.check(
+                rid,
+                self._last[rid],
+                q_next,
+                q_others={k: q for k, q in commands.items() if k != rid},
+                T_world_object=self.T_world_object,
+                holder_ids=holders,
+            )
+            commands[rid] = v.q_command
+            if not v.accepted:
+                refusals[rid] = v.reason or ""
+        self._last = {rid: np.asarray(q, dtype=np.float64).copy() for rid, q in commands.items()}
+        if ho is None or self._handover is None:
+            self.T_world_object = self._object_pose()
+        held = hold_reason is not None
+        return ControllerOutput(
+            commands={rid: q.copy() for rid, q in self._last.items()},
+            gripper=dict(self._gripper_closed),
+            T_world_object=self.T_world_object.copy(),
+            held=held,
+            hold_reason=hold_reason,
+            transfer=transfer if self._handover is not None else TransferState(HandoverPhase.NONE),
+            holders=holders,
+            active_id=self.active_id,
+            refusals=refusals,
+        )
+
+
+__all__ = ["GRIPPER_CLOSED", "CellController", "ControllerError", "ControllerOutput"]

@@ -1,0 +1,141 @@
+"""The cell controller on a two-arm cell: a full handover, tracking, holding, idle clearance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robots.collision.collision_scene import CollisionScene
+from robots.geometry.se3 import translation
+from robots.kinematics.arm_model import ArmModel
+from robots.planning.cell_controller import CellController, ControllerError
+from robots.planning.handover import HandoverPhase
+from robots.selection.selection_result import PredictedTrajectory, RobotEvaluation, SelectionResult
+from tests.robots.planning.two_arm_cell import OBJECT_Z_M, two_arm_cell
+
+T_C = 0.018
+
+
+class FakeGripper:
+    """Reports CLOSED/OPEN ``n`` ticks after the command changed (CLOSING/OPENING before)."""
+
+    def __init__(self, closed: bool, n: int = 5) -> None:
+        self.commanded = closed
+        self.n = n
+        self.ticks_since = n
+
+    def update(self, commanded: bool) -> None:
+        if commanded != self.commanded:
+            self.commanded = commanded
+            self.ticks_since = 0
+        else:
+            self.ticks_since += 1
+
+    @property
+    def state(self) -> str:
+        if self.ticks_since < self.n:
+            return "closing" if self.commanded else "opening"
+        return "closed" if self.commanded else "open"
+
+
+def _evaluation(rid: str, grasp: int | None, available: bool = True) -> RobotEvaluation:
+    return RobotEvaluation(
+        robot_id=rid, grasp=grasp, q_grasp=None, RJ=1.0, J_bar=np.ones(6), Phi=1.0, CR=1.0, t_imp_s=5.0,
+        t_transf_s=0.5, availability=0.9, Reval=1.0 if available else 0.0, dReval_dt=0.0, Q=1.0,
+        available=available, reason=None if available else "unreachable",
+    )  # fmt: skip
+
+
+def _selection(t: float, selected: str | None, r2_grasp: int | None, hold_reason: str | None = None):
+    pred = PredictedTrajectory(
+        times_s=np.array([t]), positions=np.zeros((1, 3)), orientations_wxyz=np.array([[1.0, 0, 0, 0]]),
+        std=np.zeros((1, 6)), acceleration=0.0, window=4,
+    )  # fmt: skip
+    return SelectionResult(
+        time_s=t, selected=selected, hold_reason=hold_reason, prediction=pred,
+        robots={"R1": _evaluation("R1", 1), "R2": _evaluation("R2", r2_grasp)},
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cell_and_arms():
+    cell = two_arm_cell()
+    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+    return cell, arms, CollisionScene(cell)
+
+
+def _controller(cell_and_arms) -> CellController:
+    cell, arms, scene = cell_and_arms
+    return CellController(cell, arms, scene)
+
+
+def test_initial_state_holds_the_object_at_its_initial_pose(cell_and_arms) -> None:
+    c = _controller(cell_and_arms)
+    assert c.active_id == "R1"
+    np.testing.assert_allclose(c.T_world_object[:3, 3], (0.0, 0.0, OBJECT_Z_M), atol=1e-9)
+
+
+def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
+    cell, arms, _ = cell_and_arms
+    c = _controller(cell_and_arms)
+    grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
+    q = dict(c.initial_q)
+    T_target = translation(0.0, 0.0, OBJECT_Z_M)
+    out = c.tick(0.0, q, {k: g.state for k, g in grippers.items()}, T_target)
+    c.on_selection(_selection(0.0, "R2", 2))  # R2 takes the +y face
+    assert c.transfer_running
+    phases = []
+    both_hold_target_errors = []
+    last = dict(out.commands)
+    for k in range(1, 1500):
+        t = k * T_C
+        # the operator drifts the cube slowly along +y (5 mm/s)
+        T_target = translation(0.0, 0.005 * t, OBJECT_Z_M)
+        out = c.tick(t, last, {rid: g.state for rid, g in grippers.items()}, T_target)
+        for rid, g in grippers.items():
+            g.update(out.gripper[rid])
+        assert len(out.holders) >= 1
+        # a gripper opens only once the other one reports closed
+        if not out.gripper["R1"] and out.transfer.phase is not HandoverPhase.NONE:
+            assert grippers["R2"].state == "closed" or not out.gripper["R2"]
+        for rid, qc in out.commands.items():
+            assert np.all(qc >= arms[rid].q_lower)
+            assert np.all(qc <= arms[rid].q_upper)
+            assert np.all(np.abs(qc - last[rid]) <= arms[rid].v_max * T_C + 1e-6)
+        if out.holders == frozenset({"R1", "R2"}) and out.hold_reason is None:
+            both_hold_target_errors.append(np.linalg.norm(out.T_world_object[:3, 3] - T_target[:3, 3]))
+        if not phases or phases[-1] != out.transfer.phase:
+            phases.append(out.transfer.phase)
+        last = dict(out.commands)
+        if out.transfer.phase is HandoverPhase.NONE and k > 5:
+            break
+    assert phases == [
+        HandoverPhase.APPROACH, HandoverPhase.GRASP, HandoverPhase.RELEASE, HandoverPhase.RETREAT,
+        HandoverPhase.NONE,
+    ], phases  # fmt: skip
+    assert c.active_id == "R2"
+    assert out.gripper == {"R1": False, "R2": True}
+    assert both_hold_target_errors, "both arms never held the object while following the operator"
+    assert max(both_hold_target_errors) < 1e-3
+
+
+def test_unreachable_target_holds_with_reason(cell_and_arms) -> None:
+    c = _controller(cell_and_arms)
+    q = dict(c.initial_q)
+    states = {"R1": "closed", "R2": "open"}
+    out = c.tick(0.0, q, states, translation(0.0, 0.0, OBJECT_Z_M))
+    T_before = out.T_world_object.copy()
+    out = c.tick(T_C, out.commands, states, translation(3.0, 0.0, OBJECT_Z_M))
+    assert out.held
+    assert "unreachable" in (out.hold_reason or "")
+    np.testing.assert_array_equal(out.T_world_object, T_before)
+
+
+def test_bad_target_is_an_error_and_changes_nothing(cell_and_arms) -> None:
+    c = _controller(cell_and_arms)
+    q = dict(c.initial_q)
+    T = translation(0.0, 0.0, OBJECT_Z_M)
+    T[0, 3] = np.nan
+    with pytest.raises(ControllerError):
+        c.tick(0.0, q, {"R1": "closed", "R2": "open"}, T)
+    np.testing.assert_allclose(c.T_world_object[:3, 3], (0.0, 0.0, OBJECT_Z_M), atol=1e-9)
