@@ -76,7 +76,7 @@ def test_initial_state_holds_the_object_at_its_initial_pose(cell_and_arms) -> No
 
 
 def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
-    cell, arms, _ = cell_and_arms
+    _, arms, _ = cell_and_arms
     c = _controller(cell_and_arms)
     grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
     q = dict(c.initial_q)

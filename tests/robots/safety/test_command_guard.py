@@ -114,11 +114,12 @@ def test_refuses_into_an_obstacle() -> None:
 
 def test_refuses_into_the_other_arm() -> None:
     arms, guard, q, T_obj = _setup()
-    # R2 waits at the pre-grasp of the cube's +x face; R1 pushing the cube toward it must be stopped
-    T_pre = translation(0.0, 0.0, 0.0) @ T_obj
-    T_tool_object_r2 = pose_inverse(cube_grasps(0.06)[0] @ translation(0.0, 0.0, -0.08))
-    q_r2 = arm_ik(arms["R2"], T_pre[None], T_tool_object_r2, np.zeros(6)).q[0]
-    T_pushed = translation(0.12, 0.0, 0.0) @ T_obj
+    # R2 waits at the pre-grasp of the cube's +y face; R1 pushing the cube toward it must be stopped
+    T_tool_object_r2 = pose_inverse(cube_grasps(0.06)[2] @ translation(0.0, 0.0, -0.08))
+    r2 = arm_ik(arms["R2"], T_obj[None], T_tool_object_r2, np.zeros(6))
+    assert r2.reachable[0]
+    q_r2 = r2.q[0]
+    T_pushed = translation(0.0, 0.12, 0.0) @ T_obj
     goal = arm_ik(arms["R1"], T_pushed[None], pose_inverse(cube_grasps(0.06)[1]), q)
     assert goal.reachable[0]
     v = _walk_until_refused(guard, arms["R1"], q, goal.q[0], T_obj, q_r2)
