@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.geometry.se3 import pose_error, pose_inverse, translation
-from robots.planning.arm_ik import arm_ik
+from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
 from robots.planning.joint_motion import joint_step
 
@@ -279,11 +279,13 @@ class Handover:
             T_obj = alone.T_world_object
             commands[f] = alone.commands[f]
             hold_reason = hold_reason or alone.reason
-            pre = arm_ik(arms[t], T_obj[None], self._T_tool_object(t, self.standoff_m), q_to)
-            if not bool(np.asarray(pre.reachable)[0]):
-                self.abort(f"{t} cannot reach its pre-grasp", time_s)
+            # the pre-grasp on an IK branch that covers the whole straight leg to the grasp
+            legs = np.linspace(self.standoff_m, 0.0, 9)
+            path = approach_branch(arms[t], T_obj, np.stack([self._T_tool_object(t, d) for d in legs]), q_to)
+            if path is None:
+                self.abort(f"{t} cannot reach its grasp along the face normal", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
-            q_pre = np.asarray(pre.q, dtype=np.float64)[0]
+            q_pre = path[0]
             q_next = joint_step(q_to, q_pre, arms[t].v_max, comm_period_s)
             verdict = guard.check(
                 t,

@@ -3,8 +3,9 @@
 The paper leaves the idle arms' posture as future work. Here an idle arm aims at its best grasp (from the
 last :class:`~robots.selection.selection_result.SelectionResult`) backed off along the face normal by a few
 multiples of the pre-grasp standoff, ``T_world_tool = T_world_object · T_object_tool(g) · Trans(0, 0, −f·d)``
-for f in ``backoff_factors``; among the reachable candidates it takes the one with the most clearance (capped
-at ``wanted_clearance_m``, so that among clear candidates the nearest to the pre-grasp wins) from the active
+for f in ``backoff_factors`` (default 2×, then 1.5×, 2.5×, 3×, and the pre-grasp itself as a last resort in a
+cramped cell); among the reachable candidates it takes the one with the most clearance (capped at
+``wanted_clearance_m``, so that among clear candidates the earliest factor wins) from the active
 arm's capsules, the static obstacles and the camera's line of sight. With no reachable candidate it falls
 back to ``home_q``. Every move toward the target is still stepped and guard-checked like the active arm's.
 """
@@ -56,7 +57,7 @@ def idle_posture(
     home_q: npt.ArrayLike,
     active: tuple[Array, Array] | None,
     scene: CollisionScene | None,
-    backoff_factors: Sequence[float] = (1.5, 2.0, 2.5, 3.0),
+    backoff_factors: Sequence[float] = (2.0, 1.5, 2.5, 3.0, 1.0),
     wanted_clearance_m: float = 0.10,
 ) -> IdlePosture:
     """The idle target of ``arm`` (see module).
@@ -74,7 +75,7 @@ def idle_posture(
     """
     T_obj = np.asarray(T_world_object, dtype=np.float64)
     q_home = np.asarray(home_q, dtype=np.float64)
-    candidates: list[tuple[float, float, Array]] = []
+    candidates: list[tuple[float, float, Array]] = []  # (back-off [m], clearance [m], q), in preference order
     if grasp is not None and T_object_tool is not None:
         T_ot = np.asarray(T_object_tool, dtype=np.float64)
         for f in backoff_factors:
@@ -86,8 +87,9 @@ def idle_posture(
                 candidates.append((d, _clearance(arm, q, T_obj, active, scene), q))
     if not candidates:
         return IdlePosture(q_home.copy(), None, 0.0, _clearance(arm, q_home, T_obj, active, scene), "home")
-    # most clearance up to the wanted one, then the smallest back-off (nearest to the pre-grasp)
-    d, clearance, q = max(candidates, key=lambda c: (min(c[1], wanted_clearance_m), -c[0]))
+    # most clearance up to the wanted one; among equals, the first in ``backoff_factors`` order
+    best = max(range(len(candidates)), key=lambda i: (min(candidates[i][1], wanted_clearance_m), -i))
+    d, clearance, q = candidates[best]
     return IdlePosture(q, grasp, d, clearance, "pregrasp")
 
 

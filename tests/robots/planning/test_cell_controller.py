@@ -11,7 +11,7 @@ from robots.kinematics.arm_model import ArmModel
 from robots.planning.cell_controller import CellController, ControllerError
 from robots.planning.handover import HandoverPhase
 from robots.selection.selection_result import PredictedTrajectory, RobotEvaluation, SelectionResult
-from tests.robots.planning.two_arm_cell import OBJECT_Z_M, two_arm_cell
+from tests.robots.planning.two_arm_cell import OBJECT_X_M, OBJECT_Z_M, object_pose, two_arm_cell
 
 T_C = 0.018
 
@@ -72,7 +72,7 @@ def _controller(cell_and_arms) -> CellController:
 def test_initial_state_holds_the_object_at_its_initial_pose(cell_and_arms) -> None:
     c = _controller(cell_and_arms)
     assert c.active_id == "R1"
-    np.testing.assert_allclose(c.T_world_object[:3, 3], (0.0, 0.0, OBJECT_Z_M), atol=1e-9)
+    np.testing.assert_allclose(c.T_world_object[:3, 3], (OBJECT_X_M, 0.0, OBJECT_Z_M), atol=1e-9)
 
 
 def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
@@ -80,9 +80,9 @@ def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
     c = _controller(cell_and_arms)
     grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
     q = dict(c.initial_q)
-    T_target = translation(0.0, 0.0, OBJECT_Z_M)
+    T_target = object_pose()
     out = c.tick(0.0, q, {k: g.state for k, g in grippers.items()}, T_target)
-    c.on_selection(_selection(0.0, "R2", 2))  # R2 takes the +y face
+    c.on_selection(_selection(0.0, "R2", 4))  # R2 takes the +z face
     assert c.transfer_running
     phases = []
     both_hold_target_errors = []
@@ -90,7 +90,7 @@ def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
     for k in range(1, 1500):
         t = k * T_C
         # the operator drifts the cube slowly along +y (5 mm/s)
-        T_target = translation(0.0, 0.005 * t, OBJECT_Z_M)
+        T_target = translation(OBJECT_X_M, 0.005 * t, OBJECT_Z_M)
         out = c.tick(t, last, {rid: g.state for rid, g in grippers.items()}, T_target)
         for rid, g in grippers.items():
             g.update(out.gripper[rid])
@@ -123,7 +123,7 @@ def test_unreachable_target_holds_with_reason(cell_and_arms) -> None:
     c = _controller(cell_and_arms)
     q = dict(c.initial_q)
     states = {"R1": "closed", "R2": "open"}
-    out = c.tick(0.0, q, states, translation(0.0, 0.0, OBJECT_Z_M))
+    out = c.tick(0.0, q, states, object_pose())
     T_before = out.T_world_object.copy()
     out = c.tick(T_C, out.commands, states, translation(3.0, 0.0, OBJECT_Z_M))
     assert out.held
@@ -134,8 +134,78 @@ def test_unreachable_target_holds_with_reason(cell_and_arms) -> None:
 def test_bad_target_is_an_error_and_changes_nothing(cell_and_arms) -> None:
     c = _controller(cell_and_arms)
     q = dict(c.initial_q)
-    T = translation(0.0, 0.0, OBJECT_Z_M)
+    T = object_pose()
     T[0, 3] = np.nan
     with pytest.raises(ControllerError):
         c.tick(0.0, q, {"R1": "closed", "R2": "open"}, T)
-    np.testing.assert_allclose(c.T_world_object[:3, 3], (0.0, 0.0, OBJECT_Z_M), atol=1e-9)
+    np.testing.assert_allclose(c.T_world_object[:3, 3], (OBJECT_X_M, 0.0, OBJECT_Z_M), atol=1e-9)
+
+
+def _run(c: CellController, grippers: dict[str, FakeGripper], last, n: int, t0: float, T_target):
+    outs = []
+    for k in range(n):
+        t = t0 + k * T_C
+        out = c.tick(t, last, {rid: g.state for rid, g in grippers.items()}, T_target)
+        for rid, g in grippers.items():
+            g.update(out.gripper[rid])
+        assert len(out.holders) >= 1
+        last = dict(out.commands)
+        outs.append(out)
+    return outs, last
+
+
+def test_incoming_arm_unavailable_during_approach_aborts_and_keeps_the_holder(cell_and_arms) -> None:
+    c = _controller(cell_and_arms)
+    grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
+    T_target = object_pose()
+    c.on_selection(_selection(0.0, "R2", 4))
+    outs, last = _run(c, grippers, dict(c.initial_q), 40, 0.0, T_target)
+    assert outs[-1].transfer.phase is HandoverPhase.APPROACH
+    unavailable = _selection(40 * T_C, "R1", 4)
+    unavailable.robots["R2"] = _evaluation("R2", 4, available=False)
+    c.on_selection(unavailable)
+    outs, last = _run(c, grippers, last, 200, 41 * T_C, T_target)
+    assert outs[-1].transfer.phase is HandoverPhase.NONE
+    assert c.active_id == "R1"
+    assert all(o.gripper["R1"] for o in outs)
+    assert not c.transfer_running
+
+
+def test_stuck_incoming_gripper_aborts_without_dropping(cell_and_arms) -> None:
+    c = _controller(cell_and_arms)
+    grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False, n=10**6)}  # R2 never reports closed
+    T_target = object_pose()
+    c.on_selection(_selection(0.0, "R2", 4))
+    outs, _ = _run(c, grippers, dict(c.initial_q), 600, 0.0, T_target)
+    phases = [o.transfer.phase for o in outs]
+    assert HandoverPhase.GRASP in phases
+    assert all(o.gripper["R1"] for o in outs), "R1 opened although R2 never reported closed"
+    assert all(o.holders == frozenset({"R1"}) for o in outs)
+
+
+def test_idle_arm_keeps_clear_of_the_active_arm_and_the_line_of_sight() -> None:
+    cell = two_arm_cell(camera=True)
+    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+    scene = CollisionScene(cell)
+    c = CellController(cell, arms, scene)
+    grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
+    T_target = object_pose()
+    c.on_selection(_selection(0.0, "R1", 4))  # R1 keeps the task; R2's best grasp is the +z face
+    outs, last = _run(c, grippers, dict(c.initial_q), 150, 0.0, T_target)
+    assert not c.transfer_running
+    from robots.safety.capsule_distance import capsule_pair_distances
+
+    for o in outs:
+        seg1 = arms["R1"].capsule_segments(o.commands["R1"][None])[0]
+        seg2 = arms["R2"].capsule_segments(o.commands["R2"][None])[0]
+        d_arms = capsule_pair_distances(seg2, arms["R2"].capsule_radii, seg1, arms["R1"].capsule_radii).min()
+        assert d_arms >= cell.method.collision.safety_distance
+        d_scene = scene.link_distances(
+            seg2[None], arms["R2"].capsule_radii, T_world_object=o.T_world_object
+        ).distance.min()
+        assert d_scene >= cell.method.collision.safety_distance
+    # it got there: near the +y face, backed off beyond the pre-grasp standoff
+    p_tool = arms["R2"].tool_pose(last["R2"])[:3, 3]
+    dist = np.linalg.norm(p_tool - outs[-1].T_world_object[:3, 3])
+    assert cell.object.pregrasp_standoff < dist < 4 * cell.object.pregrasp_standoff
+    assert p_tool[2] > outs[-1].T_world_object[2, 3] + 0.05  # above the cube, by its +z face

@@ -12,7 +12,7 @@ from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import cube_grasps
 from robots.planning.arm_ik import arm_ik
 from robots.safety.command_guard import CommandGuard
-from tests.robots.planning.two_arm_cell import OBJECT_Z_M, two_arm_cell
+from tests.robots.planning.two_arm_cell import object_pose, two_arm_cell
 
 T_C = 0.018
 
@@ -28,7 +28,7 @@ def _setup(**cell_options: bool) -> tuple[dict[str, ArmModel], CommandGuard, np.
         handover_safety_distance=cell.method.collision.handover_safety_distance,
         object_size=cell.object.size,
     )
-    T_obj = translation(0.0, 0.0, OBJECT_Z_M)
+    T_obj = object_pose()
     sol = arm_ik(arms["R1"], T_obj[None], pose_inverse(cube_grasps(0.06)[1]), np.zeros(6))
     assert sol.reachable[0]
     return arms, guard, sol.q[0], T_obj
