@@ -142,6 +142,7 @@ def coupled_step(
                     T_world_object=T,
                     holder_ids=holder_ids,
                     transfer_ids=transfer_ids,
+                    log=False,
                 )
                 if not verdict.accepted:
                     failed = verdict.reason or f"{m.robot_id}: refused by the guard"

@@ -121,6 +121,7 @@ class Handover:
         grasp_timeout_s: the incoming gripper must report CLOSED within this after the close command [s],
             else the transfer aborts.
         both_hold_s: both arms hold and follow together at least this long before the release [s].
+        stall_timeout_s: an APPROACH that makes no progress (guard refusals, IK, speed) this long aborts [s].
     """
 
     def __init__(
@@ -137,6 +138,7 @@ class Handover:
         approach_speed_mps: float = 0.1,
         grasp_timeout_s: float = 2.0,
         both_hold_s: float = 0.144,
+        stall_timeout_s: float = 2.0,
     ) -> None:
         if from_id == to_id:
             raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
@@ -152,6 +154,8 @@ class Handover:
         self.approach_speed_mps = float(approach_speed_mps)
         self.grasp_timeout_s = float(grasp_timeout_s)
         self.both_hold_s = float(both_hold_s)
+        self.stall_timeout_s = float(stall_timeout_s)
+        self._progress_s = start_time_s
         self.phase = HandoverPhase.APPROACH
         self.cartesian = False
         """APPROACH: False in the joint leg, True on the straight leg along the normal."""
@@ -297,6 +301,10 @@ class Handover:
                 transfer_ids=transfer_ids,
             )
             commands[t] = verdict.q_command
+            if verdict.accepted:
+                self._progress_s = time_s
+            elif self._stalled(time_s, verdict.reason):
+                return self.step_result(commands, T_obj, gripper_states, hold_reason)
             if verdict.accepted and np.max(np.abs(verdict.q_command - q_pre)) <= _REACHED_RAD:
                 self.cartesian = True
                 self.offset_m = self.standoff_m
@@ -331,6 +339,8 @@ class Handover:
                 fractions=(1.0, 0.5, 0.25, 0.125, 0.0625, 0.0),
             )
             if res.reason is None:
+                if off != self.offset_m:
+                    self._progress_s = time_s
                 self.offset_m = off
                 break
         assert res is not None
@@ -340,6 +350,10 @@ class Handover:
             hold_reason = res.limited_by or "the arms on the object cannot follow the target"
         T_obj = res.T_world_object
         commands.update(res.commands)
+        if self.phase is HandoverPhase.APPROACH and self.offset_m > 0.0:
+            self._stalled(
+                time_s, res.reason or res.limited_by or "the approach along the face normal is blocked"
+            )
         if self.phase is HandoverPhase.APPROACH and self.offset_m <= 0.0:
             self._gripper_closed[t] = True
             self._enter(HandoverPhase.GRASP, time_s)
@@ -347,6 +361,12 @@ class Handover:
             self._enter(HandoverPhase.NONE, time_s)
             return self._finish(time_s, commands, T_obj, self.holders(gripper_states), hold_reason, arms)
         return self.step_result(commands, T_obj, gripper_states, hold_reason)
+
+    def _stalled(self, time_s: float, reason: str | None) -> bool:
+        """Abort an APPROACH without progress for ``stall_timeout_s``; True when it aborted."""
+        if self.phase is HandoverPhase.APPROACH and time_s - self._progress_s > self.stall_timeout_s:
+            return self.abort(f"approach blocked for {self.stall_timeout_s:.1f} s: {reason}", time_s)
+        return False
 
     def _transitions(self, time_s: float, gripper_states: Mapping[str, str]) -> None:
         """Phase changes driven by the grippers' reports and the clock."""

@@ -2,7 +2,8 @@
 a collision the service can see.
 
 Every joint command the controller produces passes :meth:`CommandGuard.check` before it reaches a backend. A
-refused command is replaced by the last accepted one (the arm holds), the reason is logged and returned. The
+refused command is replaced by the last accepted one (the arm holds), the reason is returned and logged
+(once per robot until the reason changes: a held arm is refused every tick). The
 guard never "fixes" a command: callers step within the limits
 (:func:`robots.planning.joint_motion.joint_step`) and a command that does not is a bug worth refusing loudly.
 
@@ -109,6 +110,7 @@ class CommandGuard:
         self.speed_tolerance_rad = float(speed_tolerance_rad)
         self.object_size = object_size
         self._names = {rid: _capsule_names(a) for rid, a in self._arms.items()}
+        self._last_logged: dict[str, str | None] = {}
         self._gripper_mask = {
             rid: np.array([n.startswith(GRIPPER_CAPSULE_PREFIX) for n in names], dtype=bool)
             for rid, names in self._names.items()
@@ -130,6 +132,7 @@ class CommandGuard:
         T_world_object: npt.ArrayLike | None,
         holder_ids: Set[str],
         transfer_ids: Set[str] = frozenset(),
+        log: bool = True,
     ) -> GuardVerdict:
         """Accept ``q_new`` for ``robot_id`` or refuse it (then ``q_command`` is ``q_last_command``).
 
@@ -142,7 +145,28 @@ class CommandGuard:
             holder_ids: arms holding the object (or closing on it): their fingers may touch it and are not
                 checked against the line of sight, and their fingers are at the cube's width.
             transfer_ids: the two arms of a running handover: their grippers use the handover margin.
+            log: log a refusal (once per robot until its reason changes); False for trial checks of a caller
+                that searches for a feasible step and reports the outcome itself.
         """
+        verdict = self._check(
+            robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids
+        )
+        if log:
+            if not verdict.accepted and verdict.reason != self._last_logged.get(robot_id):
+                logger.warning("guard refused a command: %s", verdict.reason)
+            self._last_logged[robot_id] = verdict.reason
+        return verdict
+
+    def _check(
+        self,
+        robot_id: str,
+        q_last_command: npt.ArrayLike,
+        q_new: npt.ArrayLike,
+        q_others: Mapping[str, npt.ArrayLike],
+        T_world_object: npt.ArrayLike | None,
+        holder_ids: Set[str],
+        transfer_ids: Set[str],
+    ) -> GuardVerdict:
         arm = self._arms.get(robot_id)
         if arm is None:
             raise KeyError(f"unknown robot {robot_id!r}; the guard knows {sorted(self._arms)}")
@@ -318,7 +342,6 @@ class CommandGuard:
         nearest: str | None = None,
         details: Mapping[str, float] | None = None,
     ) -> GuardVerdict:
-        logger.warning("guard refused a command for %s: %s", robot_id, reason)
         return GuardVerdict(
             False,
             q_last.copy(),
