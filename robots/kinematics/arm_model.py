@@ -37,6 +37,14 @@ import pinocchio as pin
 from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.kinematics.ik_solution import IkSolution, OpwSolutions
+from robots.kinematics.opw_inverse_kinematics import (
+    forward_kinematics_opw,
+    nearest_solution,
+    opw_inverse_kinematics,
+    solutions_within_limits,
+)
+from robots.kinematics.opw_parameters import RX60_OPW, OpwParameters
 from robots.kinematics.parallel_gripper import T_flange_tool as gripper_T_flange_tool
 from robots.kinematics.parallel_gripper import check_jaw_width, gripper_capsules
 from robots.kinematics.serial_chain import SerialChain
@@ -79,7 +87,14 @@ class ArmModel:
         capsule_radii: (n_caps,) their radii [m].
     """
 
-    def __init__(self, robot: RobotConfig, gripper: GripperConfig, *, flange_frame: str = "flange") -> None:
+    def __init__(
+        self,
+        robot: RobotConfig,
+        gripper: GripperConfig,
+        *,
+        flange_frame: str = "flange",
+        opw_params: OpwParameters = RX60_OPW,
+    ) -> None:
         self.robot_id = robot.id
         self.gripper = gripper
         path = robot.urdf_path()
@@ -127,7 +142,8 @@ class ArmModel:
         self.v_max.flags.writeable = False
         self.model = model
         self.collision_model = collision_model
-        self._ik_checked: bool | None = None
+        self.opw_params = opw_params
+        self._ik_mismatch = self._check_opw_parameters()
         logger.info(
             "arm %s: %s at %s, %d capsules",
             self.robot_id,
@@ -244,9 +260,7 @@ class ArmModel:
         if Ta.shape[-2:] != (4, 4) or Ta.ndim not in (2, 3):
             raise InvalidInputError(name, f"expected shape (4, 4) or (n, 4, 4), got {Ta.shape}")
         if Ta.ndim == 3 and n is not None and Ta.shape[0] != n:
-            raise InvalidInputError(
-                name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}"
-            )
+            raise InvalidInputError(name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}")
         if not np.isfinite(Ta).all():
             raise InvalidInputError(name, "pose must be finite")
         R = Ta[..., :3, :3]
@@ -254,9 +268,7 @@ class ArmModel:
         det = np.abs(np.linalg.det(R) - 1.0).max(initial=0.0)
         row = np.abs(Ta[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
         if orth > _RIGID_TOL or det > _RIGID_TOL or row > _RIGID_TOL:
-            raise InvalidInputError(
-                name, "not a rigid transform (rotation not orthonormal or last row not 0001)"
-            )
+            raise InvalidInputError(name, "not a rigid transform (rotation not orthonormal or last row not 0001)")
         return Ta
 
     # ------------------------------------------------------------------------------------------------------
@@ -264,42 +276,30 @@ class ArmModel:
 
     def joint_poses(self, Q: npt.ArrayLike) -> Array:
         """World poses (n, 6, 4, 4) of the six joint frames (pinocchio ``oMi[1:]``) for ``Q`` (n, 6) [rad]."""
-        R, p = self._chain.joint_frames(Q)
-        T = np.zeros((*R.shape[:2], 4, 4))
-        T[..., :3, :3] = R
-        T[..., :3, 3] = p
-        T[..., 3, 3] = 1.0
+        frames = self._chain.forward(Q)
+        T = np.zeros((frames.n, self._chain.n_joints, 4, 4))
+        for i in range(self._chain.n_joints):
+            T[:, i] = self._pack(self._chain.joint_rotation(frames, i), frames.p[i])
         return T
 
-    def _end_frames(self, Q: npt.ArrayLike, T_last_x: Array) -> tuple[Array, Array, Array, Array]:
-        """(R, p) of the chain and the world rotation (n, 3, 3) / origin (n, 3) of a frame on the last joint.
-
-        ``T_last_x`` (4, 4) or (n, 4, 4): the frame in the last joint's frame.
-        """
-        R, p = self._chain.joint_frames(Q)
-        R6, p6 = R[:, -1], p[:, -1]
-        R_x = R6 @ T_last_x[..., :3, :3]
-        t = T_last_x[..., :3, 3]
-        p_x = p6 + (R6 @ t if t.ndim == 1 else (R6 @ t[..., None])[..., 0])
-        return R, p, R_x, p_x
-
     @staticmethod
-    def _pack(R: Array, p: Array) -> Array:
-        T = np.zeros((R.shape[0], 4, 4))
-        T[:, :3, :3] = R
-        T[:, :3, 3] = p
+    def _pack(R_cols: Array, p: Array) -> Array:
+        """(n, 4, 4) poses from a SoA rotation (3 cols, 3, n) and origin (3, n)."""
+        n = p.shape[-1]
+        T = np.empty((n, 4, 4))
+        T[:, :3, :3] = R_cols.transpose(2, 1, 0)
+        T[:, :3, 3] = p.T
+        T[:, 3, :3] = 0.0
         T[:, 3, 3] = 1.0
         return T
 
     def flange_poses(self, Q: npt.ArrayLike) -> Array:
         """``T_world_flange`` (n, 4, 4) for ``Q`` (n, 6) [rad]."""
-        _, _, R, p = self._end_frames(Q, self._T_joint_flange)
-        return self._pack(R, p)
+        return self._pack(*self._chain.frame_on_last(self._chain.forward(Q), self._T_joint_flange))
 
     def tool_poses(self, Q: npt.ArrayLike) -> Array:
         """``T_world_tool`` (n, 4, 4), the TCP, for ``Q`` (n, 6) [rad]."""
-        _, _, R, p = self._end_frames(Q, self._T_joint_tool)
-        return self._pack(R, p)
+        return self._pack(*self._chain.frame_on_last(self._chain.forward(Q), self._T_joint_tool))
 
     def _T_last_object(self, T_tool_object: npt.ArrayLike, n: int) -> Array:
         T = self._check_poses(T_tool_object, "T_tool_object", n)
@@ -311,24 +311,37 @@ class ArmModel:
         ``Q`` (n, 6) [rad]; ``T_tool_object`` (4, 4) for every sample or (n, 4, 4) one per sample.
         """
         Qa = self._chain.check_configurations(Q)
-        _, _, R, p = self._end_frames(Qa, self._T_last_object(T_tool_object, Qa.shape[0]))
-        return self._pack(R, p)
+        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
+        return self._pack(*self._chain.frame_on_last(self._chain.forward(Qa), T_last_object))
 
     def object_jacobians(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
         """Object-frame Jacobians (n, 6, 6): ``(v_object, ω) = J · q̇``, world-aligned, at the object origin.
 
         Rows 0–2: linear velocity of the object's origin [m/s per rad/s]; rows 3–5: angular velocity
         [rad/s per rad/s]; both in world axes (pinocchio ``LOCAL_WORLD_ALIGNED`` of an object frame).
+        The result may be a non-contiguous view (sample axis last in memory).
         """
-        return self.object_poses_and_jacobians(Q, T_tool_object)[1]
+        Qa = self._chain.check_configurations(Q)
+        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
+        frames = self._chain.forward(Qa)
+        i = self._chain.n_joints - 1
+        G = frames.G[i]
+        Pt = self._chain.P[i].T
+        t = T_last_object[..., :3, 3]
+        if t.ndim == 1:
+            p_o = frames.p[i] + ((Pt @ t) @ G.reshape(3, -1)).reshape(3, -1)
+        else:
+            u = t @ self._chain.P[i]  # (n, 3)
+            p_o = frames.p[i] + G[0] * u[:, 0] + G[1] * u[:, 1] + G[2] * u[:, 2]
+        return self._chain.point_jacobians(frames, p_o)
 
-    def object_poses_and_jacobians(
-        self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike
-    ) -> tuple[Array, Array]:
+    def object_poses_and_jacobians(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> tuple[Array, Array]:
         """``(T_world_object (n, 4, 4), J (n, 6, 6))`` from one pass (see :meth:`object_jacobians`)."""
         Qa = self._chain.check_configurations(Q)
-        R, p, R_o, p_o = self._end_frames(Qa, self._T_last_object(T_tool_object, Qa.shape[0]))
-        return self._pack(R_o, p_o), self._chain.point_jacobians(R, p, p_o)
+        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
+        frames = self._chain.forward(Qa)
+        R_o, p_o = self._chain.frame_on_last(frames, T_last_object)
+        return self._pack(R_o, p_o), self._chain.point_jacobians(frames, p_o)
 
     def capsule_segments(self, Q: npt.ArrayLike, *, jaw_width: float | None = None) -> Array:
         """World end points (n, n_caps, 2, 3) [m] of each capsule's axis, in the order of :attr:`capsules`.
@@ -345,13 +358,10 @@ class ArmModel:
                 local[self._first_gripper_capsule + k] = self._flange_to_joint(
                     np.array([cap.a_flange, cap.b_flange])
                 )
-        R, p = self._chain.joint_frames(Qa)
-        n = Qa.shape[0]
-        out = np.empty((n, len(self.capsules), 2, 3))
+        frames = self._chain.forward(Qa)
+        out = np.empty((frames.n, len(self.capsules), 2, 3))
         mv = self._cap_moving
-        j = self._cap_joint[mv] - 1
-        # p_world = p_joint + R_joint · p_local, for both end points
-        out[:, mv] = p[:, j, None, :] + np.einsum("nkij,kej->nkei", R[:, j], local[mv])
+        out[:, mv] = self._chain.points_on_joints(frames, self._cap_joint[mv] - 1, local[mv])
         out[:, self._cap_fixed] = local[self._cap_fixed]
         return out
 
@@ -391,3 +401,45 @@ class ArmModel:
         T_to = self._check_poses(T_tool_object, "T_tool_object", T_wo.shape[0])
         T_object_flange = pose_inverse(self.T_flange_tool @ T_to)
         return pose_inverse(self.T_world_base) @ T_wo @ T_object_flange
+
+    # ------------------------------------------------------------------------------------------------------
+    # inverse kinematics (closed form, robots.kinematics.opw_inverse_kinematics)
+
+    def _check_opw_parameters(self) -> str | None:
+        """Why the OPW parameters do not describe this URDF (None when they do): FK of both at fixed q."""
+        Q = np.array(
+            [[0.0] * 6, [0.3, -0.5, 0.8, -1.2, 0.7, 2.0], [-2.0, 1.1, -1.7, 2.5, -1.4, -0.6]],
+            dtype=np.float64,
+        )
+        T_base_flange = pose_inverse(self.T_world_base) @ self.flange_poses(Q)
+        err = np.abs(forward_kinematics_opw(Q, self.opw_params) - T_base_flange).max()
+        if err > 1e-9:
+            logger.warning("arm %s: OPW parameters do not match the URDF (%.3g), no IK", self.robot_id, err)
+            return f"OPW parameters do not match the URDF's kinematics (FK differs by {err:.3g})"
+        return None
+
+    def ik_all(self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> OpwSolutions:
+        """Every IK branch within limits that puts the object at ``T_world_object`` (4, 4) or (n, 4, 4).
+
+        ``T_tool_object`` (4, 4) or (n, 4, 4). Returns ``OpwSolutions(q (n, 8, 6) [rad], valid (n, 8))``;
+        joints wrapped into [q_lower, q_upper] by ±2π, out-of-limit branches invalid (NaN).
+        Raises ModelError when the OPW parameters do not describe this arm's URDF.
+        """
+        if self._ik_mismatch is not None:
+            raise ModelError(self.robot_id, self._ik_mismatch)
+        sol = opw_inverse_kinematics(self.flange_targets(T_world_object, T_tool_object), self.opw_params)
+        return solutions_within_limits(sol, self.q_lower, self.q_upper)
+
+    def ik(
+        self,
+        T_world_object: npt.ArrayLike,
+        T_tool_object: npt.ArrayLike,
+        q_ref: npt.ArrayLike,
+        *,
+        weights: npt.ArrayLike | None = None,
+    ) -> IkSolution:
+        """The IK branch within limits nearest ``q_ref`` (6,) or (n, 6) [rad] (weighted joint distance).
+
+        Returns ``IkSolution(q (n, 6) [rad], reachable (n,), branch (n,))``; unreachable rows are NaN.
+        """
+        return nearest_solution(self.ik_all(T_world_object, T_tool_object), q_ref, weights=weights)

@@ -24,9 +24,7 @@ from robots.collision.collision_scene import CollisionScene
 from robots.collision.errors import InvalidPoseError, ShapeMismatchError, UnknownObstacleError
 from robots.geometry.se3 import pose_matrix, translation
 
-CAMERA = CameraConfig(
-    pose=Pose(position=(1.0, 0.0, 0.5)), line_of_sight_radius=0.05, line_of_sight_clearance=0.06
-)
+CAMERA = CameraConfig(pose=Pose(position=(1.0, 0.0, 0.5)), line_of_sight_radius=0.05, line_of_sight_clearance=0.06)
 
 
 def _cell(obstacles: list[Obstacle], camera: CameraConfig | None = None) -> CellConfig:
@@ -94,9 +92,7 @@ def mesh_path(tmp_path: Path) -> Path:
 
 
 @pytest.mark.parametrize("kind", ["box", "cylinder", "mesh"])
-def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(
-    kind: str, mesh_path: Path
-) -> None:
+def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(kind: str, mesh_path: Path) -> None:
     pose = Pose(position=(0.5, 0.0, 0.3), orientation=(0.9238795, 0.0, 0.3826834, 0.0))
     obstacle: Obstacle
     if kind == "box":
@@ -112,9 +108,7 @@ def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(
     ld = scene.link_distances(S, radii)
     for i in range(len(xs)):
         for j in range(2):
-            assert ld.distance[i, j] == pytest.approx(
-                _direct_coal(scene, "thing", S[i, j], radii[j]), abs=1e-6
-            )
+            assert ld.distance[i, j] == pytest.approx(_direct_coal(scene, "thing", S[i, j], radii[j]), abs=1e-6)
             gap = np.linalg.norm(ld.point_on_link[i, j] - ld.point_on_obstacle[i, j])
             if ld.distance[i, j] > 0:
                 assert gap == pytest.approx(ld.distance[i, j], abs=1e-6)
@@ -125,9 +119,7 @@ def test_coal_obstacles_equal_direct_coal_and_fall_as_a_capsule_approaches(
 
 
 def test_box_penetration_is_negative_and_in_collision() -> None:
-    scene = CollisionScene(
-        _cell([BoxObstacle(name="table", pose=Pose(position=(0, 0, -0.05)), size=(2, 2, 0.1))])
-    )
+    scene = CollisionScene(_cell([BoxObstacle(name="table", pose=Pose(position=(0, 0, -0.05)), size=(2, 2, 0.1))]))
     S = np.array([[_vertical(0.0, 0.0, 0.03, 0.5)], [_vertical(0.0, 0.0, 0.2, 0.5)]])
     r = np.array([0.05])
     ld = scene.link_distances(S, r)
@@ -284,3 +276,50 @@ def test_bad_inputs_are_refused(tmp_path: Path) -> None:
 
     with pytest.raises(MeshLoadError):
         CollisionScene(_cell([MeshObstacle(name="m", path=str(tmp_path / "missing.stl"))]))
+
+
+@pytest.mark.parametrize("kind", ["box", "cylinder"])
+def test_random_capsules_around_a_rotated_obstacle_equal_direct_coal(kind: str) -> None:
+    """Face regions (answered without coal for a box), edges, corners and penetrations, lengths varying."""
+    pose = Pose(position=(0.2, -0.1, 0.4), orientation=(0.8, 0.2, -0.3, 0.4))
+    obstacle: Obstacle = (
+        BoxObstacle(name="thing", pose=pose, size=(0.4, 0.3, 0.2))
+        if kind == "box"
+        else CylinderObstacle(name="thing", pose=pose, radius=0.15, length=0.3)
+    )
+    scene = CollisionScene(_cell([obstacle]))
+    rng = np.random.default_rng(11)
+    centres = rng.uniform(-0.6, 0.6, size=(40, 3, 1, 3)) + np.array([0.2, -0.1, 0.4])
+    axes = rng.normal(size=(40, 3, 1, 3)) * rng.uniform(0.0, 0.3, size=(40, 3, 1, 1))
+    S = np.concatenate([centres - axes, centres + axes], axis=2)  # (40, 3, 2, 3)
+    radii = np.array([0.05, 0.02, 0.1])
+    ld = scene.link_distances(S, radii)
+    n_pen = 0
+    for i in range(40):
+        for j in range(3):
+            d = _direct_coal(scene, "thing", S[i, j], radii[j])
+            assert ld.distance[i, j] == pytest.approx(d, abs=1e-6)
+            n_pen += d < 0
+            if d > 0:
+                gap = np.linalg.norm(ld.point_on_link[i, j] - ld.point_on_obstacle[i, j])
+                assert gap == pytest.approx(d, abs=1e-6)
+    assert 0 < n_pen < 100  # both separated and penetrating cases were exercised
+
+
+def test_nearest_is_right_when_a_far_coal_obstacle_is_skipped() -> None:
+    scene = CollisionScene(
+        _cell(
+            [
+                BoxObstacle(name="table", pose=Pose(position=(0.0, 0.0, -0.05)), size=(3, 3, 0.1)),
+                SphereObstacle(name="lamp", pose=Pose(position=(0.0, 0.0, 1.2)), radius=0.1),
+                CylinderObstacle(name="pipe", pose=Pose(position=(0.5, 0.0, 1.0)), radius=0.05, length=2.0),
+            ]
+        )
+    )
+    lamp_side, table_side = _vertical(0.0, 0.0, 0.9, 1.0), _vertical(0.0, 0.0, 0.1, 0.2)
+    S = np.array([[lamp_side, table_side, _vertical(0.4, 0.0, 0.5, 0.6)]])
+    ld = scene.link_distances(S, np.full(3, 0.02))
+    assert ld.nearest.tolist() == [["lamp", "table", "pipe"]]
+    np.testing.assert_allclose(ld.distance[0], [0.08, 0.08, 0.03], atol=1e-6)
+    np.testing.assert_allclose(ld.point_on_obstacle[0, 1], [0.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(ld.point_on_link[0, 1], [0.0, 0.0, 0.08], atol=1e-9)

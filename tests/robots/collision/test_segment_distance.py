@@ -29,9 +29,7 @@ def _segment(p: np.ndarray, q: np.ndarray) -> np.ndarray:
 def segment_pairs(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
     """Random segments plus the hard cases: parallel, crossing, collinear, zero-length."""
     p1, q1, p2, q2 = (draw(points) for _ in range(4))
-    case = draw(
-        st.sampled_from(["random", "parallel", "crossing", "collinear", "point_a", "point_b", "points"])
-    )
+    case = draw(st.sampled_from(["random", "parallel", "crossing", "collinear", "point_a", "point_b", "points"]))
     if case == "parallel":
         q2 = p2 + draw(st.floats(-2.0, 2.0)) * (q1 - p1)
     elif case == "crossing":
@@ -91,7 +89,7 @@ def test_witness_points_lie_on_segments_and_realise_the_distance(pair: tuple[np.
     assert float(np.linalg.norm(cp.point_a - cp.point_b)) == pytest.approx(float(cp.distance), abs=1e-12)
     for seg, p in ((a, cp.point_a), (b, cp.point_b)):
         on = point_segment_distances(p, seg)
-        assert float(on.distance) < 1e-9
+        assert float(on.distance) < 1e-8  # a segment under 1 nm is measured as its start point
     # no pair of points on the segments is closer (sampled brute force)
     # (a segment shorter than 1 nm is taken as its start point: error ≤ 1 nm by design)
     assert float(cp.distance) <= _brute_force(a, b) + 1e-9
