@@ -31,9 +31,7 @@ def _cell() -> CellConfig:
             RobotConfig(id="R1", base=Pose(position=(-0.5, 0.0, 0.0))),
             RobotConfig(id="R2", base=Pose(position=(0.5, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0))),
         ],
-        object=ObjectConfig(
-            initial_pose=Pose(position=(0.1, 0.0, 0.3)), initial_holder="R1", initial_grasp=1
-        ),
+        object=ObjectConfig(initial_pose=Pose(position=(0.1, 0.0, 0.3)), initial_holder="R1", initial_grasp=1),
         camera=CameraConfig(pose=Pose(position=(0.1, -0.6, 0.2), orientation=(c, -c, 0.0, 0.0))),
         obstacles=[BoxObstacle(name="table", pose=Pose(position=(0.0, 0.0, -0.05)), size=(0.4, 0.4, 0.1))],
     )
@@ -41,9 +39,7 @@ def _cell() -> CellConfig:
 
 def _selection(t: float) -> SelectionResult:
     def ev(rid: str, g: int) -> RobotEvaluation:
-        return RobotEvaluation(
-            rid, g, None, 1.0, np.ones(6), 1.0, 1.0, 5.0, 0.5, 0.9, 1.0, 0.0, 1.0, True, None
-        )
+        return RobotEvaluation(rid, g, None, 1.0, np.ones(6), 1.0, 1.0, 5.0, 0.5, 0.9, 1.0, 0.0, 1.0, True, None)
 
     pred = PredictedTrajectory(
         np.array([t]), np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]), np.zeros((1, 6)), 0.0, 4

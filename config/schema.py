@@ -327,6 +327,21 @@ class TimingConfig(StrictModel):
         return self
 
 
+class PlanningConfig(StrictModel):
+    """§G (beyond the paper): handover and idle-arm parameters."""
+
+    approach_speed: float = Field(0.1, gt=0.0)
+    """Straight approach/retreat speed along the face normal [m/s]."""
+    grasp_timeout_s: float = Field(2.0, gt=0.0)
+    """The incoming gripper must report CLOSED within this, else the transfer aborts [s]."""
+    stall_timeout_s: float = Field(2.0, gt=0.0)
+    """An approach without progress this long aborts [s]."""
+    idle_backoff_factors: tuple[float, ...] = (2.0, 1.5, 2.5, 3.0, 1.0)
+    """Idle arm: back-off candidates in multiples of pregrasp_standoff, preferred first."""
+    idle_wanted_clearance: float = Field(0.10, ge=0.0)
+    """Clearance [m] beyond which an idle candidate counts as clear (the earliest such factor is taken)."""
+
+
 class MethodConfig(StrictModel):
     """Every parameter of the paper's method."""
 
@@ -336,6 +351,7 @@ class MethodConfig(StrictModel):
     collision: CollisionConfig = CollisionConfig()
     selection: SelectionConfig = SelectionConfig()
     timing: TimingConfig = TimingConfig()
+    planning: PlanningConfig = PlanningConfig()
 
 
 class ServerConfig(StrictModel):

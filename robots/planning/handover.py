@@ -319,9 +319,7 @@ class Handover:
         else:
             moving, new_offset = t, 0.0
         offsets = {f: 0.0, t: 0.0}
-        offsets[moving] = (
-            self.offset_m if self.phase in (HandoverPhase.APPROACH, HandoverPhase.RETREAT) else 0.0
-        )
+        offsets[moving] = self.offset_m if self.phase in (HandoverPhase.APPROACH, HandoverPhase.RETREAT) else 0.0
         res: CoupledStep | None = None
         for off in (new_offset, offsets[moving]) if new_offset != offsets[moving] else (new_offset,):
             trial = {**offsets, moving: off}
@@ -351,9 +349,7 @@ class Handover:
         T_obj = res.T_world_object
         commands.update(res.commands)
         if self.phase is HandoverPhase.APPROACH and self.offset_m > 0.0:
-            self._stalled(
-                time_s, res.reason or res.limited_by or "the approach along the face normal is blocked"
-            )
+            self._stalled(time_s, res.reason or res.limited_by or "the approach along the face normal is blocked")
         if self.phase is HandoverPhase.APPROACH and self.offset_m <= 0.0:
             self._gripper_closed[t] = True
             self._enter(HandoverPhase.GRASP, time_s)

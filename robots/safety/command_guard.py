@@ -148,9 +148,7 @@ class CommandGuard:
             log: log a refusal (once per robot until its reason changes); False for trial checks of a caller
                 that searches for a feasible step and reports the outcome itself.
         """
-        verdict = self._check(
-            robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids
-        )
+        verdict = self._check(robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids)
         if log:
             if not verdict.accepted and verdict.reason != self._last_logged.get(robot_id):
                 logger.warning("guard refused a command: %s", verdict.reason)

@@ -43,9 +43,7 @@ def two_arm_cell(*, camera: bool = False, obstacle: bool = False) -> CellConfig:
         # 0.3 m behind the cube's x at y = −0.6, optical axis (local +z) along world +y; its line of
         # sight to the cube crosses R1's swing toward −y
         c = math.cos(-math.pi / 4)
-        cam = CameraConfig(
-            pose=Pose(position=(OBJECT_X_M - 0.3, -0.6, OBJECT_Z_M), orientation=(c, -c, 0.0, 0.0))
-        )
+        cam = CameraConfig(pose=Pose(position=(OBJECT_X_M - 0.3, -0.6, OBJECT_Z_M), orientation=(c, -c, 0.0, 0.0)))
     box_pose = Pose(position=(OBJECT_X_M - 0.1, 0.3, 0.3))
     box = BoxObstacle(name="box", pose=box_pose, size=(0.2, 0.1, 0.6))
     obstacles = [box] if obstacle else []
