@@ -1,0 +1,276 @@
+"""The seam between the console and the service: what the console reads, and the commands it may send.
+
+The console runs in viser's threads; the service runs on its asyncio loop. The console only *reads* the
+service's latest published values (each replaced whole, never mutated, so a read from another thread sees
+one consistent object) and *sends* commands, which :class:`RuntimeServiceView` hands to the service's loop
+with ``loop.call_soon_threadsafe`` and applies there, between two cycles. Nothing here imports the server
+package: :class:`RuntimeServiceView` adapts the service by the attributes listed in its docstring.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CellConfig, SelectionConfig
+from robots.selection.selection_result import SelectionResult
+
+logger = logging.getLogger(__name__)
+
+Array = npt.NDArray[np.float64]
+
+
+class CapsuleLike(Protocol):
+    """One collision capsule of an arm (``robots.kinematics.arm_model.CapsuleSpec``)."""
+
+    name: str
+    radius: float
+    """[m]"""
+    half_length: float
+    """Half the axis segment's length [m]."""
+
+
+class ArmLike(Protocol):
+    """What the console draws of an ``ArmModel``."""
+
+    robot_id: str
+    capsules: Sequence[Any]
+
+    def capsule_segments(self, Q: npt.ArrayLike, *, jaw_width: float | None = None) -> Array:
+        """(n, n_caps, 2, 3) world end points of each capsule's axis [m]."""
+        ...
+
+
+# ------------------------------------------------------------------------------------------------------
+# Commands the console sends (operator controls and the gizmo)
+
+
+@dataclass(frozen=True)
+class HoldRequest:
+    """Hold the Virtual Robot (target and arms stop) until a resume."""
+
+    reason: str = "hold from the console"
+
+
+@dataclass(frozen=True)
+class ResumeRequest:
+    """Release a hold (the service refuses while it is unsafe)."""
+
+
+@dataclass(frozen=True)
+class TargetPoseRequest:
+    """Absolute object target from the gizmo, world frame."""
+
+    position: tuple[float, float, float]
+    """[m]"""
+    orientation_wxyz: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class SelectionParametersRequest:
+    """New §IV parameters (Eq. 12): hysteresis k and the A/B map; ``None`` keeps a value."""
+
+    hysteresis_k: float | None = None
+    accel_low: float | None = None
+    """[m/s²]"""
+    accel_high: float | None = None
+    """[m/s²]"""
+    a_min: float | None = None
+    a_max: float | None = None
+
+
+@dataclass(frozen=True)
+class DemoRequest:
+    """Start a built-in demo trajectory by name, or stop the running one (``name=None``)."""
+
+    name: str | None
+
+
+ConsoleCommand = HoldRequest | ResumeRequest | TargetPoseRequest | SelectionParametersRequest | DemoRequest
+
+
+class ConsoleCommandError(RuntimeError):
+    """The service refused a console command; nothing changed."""
+
+
+# ------------------------------------------------------------------------------------------------------
+# What the console reads
+
+
+@dataclass(frozen=True)
+class BackendStatus:
+    robot_id: str
+    kind: str
+    """``sim`` or ``val3``."""
+    connected: bool
+    faulted: bool
+    reason: str | None
+
+
+@dataclass(frozen=True)
+class ServiceStatus:
+    backends: tuple[BackendStatus, ...]
+    operator_connected: bool
+    """Someone holds the operator slot (a WebSocket operator or a demo)."""
+    clients: int
+    """WebSocket clients subscribed to states."""
+    warnings: tuple[str, ...]
+    """Problems an operator must see (core not loaded, faults)."""
+
+
+class ServiceView(Protocol):
+    """Everything the console needs from the service."""
+
+    @property
+    def cell(self) -> CellConfig: ...
+
+    @property
+    def arms(self) -> Mapping[str, ArmLike]:
+        """robot id → arm model; empty while the algorithm core is not loaded."""
+        ...
+
+    @property
+    def demo_names(self) -> tuple[str, ...]: ...
+
+    def latest_state(self) -> Mapping[str, Any] | None:
+        """The last ``state`` message (docs/teleop-protocol.md), or None before the first cycle."""
+        ...
+
+    def latest_result(self) -> SelectionResult | None:
+        """The last selection cycle's result (ellipsoids, prediction), or None."""
+        ...
+
+    def status(self) -> ServiceStatus: ...
+
+    def submit(self, command: ConsoleCommand) -> concurrent.futures.Future[None]:
+        """Apply ``command`` on the service's loop; the future raises :class:`ConsoleCommandError`."""
+        ...
+
+
+class RuntimeServiceView:
+    """Adapts ``server.virtual_robot_service.VirtualRobotService`` to :class:`ServiceView`.
+
+    Reads ``cell``, ``core`` (``.arms``) or ``None``, ``last_state``, ``last_result``, ``backends``
+    (``status()``), ``operator``, ``client_count``, ``faults``, ``core_error``, ``held``;
+    calls ``hold(reason)``,
+    ``resume()``, ``target.set_pose(position, orientation, now_s=...)`` and, when present,
+    ``start_demo(name)`` / ``stop_demo()`` / ``demo_names``. Must be built on the service's loop thread
+    (``loop`` defaults to the running one).
+    """
+
+    def __init__(self, service: Any, *, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        self._service = service
+        self._loop = loop if loop is not None else asyncio.get_running_loop()
+
+    @property
+    def cell(self) -> CellConfig:
+        cell: CellConfig = self._service.cell
+        return cell
+
+    @property
+    def arms(self) -> Mapping[str, ArmLike]:
+        core = getattr(self._service, "core", None)
+        return {} if core is None else dict(core.arms)
+
+    @property
+    def demo_names(self) -> tuple[str, ...]:
+        return tuple(getattr(self._service, "demo_names", ()))
+
+    def latest_state(self) -> Mapping[str, Any] | None:
+        state: Mapping[str, Any] | None = self._service.last_state
+        return state
+
+    def latest_result(self) -> SelectionResult | None:
+        result: SelectionResult | None = self._service.last_result
+        return result
+
+    def status(self) -> ServiceStatus:
+        s = self._service
+        backends = []
+        for r in s.cell.robots:
+            st = s.backends[r.id].status()
+            backends.append(BackendStatus(r.id, r.backend.kind, st.connected, st.faulted, st.reason))
+        warnings: list[str] = []
+        if getattr(s, "core_error", None):
+            warnings.append(str(s.core_error))
+        warnings.extend(f"{rid}: {why}" for rid, why in dict(getattr(s, "faults", {})).items())
+        return ServiceStatus(
+            backends=tuple(backends),
+            operator_connected=getattr(s, "operator", None) is not None,
+            clients=int(getattr(s, "client_count", 0)),
+            warnings=tuple(warnings),
+        )
+
+    def submit(self, command: ConsoleCommand) -> concurrent.futures.Future[None]:
+        done: concurrent.futures.Future[None] = concurrent.futures.Future()
+
+        def apply() -> None:
+            try:
+                self._apply(command)
+            except ConsoleCommandError as e:
+                done.set_exception(e)
+            except Exception as e:  # the service's own refusals (ProtocolError, ValidationError)
+                done.set_exception(ConsoleCommandError(str(e)))
+            else:
+                done.set_result(None)
+
+        self._loop.call_soon_threadsafe(apply)
+        return done
+
+    # -------------------------------------------------------------------------------- on the loop thread
+
+    def _apply(self, command: ConsoleCommand) -> None:
+        s = self._service
+        if isinstance(command, HoldRequest):
+            s.hold(command.reason)
+        elif isinstance(command, ResumeRequest):
+            s.resume()
+        elif isinstance(command, TargetPoseRequest):
+            if s.held:
+                raise ConsoleCommandError(f"held ({s.hold_reason}); resume first")
+            s.target.set_pose(
+                np.asarray(command.position), np.asarray(command.orientation_wxyz), now_s=time.monotonic()
+            )
+        elif isinstance(command, SelectionParametersRequest):
+            apply_selection_parameters(s.cell.method.selection, command)
+        elif isinstance(command, DemoRequest):
+            if command.name is None:
+                stop = getattr(s, "stop_demo", None)
+                if stop is None:
+                    raise ConsoleCommandError("this service cannot stop demos")
+                stop()
+            else:
+                start = getattr(s, "start_demo", None)
+                if start is None:
+                    raise ConsoleCommandError("this service cannot start demos")
+                start(command.name)
+
+
+def apply_selection_parameters(live: SelectionConfig, request: SelectionParametersRequest) -> None:
+    """Validate the new §IV parameters as a whole, then set them on ``live``; invalid ones change nothing.
+
+    The whole set is validated first (k ≥ 1, accel_low < accel_high, a_min ≤ a_max), so the live config
+    never passes through an invalid combination; the evaluator reads it at its next cycle.
+    """
+    changes = {
+        name: float(value)
+        for name in ("hysteresis_k", "accel_low", "accel_high", "a_min", "a_max")
+        if (value := getattr(request, name)) is not None
+    }
+    if not all(np.isfinite(v) for v in changes.values()):
+        raise ConsoleCommandError(f"non-finite selection parameter in {changes}")
+    try:
+        checked = SelectionConfig.model_validate({**live.model_dump(), **changes})
+    except ValueError as e:
+        raise ConsoleCommandError(f"invalid selection parameters: {e}") from None
+    for name in changes:
+        live.__dict__[name] = getattr(checked, name)  # already validated together above
+    logger.info("selection parameters set from the console: %s", changes)
