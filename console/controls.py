@@ -83,9 +83,7 @@ class OperatorControls:
                 "Hysteresis k", min=1.0, max=3.0, step=0.05, initial_value=sel.hysteresis_k, disabled=True
             )
             self.accel_low = gui.add_number("A/B: accel low [m/s²]", sel.accel_low, step=0.05, disabled=True)
-            self.accel_high = gui.add_number(
-                "A/B: accel high [m/s²]", sel.accel_high, step=0.05, disabled=True
-            )
+            self.accel_high = gui.add_number("A/B: accel high [m/s²]", sel.accel_high, step=0.05, disabled=True)
             self.a_max = gui.add_number("A/B: a_max", sel.a_max, min=0.0, max=1.0, step=0.05, disabled=True)
             self.a_min = gui.add_number("A/B: a_min", sel.a_min, min=0.0, max=1.0, step=0.05, disabled=True)
             self.ab_button = gui.add_button("Apply A/B map", disabled=True)
@@ -202,9 +200,7 @@ class OperatorControls:
             self._dragging = event.phase != "end" if hasattr(event, "phase") else True
             p = tuple(float(x) for x in gizmo.position)
             q = tuple(float(x) for x in gizmo.wxyz)
-            self._send(
-                TargetPoseRequest(position=(p[0], p[1], p[2]), orientation_wxyz=(q[0], q[1], q[2], q[3]))
-            )
+            self._send(TargetPoseRequest(position=(p[0], p[1], p[2]), orientation_wxyz=(q[0], q[1], q[2], q[3])))
 
         self.gizmo = gizmo
 

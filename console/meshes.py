@@ -62,9 +62,7 @@ def _lathe(profile_rz: Array, segments: int) -> TriangleMesh:
     return TriangleMesh(verts.astype(np.float32), np.asarray(faces, dtype=np.uint32))
 
 
-def capsule_mesh(
-    radius: float, half_length: float, *, segments: int = 20, cap_rings: int = 6
-) -> TriangleMesh:
+def capsule_mesh(radius: float, half_length: float, *, segments: int = 20, cap_rings: int = 6) -> TriangleMesh:
     """A capsule: a cylinder 2·half_length [m] long on local z, two hemispheres of ``radius`` [m]."""
     if radius <= 0.0 or half_length < 0.0:
         raise ValueError(f"capsule needs radius > 0 and half_length >= 0, got {radius}, {half_length}")
