@@ -169,6 +169,7 @@ class RuntimeServiceView:
     def __init__(self, service: Any, *, loop: asyncio.AbstractEventLoop | None = None) -> None:
         self._service = service
         self._loop = loop if loop is not None else asyncio.get_running_loop()
+        self._own_arms: dict[str, ArmLike] | None = None
 
     @property
     def cell(self) -> CellConfig:
@@ -178,7 +179,18 @@ class RuntimeServiceView:
     @property
     def arms(self) -> Mapping[str, ArmLike]:
         core = getattr(self._service, "core", None)
-        return {} if core is None else dict(core.arms)
+        if core is not None:
+            return dict(core.arms)
+        if self._own_arms is None:  # the core did not load (the service holds): still draw the arms
+            self._own_arms = {}
+            try:
+                from robots.kinematics.arm_model import ArmModel
+
+                for r in self.cell.robots:
+                    self._own_arms[r.id] = ArmModel(r, self.cell.gripper)
+            except Exception as e:
+                logger.warning("console: cannot build the arm models to draw: %s", e)
+        return self._own_arms
 
     @property
     def demo_names(self) -> tuple[str, ...]:

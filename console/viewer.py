@@ -35,6 +35,8 @@ class ConsoleHandle:
     host: str
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
+    console: Console | None = None
+    """The scene, graphs and controls (tests read its ``history``)."""
     cycles_drawn: int = 0
     """State messages drawn so far (tests and the benchmark read it)."""
 
@@ -118,7 +120,7 @@ def start_console(service: Any, *, host: str = "127.0.0.1", port: int = 8080) ->
     if bound != port:
         logger.warning("viewer port %d busy: the console listens on %d", port, bound)
     console = Console(server, view, token=str(service.token))
-    handle = ConsoleHandle(server=server, port=bound, host=host)
+    handle = ConsoleHandle(server=server, port=bound, host=host, console=console)
     period_s = float(view.cell.method.timing.selection_period_s)
 
     def run() -> None:

@@ -137,7 +137,7 @@ async function showViewer() {
       const frame = $("view");
       frame.src = `${location.protocol}//${location.hostname}:${info.viewer_port}/`;
       frame.hidden = false;
-      $("noview").hidden = true;
+      $("noview").style.display = "none";
     }
   } catch (e) {
     showError("cannot ask where the 3D view is: " + e);
