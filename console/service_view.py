@@ -41,8 +41,13 @@ class CapsuleLike(Protocol):
 class ArmLike(Protocol):
     """What the console draws of an ``ArmModel``."""
 
-    robot_id: str
-    capsules: Sequence[Any]
+    @property
+    def robot_id(self) -> str: ...
+
+    @property
+    def capsules(self) -> Sequence[Any]:
+        """The collision capsules (:class:`CapsuleLike`), in the order of :meth:`capsule_segments`."""
+        ...
 
     def capsule_segments(self, Q: npt.ArrayLike, *, jaw_width: float | None = None) -> Array:
         """(n, n_caps, 2, 3) world end points of each capsule's axis [m]."""

@@ -56,7 +56,7 @@ class Console:
         self.server = server
         self.view = view
         cell = view.cell
-        server.gui.configure_theme(control_layout="collapsible", control_width="large", dark_mode=False)
+        server.gui.configure_theme(control_width="large", dark_mode=False)
         self.scene = CellScene(server.scene, cell, view.arms)
         self.ellipsoids = EllipsoidLayer(server.scene, [r.id for r in cell.robots], self.scene.colors)
         self.prediction = PredictionLayer(server.scene, coverage_sigmas=cell.method.dexterity.coverage_sigmas)

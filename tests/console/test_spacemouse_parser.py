@@ -21,4 +21,5 @@ def test_spacemouse_report_parser_under_node() -> None:
         check=False,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "# fail 0" in proc.stdout and "# pass 5" in proc.stdout, proc.stdout
+    assert "# fail 0" in proc.stdout, proc.stdout
+    assert "# pass 5" in proc.stdout, proc.stdout
