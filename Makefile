@@ -22,6 +22,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy
 
 test: lint
+	bash scripts/install-browser.sh
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 bench: $(STAMP)

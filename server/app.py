@@ -11,6 +11,8 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from config.schema import CellConfig
+from console import start_console
+from console.page_routes import router as page_router
 from server.api.routes import cell as cell_routes
 from server.api.routes import control, health, obstacles, robots, state
 from server.teleop import websocket
@@ -50,18 +52,14 @@ def create_app(
 
             demo_task = DemoPlayer.for_cell(service, demo).start()
         if viewer:
-            import console
-
-            start_console = getattr(console, "start_console", None)
-            if start_console is None:
-                logger.warning("the viser console has not landed yet; running without it")
-            else:
-                start_console(service, viewer_host, cell.server.viewer_port)
+            app.state.console = start_console(service, host=viewer_host, port=cell.server.viewer_port)
         try:
             yield
         finally:
             if demo_task is not None:
                 demo_task.cancel()
+            if app.state.console is not None:
+                app.state.console.stop()
             await service.stop()
 
     app = FastAPI(
@@ -72,7 +70,9 @@ def create_app(
     )
     app.state.service = service
     app.state.token_generated = generated
+    app.state.console = None
     for module in (state, robots, cell_routes, control, obstacles, health):
         app.include_router(module.router)
     app.include_router(websocket.router)
+    app.include_router(page_router)
     return app
