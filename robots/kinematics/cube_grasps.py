@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from config.schema import ObjectConfig
 from robots.errors import InvalidInputError
 from robots.geometry.se3 import pose_inverse
 
@@ -62,6 +63,11 @@ def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
         T[g, :3, 3] = (0.5 * s - depth) * n  # TCP grasp_depth inside the face
         T[g, 3, 3] = 1.0
     return T
+
+
+def object_grasps(obj: ObjectConfig) -> Array:
+    """The cell object's six grasps ``T_object_tool`` (6, 4, 4): every module takes them from here."""
+    return cube_grasps(obj.size, obj.grasp_depth)
 
 
 def T_tool_object(T_object_tool: npt.ArrayLike) -> Array:

@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, pose_matrix
-from robots.kinematics.cube_grasps import cube_grasps
+from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.arm_ik import arm_ik
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
@@ -105,7 +105,7 @@ class CellController:
             handover_safety_distance=cell.method.collision.handover_safety_distance,
             object_size=cell.object.size,
         )
-        self.T_object_tool = cube_grasps(cell.object.size)
+        self.T_object_tool = object_grasps(cell.object)
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
 
         # initial holder and grasp, placed at object.initial_pose by IK

@@ -61,7 +61,7 @@ from robots.indices.distribution_sampling import DistributionSamples, sample_dis
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel
-from robots.kinematics.cube_grasps import N_GRASPS, cube_grasps, pregrasp_pose
+from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.decision_function import (
@@ -120,7 +120,7 @@ class Evaluator:
         self._k = m.prediction.horizon_steps
         self._N = m.dexterity.samples_next
         self._M = m.dexterity.samples_current
-        self.T_object_tool = cube_grasps(cell.object.size, cell.object.grasp_depth)
+        self.T_object_tool = object_grasps(cell.object)
         """(6, 4, 4) the grasps."""
         self.T_tool_object = pose_inverse(self.T_object_tool)
         self.predictor = TrajectoryPredictor(m.prediction, selection_period_s=self._T_s)

@@ -59,7 +59,7 @@ def load_core(cell: CellConfig) -> Core:
     from robots.geometry.se3 import pose_inverse
 
     arm_model = _import("robots.kinematics.arm_model", "ArmModel")
-    cube_grasps = _import("robots.kinematics.cube_grasps", "cube_grasps")
+    object_grasps = _import("robots.kinematics.cube_grasps", "object_grasps")
     collision_scene = _import("robots.collision.collision_scene", "CollisionScene")
     evaluator_cls = _import("robots.selection.evaluator", "Evaluator")
     controller_cls = _import("robots.planning.cell_controller", "CellController")
@@ -70,7 +70,5 @@ def load_core(cell: CellConfig) -> Core:
         scene=scene,
         evaluator=evaluator_cls(cell, arms, scene),
         controller=controller_cls(cell, arms, scene),
-        T_tool_object=pose_inverse(
-            np.asarray(cube_grasps(cell.object.size, cell.object.grasp_depth), dtype=np.float64)
-        ),
+        T_tool_object=pose_inverse(np.asarray(object_grasps(cell.object), dtype=np.float64)),
     )
