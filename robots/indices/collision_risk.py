@@ -166,3 +166,26 @@ def transfer_time(
         gripper_open_s=gripper.open_time_s,
         overhead_s=collision.t_transf_overhead_s,
     )
+
+
+def transfer_times(
+    q_from: Array,
+    q_pregrasp: Array,
+    q_grasp: Array,
+    v_max: Array,
+    *,
+    collision: CollisionConfig,
+    gripper: GripperConfig,
+) -> Array:
+    """:func:`transfer_time` for C candidate grasps at once, (C,) [s]; the caller validated the inputs.
+
+    Args:
+        q_from: (6,) the incoming robot's joints now [rad]; q_pregrasp, q_grasp: (C, 6) finite [rad].
+        v_max: (6,) speed limits > 0 [rad/s].
+    """
+    C = q_pregrasp.shape[0]
+    if collision.t_transf_s is not None:
+        return np.full(C, float(collision.t_transf_s))
+    approach = np.max(np.abs(q_pregrasp - q_from) / v_max, axis=-1)
+    grasp = np.max(np.abs(q_grasp - q_pregrasp) / v_max, axis=-1)
+    return approach + grasp + gripper.close_time_s + gripper.open_time_s + collision.t_transf_overhead_s

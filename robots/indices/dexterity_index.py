@@ -373,3 +373,102 @@ def dexterity_index_reference(
         unreachable_now=unreachable_now,
         sigma_min=sigma_seen,
     )
+
+
+def step_directions(
+    positions: Array,
+    quaternions: Array,
+    next_positions: Array,
+    next_quaternions: Array,
+    *,
+    L: float,
+    translation_only: bool = False,
+) -> tuple[Array, BoolArray]:
+    """Unit motions ``u`` of Eq. (4) from every source to every target sample of every step, and which move.
+
+    The sample poses are the object's, so the result is shared by every robot and grasp of a cycle.
+
+    Args:
+        positions: (k, M, 3) source samples p_{i,m} [m]; quaternions (k, M, 4) wxyz.
+        next_positions: (k, N, 3) target samples p_{i+1,n} [m]; next_quaternions (k, N, 4).
+
+    Returns:
+        ``(u (k, M, N, m), moving (k, M, N))``: ``u`` the normalised ``(Δp, L·Δθ)`` (0 where not moving),
+        ``moving`` False where the motion is shorter than ``_ZERO_MOTION`` (no direction).
+    """
+    v = _motion(
+        positions[:, :, None, :],
+        quaternions[:, :, None, :],
+        next_positions[:, None, :, :],
+        next_quaternions[:, None, :, :],
+        L,
+        translation_only,
+    )  # (k, M, N, m)
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    moving = norm[..., 0] > _ZERO_MOTION
+    u = np.where(moving[..., None], v / np.maximum(norm, _ZERO_MOTION), 0.0)
+    return u, moving
+
+
+def dexterity_index_stacked(
+    *,
+    src_U: Array,
+    src_sigma: Array,
+    src_valid: BoolArray,
+    src_densities: Array,
+    u: Array,
+    moving: BoolArray,
+    next_valid: BoolArray,
+    next_sigma_min: Array,
+    next_densities: Array,
+    next_std: Array,
+    L: float,
+    psi_ref: float | Array,
+    sigma_threshold: float,
+    translation_only: bool = False,
+    weights: HorizonWeights = "inverse_step",
+) -> DexterityResult:
+    """:func:`dexterity_index` with every step stacked on one axis, from SVD factors the caller already has.
+
+    The hot path of the per-cycle evaluator: no input validation (the caller built the arrays), one
+    vectorised pass over (candidate, step, source, target) instead of a loop over steps, and the SVD of a
+    step's targets reused as the next step's sources (M = N). Steps with fewer sources (step 0 has one, the
+    current pose) are padded with ``src_valid`` False and density 0, which adds exact zeros to Eqs. (7)–(8).
+
+    Args:
+        src_U, src_sigma: (C, k, M, m, m) and (C, k, M, m): SVD ``J_s = U·diag(σ)·Vᵀ`` of the scaled
+            Jacobian at each source sample (any finite values where ``src_valid`` is False).
+        src_valid: (C, k, M) bool; src_densities: (k, M) P(p_{i,m}) ≥ 0, each step's sum > 0.
+        u, moving: (k, M, N, m), (k, M, N) from :func:`step_directions`.
+        next_valid, next_sigma_min: (C, k, N): IK solution and σ_min at each target sample.
+        next_densities: (k, N) > 0; next_std: (k, 6) d_{i+1}.
+        psi_ref: ψ_ref, a float or one per candidate (C,) [m/s per rad/s].
+    """
+    # Eq. (4) for every (candidate, step, source, target): (C, k, M, N)
+    psi = directional_manipulability_svd(src_U[:, :, :, None], src_sigma[:, :, :, None], u[None])
+    psi = np.where(moving[None], psi, src_sigma[:, :, :, None, -1])  # no direction: the worst one, σ_min
+    psi = np.where(next_valid[:, :, None, :], psi, 0.0)  # unreachable target: ψ = 0
+    # Eqs. (5)–(6): φ (C, k, M), normalised by Σ P
+    phi = np.einsum("ckmn,kn->ckm", psi, next_densities) / np.sum(next_densities, axis=-1)[None, :, None]
+    phi = np.where(src_valid, phi, 0.0)  # unreachable source: φ = 0
+    # Eqs. (7)–(8): Φ_{i,i+1} (C, k)
+    raw = np.einsum("ckm,km->ck", phi, src_densities) / np.sum(src_densities, axis=-1)[None, :]
+    # singularity guard over reachable source and target samples
+    smin_cur = np.where(src_valid, src_sigma[..., -1], np.inf).min(axis=2)
+    smin_next = np.where(next_valid, next_sigma_min, np.inf).min(axis=2)
+    smin = np.minimum(smin_cur, smin_next)  # (C, k)
+    singular = np.any(smin < sigma_threshold, axis=1)
+    omega = horizon_weights(next_std, L=L, mode=weights, translation_only=translation_only)
+    ref = np.asarray(psi_ref, dtype=np.float64).reshape(-1, 1)
+    normalised = np.clip(raw / ref, 0.0, 1.0)
+    Phi = np.clip(np.prod(normalised ** omega[None, :], axis=1), 0.0, 1.0)
+    Phi = np.where(singular, 0.0, Phi)
+    return DexterityResult(
+        Phi=Phi,
+        Phi_steps=normalised,
+        Phi_steps_raw=raw,
+        weights=omega,
+        singular=singular,
+        unreachable_now=np.asarray(~src_valid[:, 0].any(axis=1), dtype=bool),
+        sigma_min=smin.min(axis=1),
+    )

@@ -49,15 +49,14 @@ from robots.indices.collision_risk import (
     availability,
     collision_risk,
     link_impact_times,
-    transfer_time,
+    transfer_times,
 )
 from robots.indices.dexterity_index import (
-    DexterityStep,
-    dexterity_index,
-    guard_sigma_min,
+    dexterity_index_stacked,
     psi_reference_from_jacobians,
+    step_directions,
 )
-from robots.indices.distribution_sampling import DistributionSamples, sample_distribution
+from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel
@@ -106,6 +105,19 @@ class _CandidateIndices:
     nearest: tuple[str, ...]  # (C,)
     J_now: Array  # (C, 6, 6)
     theta_means: Array  # (C, k+1, 6)
+
+
+@dataclass(frozen=True)
+class _CycleSamples:
+    """The sampled object poses of one cycle and what only depends on them (shared by every robot and grasp)."""
+
+    tgt_T: Array  # (k, N, 4, 4) the N samples of Ω(p_i), i = 1..k (Eq. (5)'s targets of step i−1)
+    tgt_densities: Array  # (k, N)
+    src_T: Array | None  # (k−1, M, 4, 4) samples of Ω(p_i), i = 1..k−1, when M ≠ N; None when the targets serve
+    src_densities: Array  # (k, M): step 0 one sample (the current pose, density 1) padded with zeros
+    u: Array  # (k, M, N, m) unit motions (Δp, L·Δθ) source → target, Eq. (4)
+    moving: BoolArray  # (k, M, N)
+    next_std: Array  # (k, 6) d_{i+1}
 
 
 class Evaluator:
@@ -206,16 +218,7 @@ class Evaluator:
         T_means = pose_matrix(positions, quats)  # (k+1, 4, 4)
         T_means[0] = T_now
 
-        # N samples of each Ω(p_i), i = 1..k (shared by every robot: they are the object's poses)
-        targets = sample_distribution(
-            positions[1:], quats[1:], std[1:], self._N, coverage_sigmas=m.dexterity.coverage_sigmas
-        )
-        if self._M == self._N:
-            sources = targets
-        else:
-            sources = sample_distribution(
-                positions[1:], quats[1:], std[1:], self._M, coverage_sigmas=m.dexterity.coverage_sigmas
-            )
+        samples = self._cycle_samples(T_means, positions, quats, std)
 
         robots = {r.robot_id: r for r in inp.robots}
         active = robots.get(inp.active_id) if inp.active_id is not None else None
@@ -227,7 +230,7 @@ class Evaluator:
             if not grasps:
                 continue
             candidates[r.robot_id] = self._evaluate_robot(
-                r, grasps, robots, inp, T_means, targets, sources, std, is_active=r is active
+                r, grasps, robots, T_means, samples, is_active=r is active
             )
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
@@ -284,6 +287,43 @@ class Evaluator:
 
     # ------------------------------------------------------------------------------------------------------
 
+    def _cycle_samples(self, T_means: Array, positions: Array, quats: Array, std: Array) -> _CycleSamples:
+        """N samples of each Ω(p_i), i = 1..k (M more when M ≠ N), and the source → target directions."""
+        d = self._cell.method.dexterity
+        k, N, M = self._k, self._N, self._M
+        tgt = sample_distribution(positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas)
+        if M == N:
+            src_T = None
+            src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
+        else:
+            src = sample_distribution(positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas)
+            src_T = pose_matrix(src.positions, src.quaternions)
+            src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
+        # step 0: the current pose alone (padded to M with zero-density copies, masked as invalid)
+        pos0 = np.broadcast_to(T_means[0, :3, 3], (1, M, 3))
+        quat0 = np.broadcast_to(quats[0], (1, M, 4))
+        dens0 = np.zeros((1, M))
+        dens0[0, 0] = 1.0
+        src_positions = np.concatenate([pos0, src_pos], axis=0)
+        src_quats = np.concatenate([quat0, src_quat], axis=0)
+        u, moving = step_directions(
+            src_positions,
+            src_quats,
+            tgt.positions,
+            tgt.quaternions,
+            L=d.characteristic_length,
+            translation_only=d.translation_only,
+        )
+        return _CycleSamples(
+            tgt_T=pose_matrix(tgt.positions, tgt.quaternions),
+            tgt_densities=tgt.densities,
+            src_T=src_T,
+            src_densities=np.concatenate([dens0, src_dens], axis=0),
+            u=u,
+            moving=moving,
+            next_std=std[1:],
+        )
+
     def _candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
         """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
         if r.robot_id == inp.active_id and r.grasp is not None:
@@ -297,11 +337,8 @@ class Evaluator:
         r: RobotInput,
         grasps: tuple[int, ...],
         robots: dict[str, RobotInput],
-        inp: EvaluationInput,
         T_means: Array,
-        targets: DistributionSamples,
-        sources: DistributionSamples,
-        std: Array,
+        samples: _CycleSamples,
         *,
         is_active: bool,
     ) -> _CandidateIndices:
@@ -311,9 +348,9 @@ class Evaluator:
         C = len(grasps)
         T_to = self.T_tool_object[list(grasps)]  # (C, 4, 4)
         T_ot = self.T_object_tool[list(grasps)]
-        tgt_T = pose_matrix(targets.positions, targets.quaternions)  # (k, N, 4, 4)
-        reuse = sources is targets
-        src_T = None if reuse else pose_matrix(sources.positions[:-1], sources.quaternions[:-1])
+        tgt_T = samples.tgt_T  # (k, N, 4, 4)
+        src_T = samples.src_T  # None when M = N (the targets of step i−1 are the sources of step i)
+        reuse = src_T is None
         T_pre = pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to  # object at pre-grasp
 
         # the object poses to solve, per candidate: now, k means, k·N targets, [(k−1)·M sources], pre-grasp
@@ -341,50 +378,37 @@ class Evaluator:
         d_prime = self.joint_deviation.std()
         J_bar, RJ = weighted_joint_limit_index_batch(theta, arm.q_lower, arm.q_upper, d_prime, b=m.joint_limits.b)
 
-        # §C, Eqs. (3)–(8)
+        # §C, Eqs. (3)–(8): one SVD of every sampled Jacobian (a step's targets are the next step's sources
+        # when M = N), then every step at once
         d = m.dexterity
-        tgt_J = J_all[:, k + 1 : k + 1 + k * N].reshape(C, k, N, 6, 6)
+        Mn = samples.src_densities.shape[1]
+        J_tgt = J_all[:, k + 1 : k + 1 + k * N].reshape(C, k, N, 6, 6)
         tgt_ok = ok[:, k + 1 : k + 1 + k * N].reshape(C, k, N)
-        tgt_smin = guard_sigma_min(tgt_J, L=d.characteristic_length, translation_only=d.translation_only)
+        U_tgt, s_tgt = _scaled_svd(J_tgt, d.characteristic_length, d.translation_only)
+        U_now, s_now = _scaled_svd(J_all[:, 0], d.characteristic_length, d.translation_only)  # (C, m, m)
         if reuse:
-            src_J, src_ok, src_pos, src_quat, src_dens = (
-                tgt_J,
-                tgt_ok,
-                targets.positions,
-                targets.quaternions,
-                targets.densities,
-            )
+            U_src, s_src, src_ok = U_tgt[:, : k - 1], s_tgt[:, : k - 1], tgt_ok[:, : k - 1]
         else:
             off = k + 1 + k * N
-            Mn = self._M
-            src_J = J_all[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn, 6, 6)
+            J_src = J_all[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn, 6, 6)
+            U_src, s_src = _scaled_svd(J_src, d.characteristic_length, d.translation_only)
             src_ok = ok[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn)
-            src_pos, src_quat, src_dens = sources.positions, sources.quaternions, sources.densities
-        steps = []
-        for i in range(k):
-            if i == 0:
-                jac, val = J_all[:, 0:1], ok[:, 0:1]
-                pos, quat, dens = T_means[0:1, :3, 3], _quat_of(T_means[0:1]), np.ones(1)
-            else:
-                jac, val = src_J[:, i - 1], src_ok[:, i - 1]
-                pos, quat, dens = src_pos[i - 1], src_quat[i - 1], src_dens[i - 1]
-            steps.append(
-                DexterityStep(
-                    jacobians=jac,
-                    positions=pos,
-                    quaternions=quat,
-                    densities=dens,
-                    valid=val,
-                    next_positions=targets.positions[i],
-                    next_quaternions=targets.quaternions[i],
-                    next_densities=targets.densities[i],
-                    next_valid=tgt_ok[:, i],
-                    next_sigma_min=np.where(tgt_ok[:, i], tgt_smin[:, i], 0.0),
-                    next_std=std[i + 1],
-                )
-            )
-        dex = dexterity_index(
-            steps,
+        # step 0 has one source (the current pose), padded to M with invalid, zero-density samples
+        U0 = np.broadcast_to(U_now[:, None, None], (C, 1, Mn, *U_now.shape[1:]))
+        s0 = np.broadcast_to(s_now[:, None, None], (C, 1, Mn, s_now.shape[-1]))
+        ok0 = np.zeros((C, 1, Mn), dtype=bool)
+        ok0[:, 0, 0] = ok[:, 0]
+        dex = dexterity_index_stacked(
+            src_U=np.concatenate([U0, U_src], axis=1),
+            src_sigma=np.concatenate([s0, s_src], axis=1),
+            src_valid=np.concatenate([ok0, src_ok], axis=1),
+            src_densities=samples.src_densities,
+            u=samples.u,
+            moving=samples.moving,
+            next_valid=tgt_ok,
+            next_sigma_min=s_tgt[..., -1],
+            next_densities=samples.tgt_densities,
+            next_std=samples.next_std,
             L=d.characteristic_length,
             psi_ref=self._psi_ref[r.robot_id],
             sigma_threshold=d.sigma_threshold,
@@ -404,15 +428,11 @@ class Evaluator:
         if is_active:
             t_transf = np.zeros(C)
         else:
-            q_pre = Q_safe[:, -1]
-            t_transf = np.array(
-                [
-                    transfer_time(r.q, q_pre[j], q_act[j], arm.v_max, collision=c, gripper=self._cell.gripper)
-                    if ok[j, -1] and ok[j, 0]
-                    else np.inf
-                    for j in range(C)
-                ]
+            both = ok[:, -1] & ok[:, 0]
+            t_transf = transfer_times(
+                r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
             )
+            t_transf = np.where(both, t_transf, np.inf)
         return _CandidateIndices(
             grasps=grasps,
             q_now=np.where(ok[:, 0, None], Q[:, 0], np.nan),
@@ -536,6 +556,15 @@ class Evaluator:
             min_distance_m=float(cand.min_distance[j]),
             nearest_obstacle=cand.nearest[j],
         )
+
+
+def _scaled_svd(J: Array, L: float, translation_only: bool) -> tuple[Array, Array]:
+    """(U (…, m, m), σ (…, m)) of the scaled Jacobians ``diag(I3, L·I3)·J`` (…, 6, 6) (or their 3 linear rows)."""
+    Js = J[..., :3, :].copy() if translation_only else J.copy()
+    if not translation_only:
+        Js[..., 3:, :] *= L
+    U, sigma, _ = np.linalg.svd(Js, full_matrices=False)
+    return U, sigma
 
 
 def _quat_of(T: Array) -> Array:
