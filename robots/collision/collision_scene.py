@@ -29,8 +29,13 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.collision.errors import ShapeMismatchError, UnknownObstacleError
-from robots.collision.line_of_sight import camera_pose, in_field_of_view, line_of_sight_segment
-from robots.collision.obstacle import SceneObstacle, obstacle_from_config, validated_pose
+from robots.collision.line_of_sight import (
+    camera_pose,
+    in_field_of_view,
+    line_of_sight_segment,
+    line_of_sight_segments,
+)
+from robots.collision.obstacle import SceneObstacle, obstacle_from_config, validated_pose, validated_poses
 from robots.collision.segment_distance import capsule_distances
 
 Array = npt.NDArray[np.float64]
@@ -159,7 +164,7 @@ class CollisionScene:
         clearance = self._camera.line_of_sight_clearance
         if T.shape == (4, 4):
             return line_of_sight_segment(p_cam, T[:3, 3], clearance=clearance)
-        return np.stack([line_of_sight_segment(p_cam, t[:3, 3], clearance=clearance) for t in T])
+        return line_of_sight_segments(p_cam, T[:, :3, 3], clearance=clearance)
 
     def object_in_view(self, T_world_object: npt.ArrayLike) -> bool:
         """Whether the object's centre is inside the camera's field of view (False without a camera)."""
@@ -323,8 +328,7 @@ class CollisionScene:
             return np.broadcast_to(self.line_of_sight_segments(T), (n, 2, 3))
         if T.shape != (n, 4, 4):
             raise ShapeMismatchError("T_world_object", f"(4, 4) or ({n}, 4, 4)", T.shape)
-        for t in T:
-            validated_pose(t, what="T_world_object")
+        validated_poses(T, what="T_world_object")
         return self.line_of_sight_segments(T)
 
     def _functors_for(self, c: int) -> list[list[coal.ComputeDistance]]:

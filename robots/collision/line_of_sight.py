@@ -50,6 +50,26 @@ def line_of_sight_segment(
     return np.stack([c, end])
 
 
+def line_of_sight_segments(
+    p_world_camera: npt.ArrayLike, p_world_objects: npt.ArrayLike, *, clearance: float
+) -> Array:
+    """(n, 2, 3) :func:`line_of_sight_segment` for object centres (n, 3) [m] at once."""
+    c = np.asarray(p_world_camera, dtype=np.float64).reshape(3)
+    o = np.asarray(p_world_objects, dtype=np.float64)
+    if o.ndim != 2 or o.shape[1] != 3:
+        raise ValueError(f"object positions must be (n, 3), got {o.shape}")
+    if clearance < 0.0 or not math.isfinite(clearance):
+        raise ValueError(f"clearance must be finite and ≥ 0 [m], got {clearance}")
+    if not (np.all(np.isfinite(c)) and np.all(np.isfinite(o))):
+        raise ValueError("camera and object positions must be finite")
+    v = o - c
+    length = np.sqrt(np.sum(v * v, axis=1))
+    reach = np.maximum(length - clearance, 0.0)  # axis length [m]
+    scale = np.where(length > 0.0, reach / np.where(length > 0.0, length, 1.0), 0.0)
+    end = c + v * scale[:, None]
+    return np.stack([np.broadcast_to(c, end.shape), end], axis=1)
+
+
 def camera_pose(camera: CameraConfig) -> Array:
     """(4, 4) ``T_world_camera`` of a configured camera."""
     return pose_matrix(camera.pose.position, camera.pose.orientation)

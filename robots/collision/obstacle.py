@@ -54,6 +54,23 @@ def validated_pose(T: npt.ArrayLike, *, what: str) -> Array:
     return M
 
 
+def validated_poses(T: npt.ArrayLike, *, what: str) -> Array:
+    """:func:`validated_pose` for a batch (n, 4, 4) at once (same tolerances), copied as float."""
+    M = np.array(T, dtype=np.float64)
+    if M.ndim != 3 or M.shape[1:] != (4, 4):
+        raise InvalidPoseError(what, f"expected shape (n, 4, 4), got {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise InvalidPoseError(what, "contains NaN or inf")
+    bottom = np.array([0.0, 0.0, 0.0, 1.0])
+    if np.any(np.abs(M[:, 3] - bottom) > 1e-9 + 1e-5 * bottom):  # np.allclose(row, bottom, atol=1e-9)
+        raise InvalidPoseError(what, "last row must be [0, 0, 0, 1]")
+    R = M[:, :3, :3]
+    gram = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(1, 2))
+    if np.any(gram > _ROTATION_TOL) or np.any(np.abs(np.linalg.det(R) - 1.0) > _ROTATION_TOL):
+        raise InvalidPoseError(what, "rotation is not orthonormal and right-handed")
+    return M
+
+
 def _coal_transform(T_world_obstacle: Array) -> coal.Transform3s:
     return coal.Transform3s(T_world_obstacle[:3, :3].copy(), T_world_obstacle[:3, 3].copy())
 

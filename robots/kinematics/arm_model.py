@@ -107,6 +107,7 @@ class ArmModel:
             raise ModelError(robot.id, f"cannot parse URDF {path}: {exc}") from exc
 
         self.T_world_base = pose_matrix(robot.base.position, robot.base.orientation)
+        self._T_base_world = pose_inverse(self.T_world_base)
         M_world_base = pin.SE3(self.T_world_base)
         # the base pose goes into joint 1's placement and into everything fixed to the universe (base_link)
         model.jointPlacements[1] = M_world_base * model.jointPlacements[1]
@@ -418,16 +419,26 @@ class ArmModel:
             return f"OPW parameters do not match the URDF's kinematics (FK differs by {err:.3g})"
         return None
 
-    def ik_all(self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> OpwSolutions:
+    def ik_all(
+        self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike, *, validate: bool = True
+    ) -> OpwSolutions:
         """Every IK branch within limits that puts the object at ``T_world_object`` (4, 4) or (n, 4, 4).
 
         ``T_tool_object`` (4, 4) or (n, 4, 4). Returns ``OpwSolutions(q (n, 8, 6) [rad], valid (n, 8))``;
         joints wrapped into [q_lower, q_upper] by ±2π, out-of-limit branches invalid (NaN).
         Raises ModelError when the OPW parameters do not describe this arm's URDF.
+        ``validate=False`` skips the rigid-pose checks of the inputs (the caller built them: the per-cycle
+        evaluator's hot path); the solutions are still checked by their own forward kinematics.
         """
         if self._ik_mismatch is not None:
             raise ModelError(self.robot_id, self._ik_mismatch)
-        sol = opw_inverse_kinematics(self.flange_targets(T_world_object, T_tool_object), self.opw_params)
+        if validate:
+            T_base_flange = self.flange_targets(T_world_object, T_tool_object)
+        else:
+            T_wo = np.asarray(T_world_object, dtype=np.float64)
+            T_object_flange = pose_inverse(self.T_flange_tool @ np.asarray(T_tool_object, dtype=np.float64))
+            T_base_flange = self._T_base_world @ T_wo @ T_object_flange
+        sol = opw_inverse_kinematics(T_base_flange, self.opw_params, validate=validate)
         return solutions_within_limits(sol, self.q_lower, self.q_upper)
 
     def ik(
@@ -437,9 +448,13 @@ class ArmModel:
         q_ref: npt.ArrayLike,
         *,
         weights: npt.ArrayLike | None = None,
+        validate: bool = True,
     ) -> IkSolution:
         """The IK branch within limits nearest ``q_ref`` (6,) or (n, 6) [rad] (weighted joint distance).
 
         Returns ``IkSolution(q (n, 6) [rad], reachable (n,), branch (n,))``; unreachable rows are NaN.
+        ``validate=False``: see :meth:`ik_all`.
         """
-        return nearest_solution(self.ik_all(T_world_object, T_tool_object), q_ref, weights=weights)
+        return nearest_solution(
+            self.ik_all(T_world_object, T_tool_object, validate=validate), q_ref, weights=weights
+        )

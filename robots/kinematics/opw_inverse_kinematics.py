@@ -194,7 +194,9 @@ def _residual_ok(q: list[Array], T: Array, params: OpwParameters) -> npt.NDArray
     return (pos_sq <= tol_sq) & (0.5 * rot_sq <= tol_sq)
 
 
-def opw_inverse_kinematics(T_base_flange: npt.ArrayLike, params: OpwParameters = RX60_OPW) -> OpwSolutions:
+def opw_inverse_kinematics(
+    T_base_flange: npt.ArrayLike, params: OpwParameters = RX60_OPW, *, validate: bool = True
+) -> OpwSolutions:
     """All 8 IK branches of flange poses in the arm's base frame.
 
     T_base_flange: (n, 4, 4) or (4, 4) rigid transforms [m]. Returns :class:`OpwSolutions` with
@@ -204,8 +206,14 @@ def opw_inverse_kinematics(T_base_flange: npt.ArrayLike, params: OpwParameters =
 
     Vectorised over the poses; large batches are solved in blocks of ``_BLOCK`` poses so that the
     temporaries stay in the CPU cache (about 2.5x faster at n = 100,000 than one block).
+    ``validate=False`` skips the input checks, for a caller that built (n, 4, 4) rigid poses itself (the
+    per-cycle evaluator); every branch is still checked by its own FK.
     """
-    T = _as_pose_batch(T_base_flange)
+    T = (
+        _as_pose_batch(T_base_flange)
+        if validate
+        else np.asarray(T_base_flange, dtype=np.float64).reshape(-1, 4, 4)
+    )
     n = T.shape[0]
     q = np.empty((n, 8, 6))
     valid = np.empty((n, 8), dtype=bool)

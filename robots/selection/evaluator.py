@@ -364,7 +364,7 @@ class Evaluator:
         T_all = np.concatenate(blocks, axis=1)  # (C, P, 4, 4)
         P = T_all.shape[1]
         T_to_all = np.broadcast_to(T_to[:, None], (C, P, 4, 4)).reshape(-1, 4, 4)
-        ik = arm.ik(T_all.reshape(-1, 4, 4), T_to_all, r.q)
+        ik = arm.ik(T_all.reshape(-1, 4, 4), T_to_all, r.q, validate=False)  # rigid by construction
         Q = ik.q.reshape(C, P, 6)
         ok = ik.reachable.reshape(C, P)
         if is_active:  # the active robot is where it is: its measured joints, not an IK branch
@@ -558,12 +558,29 @@ class Evaluator:
         )
 
 
+_EIG_COND_SQ = 1e-10
+"""λ_min/λ_max of J_s·J_sᵀ below which the eigen route is not accurate enough (cond(J_s) > 1e5): SVD there."""
+
+
 def _scaled_svd(J: Array, L: float, translation_only: bool) -> tuple[Array, Array]:
-    """(U (…, m, m), σ (…, m)) of the scaled Jacobians ``diag(I3, L·I3)·J`` (…, 6, 6) (or their 3 linear rows)."""
+    """(U (…, m, m), σ (…, m) descending) of the scaled Jacobians ``J_s = diag(I3, L·I3)·J`` (…, 6, 6).
+
+    From the symmetric eigenproblem ``J_s·J_sᵀ = U·diag(σ²)·Uᵀ`` (U: the left singular vectors), about 3x
+    cheaper than numpy's batched SVD for 6×6 matrices. Its error grows like ε·cond(J_s)²: ≈ 1e-13 relative
+    for any configuration above the singularity guard (σ_min ≥ σ_threshold), and matrices with
+    cond(J_s) > 1e5 (where σ_min, the dead axes of Eq. (4) and the guard need the SVD's accuracy) are
+    decomposed by the SVD instead.
+    """
     Js = J[..., :3, :].copy() if translation_only else J.copy()
     if not translation_only:
         Js[..., 3:, :] *= L
-    U, sigma, _ = np.linalg.svd(Js, full_matrices=False)
+    lam, V = np.linalg.eigh(Js @ np.swapaxes(Js, -1, -2))  # ascending
+    U = np.ascontiguousarray(V[..., ::-1])
+    sigma = np.sqrt(np.maximum(lam[..., ::-1], 0.0))
+    bad = lam[..., 0] <= _EIG_COND_SQ * lam[..., -1]
+    if np.any(bad):
+        U_b, s_b, _ = np.linalg.svd(Js[bad], full_matrices=False)
+        U[bad], sigma[bad] = U_b, s_b
     return U, sigma
 
 
