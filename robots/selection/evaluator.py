@@ -344,77 +344,37 @@ class Evaluator:
     ) -> _CandidateIndices:
         m = self._cell.method
         arm = self._arms[r.robot_id]
-        k, N = self._k, self._N
+        k = self._k
         C = len(grasps)
         T_to = self.T_tool_object[list(grasps)]  # (C, 4, 4)
         T_ot = self.T_object_tool[list(grasps)]
-        tgt_T = samples.tgt_T  # (k, N, 4, 4)
-        src_T = samples.src_T  # None when M = N (the targets of step i−1 are the sources of step i)
-        reuse = src_T is None
+        reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
         T_pre = pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to  # object at pre-grasp
 
-        # the object poses to solve, per candidate: now, k means, k·N targets, [(k−1)·M sources], pre-grasp
-        blocks = [
-            np.broadcast_to(T_means, (C, k + 1, 4, 4)),
-            np.broadcast_to(tgt_T.reshape(-1, 4, 4), (C, k * N, 4, 4)),
-        ]
-        if src_T is not None:
-            blocks.append(np.broadcast_to(src_T.reshape(-1, 4, 4), (C, src_T.shape[0] * src_T.shape[1], 4, 4)))
-        blocks.append(T_pre[:, None])
-        T_all = np.concatenate(blocks, axis=1)  # (C, P, 4, 4)
-        P = T_all.shape[1]
-        T_to_all = np.broadcast_to(T_to[:, None], (C, P, 4, 4)).reshape(-1, 4, 4)
-        ik = arm.ik(T_all.reshape(-1, 4, 4), T_to_all, r.q, validate=False)  # rigid by construction
-        Q = ik.q.reshape(C, P, 6)
-        ok = ik.reachable.reshape(C, P)
+        # stage A, every candidate: the object now, the k means and the pre-grasp
+        T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
+        T_to_a = np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4)
+        ik = arm.ik(T_a.reshape(-1, 4, 4), T_to_a, r.q, validate=False)  # rigid by construction
+        Q = ik.q.reshape(C, k + 2, 6)
+        ok = ik.reachable.reshape(C, k + 2)
         if is_active:  # the active robot is where it is: its measured joints, not an IK branch
             Q[:, 0] = r.q
             ok[:, 0] = True
         Q_safe = np.where(ok[..., None], Q, 0.0)
-        J_all = np.asarray(arm.object_jacobians(Q_safe.reshape(-1, 6), T_to_all)).reshape(C, P, 6, 6)
+        J_now = np.asarray(arm.object_jacobians(Q_safe[:, 0], T_to))  # (C, 6, 6)
 
         # §B, Eqs. (1)–(2)
         theta = np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan)
         d_prime = self.joint_deviation.std()
         J_bar, RJ = weighted_joint_limit_index_batch(theta, arm.q_lower, arm.q_upper, d_prime, b=m.joint_limits.b)
 
-        # §C, Eqs. (3)–(8): one SVD of every sampled Jacobian (a step's targets are the next step's sources
-        # when M = N), then every step at once
-        d = m.dexterity
-        Mn = samples.src_densities.shape[1]
-        J_tgt = J_all[:, k + 1 : k + 1 + k * N].reshape(C, k, N, 6, 6)
-        tgt_ok = ok[:, k + 1 : k + 1 + k * N].reshape(C, k, N)
-        U_tgt, s_tgt = _scaled_svd(J_tgt, d.characteristic_length, d.translation_only)
-        U_now, s_now = _scaled_svd(J_all[:, 0], d.characteristic_length, d.translation_only)  # (C, m, m)
-        if reuse:
-            U_src, s_src, src_ok = U_tgt[:, : k - 1], s_tgt[:, : k - 1], tgt_ok[:, : k - 1]
-        else:
-            off = k + 1 + k * N
-            J_src = J_all[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn, 6, 6)
-            U_src, s_src = _scaled_svd(J_src, d.characteristic_length, d.translation_only)
-            src_ok = ok[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn)
-        # step 0 has one source (the current pose), padded to M with invalid, zero-density samples
-        U0 = np.broadcast_to(U_now[:, None, None], (C, 1, Mn, *U_now.shape[1:]))
-        s0 = np.broadcast_to(s_now[:, None, None], (C, 1, Mn, s_now.shape[-1]))
-        ok0 = np.zeros((C, 1, Mn), dtype=bool)
-        ok0[:, 0, 0] = ok[:, 0]
-        dex = dexterity_index_stacked(
-            src_U=np.concatenate([U0, U_src], axis=1),
-            src_sigma=np.concatenate([s0, s_src], axis=1),
-            src_valid=np.concatenate([ok0, src_ok], axis=1),
-            src_densities=samples.src_densities,
-            u=samples.u,
-            moving=samples.moving,
-            next_valid=tgt_ok,
-            next_sigma_min=s_tgt[..., -1],
-            next_densities=samples.tgt_densities,
-            next_std=samples.next_std,
-            L=d.characteristic_length,
-            psi_ref=self._psi_ref[r.robot_id],
-            sigma_threshold=d.sigma_threshold,
-            translation_only=d.translation_only,
-            weights=d.horizon_weights,
-        )
+        # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
+        # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
+        Phi = np.zeros(C)
+        singular = np.zeros(C, dtype=bool)
+        live = np.flatnonzero(ok[:, 0])
+        if live.size:
+            Phi[live], singular[live] = self._dexterity(arm, r, samples, T_to[live], J_now[live], reuse=reuse)
 
         # §D, Eqs. (9)–(10): distances now and at p_1
         q_act = Q_safe[:, 0]
@@ -439,15 +399,69 @@ class Evaluator:
             reachable_now=ok[:, 0].copy(),
             J_bar=J_bar,
             RJ=RJ,
-            Phi=dex.Phi,
-            singular=dex.singular,
+            Phi=Phi,
+            singular=singular,
             t_imp=t_imp,
             t_transf=t_transf,
             min_distance=dmin,
             nearest=nearest,
-            J_now=J_all[:, 0],
+            J_now=J_now,
             theta_means=theta,
         )
+
+    def _dexterity(
+        self, arm: ArmModel, r: RobotInput, samples: _CycleSamples, T_to: Array, J_now: Array, *, reuse: bool
+    ) -> tuple[Array, BoolArray]:
+        """Φ and the singularity flag (C,) of C candidates that reach the object now (J_now (C, 6, 6))."""
+        d = self._cell.method.dexterity
+        k, N = self._k, self._N
+        C = T_to.shape[0]
+        Mn = samples.src_densities.shape[1]
+        blocks = [samples.tgt_T.reshape(-1, 4, 4)]
+        if not reuse:
+            assert samples.src_T is not None
+            blocks.append(samples.src_T.reshape(-1, 4, 4))
+        T_b = np.concatenate(blocks)  # (P, 4, 4): the object's sample poses, the same for every candidate
+        P = T_b.shape[0]
+        T_to_b = np.broadcast_to(T_to[:, None], (C, P, 4, 4)).reshape(-1, 4, 4)
+        ik = arm.ik(np.broadcast_to(T_b, (C, P, 4, 4)).reshape(-1, 4, 4), T_to_b, r.q, validate=False)
+        ok = ik.reachable.reshape(C, P)
+        Q_safe = np.where(ok[:, :, None], ik.q.reshape(C, P, 6), 0.0)
+        J_b = np.asarray(arm.object_jacobians(Q_safe.reshape(-1, 6), T_to_b)).reshape(C, P, 6, 6)
+        # one decomposition of every sampled Jacobian: a step's targets are the next step's sources (M = N)
+        L, tr = d.characteristic_length, d.translation_only
+        J_tgt = J_b[:, : k * N].reshape(C, k, N, 6, 6)
+        tgt_ok = ok[:, : k * N].reshape(C, k, N)
+        U_tgt, s_tgt = _scaled_svd(J_tgt, tgt_ok, L, tr)
+        U_now, s_now = _scaled_svd(J_now, np.ones(C, dtype=bool), L, tr)
+        if reuse:
+            U_src, s_src, src_ok = U_tgt[:, : k - 1], s_tgt[:, : k - 1], tgt_ok[:, : k - 1]
+        else:
+            src_ok = ok[:, k * N :].reshape(C, k - 1, Mn)
+            U_src, s_src = _scaled_svd(J_b[:, k * N :].reshape(C, k - 1, Mn, 6, 6), src_ok, L, tr)
+        # step 0 has one source (the current pose), padded to M with invalid, zero-density samples
+        U0 = np.broadcast_to(U_now[:, None, None], (C, 1, Mn, *U_now.shape[1:]))
+        s0 = np.broadcast_to(s_now[:, None, None], (C, 1, Mn, s_now.shape[-1]))
+        ok0 = np.zeros((C, 1, Mn), dtype=bool)
+        ok0[:, 0, 0] = True
+        dex = dexterity_index_stacked(
+            src_U=np.concatenate([U0, U_src], axis=1),
+            src_sigma=np.concatenate([s0, s_src], axis=1),
+            src_valid=np.concatenate([ok0, src_ok], axis=1),
+            src_densities=samples.src_densities,
+            u=samples.u,
+            moving=samples.moving,
+            next_valid=tgt_ok,
+            next_sigma_min=s_tgt[..., -1],
+            next_densities=samples.tgt_densities,
+            next_std=samples.next_std,
+            L=L,
+            psi_ref=self._psi_ref[r.robot_id],
+            sigma_threshold=d.sigma_threshold,
+            translation_only=tr,
+            weights=d.horizon_weights,
+        )
+        return dex.Phi, dex.singular
 
     def _distances(
         self, robot_id: str, Qn: Array, robots: dict[str, RobotInput], T_object: Array
@@ -562,25 +576,33 @@ _EIG_COND_SQ = 1e-10
 """λ_min/λ_max of J_s·J_sᵀ below which the eigen route is not accurate enough (cond(J_s) > 1e5): SVD there."""
 
 
-def _scaled_svd(J: Array, L: float, translation_only: bool) -> tuple[Array, Array]:
+def _scaled_svd(J: Array, valid: BoolArray, L: float, translation_only: bool) -> tuple[Array, Array]:
     """(U (…, m, m), σ (…, m) descending) of the scaled Jacobians ``J_s = diag(I3, L·I3)·J`` (…, 6, 6).
 
-    From the symmetric eigenproblem ``J_s·J_sᵀ = U·diag(σ²)·Uᵀ`` (U: the left singular vectors), about 3x
-    cheaper than numpy's batched SVD for 6×6 matrices. Its error grows like ε·cond(J_s)²: ≈ 1e-13 relative
-    for any configuration above the singularity guard (σ_min ≥ σ_threshold), and matrices with
+    Only where ``valid`` (…,) (the reachable samples; the others are masked by every index, they get U = I,
+    σ = 0). From the symmetric eigenproblem ``J_s·J_sᵀ = U·diag(σ²)·Uᵀ`` (U: the left singular vectors),
+    about 3x cheaper than numpy's batched SVD for 6×6 matrices. Its error grows like ε·cond(J_s)²: ≈ 1e-13
+    relative for any configuration above the singularity guard (σ_min ≥ σ_threshold), and matrices with
     cond(J_s) > 1e5 (where σ_min, the dead axes of Eq. (4) and the guard need the SVD's accuracy) are
     decomposed by the SVD instead.
     """
-    Js = J[..., :3, :].copy() if translation_only else J.copy()
+    m = 3 if translation_only else 6
+    U = np.broadcast_to(np.eye(m), (*J.shape[:-2], m, m)).copy()
+    sigma = np.zeros((*J.shape[:-2], m))
+    if not np.any(valid):
+        return U, sigma
+    Js = J[valid][..., :m, :].copy()
     if not translation_only:
         Js[..., 3:, :] *= L
     lam, V = np.linalg.eigh(Js @ np.swapaxes(Js, -1, -2))  # ascending
-    U = np.ascontiguousarray(V[..., ::-1])
-    sigma = np.sqrt(np.maximum(lam[..., ::-1], 0.0))
+    U_v = V[..., ::-1]
+    s_v = np.sqrt(np.maximum(lam[..., ::-1], 0.0))
     bad = lam[..., 0] <= _EIG_COND_SQ * lam[..., -1]
     if np.any(bad):
+        U_v, s_v = U_v.copy(), s_v.copy()
         U_b, s_b, _ = np.linalg.svd(Js[bad], full_matrices=False)
-        U[bad], sigma[bad] = U_b, s_b
+        U_v[bad], s_v[bad] = U_b, s_b
+    U[valid], sigma[valid] = U_v, s_v
     return U, sigma
 
 
