@@ -102,7 +102,7 @@ class _CandidateIndices:
     t_imp: Array  # (C,)
     t_transf: Array  # (C,)
     min_distance: Array  # (C,) [m] now, before the margins
-    nearest: tuple[str, ...]  # (C,)
+    nearest: tuple[str | None, ...]  # (C,) None where unreachable now
     J_now: Array  # (C, 6, 6)
     theta_means: Array  # (C, k+1, 6)
 
@@ -376,15 +376,26 @@ class Evaluator:
         if live.size:
             Phi[live], singular[live] = self._dexterity(arm, r, samples, T_to[live], J_now[live], reuse=reuse)
 
-        # §D, Eqs. (9)–(10): distances now and at p_1
+        # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
+        # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
         q_act = Q_safe[:, 0]
         q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
-        d_act, d_next, dmin, nearest = self._distances(
-            r.robot_id, np.concatenate([q_act, q_next]), robots, np.stack([T_means[0]] * C + [T_means[1]] * C)
-        )
         c = m.collision
-        t_imp = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
-        t_imp = np.where(ok[:, 0], t_imp, 0.0)
+        t_imp = np.zeros(C)
+        dmin = np.full(C, np.inf)
+        nearest: list[str | None] = [None] * C
+        if live.size:
+            n_l = live.size
+            d_act, d_next, dmin_l, nearest_l = self._distances(
+                r.robot_id,
+                np.concatenate([q_act[live], q_next[live]]),
+                robots,
+                np.stack([T_means[0]] * n_l + [T_means[1]] * n_l),
+            )
+            t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
+            dmin[live] = dmin_l
+            for j, name in zip(live.tolist(), nearest_l, strict=True):
+                nearest[j] = name
         if is_active:
             t_transf = np.zeros(C)
         else:
@@ -404,7 +415,7 @@ class Evaluator:
             t_imp=t_imp,
             t_transf=t_transf,
             min_distance=dmin,
-            nearest=nearest,
+            nearest=tuple(nearest),
             J_now=J_now,
             theta_means=theta,
         )
