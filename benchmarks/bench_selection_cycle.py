@@ -116,12 +116,25 @@ class CycleRig:
         )
 
     def configurations_per_cycle(self, inp: EvaluationInput) -> int:
-        """Configurations the cycle solves (IK + Jacobian): per candidate now, k means, k·N targets,
-        (k−1)·M sources when M ≠ N, and the pre-grasp."""
-        m = self.cell.method
-        k, N, M = m.prediction.horizon_steps, m.dexterity.samples_next, m.dexterity.samples_current
-        P = (k + 1) + k * N + (0 if M == N else (k - 1) * M) + 1
-        return sum(len(self.ev.candidate_grasps(r, inp)) * P for r in inp.robots if not r.faulted)
+        """Configurations one cycle solves (IK, then FK + Jacobian), counted on a real cycle: every
+        candidate now, at the k means and the pre-grasp; those that reach the object now also at the k·N
+        target samples (and (k−1)·M sources when M ≠ N)."""
+        counted = [0]
+        originals = {}
+        for rid, arm in self.arms.items():
+            originals[rid] = arm.ik
+
+            def counting(T, *a, _ik=arm.ik, **kw):
+                counted[0] += np.asarray(T).reshape(-1, 4, 4).shape[0]
+                return _ik(T, *a, **kw)
+
+            arm.ik = counting  # type: ignore[method-assign, assignment]
+        try:
+            self.ev.evaluate(inp)
+        finally:
+            for rid, arm in self.arms.items():
+                arm.ik = originals[rid]  # type: ignore[method-assign]
+        return counted[0]
 
 
 def time_cycles(rig: CycleRig, cycles: int, *, warmup: int = 5) -> list[float]:
@@ -153,6 +166,27 @@ def floor_time(rig: CycleRig, n_configs: int, repeats: int = 5) -> float:
             pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def host_probe(cycles: int, target_s: float) -> tuple[float, float]:
+    """Median and p99 [s] of a fixed numpy workload about ``target_s`` long, timed like the cycle: what the
+    shared host's stalls alone do to a p99."""
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(64, 6, 6))
+
+    def work(reps: int) -> None:
+        for _ in range(reps):
+            np.linalg.eigh(A @ np.swapaxes(A, -1, -2))
+
+    t0 = time.perf_counter()
+    work(50)
+    reps = max(1, round(50 * target_s / max(time.perf_counter() - t0, 1e-9)))
+    ts = []
+    for _ in range(cycles):
+        t0 = time.perf_counter()
+        work(reps)
+        ts.append(time.perf_counter() - t0)
+    return _stats(ts)
 
 
 def _ms(x: float) -> str:
@@ -188,7 +222,7 @@ def main(argv: list[str] | None = None) -> None:
         rig = CycleRig(load_cell("inspection"), holding=holding)
         ts = time_cycles(rig, main_cycles)
         med, p99 = _stats(ts)
-        inp = rig.input(10_000)
+        inp = rig.input(main_cycles + 5)
         n_cfg = rig.configurations_per_cycle(inp)
         cand = sum(len(rig.ev.candidate_grasps(r, inp)) for r in inp.robots)
         loops = []
@@ -203,6 +237,11 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"{label:<22}{cand:>6}{n_cfg:>8}{_ms(med):>11}{_ms(p99):>9}{_ms(loop):>10}{_ms(floor):>10}"
             f"{loop / med:>11.1f}{med / floor:>12.2f}"
+        )
+        probe_med, probe_p99 = host_probe(main_cycles, med)
+        print(
+            f"{'  host probe':<36}{_ms(probe_med):>11}{_ms(probe_p99):>9}"
+            "   (a fixed numpy workload as long as the median cycle: the host's own p99)"
         )
 
     print(f"\nscaling ({scale_cycles} cycles each, nobody holding: every robot on every allowed grasp)")
