@@ -583,8 +583,8 @@ class Evaluator:
         )
 
 
-_EIG_COND_SQ = 1e-10
-"""λ_min/λ_max of J_s·J_sᵀ below which the eigen route is not accurate enough (cond(J_s) > 1e5): SVD there."""
+_EIG_COND_SQ = 1e-6
+"""λ_min/λ_max of J_s·J_sᵀ below which the eigen route is not accurate enough (cond(J_s) > 1e3): SVD there."""
 
 
 def _scaled_svd(J: Array, valid: BoolArray, L: float, translation_only: bool) -> tuple[Array, Array]:
@@ -592,10 +592,10 @@ def _scaled_svd(J: Array, valid: BoolArray, L: float, translation_only: bool) ->
 
     Only where ``valid`` (…,) (the reachable samples; the others are masked by every index, they get U = I,
     σ = 0). From the symmetric eigenproblem ``J_s·J_sᵀ = U·diag(σ²)·Uᵀ`` (U: the left singular vectors),
-    about 3x cheaper than numpy's batched SVD for 6×6 matrices. Its error grows like ε·cond(J_s)²: ≈ 1e-13
-    relative for any configuration above the singularity guard (σ_min ≥ σ_threshold), and matrices with
-    cond(J_s) > 1e5 (where σ_min, the dead axes of Eq. (4) and the guard need the SVD's accuracy) are
-    decomposed by the SVD instead.
+    about 3x cheaper than numpy's batched SVD for 6×6 matrices. Its relative error grows like ε·cond(J_s)²:
+    ≈ 1e-13 for any configuration above the singularity guard (σ_min ≥ σ_threshold, cond ≲ 100), ≤ 1e-10 at
+    the cut-off; matrices with cond(J_s) > 1e3 (near a singularity, where σ_min, the dead axes of Eq. (4)
+    and the guard need the SVD's accuracy) are decomposed by the SVD instead.
     """
     m = 3 if translation_only else 6
     U = np.broadcast_to(np.eye(m), (*J.shape[:-2], m, m)).copy()
