@@ -86,6 +86,8 @@ logger = logging.getLogger(__name__)
 
 _PSI_REF_SAMPLES = 4000
 """Random configurations used for ψ_ref (fixed seed: a property of the arm model, not of the run)."""
+_PSI_REF_CACHE: dict[tuple[object, ...], float] = {}
+"""ψ_ref by everything it depends on (kinematics with the base pose, limits, gripper, grasp, dexterity options)."""
 
 
 @dataclass(frozen=True)
@@ -194,12 +196,26 @@ class Evaluator:
 
     def _psi_reference(self, arm: ArmModel) -> float:
         d = self._cell.method.dexterity
-        rng = np.random.default_rng(20090601)
-        Q = rng.uniform(arm.q_lower, arm.q_upper, size=(_PSI_REF_SAMPLES, 6))
-        J = arm.object_jacobians(Q, self.T_tool_object[0])
-        return psi_reference_from_jacobians(
-            J, d.characteristic_length, d.psi_ref_percentile, translation_only=d.translation_only
+        T_to = self.T_tool_object[0]
+        key = (
+            arm.model.name,
+            tuple(np.asarray(pl.homogeneous).tobytes() for pl in arm.model.jointPlacements),
+            arm.q_lower.tobytes(),
+            arm.q_upper.tobytes(),
+            arm.T_flange_tool.tobytes(),
+            T_to.tobytes(),
+            d.characteristic_length,
+            d.psi_ref_percentile,
+            d.translation_only,
         )
+        if key not in _PSI_REF_CACHE:  # the same arm model gives the same ψ_ref: computed once per process
+            rng = np.random.default_rng(20090601)
+            Q = rng.uniform(arm.q_lower, arm.q_upper, size=(_PSI_REF_SAMPLES, 6))
+            J = arm.object_jacobians(Q, T_to)
+            _PSI_REF_CACHE[key] = psi_reference_from_jacobians(
+                J, d.characteristic_length, d.psi_ref_percentile, translation_only=d.translation_only
+            )
+        return _PSI_REF_CACHE[key]
 
     # ------------------------------------------------------------------------------------------------------
 
