@@ -9,11 +9,15 @@ Per cycle (EQUATIONS.md §A–F):
 1. §A: predict the operator's trajectory k steps ahead, each point a distribution Ω(p_i, d_i). Point 0 is
    where the object is now (the holding arm's pose, d_0 = 0); points 1..k are the prediction.
 2. For each robot, its candidate grasps: the active robot its current grasp, every other robot every free
-   grasp. One batched IK per robot solves, for every candidate, the object now, the k predicted means, the N
-   samples of each Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s
-   sources of step i) and the pre-grasp; one batched FK+Jacobian call follows.
+   grasp. A first batched IK per robot solves, for every candidate, the object now, the k predicted means and
+   the pre-grasp. The candidates that reach the object now get a second batched IK of the N samples of each
+   Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
+   step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
+   t'_imp = 0, so their samples are not solved.
 3. §B Eqs. (1)–(2): RJ from the joints along the means, limits tightened by the learnt joint deviations d'.
-4. §C Eqs. (3)–(8): Φ from the sampled Jacobians (robots.indices.dexterity_index), normalised by the arm's ψ_ref.
+4. §C Eqs. (3)–(8): one decomposition of every sampled Jacobian (reused across steps when M = N), then every
+   step at once (robots.indices.dexterity_index.dexterity_index_stacked), normalised by the arm's ψ_ref.
+   The sample poses and the source → target directions are computed once per cycle for all robots.
 5. §D Eqs. (9)–(10): link distances now and at p_1 (scene, camera line of sight, the other arms), impact
    times, t_transf estimated from the approach motion, availability, CR.
 6. §E Eq. (11) Reval per candidate; each robot keeps its best grasp (highest Reval among those it can take
