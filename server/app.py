@@ -34,12 +34,14 @@ def create_app(
     demo: str | None = None,
     viewer: bool = False,
     viewer_host: str = "127.0.0.1",
+    selection_worker: bool = True,
 ) -> FastAPI:
-    """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the console."""
+    """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the console;
+    ``selection_worker`` runs the evaluator in its own process (False: in a thread of the service)."""
     resolved, generated = resolve_token(cell, token)
     if generated:
         logger.warning("no operator token configured; generated one for this run")
-    service = VirtualRobotService(cell, token=resolved)
+    service = VirtualRobotService(cell, token=resolved, selection_worker=selection_worker)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -7,8 +7,11 @@ Two deadline-driven loops (:class:`~server.runtime.deadline_timer.DeadlineTimer`
   tick the cell controller with the operator target, stream each arm's guarded joint command and gripper
   command;
 - the selection loop every T_s (``selection_period_s``, 144 ms): sample the operator trajectory, run
-  ``evaluator.evaluate`` in a worker thread (``asyncio.to_thread``) so numpy work does not stall the event
-  loop's I/O, pass the result to the controller, and publish a ``state`` message to every client.
+  ``evaluator.evaluate`` in a worker PROCESS (:class:`~server.runtime.selection_worker.SelectionWorker`; a
+  thread of this process would hold the GIL in many small numpy calls and delay the command loop), pass the
+  result to the controller, and publish a ``state`` message to every client. A late or dead worker holds
+  the Virtual Robot with the reason and is restarted. ``selection_worker=False`` runs the evaluator in a
+  thread instead (``asyncio.to_thread``; tests of the protocol, and the benchmark's comparison).
 
 Holds latch: an operator ``hold``, a REST hold, the operator's disconnection and a backend fault all stop
 the target and the arms, and only ``resume`` releases them (refused while the holding arm is faulted).
@@ -41,6 +44,7 @@ from server.backends.arm_backend import ArmBackend, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import DeadlineTimer
+from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
 from server.teleop.messages import (
     ErrorCode,
     HoldCommand,
@@ -56,6 +60,8 @@ logger = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 
+SELECTION_TIMEOUT_PERIODS = 4.0
+"""An evaluation unanswered after this many selection periods is a worker fault (hold, restart) [T_s]."""
 HISTORY_S = 60.0
 """Index history kept per robot [s]."""
 CLIENT_QUEUE = 8
@@ -85,7 +91,15 @@ def _finite_or_none(x: float | None) -> float | None:
 class VirtualRobotService:
     """See the module docstring. Built by :func:`server.app.create_app`, started by its lifespan."""
 
-    def __init__(self, cell: CellConfig, *, token: str, core: Core | None = None, load: bool = True) -> None:
+    def __init__(
+        self,
+        cell: CellConfig,
+        *,
+        token: str,
+        core: Core | None = None,
+        load: bool = True,
+        selection_worker: bool = True,
+    ) -> None:
         self.cell = cell
         self.token = token
         timing = cell.method.timing
@@ -94,20 +108,32 @@ class VirtualRobotService:
         self.core_error: str | None = None
         if core is None and load:
             try:
-                core = load_core(cell)
+                core = load_core(cell, evaluator=not selection_worker)
             except CoreUnavailableError as e:
                 logger.warning("%s: the service runs held", e)
                 self.core_error = str(e)
         elif core is None:
             self.core_error = "algorithm core not loaded"
         self.core = core
+        self.worker: SelectionWorker | None = None
+        if core is not None and core.evaluator is None:
+            self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
+        self._worker_restart: asyncio.Task[None] | None = None
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
         holder = cell.object.initial_holder or cell.robots[0].id
+        # simulated arms start where the controller expects them: the holder at the IK of the object's initial
+        # pose (its gripper closed on it), the others at home_q
+        q_start = core.controller.initial_q if core is not None else {}
         self.backends: dict[str, ArmBackend] = {
             r.id: make_backend(
-                r, self.limits[r.id], cell.gripper, self.comm_period_s, gripper_closed=(r.id == holder)
+                r,
+                self.limits[r.id],
+                cell.gripper,
+                self.comm_period_s,
+                gripper_closed=(r.id == holder),
+                q_initial=q_start.get(r.id),
             )
             for r in cell.robots
         }
@@ -143,6 +169,11 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ lifecycle
 
     async def start(self) -> None:
+        if self.worker is not None:
+            try:
+                await asyncio.to_thread(self.worker.start)
+            except SelectionWorkerError as e:
+                self._latch_hold(e.reason)
         for backend in self.backends.values():
             await backend.start()
         self._tasks = [
@@ -157,6 +188,12 @@ class VirtualRobotService:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
+        if self._worker_restart is not None:
+            self._worker_restart.cancel()
+            with contextlib.suppress(asyncio.CancelledError, SelectionWorkerError):
+                await self._worker_restart
+        if self.worker is not None:
+            await asyncio.to_thread(self.worker.stop)
         for backend in self.backends.values():
             await backend.stop()
 
@@ -197,6 +234,8 @@ class VirtualRobotService:
         """Release a hold; raise :class:`ProtocolError` (cannot_resume) while it is unsafe."""
         if self.core is None:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, self.core_error or "algorithm core not loaded")
+        if self.worker is not None and not self.worker.alive:
+            raise ProtocolError(ErrorCode.CANNOT_RESUME, "the selection worker is not running (restarting)")
         holders = self._holders()
         faulted_holders = [r for r in holders if r in self.faults]
         if faulted_holders or (not holders and self.faults):
@@ -236,7 +275,7 @@ class VirtualRobotService:
         if self.core is None:
             return False
         holders = self._holders()
-        busy = {g for r, g in holders.items() if g is not None}
+        busy = set(self._committed_grasps().values())
         for rid, arm in self.core.arms.items():
             if rid in self.faults:
                 continue
@@ -253,13 +292,15 @@ class VirtualRobotService:
     def _holders(self) -> dict[str, int | None]:
         """robot id → grasp, for the arms holding the object (the controller's word)."""
         out = self.last_output
+        grasps = self.core.controller.committed_grasps if self.core is not None else {}
         if out is None:
             holder = self.cell.object.initial_holder or self.cell.robots[0].id
-            return {holder: self.cell.object.initial_grasp}
-        holders = getattr(out, "holders", {}) or {}
-        if isinstance(holders, dict):
-            return dict(holders)
-        return {r: None for r in holders}
+            return {holder: grasps.get(holder, self.cell.object.initial_grasp)}
+        return {rid: grasps.get(rid) for rid in sorted(out.holders)}
+
+    def _committed_grasps(self) -> dict[str, int]:
+        """robot id → grasp of every arm on the object or approaching/leaving it (busy for the others)."""
+        return self.core.controller.committed_grasps if self.core is not None else {}
 
     # ------------------------------------------------------------------ obstacles
 
@@ -363,25 +404,64 @@ class VirtualRobotService:
         self.cycle += 1
         self._trajectory.append((now, self.target.position, self.target.orientation_wxyz))
         if self.core is not None:
-            for name, T in self._pending_obstacles.items():
-                self.core.scene.set_obstacle_pose(name, T)
-            self._pending_obstacles.clear()
-            inp = self._evaluation_input(now)
-            t0 = time.monotonic()
-            result: SelectionResult = await asyncio.to_thread(self.core.evaluator.evaluate, inp)
-            self.metrics.selection_compute_s.append(time.monotonic() - t0)
-            self.core.controller.on_selection(result)
-            self.last_result = result
-            for rid, ev in result.robots.items():
-                if rid in self.history:
-                    self.history[rid].append(
-                        {"time": now, "RJ": ev.RJ, "Phi": ev.Phi, "CR": ev.CR, "Reval": ev.Reval, "Q": ev.Q}
-                    )
+            result = await self._evaluate(now)
+            if result is not None:
+                self.core.controller.on_selection(result, time_s=now)
+                self.last_result = result
+                for rid, ev in result.robots.items():
+                    if rid in self.history:
+                        self.history[rid].append(
+                            {"time": now, "RJ": ev.RJ, "Phi": ev.Phi, "CR": ev.CR, "Reval": ev.Reval, "Q": ev.Q}
+                        )
         self.last_state = self.state_message(now)
         self._publish(self.last_state)
 
+    async def _evaluate(self, now: float) -> SelectionResult | None:
+        """One evaluation (worker process, or a thread); None when the worker failed (then held)."""
+        assert self.core is not None
+        worker = self.worker
+        if worker is not None and not worker.alive:
+            return None  # restarting; held since it failed
+        for name, T in self._pending_obstacles.items():
+            self.core.scene.set_obstacle_pose(name, T)
+        inp = self._evaluation_input(now)
+        t0 = time.monotonic()
+        try:
+            if worker is None:
+                self._pending_obstacles.clear()
+                result: SelectionResult = await asyncio.to_thread(self.core.evaluator.evaluate, inp)
+            else:
+                for name, T in self._pending_obstacles.items():
+                    worker.set_obstacle_pose(name, T)
+                self._pending_obstacles.clear()
+                result = await worker.evaluate(inp)
+        except SelectionWorkerError as e:
+            self._latch_hold(e.reason)
+            self._restart_worker()
+            return None
+        self.metrics.selection_compute_s.append(time.monotonic() - t0)
+        return result
+
+    def _restart_worker(self) -> None:
+        """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""
+        if self.worker is None or (self._worker_restart is not None and not self._worker_restart.done()):
+            return
+
+        async def restart(worker: SelectionWorker) -> None:
+            try:
+                await asyncio.to_thread(worker.restart)
+            except SelectionWorkerError as e:
+                logger.error("selection worker restart failed: %s", e.reason)
+                return
+            # the fresh worker's scene starts from the cell: bring it to the obstacles' current poses
+            for name, pose in self.obstacle_poses.items():
+                self._pending_obstacles.setdefault(name, pose_matrix(pose.position, pose.orientation))
+
+        self._worker_restart = asyncio.create_task(restart(self.worker), name="selection-worker-restart")
+
     def _evaluation_input(self, now: float) -> EvaluationInput:
         holders = self._holders()
+        committed = self._committed_grasps()
         robots = []
         for rid, b in self.backends.items():
             fb = b.feedback()
@@ -390,7 +470,7 @@ class VirtualRobotService:
                     robot_id=rid,
                     q=fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q, dtype=np.float64),
                     holding=rid in holders,
-                    grasp=holders.get(rid),
+                    grasp=committed.get(rid),
                     faulted=rid in self.faults,
                     fault_reason=self.faults.get(rid),
                 )
@@ -407,7 +487,7 @@ class VirtualRobotService:
             ),
             active_id=active if active is not None else next(iter(holders), None),
             T_world_object=self.T_world_object,
-            busy_grasps=frozenset(g for g in holders.values() if g is not None),
+            busy_grasps=frozenset(committed.values()),
         )
 
     # ------------------------------------------------------------------ state

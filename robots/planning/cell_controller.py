@@ -76,7 +76,9 @@ class CellController:
         cell: the cell config.
         arms: arm models by robot id (one per ``cell.robots``).
         scene: the collision scene (None: arms only checked against each other).
-        approach_speed_mps: handover approach/retreat speed along the face normal [m/s].
+        approach_speed_mps: handover approach/retreat speed along the face normal [m/s]; None takes the
+            cell's ``method.planning.approach_speed`` (as do the grasp and stall timeouts and the idle
+            posture's back-off factors and wanted clearance).
     """
 
     def __init__(
@@ -85,7 +87,7 @@ class CellController:
         arms: Mapping[str, ArmModel],
         scene: CollisionScene | None,
         *,
-        approach_speed_mps: float = 0.1,
+        approach_speed_mps: float | None = None,
     ) -> None:
         self.cell = cell
         self.arms = dict(arms)
@@ -96,7 +98,10 @@ class CellController:
         self.robot_ids = ids
         self.comm_period_s = cell.method.timing.comm_period_s
         self.standoff_m = cell.object.pregrasp_standoff
-        self.approach_speed_mps = approach_speed_mps
+        self.planning = cell.method.planning
+        self.approach_speed_mps = (
+            self.planning.approach_speed if approach_speed_mps is None else float(approach_speed_mps)
+        )
         self.guard = CommandGuard(
             self.arms,
             scene,
@@ -105,7 +110,8 @@ class CellController:
             handover_safety_distance=cell.method.collision.handover_safety_distance,
             object_size=cell.object.size,
         )
-        self.T_object_tool = cube_grasps(cell.object.size)
+        # the same grasps as the evaluator and the collision checks: the TCP grasp_depth inside each face
+        self.T_object_tool = cube_grasps(cell.object.size, cell.object.grasp_depth)
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
 
         # initial holder and grasp, placed at object.initial_pose by IK
@@ -152,6 +158,14 @@ class CellController:
         return np.asarray(T, dtype=np.float64)
 
     @property
+    def committed_grasps(self) -> dict[str, int]:
+        """Grasp (cube face 0..5) per robot that holds the object or is taking it over (or backing off it)."""
+        out = {rid: g for rid, g in self.grasp.items() if g is not None}
+        if self._handover is not None:
+            out[self._handover.to_id] = self._handover.grasp
+        return out
+
+    @property
     def transfer_running(self) -> bool:
         return self._handover is not None
 
@@ -191,8 +205,9 @@ class CellController:
                     standoff_m=self.standoff_m,
                     start_time_s=now,
                     approach_speed_mps=self.approach_speed_mps,
-                    grasp_timeout_s=max(2.0, 4.0 * self.cell.gripper.close_time_s),
+                    grasp_timeout_s=max(self.planning.grasp_timeout_s, 4.0 * self.cell.gripper.close_time_s),
                     both_hold_s=self.cell.method.timing.selection_period_s,
+                    stall_timeout_s=self.planning.stall_timeout_s,
                 )
         self._update_idle_targets(result)
 
@@ -215,6 +230,8 @@ class CellController:
                 home_q=self._home[rid],
                 active=(seg, np.asarray(self.arms[active].capsule_radii)),
                 scene=self.scene,
+                backoff_factors=self.planning.idle_backoff_factors,
+                wanted_clearance_m=self.planning.idle_wanted_clearance,
             )
             self._idle_targets[rid] = target.q
 

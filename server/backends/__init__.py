@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib
 
 import numpy as np
+import numpy.typing as npt
 
 from config.schema import GripperConfig, RobotConfig, SimBackendConfig, Val3BackendConfig
 from server.backends.arm_backend import ArmBackend
@@ -24,18 +25,20 @@ def make_backend(
     comm_period_s: float,
     *,
     gripper_closed: bool = False,
+    q_initial: npt.ArrayLike | None = None,
 ) -> ArmBackend:
     """The backend for ``robot``: ``sim`` → :class:`SimBackend`, ``val3`` → ``Val3Backend`` (imported lazily).
 
     ``arm`` supplies the limits (an ``ArmModel`` or a :class:`JointLimits`); ``gripper_closed`` starts the
-    simulated gripper closed (the robot holding the object at start-up).
+    simulated gripper closed (the robot holding the object at start-up); ``q_initial`` (6,) [rad] is where a
+    simulated arm starts (default ``robot.home_q``; a real arm is where it is).
     """
     cfg = robot.backend
     if isinstance(cfg, SimBackendConfig):
         return SimBackend(
             robot.id,
             cfg,
-            q_initial=np.asarray(robot.home_q, dtype=np.float64),
+            q_initial=np.asarray(robot.home_q if q_initial is None else q_initial, dtype=np.float64),
             q_lower=arm.q_lower,
             q_upper=arm.q_upper,
             v_max=arm.v_max,

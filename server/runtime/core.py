@@ -40,7 +40,8 @@ class Core:
     scene: Any
     """``CollisionScene``."""
     evaluator: Any
-    """``Evaluator``: ``evaluate(EvaluationInput) -> SelectionResult``."""
+    """``Evaluator``: ``evaluate(EvaluationInput) -> SelectionResult``; None when it runs in a worker process
+    (:class:`server.runtime.selection_worker.SelectionWorker` builds its own)."""
     controller: Any
     """``CellController``: ``tick(...) -> ControllerOutput``, ``on_selection``, ``hold``, ``resume``."""
     T_tool_object: Array
@@ -54,8 +55,12 @@ def _import(module: str, name: str) -> Any:
         raise CoreUnavailableError(f"{module}.{name}", e) from e
 
 
-def load_core(cell: CellConfig) -> Core:
-    """Build every core object for ``cell``; raise :class:`CoreUnavailableError` when one has not landed."""
+def load_core(cell: CellConfig, *, evaluator: bool = True) -> Core:
+    """Build every core object for ``cell``; raise :class:`CoreUnavailableError` when one has not landed.
+
+    ``evaluator=False`` leaves :attr:`Core.evaluator` None (the selection runs in a worker process). The
+    controller takes its handover and idle-posture parameters from ``cell.method.planning``.
+    """
     from robots.geometry.se3 import pose_inverse
 
     arm_model = _import("robots.kinematics.arm_model", "ArmModel")
@@ -68,8 +73,8 @@ def load_core(cell: CellConfig) -> Core:
     return Core(
         arms=arms,
         scene=scene,
-        evaluator=evaluator_cls(cell, arms, scene),
-        controller=controller_cls(cell, arms, scene),
+        evaluator=evaluator_cls(cell, arms, scene) if evaluator else None,
+        controller=controller_cls(cell, arms, scene, approach_speed_mps=cell.method.planning.approach_speed),
         T_tool_object=pose_inverse(
             np.asarray(cube_grasps(cell.object.size, cell.object.grasp_depth), dtype=np.float64)
         ),
