@@ -4,7 +4,12 @@ Runs the real app (uvicorn, loopback, ephemeral port) on a cell with 20 observer
 streaming twists at 50 Hz, for ``--seconds``. Goals (issue #4): latency p99 ≤ 20 ms, jitter p99 ≤ 2 ms,
 0 missed selection deadlines.
 
-    python -m benchmarks.bench_service [--cell inspection] [--seconds 10] [--observers 20]
+    python -m benchmarks.bench_service [--cell inspection] [--seconds 10] [--observers 20] [--selection both]
+
+``--selection process`` (the default service) runs the evaluator in its worker process, ``thread`` in a
+thread of the service process (the GIL comparison), ``both`` runs the two one after the other. The load
+average of the host is printed with each run: the machine is shared, numbers are only comparable at a
+similar load.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -56,17 +62,14 @@ async def _clients(url: str, seconds: float, observers: int) -> int:
     return int(sum(counts[:-1]))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--cell", default="inspection")
-    parser.add_argument("--seconds", type=float, default=10.0)
-    parser.add_argument("--observers", type=int, default=20)
-    args = parser.parse_args()
+def run_once(args: argparse.Namespace, selection: str) -> None:
     # the service runs in its own process, as deployed, so the clients' Python does not share its GIL
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     cmd = [sys.executable, "-m", "server.serve_command", "--cell", args.cell, "--port", str(port)]
+    if selection == "thread":
+        cmd.append("--selection-in-thread")
     proc = subprocess.Popen([*cmd, "--no-viewer", "--token", TOKEN, "--log-level", "error"])
     base = f"http://127.0.0.1:{port}"
     try:
@@ -89,14 +92,31 @@ def main() -> int:
     def ms(x: float | None) -> str:
         return "     n/a" if x is None else f"{x:8.2f}"
 
-    print(f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers; core: {h['core']}")
+    load = os.getloadavg()
+    print(
+        f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers, selection in a {selection}; "
+        f"core: {h['core']}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores"
+    )
     print(f"{'metric':46s} {'p99':>8s}  goal")
     print(f"{'operator msg -> joint command latency [ms]':46s} {ms(h['latency_p99_ms'])}  <= 20")
     print(f"{'18 ms command tick lateness (jitter) [ms]':46s} {ms(h['command_jitter_p99_ms'])}  <= 2")
     print(f"{'selection evaluate() compute [ms]':46s} {ms(h['selection_compute_p99_ms'])}  < 144")
     print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
     print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
+    print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])
     print(f"state messages received by observers: {states}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--cell", default="inspection")
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--observers", type=int, default=20)
+    parser.add_argument("--selection", choices=("process", "thread", "both"), default="both")
+    args = parser.parse_args()
+    for selection in ("process", "thread") if args.selection == "both" else (args.selection,):
+        run_once(args, selection)
+        print()
     return 0
 
 

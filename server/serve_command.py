@@ -17,6 +17,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-viewer", action="store_true", help="do not start the viser console")
     parser.add_argument("--token", default=None, help="operator token (default: VROBOT_TOKEN, the cell's, or new)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
+    parser.add_argument(
+        "--selection-in-thread",
+        action="store_true",
+        help="run the evaluator in a thread of the service instead of its worker process (for comparison)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,7 +38,14 @@ def run(args: argparse.Namespace) -> int:
     token, generated = resolve_token(cell, args.token)
     host = args.host or cell.server.host
     port = args.port or cell.server.port
-    app = create_app(cell, token=token, demo=args.demo, viewer=not args.no_viewer, viewer_host=host)
+    app = create_app(
+        cell,
+        token=token,
+        demo=args.demo,
+        viewer=not args.no_viewer,
+        viewer_host=host,
+        selection_worker=not args.selection_in_thread,
+    )
     if generated:
         print(f"operator token (generated for this run): {token}")
     print(f"Virtual Robot on http://{host}:{port} (API docs /docs, teleop ws://{host}:{port}/ws/teleop)")

@@ -420,8 +420,10 @@ class VirtualRobotService:
         """One evaluation (worker process, or a thread); None when the worker failed (then held)."""
         assert self.core is not None
         worker = self.worker
-        if worker is not None and not worker.alive:
-            return None  # restarting; held since it failed
+        if worker is not None and not worker.alive:  # died between cycles, or restarting
+            self._latch_hold("selection worker not running")
+            self._restart_worker()
+            return None
         for name, T in self._pending_obstacles.items():
             self.core.scene.set_obstacle_pose(name, T)
         inp = self._evaluation_input(now)

@@ -13,6 +13,11 @@ T_c with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket oper
 
 Rates are chosen so that every handover window of the shipped cells (the arc where both arms can hold the
 object) lasts at least ~2.5 s: 0.3 rad/s about the pipe, 0.25 rad/s for the inspection turn.
+
+Like a human operator watching the state, the player paces itself on the object: while the Virtual Robot
+holds the object still, or the object lags the target by more than ``LAG_M`` / ``LAG_RAD``, it sends a zero
+twist (the target waits for the object instead of running away along the path). The demo's clock is the
+time it actually moved, so "two full turns" are two turns of the object.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CylinderObstacle
-from robots.geometry.se3 import quat_to_matrix
+from robots.geometry.se3 import pose_error, quat_to_matrix
 from server.teleop.messages import ProtocolError, TwistCommand
 from server.virtual_robot_service import VirtualRobotService
 
@@ -42,6 +47,12 @@ PIPE_ORBIT_RATE = 0.3
 """Angular rate of the pipe orbit [rad/s] (0.06 m/s on the 0.2 m orbit)."""
 INSPECTION_TURN_RATE = 0.25
 """Turn rate of the inspection sweep [rad/s]."""
+LAG_M = 0.004
+"""The player waits while the object is farther than this from the target [m]."""
+LAG_RAD = 0.03
+"""... or rotated more than this from it [rad]."""
+MAX_WAIT_S = 30.0
+"""A demo that waited this long in total gives up (the service holds; the reason is in its state) [s]."""
 
 
 def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[TwistAt, float]:
@@ -104,6 +115,15 @@ class DemoPlayer:
             raise ValueError(f"unknown demo {name!r}; built-in: {', '.join(DEMOS)}")
         return cls(service, twist, duration, name)
 
+    def _object_follows(self) -> bool:
+        """The Virtual Robot is not holding the object still and the object is with the target."""
+        svc = self.service
+        out = svc.last_output
+        if svc.held or (out is not None and bool(getattr(out, "held", False))):
+            return False
+        dp, dr = pose_error(svc.T_world_object, svc.target.T_world_target)
+        return bool(dp <= LAG_M and dr <= LAG_RAD)
+
     def start(self) -> asyncio.Task[None]:
         return asyncio.create_task(self.run(), name=f"demo-{self.name}")
 
@@ -117,8 +137,15 @@ class DemoPlayer:
                 self.service.resume()
             t0 = time.monotonic()
             k = 0
-            while (t := time.monotonic() - t0) < self.duration_s:
-                linear, angular = self.twist_at(t, self.service.target.position)
+            t = 0.0  # demo time: advances only while the object follows
+            waited = 0.0
+            while t < self.duration_s and waited < MAX_WAIT_S:
+                if self._object_follows():
+                    linear, angular = self.twist_at(t, self.service.target.position)
+                    t += period
+                else:
+                    linear, angular = np.zeros(3), np.zeros(3)
+                    waited += period
                 try:
                     self.service.handle_command(
                         TwistCommand(type="twist", linear=tuple(linear), angular=tuple(angular))
@@ -127,6 +154,11 @@ class DemoPlayer:
                     logger.debug("demo twist refused: %s", e.message)
                 k += 1
                 await asyncio.sleep(max(0.0, t0 + k * period - time.monotonic()))
-            logger.info("demo %s finished after %.1f s", self.name, self.duration_s)
+            if t < self.duration_s:
+                logger.warning(
+                    "demo %s gave up after waiting %.0f s: %s", self.name, waited, self.service.hold_reason
+                )
+            else:
+                logger.info("demo %s finished after %.1f s of motion", self.name, self.duration_s)
         finally:
             self.service.release_operator(self, reason=f"demo {self.name} ended")

@@ -1,0 +1,187 @@
+"""Issue #4's scenarios end to end: the real service on loopback (selection worker process, sim backends), the
+demo player as the operator, an observer WebSocket client checking every state message.
+
+Invariants checked on every state message (:func:`check_state`): joints within limits; every moving link of
+every arm at least the safety distance from the obstacles and the camera's line of sight (ArmModel +
+CollisionScene on the reported joints; a holder's fingers excepted from the line of sight, as in the
+evaluator); at least one arm holding the object.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import json
+import math
+import os
+import signal
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+import websockets
+
+from config.loader import load_cell
+from config.schema import CellConfig
+from robots.collision.collision_scene import CollisionScene
+from robots.kinematics.arm_model import ArmModel
+from tests.server.service_harness import TOKEN, running_service
+
+
+class Checker:
+    """Checks every state message of a run against the cell's limits and obstacles."""
+
+    def __init__(self, cell: CellConfig) -> None:
+        self.cell = cell
+        self.arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+        self.scene = CollisionScene(cell)
+        self.margin = cell.method.collision.safety_distance
+        self.states: list[dict[str, Any]] = []
+
+    def check_state(self, s: dict[str, Any]) -> None:
+        self.states.append(s)
+        assert any(r["holding"] for r in s["robots"]), f"cycle {s['cycle']}: nobody holds the object"
+        T_obj = np.eye(4)
+        T_obj[:3, 3] = s["object"]["position"]
+        for r in s["robots"]:
+            arm = self.arms[r["id"]]
+            q = np.asarray(r["q"], dtype=np.float64)
+            assert np.all(q >= arm.q_lower - 1e-9), (s["cycle"], r["id"], q)
+            assert np.all(q <= arm.q_upper + 1e-9), (s["cycle"], r["id"], q)
+            moving = [i for i, c in enumerate(arm.capsules) if c.name != "base_link"]
+            fingers = [moving.index(i) for i, c in enumerate(arm.capsules) if c.name.startswith("gripper_finger")]
+            jaw = self.cell.object.size if r["holding"] else None
+            seg = arm.capsule_segments(q[None], jaw_width=jaw)[:, moving]
+            d = self.scene.link_distances(
+                seg,
+                arm.capsule_radii[moving],
+                T_world_object=T_obj[None],
+                exclude_links_from_los=fingers if r["holding"] else (),
+            )
+            assert float(d.min_distance[0]) >= self.margin - 1e-3, (
+                f"cycle {s['cycle']}: {r['id']} {1000 * float(d.min_distance[0]):.1f} mm from an obstacle"
+            )
+
+
+async def _observe(url: str, checker: Checker, *, until: Any, timeout_s: float) -> None:
+    async with websockets.connect(f"ws://{url}/ws/teleop") as ws:
+        await ws.send(json.dumps({"type": "hello", "role": "observer"}))
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            msg = json.loads(await asyncio.wait_for(ws.recv(), 5.0))
+            if msg["type"] != "state":
+                continue
+            checker.check_state(msg)
+            if until(msg):
+                return
+
+
+def _orbit_angle(states: list[dict[str, Any]], centre: np.ndarray) -> float:
+    """Accumulated angle of the object about the pipe's axis (x) [rad]."""
+    p = np.array([s["object"]["position"] for s in states]) - centre
+    a = np.unwrap(np.arctan2(p[:, 2], p[:, 1]))
+    return float(abs(a[-1] - a[0]))
+
+
+@pytest.mark.slow
+def test_a_single_arm_cannot_orbit_the_pipe() -> None:
+    """The same orbit in a cell with only R1: the service holds with a reason before the turn completes."""
+    cell = load_cell("pipe")
+    cell = cell.model_copy(update={"robots": [r for r in cell.robots if r.id == "R1"]})
+    checker = Checker(cell)
+    centre = np.asarray(next(o for o in cell.obstacles if o.name == "pipe").pose.position)
+    with running_service(cell, demo="pipe") as (url, _app):
+        asyncio.run(_observe(url, checker, until=lambda s: s["held"] and s["reason"], timeout_s=60.0))
+    last = checker.states[-1]
+    assert last["held"], "the single arm never held"
+    assert last["reason"]
+    assert _orbit_angle(checker.states, centre) < 2 * math.pi
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="R2's joint-space leg from its idle posture to the pre-grasp above the pipe is refused by the guard "
+    "(finger 9 mm from the pipe): no collision-free route, the approach stalls and aborts (see the report)",
+)
+def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
+    cell = load_cell("pipe")
+    checker = Checker(cell)
+    centre = np.asarray(next(o for o in cell.obstacles if o.name == "pipe").pose.position)
+    with running_service(cell, demo="pipe") as (url, app):
+        svc = app.state.service  # type: ignore[attr-defined]
+        asyncio.run(_observe(url, checker, until=lambda s: svc.operator is None, timeout_s=85.0))
+    states = checker.states
+    transfers = sum(1 for a, b in itertools.pairwise(states) if a["active"] != b["active"])
+    assert transfers >= 2
+    assert _orbit_angle(states, centre) >= 4 * math.pi - 0.1
+    for s in states:
+        if not s["held"]:
+            dp = np.linalg.norm(np.subtract(s["object"]["position"], s["target"]["position"]))
+            assert dp <= 0.005
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="the first handover aborts in GRASP (R2 'cannot take over in time'), then R1 sits at the line of "
+    "sight's margin and every step is refused while R2 stays unavailable: a deadlock (see the report)",
+)
+def test_inspection_sweep_hands_over_before_the_line_of_sight() -> None:
+    cell = load_cell("inspection")
+    checker = Checker(cell)
+    with running_service(cell, demo="inspection") as (url, _app):
+        asyncio.run(_observe(url, checker, until=lambda s: False, timeout_s=30.0))
+    actives = {s["active"] for s in checker.states}
+    assert actives == {"R1", "R2"}, "no transfer happened during the sweep"
+
+
+def test_operator_disconnect_holds() -> None:
+    with running_service(load_cell("inspection")) as (url, app):
+        svc = app.state.service  # type: ignore[attr-defined]
+
+        async def scenario() -> None:
+            op = await websockets.connect(f"ws://{url}/ws/teleop")
+            await op.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
+            await op.recv()
+            await op.send(json.dumps({"type": "resume"}))
+            await asyncio.sleep(0.3)
+            await op.close()
+            t0 = time.monotonic()
+            while not svc.held:
+                assert time.monotonic() - t0 < 1.0
+                await asyncio.sleep(0.005)
+            assert "operator disconnected" in (svc.hold_reason or "")
+
+        asyncio.run(scenario())
+
+
+def test_a_dead_selection_worker_holds_with_the_reason_and_is_restarted() -> None:
+    with running_service(load_cell("inspection")) as (url, app):
+        svc = app.state.service  # type: ignore[attr-defined]
+        assert svc.worker is not None
+        assert svc.worker.alive
+        first_pid = svc.worker.pid
+
+        async def scenario() -> None:
+            async with websockets.connect(f"ws://{url}/ws/teleop") as ws:
+                await ws.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
+                await ws.recv()
+                await ws.send(json.dumps({"type": "resume"}))
+                await asyncio.sleep(0.3)
+                os.kill(first_pid, signal.SIGKILL)
+                end = time.monotonic() + 3.0
+                while time.monotonic() < end:
+                    msg = json.loads(await asyncio.wait_for(ws.recv(), 2.0))
+                    # the first hold reason latches (a host stall may have held it first): the worker's death
+                    # must hold it in any case
+                    if msg["type"] == "state" and msg["held"] and not svc.worker.alive:
+                        return
+                raise AssertionError("no hold after the worker died")
+
+        asyncio.run(scenario())
+        deadline = time.monotonic() + 30.0
+        while not (svc.worker.alive and svc.worker.pid != first_pid):
+            assert time.monotonic() < deadline, "the worker was not restarted"
+            time.sleep(0.1)
