@@ -145,6 +145,10 @@ class VirtualRobotService:
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
         self.faults: dict[str, str] = {}
+        self._prev_check_s: float | None = None
+        """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
+        self._old_feedback: dict[str, bool] = {}
+        """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
         self.last_output: Any = None
         self.last_result: SelectionResult | None = None
@@ -337,16 +341,26 @@ class VirtualRobotService:
 
     def _check_backends(self, now: float) -> None:
         stale_s = max(3.0 * self.comm_period_s, 0.05)
+        # A silence only counts when this process was awake to hear it: the backends' readers run on this same
+        # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
+        # A stream is stale when it was already old at the previous tick and that tick ran on time.
+        awake = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        self._prev_check_s = now
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
             reason: str | None = None
+            old = fb is None or now - fb.time_s > stale_s
+            was_old = self._old_feedback.get(rid, False)
+            self._old_feedback[rid] = old
             if not st.connected:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
-            elif fb is None or now - fb.time_s > stale_s:
+            elif old and was_old and awake:
                 reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
+            elif old and rid in self.faults and self.faults[rid].startswith("no feedback"):
+                continue  # still silent: keep the fault
             if reason is not None and rid not in self.faults:
                 self.faults[rid] = reason
                 self._latch_hold(f"{rid} {reason}")
