@@ -450,6 +450,8 @@ class VirtualRobotService:
                 for name, T in self._pending_obstacles.items():
                     worker.set_obstacle_pose(name, T)
                 self._pending_obstacles.clear()
+                # §IV parameters changed live (console: hysteresis k, the A/B map) reach the worker's copy
+                worker.set_selection_config(self.cell.method.selection)
                 result = await worker.evaluate(inp)
         except SelectionWorkerError as e:
             self._latch_hold(e.reason)

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from config.schema import CellConfig
+from config.schema import CellConfig, SelectionConfig
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
 logger = logging.getLogger(__name__)
@@ -74,6 +74,8 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
             return
         if kind == "obstacle":
             scene.set_obstacle_pose(msg[1], msg[2])
+        elif kind == "selection":  # the evaluator reads cell.method.selection every cycle
+            cell.method.selection = SelectionConfig.model_validate_json(msg[1])
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
             try:
@@ -103,6 +105,8 @@ class SelectionWorker:
         self.pid: int | None = None
         self.restarts = 0
         """Workers started after the first one [count]."""
+        self._sent_selection = cell.method.selection.model_dump_json()
+        """The §IV parameters the current worker has (it starts with the cell's)."""
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -133,6 +137,7 @@ class SelectionWorker:
             raise SelectionWorkerError(f"selection worker died at start-up (exit code {proc.exitcode})") from e
         assert kind == "ready"
         self._process, self._conn, self.pid = proc, parent, int(pid)
+        self._sent_selection = self.cell.method.selection.model_dump_json()
         logger.info("selection worker pid %d ready in %.2f s", pid, time.monotonic() - t0)
 
     def restart(self) -> None:
@@ -172,6 +177,19 @@ class SelectionWorker:
         except (OSError, BrokenPipeError) as e:
             self.kill()
             raise SelectionWorkerError(f"selection worker died: {e}") from e
+
+    def set_selection_config(self, selection: SelectionConfig) -> None:
+        """Send the §IV parameters to the worker when they differ from the last ones sent (cheap otherwise)."""
+        text = selection.model_dump_json()
+        if text == self._sent_selection:
+            return
+        conn = self._require()
+        try:
+            conn.send(("selection", text))
+        except (OSError, BrokenPipeError) as e:
+            self.kill()
+            raise SelectionWorkerError(f"selection worker died: {e}") from e
+        self._sent_selection = text
 
     async def evaluate(self, inp: EvaluationInput) -> SelectionResult:
         """One selection cycle in the worker; raise :class:`SelectionWorkerError` on timeout or death."""
