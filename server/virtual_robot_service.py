@@ -15,6 +15,10 @@ Two deadline-driven loops (:class:`~server.runtime.deadline_timer.DeadlineTimer`
 
 Holds latch: an operator ``hold``, a REST hold, the operator's disconnection and a backend fault all stop
 the target and the arms, and only ``resume`` releases them (refused while the holding arm is faulted).
+A new hold also tells every backend to stop where it is (:meth:`ArmBackend.hold`; val3: STOP, seq −4). A
+faulted arm is not commanded; a command its backend refuses (``BackendError``) faults it. While an arm is
+faulted, and on the cycle its fault clears (reconnected, fresh feedback), the controller continues it from
+its measured joints (:meth:`CellController.resync`), never from commands it did not execute.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from robots.selection.selection_result import (
     SelectionResult,
 )
 from server.backends import make_backend
-from server.backends.arm_backend import ArmBackend, GripperState
+from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import DeadlineTimer
@@ -119,6 +123,7 @@ class VirtualRobotService:
         if core is not None and core.evaluator is None:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
         self._worker_restart: asyncio.Task[None] | None = None
+        self._stop_task: asyncio.Task[None] | None = None
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
@@ -194,6 +199,9 @@ class VirtualRobotService:
                 await self._worker_restart
         if self.worker is not None:
             await asyncio.to_thread(self.worker.stop)
+        if self._stop_task is not None:
+            with contextlib.suppress(Exception):
+                await self._stop_task
         for backend in self.backends.values():
             await backend.stop()
 
@@ -260,9 +268,28 @@ class VirtualRobotService:
         if self._hold_reason is None:
             logger.warning("hold: %s", reason)
             self._hold_reason = reason
+            self._stop_arms()
         self.target.hold(reason)
         if self.core is not None:
             self.core.controller.hold(reason)
+
+    def _stop_arms(self) -> None:
+        """On a new hold: every backend stops where its arm is (val3: STOP, seq −4, drops buffered points)."""
+        try:
+            asyncio.get_running_loop()
+        except RuntimeError:  # not started yet: nothing moves
+            return
+        if self._stop_task is not None and not self._stop_task.done():
+            return
+
+        async def stop_all() -> None:
+            for rid, backend in self.backends.items():
+                try:
+                    await backend.hold()
+                except Exception:  # one arm's link must not keep the others moving
+                    logger.exception("%s: hold failed", rid)
+
+        self._stop_task = asyncio.create_task(stop_all(), name="hold-backends")
 
     def _refuse_if_held(self) -> None:
         if self._hold_reason is not None:
@@ -335,8 +362,10 @@ class VirtualRobotService:
 
     # ------------------------------------------------------------------ command loop (T_c)
 
-    def _check_backends(self, now: float) -> None:
+    def _check_backends(self, now: float) -> set[str]:
+        """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle."""
         stale_s = max(3.0 * self.comm_period_s, 0.05)
+        cleared: set[str] = set()
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
@@ -345,13 +374,21 @@ class VirtualRobotService:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
-            elif fb is None or now - fb.time_s > stale_s:
-                reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
+            elif fb is None:
+                reason = f"no feedback for {1000 * (now - self.started_at_s):.0f} ms"
+            elif not backend.supervises_feedback and now - fb.time_s > stale_s:
+                reason = f"no feedback for {1000 * (now - fb.time_s):.0f} ms"
             if reason is not None and rid not in self.faults:
-                self.faults[rid] = reason
-                self._latch_hold(f"{rid} {reason}")
+                self._mark_faulted(rid, reason)
             elif reason is None and rid in self.faults:
                 logger.info("%s: fault cleared (%s)", rid, self.faults.pop(rid))
+                cleared.add(rid)
+        return cleared
+
+    def _mark_faulted(self, rid: str, reason: str) -> None:
+        """The arm is never selected nor commanded until its backend reports it sound again; hold."""
+        self.faults[rid] = reason
+        self._latch_hold(f"{rid} {reason}")
 
     async def _command_loop(self) -> None:
         while True:
@@ -364,7 +401,7 @@ class VirtualRobotService:
 
     async def _command_tick(self) -> None:
         now = time.monotonic()
-        self._check_backends(now)
+        cleared = self._check_backends(now)
         self.target.step(now)
         if self.core is None:
             return
@@ -372,6 +409,10 @@ class VirtualRobotService:
         for rid, b in self.backends.items():
             fb = b.feedback()
             measured[rid] = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
+            if fb is not None and (rid in self.faults or rid in cleared):
+                # its commands are not delivered: the controller continues from where the arm really is (on
+                # reconnection: from the fresh feedback), never from a command it did not execute
+                self.core.controller.resync(rid, fb.q)
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
         self.last_output = out
@@ -379,7 +420,11 @@ class VirtualRobotService:
         for rid, q in out.commands.items():
             if rid in self.faults:
                 continue
-            await self.backends[rid].send_joint_command(q)
+            try:
+                await self.backends[rid].send_joint_command(q)
+            except BackendError as e:  # refused, nothing sent (not ready, out of limits): fault and hold
+                self._mark_faulted(rid, f"command refused: {e}")
+                continue
             self.metrics.commands_sent += 1
         for rid, closed in out.gripper.items():
             if rid not in self.faults:

@@ -176,6 +176,24 @@ class CellController:
     def resume(self) -> None:
         self._operator_hold = None
 
+    def resync(self, robot_id: str, q_measured: npt.ArrayLike) -> None:
+        """Continue ``robot_id`` from its measured joints (6,) [rad] instead of its last command.
+
+        For an arm whose commands are not being delivered (faulted, link lost, reconnecting): its real
+        joints stop following the commands, so the next command, the collision checks of the other arms
+        against it and, for the holder, the object pose must start from where it really is. Bad input raises
+        :class:`ControllerError` and changes nothing.
+        """
+        if robot_id not in self._last:
+            raise ControllerError(f"unknown robot {robot_id!r}")
+        q = np.asarray(q_measured, dtype=np.float64)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ControllerError(f"{robot_id}: measured q must be 6 finite joints [rad], got {q}")
+        self._last[robot_id] = q.copy()
+        self._seeded = True
+        if robot_id == self.active_id and self._handover is None:
+            self.T_world_object = self._object_pose()
+
     # ------------------------------------------------------------------------------------------------------
 
     def on_selection(self, result: SelectionResult, *, time_s: float | None = None) -> None:

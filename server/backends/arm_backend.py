@@ -64,11 +64,18 @@ class Gripper(abc.ABC):
     def state(self) -> GripperState: ...
 
 
+class BackendError(Exception):
+    """A backend refused a call (nothing was sent); the service marks the arm faulted and holds."""
+
+
 class ArmBackend(abc.ABC):
     """One arm. Implementations: :mod:`server.backends.sim_backend`, :mod:`server.backends.val3`."""
 
     robot_id: str
     gripper: Gripper
+    supervises_feedback: bool = False
+    """True: the backend faults itself (``status()``) when feedback stops, with its own timeout and its own
+    allowance for stalls of this process; the service then does not apply its feedback-age rule."""
 
     @abc.abstractmethod
     async def start(self) -> None:

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import GripperConfig, Val3BackendConfig
-from server.backends.arm_backend import ArmBackend, BackendStatus, JointFeedback
+from server.backends.arm_backend import ArmBackend, BackendError, BackendStatus, JointFeedback
 from server.backends.timed_gripper import TimedGripper
 from server.backends.val3.rx60_controller import RX60_NOMINAL_SPEED_RAD_S
 from server.backends.val3.simple_message import (
@@ -56,7 +56,7 @@ logger = logging.getLogger(__name__)
 Array = npt.NDArray[np.float64]
 
 
-class Val3BackendError(Exception):
+class Val3BackendError(BackendError):
     """Base of the val3 backend's errors."""
 
 
@@ -106,6 +106,8 @@ class FaultRecord:
 
 class Val3Backend(ArmBackend):
     """One RX60 behind staubli_val3_driver (see the module docstring for the streaming and fault rules)."""
+
+    supervises_feedback = True  # the watchdog: feedback_timeout_s, stall-aware
 
     def __init__(
         self,
