@@ -9,6 +9,8 @@ smallest f with ``T(f) ≤ T_c`` is
 clamped to ``[f_min, f_max]``: ``f_min > 0`` because the driver refuses velocity ≤ 0, and ``f_max`` ≤ 1 keeps
 every joint under its allowed speed (joint i never moves faster than f · v_nomᵢ, so ``f_max = minᵢ v_maxᵢ /
 v_nomᵢ`` honours a reduced ``v_max``). A clamped move takes longer than T_c; the backend paces on ``T``.
+The fraction is a float32 on the wire: where the nearest float32 would exceed f_max, the largest float32 below
+f_max is sent instead.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ class PointSpeed:
     """The speed of one point-to-point move."""
 
     velocity: float
-    """Fraction of the nominal joint speeds sent in JOINT_TRAJ_PT, in [f_min, f_max]."""
+    """Fraction of the nominal joint speeds sent in JOINT_TRAJ_PT, in [f_min, f_max]; its float32 (the wire) ≤ f_max too."""
     duration_s: float
     """Time the controller needs for the move at that fraction [s]."""
 
@@ -47,5 +49,8 @@ def velocity_fraction(
     v_nom = np.asarray(v_nominal_rad_s, dtype=np.float64)
     f_star = float(np.max(dq / (v_nom * period_s)))  # f* = max_i |Δq_i| / (v_nom_i · T_c)
     f = min(max(f_star, f_min), f_max)
+    # the wire carries a float32 (REAL): where the nearest one exceeds f_max, send the largest one below it
+    if float(np.float32(f)) > f_max:
+        f = float(np.nextafter(np.float32(f_max), np.float32(0.0)))
     duration = float(np.max(dq / (f * v_nom)))  # T(f) = max_i |Δq_i| / (f · v_nom_i)
     return PointSpeed(velocity=f, duration_s=duration)

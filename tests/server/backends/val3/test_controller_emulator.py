@@ -158,10 +158,11 @@ def test_velocity_fraction_keeps_pace_and_speed_limits(a: list[float], b: list[f
     speed = velocity_fraction(a, b, v_nominal_rad_s=v, period_s=period, f_max=0.8)
     assert 0.01 <= speed.velocity <= 0.8
     dq = np.abs(np.subtract(b, a))
+    f_top = float(np.nextafter(np.float32(0.8), np.float32(0.0)))  # float32(0.8) > 0.8: the clamp sends this
     # every joint moves at most f · v_nom (it arrives with the slowest joint)
     if speed.duration_s > 0:
         assert np.all(dq / speed.duration_s <= speed.velocity * v * (1 + 1e-9))
-    if speed.velocity < 0.8:  # unclamped above: the move completes within the period
+    if speed.velocity < f_top:  # unclamped above: the move completes within the period
         assert speed.duration_s <= period * (1 + 1e-9)
-    if 0.01 < speed.velocity < 0.8:  # and no slower fraction would
+    if 0.01 < speed.velocity < f_top:  # and no slower fraction would
         assert speed.duration_s == pytest.approx(period)
