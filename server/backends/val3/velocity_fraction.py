@@ -26,7 +26,7 @@ class PointSpeed:
     """The speed of one point-to-point move."""
 
     velocity: float
-    """Fraction of the nominal joint speeds sent in JOINT_TRAJ_PT, in [f_min, f_max]; its float32 (the wire) ≤ f_max too."""
+    """Fraction of the nominal joint speeds sent in JOINT_TRAJ_PT, in [f_min, f_max] (its float32 too)."""
     duration_s: float
     """Time the controller needs for the move at that fraction [s]."""
 
