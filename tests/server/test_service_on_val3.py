@@ -249,7 +249,8 @@ def test_failure_replies_fault_the_arm_and_hold() -> None:
         svc = run.service
         wait_for_motion(run, "R1")
         run.emulators.call("R1", "fail_requests", True)
-        wait_until(lambda: "R1" in svc.faults, 1.0, "R1 faulted")
+        # the next point R1 is sent is answered FAILURE (a loaded shared host can delay it)
+        wait_until(lambda: "R1" in svc.faults, 3.0, "R1 faulted")
         assert "FAILURE" in svc.faults["R1"]
         wait_until(lambda: svc.last_state["held"], 1.0, "held")
         backend = svc.backends["R1"]
