@@ -75,8 +75,9 @@ def quat_angle_between(a_wxyz: npt.ArrayLike, b_wxyz: npt.ArrayLike) -> Array:
     """Rotation angle [rad] in [0, π] from a to b."""
     a = quat_normalize(a_wxyz)
     b = quat_normalize(b_wxyz)
-    d = np.abs(np.sum(a * b, axis=-1))
-    return 2.0 * np.arccos(np.clip(d, -1.0, 1.0))
+    # 2·atan2(‖vec(a⁻¹⊗b)‖, |w(a⁻¹⊗b)|): exact for tiny angles too, where arccos(a·b) rounds to 0
+    r = quat_multiply(quat_conjugate(a), b)
+    return 2.0 * np.arctan2(np.linalg.norm(r[..., 1:], axis=-1), np.abs(r[..., 0]))
 
 
 def quat_to_matrix(q_wxyz: npt.ArrayLike) -> Array:
