@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+import robots.selection.evaluator as evaluator_module
 from config.loader import load_cell
 from config.schema import CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
@@ -120,20 +121,17 @@ class CycleRig:
         candidate now, at the k means and the pre-grasp; those that reach the object now also at the k·N
         target samples (and (k−1)·M sources when M ≠ N)."""
         counted = [0]
-        originals = {}
-        for rid, arm in self.arms.items():
-            originals[rid] = arm.ik
+        original = evaluator_module.ik_arms
 
-            def counting(T, *a, _ik=arm.ik, **kw):
-                counted[0] += np.asarray(T).reshape(-1, 4, 4).shape[0]
-                return _ik(T, *a, **kw)
+        def counting(arms, T_world_object, *a, **kw):  # type: ignore[no-untyped-def]
+            counted[0] += sum(np.asarray(T).reshape(-1, 4, 4).shape[0] for T in T_world_object)
+            return original(arms, T_world_object, *a, **kw)
 
-            arm.ik = counting  # type: ignore[method-assign, assignment]
+        evaluator_module.ik_arms = counting  # type: ignore[assignment]
         try:
             self.ev.evaluate(inp)
         finally:
-            for rid, arm in self.arms.items():
-                arm.ik = originals[rid]  # type: ignore[method-assign]
+            evaluator_module.ik_arms = original
         return counted[0]
 
 

@@ -27,6 +27,7 @@ Batched kinematics run in numpy (:class:`robots.kinematics.serial_chain.SerialCh
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import coal
@@ -458,3 +459,67 @@ class ArmModel:
         return nearest_solution(
             self.ik_all(T_world_object, T_tool_object, validate=validate), q_ref, weights=weights
         )
+
+
+def ik_arms(
+    arms: Sequence[ArmModel],
+    T_world_object: Sequence[Array],
+    T_tool_object: Sequence[Array],
+    q_ref: Sequence[Array],
+) -> list[IkSolution]:
+    """``arms[i].ik(T_world_object[i], T_tool_object[i], q_ref[i], validate=False)`` for every i, batched.
+
+    The per-cycle evaluator's hot path (its inputs are rigid by construction, nothing is validated): arms of
+    the same OPW parameters and joint limits (the cell's RX60s; their base poses differ) are solved in ONE
+    closed-form call, each pose in its own arm's base frame
+    (``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``), then the
+    limits and the nearest branch in one pass each. The same numbers as the per-arm calls, pose by pose.
+
+    ``T_world_object[i]``, ``T_tool_object[i]``: (n_i, 4, 4); ``q_ref[i]``: (6,) [rad]. Returns one
+    :class:`IkSolution` (n_i rows) per arm; an arm whose OPW parameters do not match its URDF raises
+    ModelError as :meth:`ArmModel.ik` does.
+    """
+    out: list[IkSolution | None] = [None] * len(arms)
+    groups: dict[int, list[int]] = {}
+    for i, arm in enumerate(arms):
+        if arm._ik_mismatch is not None:
+            raise ModelError(arm.robot_id, arm._ik_mismatch)
+        for members in groups.values():
+            lead = arms[members[0]]
+            if (
+                arm.opw_params == lead.opw_params
+                and np.array_equal(arm.q_lower, lead.q_lower)
+                and np.array_equal(arm.q_upper, lead.q_upper)
+            ):
+                members.append(i)
+                break
+        else:
+            groups[i] = [i]
+    for members in groups.values():
+        lead = arms[members[0]]
+        T_bf = [
+            arms[i]._T_base_world @ T_world_object[i] @ pose_inverse(arms[i].T_flange_tool @ T_tool_object[i])
+            for i in members
+        ]
+        sizes = [t.shape[0] for t in T_bf]
+        sol = solutions_within_limits(
+            opw_inverse_kinematics(np.concatenate(T_bf), lead.opw_params, validate=False),
+            lead.q_lower,
+            lead.q_upper,
+        )
+        refs = np.concatenate(
+            [
+                np.broadcast_to(np.asarray(q_ref[i], dtype=np.float64), (n, 6))
+                for i, n in zip(members, sizes, strict=True)
+            ]
+        )
+        ik = nearest_solution(sol, refs)
+        start = 0
+        for i, n in zip(members, sizes, strict=True):
+            out[i] = IkSolution(
+                q=ik.q[start : start + n],
+                reachable=ik.reachable[start : start + n],
+                branch=ik.branch[start : start + n],
+            )
+            start += n
+    return [s for s in out if s is not None]

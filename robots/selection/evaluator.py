@@ -63,7 +63,7 @@ from robots.indices.dexterity_index import (
 from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
-from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.arm_model import ArmModel, ik_arms
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
@@ -85,6 +85,7 @@ from robots.selection.selection_result import (
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
 
@@ -242,16 +243,15 @@ class Evaluator:
 
         robots = {r.robot_id: r for r in inp.robots}
         active = robots.get(inp.active_id) if inp.active_id is not None else None
-        candidates: dict[str, _CandidateIndices] = {}
+        todo: list[tuple[RobotInput, tuple[int, ...]]] = []
         for r in inp.robots:
             if r.faulted:
                 continue
             grasps = self._candidate_grasps(r, inp)
             if not grasps:
                 continue
-            candidates[r.robot_id] = self._evaluate_robot(
-                r, grasps, robots, T_means, samples, is_active=r is active
-            )
+            todo.append((r, grasps))
+        candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
@@ -352,101 +352,124 @@ class Evaluator:
             return (r.grasp,)
         return tuple(g for g in range(N_GRASPS) if g not in inp.busy_grasps)
 
-    def _evaluate_robot(
+    def _evaluate_robots(
         self,
-        r: RobotInput,
-        grasps: tuple[int, ...],
+        todo: list[tuple[RobotInput, tuple[int, ...]]],
         robots: dict[str, RobotInput],
         T_means: Array,
         samples: _CycleSamples,
-        *,
-        is_active: bool,
-    ) -> _CandidateIndices:
+        active: RobotInput | None,
+    ) -> dict[str, _CandidateIndices]:
+        """Steps 2–5 for every robot that has candidates: ``todo`` (robot, its C grasps).
+
+        For speed the robots share each batched call (same RX60 model: one OPW IK of every robot's stage-A
+        poses, one of every stage-B pose, one decomposition of every sampled Jacobian, one Eqs. (5)–(8)
+        pass); the numbers are those of one robot at a time.
+        """
         m = self._cell.method
-        arm = self._arms[r.robot_id]
         k = self._k
-        C = len(grasps)
-        T_to = self.T_tool_object[list(grasps)]  # (C, 4, 4)
-        T_ot = self.T_object_tool[list(grasps)]
-        reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
-        T_pre = pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to  # object at pre-grasp
-
+        arms = [self._arms[r.robot_id] for r, _ in todo]
+        T_to_all = [self.T_tool_object[list(g)] for _, g in todo]  # (C, 4, 4) each
         # stage A, every candidate: the object now, the k means and the pre-grasp
-        T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
-        T_to_a = np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4)
-        ik = arm.ik(T_a.reshape(-1, 4, 4), T_to_a, r.q, validate=False)  # rigid by construction
-        Q = ik.q.reshape(C, k + 2, 6)
-        ok = ik.reachable.reshape(C, k + 2)
-        if is_active:  # the active robot is where it is: its measured joints, not an IK branch
-            Q[:, 0] = r.q
-            ok[:, 0] = True
-        Q_safe = np.where(ok[..., None], Q, 0.0)
-        J_now = np.asarray(arm.object_jacobians(Q_safe[:, 0], T_to))  # (C, 6, 6)
+        T_a_all, T_to_a_all = [], []
+        for (_, grasps), T_to in zip(todo, T_to_all, strict=True):
+            C = len(grasps)
+            T_ot = self.T_object_tool[list(grasps)]
+            T_pre = (
+                pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to
+            )  # object at pre-grasp
+            T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
+            T_a_all.append(T_a.reshape(-1, 4, 4))
+            T_to_a_all.append(np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4))
+        iks = ik_arms(arms, T_a_all, T_to_a_all, [r.q for r, _ in todo])  # rigid by construction
 
-        # §B, Eqs. (1)–(2)
-        theta = np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan)
         d_prime = self.joint_deviation.std()
-        J_bar, RJ = weighted_joint_limit_index_batch(theta, arm.q_lower, arm.q_upper, d_prime, b=m.joint_limits.b)
+        stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
+        for (r, grasps), arm, ik in zip(todo, arms, iks, strict=True):
+            C = len(grasps)
+            Q = ik.q.reshape(C, k + 2, 6)
+            ok = ik.reachable.reshape(C, k + 2)
+            if r is active:  # the active robot is where it is: its measured joints, not an IK branch
+                Q[:, 0] = r.q
+                ok[:, 0] = True
+            Q_safe = np.where(ok[..., None], Q, 0.0)
+            # §B, Eqs. (1)–(2)
+            theta = np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan)
+            J_bar, RJ = weighted_joint_limit_index_batch(
+                theta, arm.q_lower, arm.q_upper, d_prime, b=m.joint_limits.b
+            )
+            stage.append((Q, ok, Q_safe, theta, J_bar, RJ, np.flatnonzero(ok[:, 0])))
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
-        Phi = np.zeros(C)
-        singular = np.zeros(C, dtype=bool)
-        live = np.flatnonzero(ok[:, 0])
-        if live.size:
-            Phi[live], singular[live] = self._dexterity(arm, r, samples, T_to[live], J_now[live], reuse=reuse)
+        Phis, singulars, J_nows = self._dexterity(todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples)
 
-        # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
-        # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
-        q_act = Q_safe[:, 0]
-        q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
+        out: dict[str, _CandidateIndices] = {}
         c = m.collision
-        t_imp = np.zeros(C)
-        dmin = np.full(C, np.inf)
-        nearest: list[str | None] = [None] * C
-        if live.size:
-            n_l = live.size
-            d_act, d_next, dmin_l, nearest_l = self._distances(
-                r.robot_id,
-                np.concatenate([q_act[live], q_next[live]]),
-                robots,
-                np.stack([T_means[0]] * n_l + [T_means[1]] * n_l),
+        for (r, grasps), arm, (Q, ok, Q_safe, theta, J_bar, RJ, live), Phi, singular, J_now in zip(
+            todo, arms, stage, Phis, singulars, J_nows, strict=True
+        ):
+            C = len(grasps)
+            # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
+            # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
+            q_act = Q_safe[:, 0]
+            q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
+            t_imp = np.zeros(C)
+            dmin = np.full(C, np.inf)
+            nearest: list[str | None] = [None] * C
+            if live.size:
+                n_l = live.size
+                d_act, d_next, dmin_l, nearest_l = self._distances(
+                    r.robot_id,
+                    np.concatenate([q_act[live], q_next[live]]),
+                    robots,
+                    np.stack([T_means[0]] * n_l + [T_means[1]] * n_l),
+                )
+                t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
+                dmin[live] = dmin_l
+                for j, name in zip(live.tolist(), nearest_l, strict=True):
+                    nearest[j] = name
+            if r is active:
+                t_transf = np.zeros(C)
+            else:
+                both = ok[:, -1] & ok[:, 0]
+                t_transf = transfer_times(
+                    r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
+                )
+                t_transf = np.where(both, t_transf, np.inf)
+            out[r.robot_id] = _CandidateIndices(
+                grasps=grasps,
+                q_now=np.where(ok[:, 0, None], Q[:, 0], np.nan),
+                reachable_now=ok[:, 0].copy(),
+                J_bar=J_bar,
+                RJ=RJ,
+                Phi=Phi,
+                singular=singular,
+                t_imp=t_imp,
+                t_transf=t_transf,
+                min_distance=dmin,
+                nearest=tuple(nearest),
+                J_now=J_now,
+                theta_means=theta,
             )
-            t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
-            dmin[live] = dmin_l
-            for j, name in zip(live.tolist(), nearest_l, strict=True):
-                nearest[j] = name
-        if is_active:
-            t_transf = np.zeros(C)
-        else:
-            both = ok[:, -1] & ok[:, 0]
-            t_transf = transfer_times(
-                r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
-            )
-            t_transf = np.where(both, t_transf, np.inf)
-        return _CandidateIndices(
-            grasps=grasps,
-            q_now=np.where(ok[:, 0, None], Q[:, 0], np.nan),
-            reachable_now=ok[:, 0].copy(),
-            J_bar=J_bar,
-            RJ=RJ,
-            Phi=Phi,
-            singular=singular,
-            t_imp=t_imp,
-            t_transf=t_transf,
-            min_distance=dmin,
-            nearest=tuple(nearest),
-            J_now=J_now,
-            theta_means=theta,
-        )
+        return out
 
     def _dexterity(
-        self, arm: ArmModel, r: RobotInput, samples: _CycleSamples, T_to: Array, J_now: Array, *, reuse: bool
-    ) -> tuple[Array, BoolArray]:
-        """Φ and the singularity flag (C,) of C candidates that reach the object now (J_now (C, 6, 6))."""
+        self,
+        todo: list[tuple[RobotInput, tuple[int, ...]]],
+        arms: list[ArmModel],
+        T_to_all: list[Array],
+        now: list[tuple[Array, IntArray]],
+        samples: _CycleSamples,
+    ) -> tuple[list[Array], list[BoolArray], list[Array]]:
+        """Φ, the singularity flag (C,) and J_now (C, 6, 6) of every robot's C candidates.
+
+        ``now[i]``: robot i's stage-A joints (C, k+2, 6) (0 where unreachable) and its live candidates (those
+        that reach the object now; the others keep Φ = 0).
+        """
         d = self._cell.method.dexterity
         k, N = self._k, self._N
-        C = T_to.shape[0]
+        reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
         Mn = samples.src_densities.shape[1]
         blocks = [samples.tgt_T.reshape(-1, 4, 4)]
         if not reuse:
@@ -454,27 +477,76 @@ class Evaluator:
             blocks.append(samples.src_T.reshape(-1, 4, 4))
         T_b = np.concatenate(blocks)  # (P, 4, 4): the object's sample poses, the same for every candidate
         P = T_b.shape[0]
-        T_to_b = np.broadcast_to(T_to[:, None], (C, P, 4, 4)).reshape(-1, 4, 4)
-        ik = arm.ik(np.broadcast_to(T_b, (C, P, 4, 4)).reshape(-1, 4, 4), T_to_b, r.q, validate=False)
-        ok = ik.reachable.reshape(C, P)
-        Q_safe = np.where(ok[:, :, None], ik.q.reshape(C, P, 6), 0.0)
-        J_b = np.asarray(arm.object_jacobians(Q_safe.reshape(-1, 6), T_to_b)).reshape(C, P, 6, 6)
-        # one decomposition of every sampled Jacobian: a step's targets are the next step's sources (M = N)
+        idx = [i for i, (_, live) in enumerate(now) if live.size]
+        T_to_b = {
+            i: np.broadcast_to(T_to_all[i][now[i][1], None], (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4)
+            for i in idx
+        }
+        iks = ik_arms(
+            [arms[i] for i in idx],
+            [np.broadcast_to(T_b, (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4) for i in idx],
+            [T_to_b[i] for i in idx],
+            [todo[i][0].q for i in idx],
+        )
+        J_nows: list[Array] = []
+        Js: dict[int, Array] = {}
+        oks: dict[int, BoolArray] = {}
+        for i, (Q_safe_a, live) in enumerate(now):
+            C = Q_safe_a.shape[0]
+            if i not in T_to_b:
+                J_nows.append(np.asarray(arms[i].object_jacobians(Q_safe_a[:, 0], T_to_all[i])))
+                continue
+            ik = iks[idx.index(i)]
+            Cl = live.size
+            ok = ik.reachable.reshape(Cl, P)
+            Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
+            # one FK+Jacobian call: the C candidates now, then the live ones' P samples
+            J = np.asarray(
+                arms[i].object_jacobians(
+                    np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6)]),
+                    np.concatenate([T_to_all[i], T_to_b[i]]),
+                )
+            )
+            J_nows.append(J[:C])
+            Js[i] = J[C:].reshape(Cl, P, 6, 6)
+            oks[i] = ok
+        Phis = [np.zeros(len(g)) for _, g in todo]
+        singulars = [np.zeros(len(g), dtype=bool) for _, g in todo]
+        if not idx:
+            return Phis, singulars, J_nows
+        # one decomposition of every sampled Jacobian of every robot (and of J_now): a step's targets are
+        # the next step's sources (M = N)
         L, tr = d.characteristic_length, d.translation_only
-        J_tgt = J_b[:, : k * N].reshape(C, k, N, 6, 6)
-        tgt_ok = ok[:, : k * N].reshape(C, k, N)
-        U_tgt, s_tgt = _scaled_svd(J_tgt, tgt_ok, L, tr)
-        U_now, s_now = _scaled_svd(J_now, np.ones(C, dtype=bool), L, tr)
+        C_l = [now[i][1].size for i in idx]
+        Ct = sum(C_l)
+        J_tgt = np.concatenate([Js[i][:, : k * N] for i in idx]).reshape(Ct, k, N, 6, 6)
+        tgt_ok = np.concatenate([oks[i][:, : k * N] for i in idx]).reshape(Ct, k, N)
+        J_now_l = np.concatenate([J_nows[i][now[i][1]] for i in idx])  # (Ct, 6, 6)
+        parts_J = [J_tgt.reshape(-1, 6, 6), J_now_l]
+        parts_ok = [tgt_ok.reshape(-1), np.ones(Ct, dtype=bool)]
+        if not reuse:
+            J_src = np.concatenate([Js[i][:, k * N :] for i in idx]).reshape(Ct, k - 1, Mn, 6, 6)
+            src_ok = np.concatenate([oks[i][:, k * N :] for i in idx]).reshape(Ct, k - 1, Mn)
+            parts_J.append(J_src.reshape(-1, 6, 6))
+            parts_ok.append(src_ok.reshape(-1))
+        U_all, s_all = _scaled_svd(np.concatenate(parts_J), np.concatenate(parts_ok), L, tr)
+        mm = U_all.shape[-1]
+        n_t = Ct * k * N
+        U_tgt, s_tgt = U_all[:n_t].reshape(Ct, k, N, mm, mm), s_all[:n_t].reshape(Ct, k, N, mm)
+        U_now, s_now = U_all[n_t : n_t + Ct], s_all[n_t : n_t + Ct]
         if reuse:
             U_src, s_src, src_ok = U_tgt[:, : k - 1], s_tgt[:, : k - 1], tgt_ok[:, : k - 1]
         else:
-            src_ok = ok[:, k * N :].reshape(C, k - 1, Mn)
-            U_src, s_src = _scaled_svd(J_b[:, k * N :].reshape(C, k - 1, Mn, 6, 6), src_ok, L, tr)
+            U_src = U_all[n_t + Ct :].reshape(Ct, k - 1, Mn, mm, mm)
+            s_src = s_all[n_t + Ct :].reshape(Ct, k - 1, Mn, mm)
         # step 0 has one source (the current pose), padded to M with invalid, zero-density samples
-        U0 = np.broadcast_to(U_now[:, None, None], (C, 1, Mn, *U_now.shape[1:]))
-        s0 = np.broadcast_to(s_now[:, None, None], (C, 1, Mn, s_now.shape[-1]))
-        ok0 = np.zeros((C, 1, Mn), dtype=bool)
+        U0 = np.broadcast_to(U_now[:, None, None], (Ct, 1, Mn, mm, mm))
+        s0 = np.broadcast_to(s_now[:, None, None], (Ct, 1, Mn, mm))
+        ok0 = np.zeros((Ct, 1, Mn), dtype=bool)
         ok0[:, 0, 0] = True
+        psi_ref = np.concatenate(
+            [np.full(n, self._psi_ref[todo[i][0].robot_id]) for i, n in zip(idx, C_l, strict=True)]
+        )
         dex = dexterity_index_stacked(
             src_U=np.concatenate([U0, U_src], axis=1),
             src_sigma=np.concatenate([s0, s_src], axis=1),
@@ -487,12 +559,18 @@ class Evaluator:
             next_densities=samples.tgt_densities,
             next_std=samples.next_std,
             L=L,
-            psi_ref=self._psi_ref[r.robot_id],
+            psi_ref=psi_ref,
             sigma_threshold=d.sigma_threshold,
             translation_only=tr,
             weights=d.horizon_weights,
         )
-        return dex.Phi, dex.singular
+        start = 0
+        for i, n in zip(idx, C_l, strict=True):
+            live = now[i][1]
+            Phis[i][live] = dex.Phi[start : start + n]
+            singulars[i][live] = dex.singular[start : start + n]
+            start += n
+        return Phis, singulars, J_nows
 
     def _distances(
         self, robot_id: str, Qn: Array, robots: dict[str, RobotInput], T_object: Array
