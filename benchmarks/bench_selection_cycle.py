@@ -21,7 +21,7 @@ import os
 import statistics
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,7 @@ from config.schema import CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.geometry.se3 import pose_matrix, quat_exp
 from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.ik_solution import IkSolution
 from robots.selection.evaluator import Evaluator
 from robots.selection.evaluator_reference import evaluate_reference
 from robots.selection.selection_result import EvaluationInput, OperatorTrajectory, RobotInput
@@ -123,11 +124,16 @@ class CycleRig:
         counted = [0]
         original = evaluator_module.ik_arms
 
-        def counting(arms, T_world_object, *a, **kw):  # type: ignore[no-untyped-def]
+        def counting(
+            arms: Sequence[ArmModel],
+            T_world_object: Sequence[Array],
+            T_tool_object: Sequence[Array],
+            q_ref: Sequence[Array],
+        ) -> list[IkSolution]:
             counted[0] += sum(np.asarray(T).reshape(-1, 4, 4).shape[0] for T in T_world_object)
-            return original(arms, T_world_object, *a, **kw)
+            return original(arms, T_world_object, T_tool_object, q_ref)
 
-        evaluator_module.ik_arms = counting  # type: ignore[assignment]
+        evaluator_module.ik_arms = counting
         try:
             self.ev.evaluate(inp)
         finally:
