@@ -185,6 +185,7 @@ class CollisionScene:
         others: Mapping[str, OtherArm] | Sequence[OtherArm] = (),
         include_line_of_sight: bool = True,
         exclude_links_from_los: Sequence[int] = (),
+        exclude_others: Mapping[str, npt.ArrayLike] | None = None,
     ) -> LinkDistances:
         """Distance from every link capsule of every configuration to the nearest obstacle.
 
@@ -193,7 +194,9 @@ class CollisionScene:
         sight when the cell has a camera (pass ``include_line_of_sight=False`` to leave it out). others: the
         other arms' capsules, by robot id (a sequence is named ``other_0``, ``other_1``...).
         exclude_links_from_los: link indices (the holding gripper's fingers) not measured against the line of
-        sight. Bad shapes raise :class:`ShapeMismatchError`.
+        sight. exclude_others: by other arm's key, a (n,) bool mask of the configurations NOT measured against
+        that arm (several arms' configurations in one call, each arm's own masked: the same numbers as one call
+        per arm with the others only). Bad shapes raise :class:`ShapeMismatchError`.
         """
         S, r = self._check_links(segments, radii)
         n, c = S.shape[:2]
@@ -222,8 +225,11 @@ class CollisionScene:
             groups_src.append(np.array([len(sources)], dtype=np.int64))
             sources.append(self._camera.name + LINE_OF_SIGHT_SUFFIX)
 
+        other_columns: dict[str, tuple[int, int]] = {}
         for name, (o_seg, o_rad) in self._named_others(others):
             seg_o, rad_o = self._check_other(name, o_seg, o_rad, n)
+            first = sum(g.shape[1] for g in groups_seg)
+            other_columns[name] = (first, first + rad_o.shape[0])
             groups_seg.append(seg_o)
             groups_rad.append(rad_o)
             groups_src.append(np.full(rad_o.shape[0], len(sources), dtype=np.int64))
@@ -244,6 +250,16 @@ class CollisionScene:
                 excl = self._check_link_indices(exclude_links_from_los, c)
                 d = d.copy()
                 d[:, excl, los_column] = np.inf
+            if exclude_others:
+                d = d.copy() if d is cp.distance else d
+                for name, mask in exclude_others.items():
+                    if name not in other_columns:
+                        raise ValueError(f"exclude_others names {name!r}, not one of the others")
+                    rows = np.asarray(mask, dtype=bool)
+                    if rows.shape != (n,):
+                        raise ShapeMismatchError(f"exclude_others[{name!r}]", f"({n},)", rows.shape)
+                    lo, hi = other_columns[name]
+                    d[rows, :, lo:hi] = np.inf
             k = np.argmin(d, axis=2)  # (n, c)
             ii, jj = np.indices((n, c))
             best_d = d[ii, jj, k]

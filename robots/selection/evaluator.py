@@ -404,27 +404,28 @@ class Evaluator:
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
         Phis, singulars, J_nows = self._dexterity(todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples)
 
+        # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
+        # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
+        Qn: dict[str, Array] = {}
+        for (r, _), (_, ok, Q_safe, _, _, _, live) in zip(todo, stage, strict=True):
+            if live.size:
+                q_act = Q_safe[:, 0]
+                q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
+                Qn[r.robot_id] = np.concatenate([q_act[live], q_next[live]])
+        distances = self._distances(Qn, robots, T_means) if Qn else {}
+
         out: dict[str, _CandidateIndices] = {}
         c = m.collision
         for (r, grasps), arm, (Q, ok, Q_safe, theta, J_bar, RJ, live), Phi, singular, J_now in zip(
             todo, arms, stage, Phis, singulars, J_nows, strict=True
         ):
             C = len(grasps)
-            # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
-            # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
             q_act = Q_safe[:, 0]
-            q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
             t_imp = np.zeros(C)
             dmin = np.full(C, np.inf)
             nearest: list[str | None] = [None] * C
             if live.size:
-                n_l = live.size
-                d_act, d_next, dmin_l, nearest_l = self._distances(
-                    r.robot_id,
-                    np.concatenate([q_act[live], q_next[live]]),
-                    robots,
-                    np.stack([T_means[0]] * n_l + [T_means[1]] * n_l),
-                )
+                d_act, d_next, dmin_l, nearest_l = distances[r.robot_id]
                 t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
                 dmin[live] = dmin_l
                 for j, name in zip(live.tolist(), nearest_l, strict=True):
@@ -573,50 +574,100 @@ class Evaluator:
         return Phis, singulars, J_nows
 
     def _distances(
-        self, robot_id: str, Qn: Array, robots: dict[str, RobotInput], T_object: Array
-    ) -> tuple[Array, Array, Array, tuple[str, ...]]:
-        """Link distances minus the margins for 2C configurations (C now, then C at p_1).
+        self, Qn: dict[str, Array], robots: dict[str, RobotInput], T_means: Array
+    ) -> dict[str, tuple[Array, Array, Array, tuple[str, ...]]]:
+        """Link distances minus the margins, per robot id for its 2C configurations ``Qn`` (C now, then C at p_1).
 
-        Returns ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``.
+        Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``.
+        Robots with the same link capsules share one scene query and one gripper query (each robot's own
+        capsules masked out), the other arms' capsules computed once per cycle.
         """
-        m = self._cell.method.collision
-        arm = self._arms[robot_id]
-        moving = self._moving_caps[robot_id]
-        S = arm.capsule_segments(Qn, jaw_width=self._cell.object.size)[:, moving]
-        radii = arm.capsule_radii[moving]
-        others: dict[str, tuple[Array, Array]] = {}
-        grippers: list[tuple[Array, Array]] = []
-        for oid, o in robots.items():
-            if oid == robot_id:
-                continue
+        size = self._cell.object.size
+        body: dict[str, tuple[Array, Array]] = {}
+        grip: dict[str, tuple[Array, Array]] = {}
+        for oid, o in robots.items():  # every arm where it is now, as an obstacle of the others
             oarm = self._arms[oid]
-            jaw = self._cell.object.size if o.holding else None
-            seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
+            seg = oarm.capsule_segments(o.q[None], jaw_width=size if o.holding else None)[0]
             g = self._gripper_caps[oid]
-            body = np.setdiff1d(np.arange(seg.shape[0]), g)
-            others[oid] = (seg[body], oarm.capsule_radii[body])
-            grippers.append((seg[g], oarm.capsule_radii[g]))
+            b = np.setdiff1d(np.arange(seg.shape[0]), g)
+            body[oid] = (seg[b], oarm.capsule_radii[b])
+            grip[oid] = (seg[g], oarm.capsule_radii[g])
+        groups: list[list[str]] = []  # robots whose moving capsules have the same radii and fingers
+        for rid in Qn:
+            radii = self._arms[rid].capsule_radii[self._moving_caps[rid]]
+            for members in groups:
+                lead = members[0]
+                if self._finger_caps[rid] == self._finger_caps[lead] and np.array_equal(
+                    radii, self._arms[lead].capsule_radii[self._moving_caps[lead]]
+                ):
+                    members.append(rid)
+                    break
+            else:
+                groups.append([rid])
+        out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        for members in groups:
+            out.update(self._distances_of(members, Qn, robots, T_means, body, grip))
+        return out
+
+    def _distances_of(
+        self,
+        members: list[str],
+        Qn: dict[str, Array],
+        robots: dict[str, RobotInput],
+        T_means: Array,
+        body: dict[str, tuple[Array, Array]],
+        grip: dict[str, tuple[Array, Array]],
+    ) -> dict[str, tuple[Array, Array, Array, tuple[str, ...]]]:
+        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query."""
+        m = self._cell.method.collision
+        lead = members[0]
+        radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
+        S = np.concatenate(
+            [
+                self._arms[rid].capsule_segments(Qn[rid], jaw_width=self._cell.object.size)[
+                    :, self._moving_caps[rid]
+                ]
+                for rid in members
+            ]
+        )
+        sizes = [Qn[rid].shape[0] for rid in members]
+        owner = np.repeat(np.arange(len(members)), sizes)  # (n,) index into members of each configuration
+        T_object = np.concatenate(
+            [np.stack([T_means[0]] * (n // 2) + [T_means[1]] * (n // 2)) for n in sizes]
+        )  # (n, 4, 4): now, then at p_1
         ld = self._scene.link_distances(
             S,
             radii,
             T_world_object=T_object,
-            others=others,
-            exclude_links_from_los=self._finger_caps[robot_id],
+            others=body,
+            exclude_links_from_los=self._finger_caps[lead],
+            exclude_others={rid: owner == members.index(rid) for rid in members},
         )
         dist = ld.distance - m.safety_distance
-        if grippers:
-            gs = np.concatenate([g[0] for g in grippers])  # (m, 2, 3)
-            gr = np.concatenate([g[1] for g in grippers])
-            cd = capsule_distances(S[:, :, None], radii[None, :, None], gs[None, None], gr[None, None, :])
-            dist = np.minimum(dist, cd.distance.min(axis=2) - m.handover_safety_distance)
-            raw_min = np.minimum(ld.distance, cd.distance.min(axis=2))
+        # the other arms' grippers (handover margin), each robot's own left out
+        others_of = [[oid for oid in robots if oid != rid] for rid in members]
+        if any(others_of):
+            gs = np.concatenate([grip[oid][0] for oid in robots])  # (g, 2, 3)
+            gr = np.concatenate([grip[oid][1] for oid in robots])
+            gown = np.repeat(list(robots), [grip[oid][1].shape[0] for oid in robots])  # (g,) arm of each
+            cd = capsule_distances(S[:, :, None], radii[None, :, None], gs[None, None], gr[None, None, :]).distance
+            own = np.array(members)[owner][:, None] == gown[None, :]  # (n, g)
+            cd = np.where(own[:, None, :], np.inf, cd).min(axis=2)  # (n, c)
+            dist = np.minimum(dist, cd - m.handover_safety_distance)
+            raw_min = np.minimum(ld.distance, cd)
         else:
             raw_min = ld.distance
-        C = Qn.shape[0] // 2
         names = ld.nearest
-        j = np.argmin(raw_min[:C], axis=1)
-        nearest = tuple(str(names[i, j[i]]) or "other arm's gripper" for i in range(C))
-        return dist[:C], dist[C:], raw_min[:C].min(axis=1), nearest
+        out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        start = 0
+        for rid, n in zip(members, sizes, strict=True):
+            C = n // 2
+            now, nxt = slice(start, start + C), slice(start + C, start + n)
+            j = np.argmin(raw_min[now], axis=1)
+            nearest = tuple(str(names[start + i, j[i]]) or "other arm's gripper" for i in range(C))
+            out[rid] = (dist[now], dist[nxt], raw_min[now].min(axis=1), nearest)
+            start += n
+        return out
 
     def _robot_evaluation(
         self,
