@@ -75,12 +75,13 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
     f = _dot(d2, r)
     c = _dot(d1, r)
     b = _dot(d1, d2)
-    a, e, f, c, b = np.broadcast_arrays(a, e, f, c, b)
     a_pt = a <= _DEGENERATE_SQ  # segment a is a point
     e_pt = e <= _DEGENERATE_SQ  # segment b is a point
     # a·e − b² = ‖d1 × d2‖² = ‖d1‖²‖d2‖² sin²θ, taken from the cross product: no cancellation near parallel
-    d1_b, d2_b = np.broadcast_arrays(d1, d2)
-    cross = np.cross(d1_b, d2_b)
+    cx = d1[..., 1] * d2[..., 2] - d1[..., 2] * d2[..., 1]
+    cy = d1[..., 2] * d2[..., 0] - d1[..., 0] * d2[..., 2]
+    cz = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
+    cross = np.stack([cx, cy, cz], axis=-1)
     denom = _dot(cross, cross)
     skew = denom > _PARALLEL_REL * a * e
     # General case: s minimises the line–line distance (clamped); parallel lines take s = 0.
@@ -92,16 +93,26 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
     s = np.where((t_raw < 0.0) | (t_raw > 1.0), s_for_t, s)
     # Near-parallel segments make s ill-conditioned; a minimum not inside both segments lies at an end point
     # of one of them, so also try the four end point–segment pairs and keep the closest of the five pairs
-    # (all are feasible, so the minimum is never below the true distance).
-    zero, one = np.zeros_like(s), np.ones_like(s)
-    S_c = np.stack([s, zero, one, _clamp01(_safe_div(-c, a, ~a_pt)), _clamp01(_safe_div(b - c, a, ~a_pt))], -1)
-    T_c = np.stack([t, _clamp01(_safe_div(f, e, ~e_pt)), _clamp01(_safe_div(b + f, e, ~e_pt)), zero, one], -1)
+    # (all are feasible, so the minimum is never below the true distance; ties keep the earlier pair).
+    candidates = (
+        (s, t),
+        (0.0, _clamp01(_safe_div(f, e, ~e_pt))),
+        (1.0, _clamp01(_safe_div(b + f, e, ~e_pt))),
+        (_clamp01(_safe_div(-c, a, ~a_pt)), 0.0),
+        (_clamp01(_safe_div(b - c, a, ~a_pt)), 1.0),
+    )
     # ‖(p1 + s·d1) − (p2 + t·d2)‖² − ‖r‖² = s²a + t²e − 2st·b + 2s·c − 2t·f
-    a5, e5, b5, c5, f5 = (x[..., None] for x in (a, e, b, c, f))
-    sq = S_c * (a5 * S_c - 2.0 * b5 * T_c + 2.0 * c5) + T_c * (e5 * T_c - 2.0 * f5)
-    k = np.argmin(sq, axis=-1)[..., None]
-    s = np.take_along_axis(S_c, k, axis=-1)[..., 0]
-    t = np.take_along_axis(T_c, k, axis=-1)[..., 0]
+    b2, c2, f2 = 2.0 * b, 2.0 * c, 2.0 * f
+    best_sq = None
+    for s_k, t_k in candidates:
+        sq = s_k * (a * s_k - b2 * t_k + c2) + t_k * (e * t_k - f2)
+        if best_sq is None:
+            best_sq, s, t = sq, np.broadcast_to(s_k, sq.shape), np.broadcast_to(t_k, sq.shape)
+        else:
+            better = sq < best_sq
+            best_sq = np.where(better, sq, best_sq)
+            s = np.where(better, s_k, s)
+            t = np.where(better, t_k, t)
     return s, t
 
 

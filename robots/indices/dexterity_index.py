@@ -36,7 +36,11 @@ import numpy.typing as npt
 
 from robots.geometry.se3 import quat_conjugate, quat_log, quat_multiply
 from robots.indices.index_errors import IndexInputError
-from robots.indices.manipulability import directional_manipulability_svd, scaled_jacobian
+from robots.indices.manipulability import (
+    directional_manipulability_components,
+    directional_manipulability_svd,
+    scaled_jacobian,
+)
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -445,7 +449,8 @@ def dexterity_index_stacked(
         psi_ref: ψ_ref, a float or one per candidate (C,) [m/s per rad/s].
     """
     # Eq. (4) for every (candidate, step, source, target): (C, k, M, N)
-    psi = directional_manipulability_svd(src_U[:, :, :, None], src_sigma[:, :, :, None], u[None])
+    # c = Uᵀu as one (N, m) @ (m, m) product per (candidate, step, source): (C, k, M, N, m)
+    psi = directional_manipulability_components(np.matmul(u[None], src_U), src_sigma[:, :, :, None])
     psi = np.where(moving[None], psi, src_sigma[:, :, :, None, -1])  # no direction: the worst one, σ_min
     psi = np.where(next_valid[:, :, None, :], psi, 0.0)  # unreachable target: ψ = 0
     # Eqs. (5)–(6): φ (C, k, M), normalised by Σ P

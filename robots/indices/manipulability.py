@@ -72,7 +72,18 @@ def directional_manipulability_svd(U: Array, sigma: Array, u: Array) -> Array:
     As σ_i → 0 (above the floor) ψ ≈ σ_i/|c_i| → 0 continuously.
     """
     c = np.einsum("...ji,...j->...i", U, u)  # c_i = U_iᵀ u
+    return directional_manipulability_components(c, sigma)
+
+
+def directional_manipulability_components(c: Array, sigma: Array) -> Array:
+    """ψ_u of :func:`directional_manipulability_svd` from the components ``c = Uᵀu`` (…, m) and σ (…, m).
+
+    For a caller that has ``c`` from one matrix product over many directions (the per-cycle evaluator).
+    """
     dead = sigma < SIGMA_FLOOR
+    if not np.any(dead):  # every axis can move (the common case): the same numbers, fewer passes
+        q_live = np.sum((c / sigma) ** 2, axis=-1)  # uᵀ(J·Jᵀ)⁻¹u
+        return np.where(q_live > 0.0, 1.0 / np.sqrt(np.where(q_live > 0.0, q_live, 1.0)), 0.0)
     blocked = np.any(dead & (np.abs(c) > DIRECTION_TOL), axis=-1)
     safe_sigma = np.where(dead, 1.0, sigma)
     q = np.sum(np.where(dead, 0.0, (c / safe_sigma) ** 2), axis=-1)  # uᵀ(J·Jᵀ)⁻¹u
