@@ -107,6 +107,8 @@ class PredictionDeviation:
         self.max_gap_s = 2.0 * self.step_s if max_gap_s is None else float(max_gap_s)
         self._prior = prior
         self._errors: list[deque[Array]] = [deque(maxlen=max_error_samples) for _ in range(horizon_steps + 1)]
+        # the same errors as rows, oldest first (std() reads them every cycle without rebuilding an array)
+        self._error_rows = np.zeros((horizon_steps + 1, max_error_samples, self.dims))
         # only the last k+1 predictions (one per step) can still be scored; margin for faster callers
         self._pending: deque[_PendingPrediction] = deque(maxlen=8 * (horizon_steps + 1))
 
@@ -129,7 +131,18 @@ class PredictionDeviation:
         e = np.asarray(error, dtype=np.float64).ravel()
         if e.shape != (self.dims,) or not np.all(np.isfinite(e)):
             raise DeviationInputError(f"error must be ({self.dims},) finite, got {e.shape}")
-        self._errors[step].append(e)
+        self._push_error(step, e)
+
+    def _push_error(self, step: int, e: Array) -> None:
+        """Append one error (dims,) at ``step`` (the window drops the oldest when full)."""
+        errs = self._errors[step]
+        rows = self._error_rows[step]
+        if len(errs) == errs.maxlen:
+            rows[:-1] = rows[1:]
+            rows[-1] = e
+        else:
+            rows[len(errs)] = e
+        errs.append(e)
 
     def record(self, time_s: float, predicted: npt.ArrayLike) -> None:
         """Store a prediction made at ``time_s`` [s]: (k+1, width), point i at ``time_s + i·step_s``.
@@ -191,7 +204,7 @@ class PredictionDeviation:
                         continue
                     s = (tp - t[j - 1]) / (t[j] - t[j - 1])
                     value = self._interpolate(a[j - 1], a[j], s)
-                self._errors[i].append(self._error(pred.values[i], value))
+                self._push_error(int(i), self._error(pred.values[i], value))
                 pred.scored[i] = True
                 added += 1
         # drop predictions that are fully scored or whose unscored points are older than the window
@@ -224,9 +237,9 @@ class PredictionDeviation:
         out = np.empty((self.horizon_steps + 1, self.dims))
         out[0] = self.floor_std
         for i in range(1, self.horizon_steps + 1):
-            errs = self._errors[i]
-            if len(errs) >= self.min_error_samples:
-                E = np.asarray(errs)
+            count = len(self._errors[i])
+            if count >= self.min_error_samples:
+                E = self._error_rows[i, :count]
                 out[i] = np.sqrt(np.mean(E * E, axis=0))  # d_i = sqrt(mean(e²)) per dimension
             else:
                 out[i] = self._prior

@@ -75,3 +75,20 @@ def test_masked_other_arms_equal_one_query_per_arm_with_the_others_only() -> Non
         )
     with pytest.raises(ValueError, match="not one of the others"):
         scene.link_distances(S, radii, T_world_object=T_obj, others=others, exclude_others={"R9": owner == "R1"})
+
+
+def test_deviation_window_rows_follow_the_errors_oldest_first_when_full() -> None:
+    from robots.prediction.prediction_deviation import JointPredictionDeviation
+
+    cell = load_cell("inspection")
+    cell.method.prediction.min_error_samples = 2
+    dev = JointPredictionDeviation(cell.method.prediction, step_s=0.144, max_error_samples=5)
+    rng = np.random.default_rng(0)
+    errors = rng.normal(scale=0.01, size=(12, 6))
+    for i, e in enumerate(errors):
+        dev.add_error(1, e)
+        window = errors[max(0, i - 4) : i + 1]  # the last 5
+        if len(window) >= 2:
+            np.testing.assert_array_equal(dev.std()[1], np.sqrt(np.mean(window * window, axis=0)))
+    dev.reset()
+    np.testing.assert_array_equal(dev.std()[1], cell.method.prediction.prior_joint_std)
