@@ -122,6 +122,10 @@ class PredictionDeviation:
         """Error (dims,) of a predicted value (width,) against the actual one."""
         return actual - predicted
 
+    def _errors_of(self, predicted: Array, actual: Array) -> Array:
+        """Errors (m, dims) of m predicted values (m, width) against the actual ones (row by row)."""
+        return np.stack([self._error(p, a) for p, a in zip(predicted, actual, strict=True)])
+
     # -- API -----------------------------------------------------------------------------------------
 
     def add_error(self, step: int, error: npt.ArrayLike) -> None:
@@ -188,6 +192,7 @@ class PredictionDeviation:
             raise DeviationInputError("times_s must be strictly increasing")
         added = 0
         tol = 1e-9
+        hits: list[tuple[int, Array, Array]] = []  # (step, predicted, actual), scored in one batch below
         for pred in self._pending:
             for i in np.flatnonzero(~pred.scored):
                 tp = pred.time_s + i * self.step_s
@@ -204,9 +209,13 @@ class PredictionDeviation:
                         continue
                     s = (tp - t[j - 1]) / (t[j] - t[j - 1])
                     value = self._interpolate(a[j - 1], a[j], s)
-                self._push_error(int(i), self._error(pred.values[i], value))
+                hits.append((int(i), pred.values[i], value))
                 pred.scored[i] = True
                 added += 1
+        if hits:
+            errors = self._errors_of(np.stack([h[1] for h in hits]), np.stack([h[2] for h in hits]))
+            for (step, _, _), e in zip(hits, errors, strict=True):
+                self._push_error(step, e)
         # drop predictions that are fully scored or whose unscored points are older than the window
         while self._pending:
             p = self._pending[0]
@@ -289,6 +298,14 @@ class CartesianPredictionDeviation(PredictionDeviation):
         # rotation from the predicted to the actual orientation, in the predicted (body) frame
         dr = quat_log(quat_multiply(quat_conjugate(quat_normalize(predicted[3:])), quat_normalize(actual[3:])))
         return np.r_[dp, dr]
+
+    def _errors_of(self, predicted: Array, actual: Array) -> Array:
+        # :meth:`_error` for m rows at once (the same arithmetic, row by row)
+        dp = actual[:, :3] - predicted[:, :3]
+        dr = quat_log(
+            quat_multiply(quat_conjugate(quat_normalize(predicted[:, 3:])), quat_normalize(actual[:, 3:]))
+        )
+        return np.concatenate([dp, dr], axis=1)
 
 
 class JointPredictionDeviation(PredictionDeviation):
