@@ -369,10 +369,7 @@ class CollisionScene:
         """
         n, c = S.shape[:2]
         functors = self._functors_for(c)
-        rotations, lengths = _frames_along(S[:, :, 1] - S[:, :, 0])  # capsule z along its axis
-        rot_flat = np.ascontiguousarray(rotations).reshape(n * c, 3, 3)
-        centres = np.ascontiguousarray(0.5 * (S[:, :, 0] + S[:, :, 1])).reshape(n * c, 3)
-        half = (0.5 * lengths).reshape(-1).tolist()
+        frames: tuple[Array, Array, list[float]] | None = None  # built when a pair first needs coal
         caps = self._link_capsules
         for j in range(c):
             caps[j].radius = float(r[j])
@@ -406,7 +403,16 @@ class CollisionScene:
                 need = lb - r < best_d
             tf_o = obstacle.transform
             ii, jj = np.nonzero(need)
+            if ii.size and frames is None:
+                rotations, lengths = _frames_along(S[:, :, 1] - S[:, :, 0])  # capsule z along its axis
+                frames = (
+                    np.ascontiguousarray(rotations).reshape(n * c, 3, 3),
+                    np.ascontiguousarray(0.5 * (S[:, :, 0] + S[:, :, 1])).reshape(n * c, 3),
+                    (0.5 * lengths).reshape(-1).tolist(),
+                )
             for i, j in zip(ii.tolist(), jj.tolist(), strict=True):
+                assert frames is not None
+                rot_flat, centres, half = frames
                 flat = i * c + j
                 caps[j].halfLength = half[flat]
                 tf.setRotation(rot_flat[flat])
