@@ -326,11 +326,11 @@ def solutions_within_limits(
     for shift in (-_TWO_PI, _TWO_PI):
         shifted = q + shift
         use = ~inside & (shifted >= lo) & (shifted <= hi)
-        q[use] = shifted[use]
+        np.copyto(q, shifted, where=use)
         inside |= use
     np.clip(q, lower, upper, out=q)
     valid = sol.valid & inside.all(axis=2)
-    q[~valid] = np.nan
+    np.copyto(q, np.nan, where=~valid[:, :, None])
     return OpwSolutions(q=q, valid=valid)
 
 

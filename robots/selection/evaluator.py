@@ -40,6 +40,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -385,20 +386,36 @@ class Evaluator:
 
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
-        for (r, grasps), arm, ik in zip(todo, arms, iks, strict=True):
+        thetas: list[Array] = []
+        Q_ok: list[tuple[Array, BoolArray]] = []
+        for (r, grasps), ik in zip(todo, iks, strict=True):
             C = len(grasps)
             Q = ik.q.reshape(C, k + 2, 6)
             ok = ik.reachable.reshape(C, k + 2)
             if r is active:  # the active robot is where it is: its measured joints, not an IK branch
                 Q[:, 0] = r.q
                 ok[:, 0] = True
-            Q_safe = np.where(ok[..., None], Q, 0.0)
-            # §B, Eqs. (1)–(2)
-            theta = np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan)
-            J_bar, RJ = weighted_joint_limit_index_batch(
-                theta, arm.q_lower, arm.q_upper, d_prime, b=m.joint_limits.b
+            thetas.append(np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan))
+            Q_ok.append((Q, ok))
+        # §B, Eqs. (1)–(2), one call for the robots of the same joint limits
+        jl: list[tuple[Array, Array] | None] = [None] * len(todo)
+        for members in _groups(len(arms), lambda i, j: _same_limits(arms[i], arms[j])):
+            J_bar_g, RJ_g = weighted_joint_limit_index_batch(
+                np.concatenate([thetas[i] for i in members]),
+                arms[members[0]].q_lower,
+                arms[members[0]].q_upper,
+                d_prime,
+                b=m.joint_limits.b,
             )
-            stage.append((Q, ok, Q_safe, theta, J_bar, RJ, np.flatnonzero(ok[:, 0])))
+            start = 0
+            for i in members:
+                n_i = thetas[i].shape[0]
+                jl[i] = (J_bar_g[start : start + n_i], RJ_g[start : start + n_i])
+                start += n_i
+        for (Q, ok), theta, jl_i in zip(Q_ok, thetas, jl, strict=True):
+            assert jl_i is not None
+            Q_safe = np.where(ok[..., None], Q, 0.0)
+            stage.append((Q, ok, Q_safe, theta, jl_i[0], jl_i[1], np.flatnonzero(ok[:, 0])))
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
@@ -764,6 +781,23 @@ def _scaled_svd(J: Array, valid: BoolArray, L: float, translation_only: bool) ->
         U_v[bad], s_v[bad] = U_b, s_b
     U[valid], sigma[valid] = U_v, s_v
     return U, sigma
+
+
+def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
+    """Indices 0..n−1 grouped (in order) by ``same(i, first of the group)``."""
+    groups: list[list[int]] = []
+    for i in range(n):
+        for g in groups:
+            if same(i, g[0]):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
+
+
+def _same_limits(a: ArmModel, b: ArmModel) -> bool:
+    return bool(np.array_equal(a.q_lower, b.q_lower) and np.array_equal(a.q_upper, b.q_upper))
 
 
 def _quat_of(T: Array) -> Array:
