@@ -490,6 +490,7 @@ class VirtualRobotService:
             active_id=active if active is not None else next(iter(holders), None),
             T_world_object=self.T_world_object,
             busy_grasps=frozenset(committed.values()),
+            object_held=self.held or bool(getattr(self.last_output, "held", False)),
         )
 
     # ------------------------------------------------------------------ state

@@ -28,6 +28,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.arm_ik import arm_ik
+from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
 from robots.planning.joint_motion import joint_step
@@ -41,6 +42,19 @@ if TYPE_CHECKING:
 Array = npt.NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
+
+
+HARD_ABORT_REASONS = ("faulted", "disconnected", "unreachable", "no free grasp")
+"""Evaluation reasons that abort a running handover (the incoming arm cannot finish it)."""
+
+
+def _hard_abort_reason(reason: str | None) -> bool:
+    """A running transfer is undone only when the incoming arm cannot finish it (faulted, its grasp out of
+    reach). Soft reasons do not abort: "cannot take over in time" (Av < 0, Eq. 9), a low index (singularity,
+    joint limit, collision risk at the predicted pose) -- the guard already holds the active arm still at a
+    margin, so finishing the transfer is the safe way out; the gripper timeout and a blocked approach abort
+    inside :class:`Handover`."""
+    return reason is not None and reason.startswith(HARD_ABORT_REASONS)
 
 
 class ControllerError(ValueError):
@@ -187,7 +201,7 @@ class CellController:
         ho = self._handover
         if ho is not None:
             ev = result.robots.get(ho.to_id)
-            if ho.can_abort and ev is not None and not ev.available:
+            if ho.can_abort and ev is not None and _hard_abort_reason(ev.reason):
                 ho.abort(f"{ho.to_id} became unavailable: {ev.reason}", now)
         elif result.selected is not None and result.selected != self.active_id:
             ev = result.robots.get(result.selected)
@@ -313,19 +327,24 @@ class CellController:
                 if not bool(sol.reachable[0]):
                     hold_reason = f"target unreachable for {rid}"
                 else:
-                    q_next = joint_step(self._last[rid], sol.q[0], arm.v_max, self.comm_period_s)
-                    v = self.guard.check(
-                        rid,
-                        self._last[rid],
-                        q_next,
+                    # the object moves along the SE(3) path to the target, as far as the arm follows this tick
+                    # (IK per tick, within the speed limits, guard-checked): never a joint-space swing to a
+                    # distant IK branch that would carry the object away from the target
+                    res = coupled_step(
+                        [CoupledArm(rid, self._T_tool_object(rid), self._last[rid])],
+                        self.T_world_object,
+                        T_target,
+                        arms=self.arms,
+                        guard=self.guard,
+                        comm_period_s=self.comm_period_s,
                         q_others={k: q for k, q in self._last.items() if k != rid},
-                        T_world_object=arm.object_pose(q_next, self._T_tool_object(rid)),
                         holder_ids=holders,
+                        transfer_ids=frozenset(),
                     )
-                    commands[rid] = v.q_command
-                    if not v.accepted:
-                        hold_reason = v.reason
-                        refusals[rid] = v.reason or ""
+                    commands[rid] = res.commands[rid]
+                    if res.reason is not None:
+                        hold_reason = res.reason
+                        refusals[rid] = res.reason
         # idle arms
         busy = {self.active_id}
         if ho is not None:

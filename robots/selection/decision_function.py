@@ -17,6 +17,14 @@ always favoured; ``literal=True`` keeps the paper's plain product.
 **Beyond the paper (optional, ``SelectionConfig.auto_hysteresis``):** :class:`HysteresisTuner` raises ``k``
 when transfers follow each other faster than ``min_transfer_interval_s`` and lets it decay back toward the
 configured ``k``; with ``auto_hysteresis`` off it always returns the configured ``k``.
+
+**Beyond the paper (urgency, ``urgency_availability``):** the hysteresis can keep the active robot selected
+until it is too late for anybody to take over: the other robot's Av (Eq. 9) shrinks toward 0 as its
+t_transf approaches the active robot's t'_imp, and once Av < 0 it is discarded. So when the best other
+candidate (highest Q among the available robots other than the active one, Reval > 0) has
+``0 ≤ Av < urgency_availability``, :func:`select_robot` selects it regardless of the hysteresis (and of Q):
+the last moment at which a transfer can still finish before the predicted impact. ``None`` disables the rule
+(the paper's Eq. (13) alone).
 """
 
 from __future__ import annotations
@@ -168,6 +176,8 @@ class SelectionCandidate:
     """False when faulted or unable to take over in time (Av < 0): never selected."""
     reason: str | None = None
     """Why it is unavailable (or why its Reval is 0)."""
+    availability: float = 1.0
+    """Av, Eq. (9) (1 for the active robot); drives the urgency rule of :func:`select_robot`."""
 
 
 @dataclass(frozen=True)
@@ -180,6 +190,8 @@ class Selection:
     """Eq. (12) per robot (computed for unavailable robots too, for display; they are never chosen)."""
     hold_reason: str | None
     """Why the Virtual Robot must hold the object still; None when a robot was selected."""
+    urgent: bool = False
+    """The urgency rule (module docstring) picked ``selected`` over the hysteresis."""
 
 
 def select_robot(
@@ -189,8 +201,9 @@ def select_robot(
     A: float,
     hysteresis_k: float,
     literal: bool = False,
+    urgency_availability: float | None = None,
 ) -> Selection:
-    """Eq. (13): ``Rsel = argmax_i Q_i`` over the available robots with ``Reval > 0``.
+    """Eq. (13): ``Rsel = argmax_i Q_i`` over the available robots with ``Reval > 0``, plus the urgency rule.
 
     Args:
         candidates: every robot of the cell, ids unique.
@@ -198,10 +211,15 @@ def select_robot(
         A: Eq. (12) weight (:func:`accel_weights`).
         hysteresis_k: k ≥ 1 (``SelectionConfig.hysteresis_k`` or :meth:`HysteresisTuner.k`).
         literal: see :func:`decision_value`.
+        urgency_availability: Av threshold in (0, 1] of the urgency rule (module docstring); None: off.
 
     Returns:
         The selection; ties go to the active robot, then to the earlier candidate.
     """
+    if urgency_availability is not None:
+        u = _finite("urgency_availability", urgency_availability)
+        if not 0.0 < u <= 1.0:
+            raise SelectionInputError(f"urgency_availability must lie in (0, 1], got {u}")
     ids = [c.robot_id for c in candidates]
     if len(set(ids)) != len(ids):
         raise SelectionInputError(f"robot ids must be unique, got {ids}")
@@ -216,6 +234,12 @@ def select_robot(
             continue
         if q > best_q or (q == best_q and c.robot_id == active_id):
             best, best_q = c, q
+    if urgency_availability is not None and active_id is not None and best is not None:
+        others = [c for c in candidates if c.robot_id != active_id and c.available and c.reval > 0.0]
+        if others:
+            other = max(others, key=lambda c: Q[c.robot_id])
+            if 0.0 <= _finite("availability", other.availability) < urgency_availability:
+                return Selection(selected=other.robot_id, Q=Q, hold_reason=None, urgent=other is not best)
     if best is not None:
         return Selection(selected=best.robot_id, Q=Q, hold_reason=None)
     if not candidates:

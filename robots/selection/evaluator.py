@@ -85,6 +85,10 @@ BoolArray = npt.NDArray[np.bool_]
 
 logger = logging.getLogger(__name__)
 
+URGENCY_AVAILABILITY = 0.3
+"""Default Av threshold of the urgency rule (robots.selection.decision_function) until the cell schema has
+``SelectionConfig.urgency_availability``."""
+
 _PSI_REF_SAMPLES = 4000
 """Random configurations used for ψ_ref (fixed seed: a property of the arm model, not of the run)."""
 
@@ -211,6 +215,9 @@ class Evaluator:
             if active is not None and active.robot_id in candidates
             else T_max
         )
+        if inp.object_held and t_imp_active > 0.0:
+            # held still, the active arm does not approach anything: no impact within the horizon (Eq. 9)
+            t_imp_active = T_max
         A, _B = accel_weights(pred.acceleration, m.selection)
         evaluations: dict[str, RobotEvaluation] = {}
         sel_candidates: list[SelectionCandidate] = []
@@ -220,10 +227,23 @@ class Evaluator:
             slope = self._history[r.robot_id].slope(cycles=m.selection.slope_cycles)
             evaluations[r.robot_id] = ev
             sel_candidates.append(
-                SelectionCandidate(r.robot_id, ev.Reval, slope, available=ev.available, reason=ev.reason)
+                SelectionCandidate(
+                    r.robot_id,
+                    ev.Reval,
+                    slope,
+                    available=ev.available,
+                    reason=ev.reason,
+                    availability=ev.availability,
+                )
             )
         k_hyst = self._tuner.k(inp.time_s) if self._tuner is not None else m.selection.hysteresis_k
-        selection = select_robot(sel_candidates, active_id=inp.active_id, A=A, hysteresis_k=k_hyst)
+        selection = select_robot(
+            sel_candidates,
+            active_id=inp.active_id,
+            A=A,
+            hysteresis_k=k_hyst,
+            urgency_availability=getattr(m.selection, "urgency_availability", URGENCY_AVAILABILITY),
+        )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)
         if selection.selected is not None:
@@ -260,7 +280,7 @@ class Evaluator:
         """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
         if r.robot_id == inp.active_id and r.grasp is not None:
             return (r.grasp,)
-        if r.holding and r.grasp is not None:  # a second holder during a transfer keeps its grasp
+        if r.grasp is not None:  # the incoming robot of a transfer (approaching or holding) keeps its grasp
             return (r.grasp,)
         return tuple(g for g in range(N_GRASPS) if g not in inp.busy_grasps)
 

@@ -54,6 +54,9 @@ class EvaluationInput:
     """(4, 4) the object's pose now (where the holding arm has it)."""
     busy_grasps: frozenset[int] = frozenset()
     """Grasps taken by a holding arm: not free for candidates (the active one keeps its own)."""
+    object_held: bool = False
+    """The Virtual Robot holds the object still (a hold, or the active arm stopped by the guard): Eq. (9)
+    then takes the active robot's t'_imp of a non-moving object (T_max, 0 at contact)."""
 
 
 @dataclass(frozen=True)
