@@ -1,0 +1,190 @@
+"""Batched validity of joint configurations and straight joint edges for the path planner (§G).
+
+A configuration ``q`` (6,) [rad] is valid when
+
+- it is within ``[q_lower, q_upper]``, and
+- every moving link capsule (all but ``base_link``, which is fixed to the table) is at least
+  ``safety_distance`` [m] from the static obstacles, the camera's line of sight (when an object pose is
+  given and the cell has a camera) and the other arms' capsules (fixed while planning):
+  ``min_k d_k(q) ≥ safety_distance`` with ``d_k`` the distance of :meth:`CollisionScene.link_distances`.
+
+An edge ``a → b`` is the straight joint line ``q(t) = a + t·(b − a)``, sampled so that no joint moves more
+than ``resolution_rad`` between samples; all its samples are measured in ONE batched scene call.
+
+Escape rule (the command guard's, :mod:`robots.safety.command_guard`): an edge that starts at a
+configuration inside a margin (an arm pushed there) is allowed as long as, from sample to sample, every
+capsule that is inside its margin does not get closer to what it is nearest to (by more than 1e-7 m).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from robots.collision.collision_scene import CollisionScene
+    from robots.kinematics.arm_model import ArmModel
+
+Array = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+logger = logging.getLogger(__name__)
+
+FIXED_CAPSULE_NAME = "base_link"
+"""The capsule fixed to the table: it never moves, so it is not checked."""
+
+APPROACH_EPS_M = 1e-7
+"""Escape rule: a capsule inside its margin may not get closer by more than this per sample [m]."""
+
+
+def interpolate_edge(q_from: Array, q_to: Array, resolution_rad: float, *, include_start: bool) -> Array:
+    """Samples (k, 6) [rad] of the straight line ``q_from → q_to``, max joint step ≤ ``resolution_rad``.
+
+    The last sample is exactly ``q_to``; ``include_start`` adds ``q_from`` as the first.
+    """
+    delta = q_to - q_from
+    n = max(1, int(np.ceil(float(np.max(np.abs(delta))) / resolution_rad)))
+    t = np.arange(0 if include_start else 1, n + 1, dtype=np.float64)[:, None] / n
+    Q = q_from + t * delta
+    Q[-1] = q_to
+    return Q
+
+
+class ConfigurationChecker:
+    """Validity of configurations and edges of one arm in a fixed scene (the other arms frozen).
+
+    Args:
+        arm: the planned arm's model (limits, capsules).
+        scene: the cell's collision scene (static obstacles, camera).
+        safety_distance: smallest allowed capsule distance [m].
+        resolution_rad: largest joint step between two checked samples of an edge [rad].
+        coarse_stride: an edge is first measured at every ``coarse_stride``-th sample (1: all at once).
+        others: the other arms' capsules by robot id: (segments (c, 2, 3) [m], radii (c,) [m]).
+        T_world_object: (4, 4) the object's pose, for the camera's line of sight (None: no line of sight).
+        jaw_width: the planned gripper's jaw gap [m] (None: the gripper's opening).
+        exclude_links_from_los: capsule indices not measured against the line of sight.
+    """
+
+    def __init__(
+        self,
+        arm: ArmModel,
+        scene: CollisionScene,
+        *,
+        safety_distance: float,
+        resolution_rad: float,
+        coarse_stride: int = 4,
+        others: Mapping[str, tuple[npt.ArrayLike, npt.ArrayLike]] | None = None,
+        T_world_object: npt.ArrayLike | None = None,
+        jaw_width: float | None = None,
+        exclude_links_from_los: Sequence[int] = (),
+    ) -> None:
+        self._arm = arm
+        self._scene = scene
+        self.safety_distance = float(safety_distance)
+        self.resolution_rad = float(resolution_rad)
+        self.coarse_stride = int(coarse_stride)
+        self._others = dict(others or {})
+        self._T_world_object = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
+        self._los = self._T_world_object is not None and scene.line_of_sight_name is not None
+        self._jaw_width = jaw_width
+        self._exclude = tuple(int(i) for i in exclude_links_from_los)
+        names = [c.name for c in arm.capsules]
+        self._moving = np.array([n != FIXED_CAPSULE_NAME for n in names], dtype=bool)
+        self.n_checked = 0
+        """Configurations measured so far (for throughput statistics)."""
+        self.n_calls = 0
+        """Batched scene calls so far."""
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def distances(self, Q: npt.ArrayLike) -> Array:
+        """(n, c_moving) distance [m] of each moving capsule to its nearest obstacle, for Q (n, 6) [rad]."""
+        Qa = np.asarray(Q, dtype=np.float64)
+        segments = self._arm.capsule_segments(Qa, jaw_width=self._jaw_width)
+        result = self._scene.link_distances(
+            segments,
+            self._arm.capsule_radii,
+            T_world_object=self._T_world_object,
+            others=self._others,
+            include_line_of_sight=self._los,
+            exclude_links_from_los=self._exclude if self._los else (),
+        )
+        self.n_checked += Qa.shape[0]
+        self.n_calls += 1
+        return np.asarray(result.distance, dtype=np.float64)[:, self._moving]
+
+    def within_limits(self, Q: npt.ArrayLike) -> BoolArray:
+        """(n,) True where every joint of Q (n, 6) [rad] is within the arm's limits."""
+        Qa = np.asarray(Q, dtype=np.float64)
+        return np.all((Qa >= self._arm.q_lower) & (Qa <= self._arm.q_upper), axis=-1)
+
+    def clear(self, D: Array) -> BoolArray:
+        """(n,) True where every capsule distance of D (n, c) [m] is at least the safety distance."""
+        return np.all(self.safety_distance <= D, axis=1)
+
+    def valid(self, Q: npt.ArrayLike) -> BoolArray:
+        """(n,) validity (limits and clearance, see module) of configurations Q (n, 6) [rad]."""
+        Qa = np.asarray(Q, dtype=np.float64)
+        ok = self.within_limits(Qa)
+        if ok.any():
+            ok[ok] = self.clear(self.distances(Qa[ok]))
+        return ok
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def edge_prefix(self, q_from: Array, q_to: Array, *, escape: bool = False) -> tuple[Array, int]:
+        """Check the edge ``q_from → q_to``; return its samples (k, 6) and how many are reachable.
+
+        ``q_from`` is taken as valid (a tree node) unless ``escape``: then it may be inside a margin and the
+        escape rule applies from it. The reachable count ``r`` (0..k) is the length of the longest prefix
+        of samples that can be travelled from ``q_from``, ending on a VALID sample: ``samples[r − 1]``
+        is valid and every sample before it satisfies the rule. ``r == k`` means the whole edge is valid.
+
+        Cost: with ``coarse_stride`` s > 1 (and not ``escape``) two batched calls, first every s-th sample
+        (a blocked edge is usually found there, at 1/s of the cost), then the fine samples before the first
+        blocked coarse one; otherwise one call over all samples.
+        """
+        Q = interpolate_edge(q_from, q_to, self.resolution_rad, include_start=escape)
+        inside = self.within_limits(Q)
+        # a straight joint line leaves a box of limits at most once: the first out-of-limit sample ends it
+        limit_end = int(np.argmin(inside)) if not inside.all() else Q.shape[0]
+        if escape:
+            return Q[1:], self._escape_prefix(Q[:limit_end]) if limit_end > 0 else 0
+        if limit_end == 0:
+            return Q, 0
+        stride = self.coarse_stride
+        if stride <= 1 or limit_end <= stride:
+            return Q, self._valid_prefix(self.clear(self.distances(Q[:limit_end])))
+        coarse = np.arange(stride - 1, limit_end, stride)
+        coarse_clear = self.clear(self.distances(Q[coarse]))
+        blocked = np.flatnonzero(~coarse_clear)
+        end = int(coarse[blocked[0]]) if blocked.size else limit_end  # samples [end, …) need not be measured
+        fine = np.setdiff1d(np.arange(end), coarse, assume_unique=True)
+        clear = np.zeros(end, dtype=bool)
+        n_coarse_ok = int(blocked[0]) if blocked.size else coarse.size
+        clear[coarse[:n_coarse_ok]] = True
+        if fine.size:
+            clear[fine] = self.clear(self.distances(Q[fine]))
+        return Q, self._valid_prefix(clear)
+
+    @staticmethod
+    def _valid_prefix(clear: BoolArray) -> int:
+        """Number of leading True entries of ``clear`` (n,)."""
+        bad = np.flatnonzero(~clear)
+        return int(bad[0]) if bad.size else int(clear.shape[0])
+
+    def _escape_prefix(self, Q: Array) -> int:
+        """Reachable count along samples Q (k + 1, 6) whose first row is the start (escape rule)."""
+        D = self.distances(Q)
+        clear = self.clear(D)[1:]
+        # sample i is allowed when every capsule inside its margin there is not closer than at i − 1
+        inside_margin = self.safety_distance > D[1:]
+        closer = D[1:] < D[:-1] - APPROACH_EPS_M
+        allowed = ~np.any(inside_margin & closer, axis=1)
+        stop = self._valid_prefix(allowed)  # samples [0, stop) are allowed
+        good = np.flatnonzero(clear[:stop])
+        return int(good[-1]) + 1 if good.size else 0

@@ -1,0 +1,63 @@
+"""Time parameterisation of a joint path: one joint command per communication period (§V: T_c).
+
+Each segment ``a → b`` (Δ = b − a) is travelled as a straight, synchronised joint line at the speed of its
+slowest-to-arrive joint, in ``n = ⌈max_j |Δ_j| / (v_max_j·dt)⌉`` equal steps::
+
+    q_i = a + (i / n)·Δ,   i = 1..n          (|Δ_j| / n ≤ v_max_j·dt for every joint j)
+
+so every step is within ``v_max·dt``, the arm stops at each waypoint's corner for no time (the command rate
+is the speed limit, acceleration is the backend's business, as for :func:`joint_step`), and the last
+command is exactly the goal. The commands are the per-tick targets of the caller.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import numpy.typing as npt
+
+from robots.errors import InvalidInputError
+from robots.planning.joint_path import JointPath
+
+Array = npt.NDArray[np.float64]
+
+
+def time_parameterize(path: JointPath, v_max: npt.ArrayLike, dt_s: float) -> Array:
+    """(n, 6) joint commands [rad], one per period ``dt_s`` [s], from after ``path.start`` to ``path.goal``.
+
+    Args:
+        path: the planned path (its waypoints (m, 6) [rad]).
+        v_max: (6,) joint speed limits [rad/s], positive.
+        dt_s: the communication period T_c [s], positive.
+
+    Returns:
+        (n, 6) commands; consecutive commands (and the first from ``path.start``) differ by at most
+        ``v_max·dt_s`` per joint, the last row equals ``path.goal`` exactly. A path of zero length gives
+        the goal once (n = 1).
+    """
+    v = np.asarray(v_max, dtype=np.float64)
+    if v.shape != (6,) or not np.all(np.isfinite(v)) or np.any(v <= 0.0):
+        raise InvalidInputError("v_max", f"expected 6 finite positive speeds [rad/s], got {v}")
+    if not (np.isfinite(dt_s) and dt_s > 0.0):
+        raise InvalidInputError("dt_s", f"must be a positive period [s], got {dt_s}")
+    W = np.asarray(path.waypoints, dtype=np.float64)
+    if W.ndim != 2 or W.shape[1] != 6 or W.shape[0] < 1 or not np.all(np.isfinite(W)):
+        raise InvalidInputError("path.waypoints", f"expected finite (m, 6) joints [rad], got {W.shape}")
+    reach = v * dt_s  # [rad] per period
+    pieces: list[Array] = []
+    for a, b in itertools.pairwise(W):
+        delta = b - a
+        ratio = float(np.max(np.abs(delta) / reach))
+        if ratio == 0.0:
+            continue
+        n = max(1, int(np.ceil(ratio)))  # |Δ_j| / n ≤ v_max_j·dt
+        frac = np.arange(1, n + 1, dtype=np.float64)[:, None] / n
+        seg = a + frac * delta
+        seg[-1] = b  # exactly on the waypoint
+        pieces.append(seg)
+    if not pieces:
+        return W[-1:].copy()
+    out = np.concatenate(pieces, axis=0)
+    out[-1] = W[-1]
+    return out
