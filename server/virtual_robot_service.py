@@ -119,6 +119,8 @@ class VirtualRobotService:
         if core is not None and core.evaluator is None:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
         self._worker_restart: asyncio.Task[None] | None = None
+        self._approach: Any = None
+        """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
@@ -445,7 +447,7 @@ class VirtualRobotService:
         try:
             if worker is None:
                 self._pending_obstacles.clear()
-                result: SelectionResult = await asyncio.to_thread(self.core.evaluator.evaluate, inp)
+                result: SelectionResult = await asyncio.to_thread(self._evaluate_in_thread, inp)
             else:
                 for name, T in self._pending_obstacles.items():
                     worker.set_obstacle_pose(name, T)
@@ -459,6 +461,16 @@ class VirtualRobotService:
             return None
         self.metrics.selection_compute_s.append(time.monotonic() - t0)
         return result
+
+    def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
+        """The worker's job in this process: evaluate, then plan the selected robot's approach."""
+        assert self.core is not None
+        if self._approach is None:
+            from robots.planning.approach_path import ApproachPlanning
+
+            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
+        result: SelectionResult = self.core.evaluator.evaluate(inp)
+        return self._approach.with_approach_path(inp, result)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""

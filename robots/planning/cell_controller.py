@@ -221,6 +221,7 @@ class CellController:
                     grasp_timeout_s=max(self.planning.grasp_timeout_s, 4.0 * self.cell.gripper.close_time_s),
                     both_hold_s=self.cell.method.timing.selection_period_s,
                     stall_timeout_s=self.planning.stall_timeout_s,
+                    approach_path=ev.approach_path,
                 )
         self._update_idle_targets(result)
 

@@ -38,6 +38,9 @@ if TYPE_CHECKING:
 
 Array = npt.NDArray[np.float64]
 
+_SAME_POSE_TOL = 1e-6
+"""A member whose object pose differs from the target by less than this keeps its joints (matrix entries)."""
+
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.125, 0.0625)
 """Fractions of the way to the target tried, largest first."""
 
@@ -122,6 +125,12 @@ def coupled_step(
         failed: str | None = None
         for m in members:
             arm = arms[m.robot_id]
+            T_here = np.asarray(arm.object_pose(m.q_last, m.T_tool_object), dtype=np.float64)
+            if float(np.max(np.abs(T_here - T))) <= _SAME_POSE_TOL:
+                # the arm already holds the object there: stay put (at a wrist singularity the IK may return
+                # another J4/J6 split of the same pose, which would look like a jump)
+                commands[m.robot_id] = m.q_last.copy()
+                continue
             sol = arm_ik(arm, T[None], m.T_tool_object, m.q_last)
             if not bool(np.asarray(sol.reachable)[0]):
                 failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"

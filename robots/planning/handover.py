@@ -38,6 +38,8 @@ from robots.geometry.se3 import pose_error, pose_inverse, translation
 from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
 from robots.planning.joint_motion import joint_step
+from robots.planning.joint_path import JointPath, path_length_rad
+from robots.planning.path_timing import time_parameterize
 
 if TYPE_CHECKING:
     from robots.kinematics.arm_model import ArmModel
@@ -50,6 +52,9 @@ logger = logging.getLogger(__name__)
 GRIPPER_OPEN = "open"
 GRIPPER_CLOSED = "closed"
 """Gripper states are strings (``server.backends.arm_backend.GripperState`` members compare equal to them)."""
+
+_PATH_START_TOLERANCE_RAD = 0.3
+"""A planned approach is followed only if it starts this close to the arm's last command, per joint [rad]."""
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
@@ -139,6 +144,7 @@ class Handover:
         grasp_timeout_s: float = 2.0,
         both_hold_s: float = 0.144,
         stall_timeout_s: float = 2.0,
+        approach_path: npt.ArrayLike | None = None,
     ) -> None:
         if from_id == to_id:
             raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
@@ -166,7 +172,19 @@ class Handover:
         self._phase_since_s = start_time_s
         self._both_closed_since_s: float | None = None
         self._gripper_closed = {from_id: True, to_id: False}
-        logger.info("handover %s → %s (grasp %d) started", from_id, to_id, grasp)
+        self._approach_waypoints = None if approach_path is None else np.asarray(approach_path, dtype=np.float64)
+        """(m, 6) planned joint leg to the pre-grasp [rad] (robots.planning.approach_path), or None."""
+        self._approach_commands: Array | None = None
+        self._approach_index = 0
+        logger.info(
+            "handover %s → %s (grasp %d) started%s",
+            from_id,
+            to_id,
+            grasp,
+            ""
+            if self._approach_waypoints is None
+            else f" on a planned path of {len(self._approach_waypoints)} waypoints",
+        )
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -290,7 +308,8 @@ class Handover:
                 self.abort(f"{t} cannot reach its grasp along the face normal", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
             q_pre = path[0]
-            q_next = joint_step(q_to, q_pre, arms[t].v_max, comm_period_s)
+            planned = self._planned_command(q_to, arms[t].v_max, comm_period_s)
+            q_next = planned if planned is not None else joint_step(q_to, q_pre, arms[t].v_max, comm_period_s)
             verdict = guard.check(
                 t,
                 q_to,
@@ -303,6 +322,8 @@ class Handover:
             commands[t] = verdict.q_command
             if verdict.accepted:
                 self._progress_s = time_s
+                if planned is not None:
+                    self._approach_index += 1
             elif self._stalled(time_s, verdict.reason):
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
             if verdict.accepted and np.max(np.abs(verdict.q_command - q_pre)) <= _REACHED_RAD:
@@ -357,6 +378,28 @@ class Handover:
             self._enter(HandoverPhase.NONE, time_s)
             return self._finish(time_s, commands, T_obj, self.holders(gripper_states), hold_reason, arms)
         return self.step_result(commands, T_obj, gripper_states, hold_reason)
+
+    def _planned_command(self, q_to: Array, v_max: Array, comm_period_s: float) -> Array | None:
+        """The next per-tick command along the planned joint leg, None when there is none (left)."""
+        W = self._approach_waypoints
+        if W is None:
+            return None
+        if self._approach_commands is None:
+            if float(np.max(np.abs(W[0] - q_to))) > _PATH_START_TOLERANCE_RAD:
+                logger.info("%s: planned approach does not start where the arm is; straight line", self.to_id)
+                self._approach_waypoints = None
+                return None
+            # the plan starts at the joints measured for the selection; the arm's last command may be a tick
+            # or two further: join them with a short straight (guard-checked) segment
+            W = np.vstack([q_to, W])
+            self._approach_commands = time_parameterize(
+                JointPath(W, path_length_rad(W), 0.0), v_max, comm_period_s
+            )
+            self._approach_index = 0
+        if self._approach_index >= self._approach_commands.shape[0]:
+            self._approach_waypoints = None  # done: the straight line chases the (moving) pre-grasp from here
+            return None
+        return np.asarray(self._approach_commands[self._approach_index], dtype=np.float64)
 
     def _stalled(self, time_s: float, reason: str | None) -> bool:
         """Abort an APPROACH without progress for ``stall_timeout_s``; True when it aborted."""

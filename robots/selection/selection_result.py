@@ -127,6 +127,10 @@ class RobotEvaluation:
     min_distance_m: float = float("inf")
     """Smallest link distance now [m] and what it is to."""
     nearest_obstacle: str | None = None
+    approach_path: Array | None = None
+    """(m, 6) collision-free joint waypoints [rad] from its joints now to the pre-grasp of ``grasp``, planned
+    when this robot is selected to take the task over (:mod:`robots.planning.approach_path`); None
+    otherwise or when no path was found (the handover then tries the straight joint line)."""
 
 
 @dataclass(frozen=True)

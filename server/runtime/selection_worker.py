@@ -57,12 +57,14 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
         os.nice(niceness)
     from robots.collision.collision_scene import CollisionScene
     from robots.kinematics.arm_model import ArmModel
+    from robots.planning.approach_path import ApproachPlanning
     from robots.selection.evaluator import Evaluator
 
     cell = CellConfig.model_validate_json(cell_json)
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
     scene = CollisionScene(cell)
     evaluator = Evaluator(cell, arms, scene)
+    approach = ApproachPlanning(cell, arms, scene)
     conn.send(("ready", os.getpid()))
     while True:
         try:
@@ -79,7 +81,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
             try:
-                conn.send(("result", seq, evaluator.evaluate(inp)))
+                conn.send(("result", seq, approach.with_approach_path(inp, evaluator.evaluate(inp))))
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))

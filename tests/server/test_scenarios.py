@@ -4,7 +4,8 @@ demo player as the operator, an observer WebSocket client checking every state m
 Invariants checked on every state message (:func:`check_state`): joints within limits; every moving link of
 every arm at least the safety distance from the obstacles and the camera's line of sight (ArmModel +
 CollisionScene on the reported joints; a holder's fingers excepted from the line of sight, as in the
-evaluator); at least one arm holding the object.
+evaluator); every pair of arms at least the safety distance apart (the two grippers on the shared cube
+during a handover at least the handover margin); at least one arm holding the object.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from config.loader import load_cell
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.kinematics.arm_model import ArmModel
+from robots.safety.capsule_distance import capsule_pair_distances
 from tests.server.service_harness import TOKEN, running_service
 
 
@@ -61,6 +63,32 @@ class Checker:
             )
             assert float(d.min_distance[0]) >= self.margin - 1e-3, (
                 f"cycle {s['cycle']}: {r['id']} {1000 * float(d.min_distance[0]):.1f} mm from an obstacle"
+            )
+        self.check_arm_distances(s)
+
+    def check_arm_distances(self, s: dict[str, Any]) -> None:
+        """Every capsule pair of two arms at least the safety distance apart; the two grippers on the shared
+        cube while both hold it (a handover) at least the handover margin."""
+        handover = self.cell.method.collision.handover_safety_distance
+        robots = s["robots"]
+        for a, b in itertools.combinations(robots, 2):
+            arm_a, arm_b = self.arms[a["id"]], self.arms[b["id"]]
+            seg_a = arm_a.capsule_segments(
+                np.asarray(a["q"])[None], jaw_width=self.cell.object.size if a["holding"] else None
+            )[0]
+            seg_b = arm_b.capsule_segments(
+                np.asarray(b["q"])[None], jaw_width=self.cell.object.size if b["holding"] else None
+            )[0]
+            D = capsule_pair_distances(seg_a, arm_a.capsule_radii, seg_b, arm_b.capsule_radii)
+            margins = np.full(D.shape, self.margin)
+            if a["holding"] and b["holding"]:
+                ga = np.array([c.name.startswith("gripper") for c in arm_a.capsules])
+                gb = np.array([c.name.startswith("gripper") for c in arm_b.capsules])
+                margins[np.ix_(ga, gb)] = handover
+            i, j = np.unravel_index(int(np.argmin(D - margins)), D.shape)
+            assert D[i, j] >= margins[i, j] - 1e-3, (
+                f"cycle {s['cycle']}: {a['id']}'s {arm_a.capsules[i].name} {1000 * D[i, j]:.1f} mm from "
+                f"{b['id']}'s {arm_b.capsules[j].name} (margin {1000 * margins[i, j]:.0f} mm)"
             )
 
 
@@ -102,8 +130,9 @@ def test_a_single_arm_cannot_orbit_the_pipe() -> None:
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="R2's joint-space leg from its idle posture to the pre-grasp above the pipe is refused by the guard "
-    "(finger 9 mm from the pipe): no collision-free route, the approach stalls and aborts (see the report)",
+    reason="R2's approach to its grasp above the pipe still stalls: the idle R2 is refused on its straight "
+    "joint line toward its idle posture (finger 4-9 mm from the pipe) and R1 reaches a singularity first "
+    "(python -m scripts.simulate_demo pipe shows it in seconds)",
 )
 def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
     cell = load_cell("pipe")
@@ -125,8 +154,9 @@ def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="the first handover aborts in GRASP (R2 'cannot take over in time'), then R1 sits at the line of "
-    "sight's margin and every step is refused while R2 stays unavailable: a deadlock (see the report)",
+    reason="the first transfer R1 -> R2 now completes; the transfer back stalls: R1 released next to the line "
+    "of sight and its slide along the face normal to the grasp is blocked while R2 sits at a wrist "
+    "singularity (python -m scripts.simulate_demo inspection shows it in seconds)",
 )
 def test_inspection_sweep_hands_over_before_the_line_of_sight() -> None:
     cell = load_cell("inspection")
