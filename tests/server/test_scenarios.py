@@ -152,12 +152,6 @@ def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="the first transfer R1 -> R2 now completes; the transfer back stalls: R1 released next to the line "
-    "of sight and its slide along the face normal to the grasp is blocked while R2 sits at a wrist "
-    "singularity (python -m scripts.simulate_demo inspection shows it in seconds)",
-)
 def test_inspection_sweep_hands_over_before_the_line_of_sight() -> None:
     cell = load_cell("inspection")
     checker = Checker(cell)
