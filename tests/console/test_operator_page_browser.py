@@ -114,6 +114,10 @@ def test_operator_page_drives_the_service(service: RunningService, browser: Any)
     n0 = len(history)
     wait_for(lambda: len(history) >= n0 + 3, what="graph updates")
 
+    # software WebGL (no GPU here) can take a loaded 2-core machine's whole CPU and throttle the page's timers:
+    # measure the input stream with the 3D view hidden (it stops drawing), show it again for the picture
+    js("document.getElementById('view').style.display = 'none'")
+
     core_loaded = service.service.core is not None
     if core_loaded:
         service.call(service.service.resume)
@@ -151,7 +155,8 @@ def test_operator_page_drives_the_service(service: RunningService, browser: Any)
     time.sleep(0.3)
     assert float(service.service.target.position[1]) == pytest.approx(y_held), "a hold stops the object"
 
-    time.sleep(1.0)  # let the view draw a few more frames before the picture
+    js("document.getElementById('view').style.display = ''")
+    time.sleep(3.0)  # let the view reconnect and draw a few frames before the picture
     SCREENSHOT.parent.mkdir(exist_ok=True)
     assert browser.save_screenshot(str(SCREENSHOT))
     assert SCREENSHOT.stat().st_size > 10_000
