@@ -62,6 +62,10 @@ from server.teleop.operator_target import OperatorTarget
 
 logger = logging.getLogger(__name__)
 
+FEEDBACK_SILENCE_S = 0.1
+"""A backend without feedback this long (and at least 3·T_c) is faulted [s]: five periods of the val3 driver's
+50 Hz JOINT_POSITION stream."""
+
 Array = npt.NDArray[np.float64]
 
 SELECTION_TIMEOUT_PERIODS = 4.0
@@ -370,7 +374,7 @@ class VirtualRobotService:
 
     def _check_backends(self, now: float) -> set[str]:
         """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle."""
-        stale_s = max(3.0 * self.comm_period_s, 0.05)
+        stale_s = max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S)
         cleared: set[str] = set()
         # A silence only counts when this process was awake to hear it: the backends' readers run on this same
         # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
@@ -428,6 +432,11 @@ class VirtualRobotService:
                 # its commands are not delivered: the controller continues from where the arm really is (on
                 # reconnection: from the fresh feedback), never from a command it did not execute
                 self.core.controller.resync(rid, fb.q)
+        if self.held:
+            # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
+            # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
+            # was sent when the hold latched). The controller resumes from those commands after `resume`.
+            return
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
         self.last_output = out

@@ -263,6 +263,9 @@ class Evaluator:
             if active is not None and active.robot_id in candidates
             else T_max
         )
+        # the urgency rule applies only when something actually approaches the active arm (t'_imp below the
+        # horizon T_max): a low Av that only reflects a long transfer against the T_max cap is no emergency
+        threatened = not inp.object_held and t_imp_active < T_max
         if inp.object_held and t_imp_active > 0.0:
             # held still, the active arm does not approach anything: no impact within the horizon (Eq. 9)
             t_imp_active = T_max
@@ -290,7 +293,7 @@ class Evaluator:
             active_id=inp.active_id,
             A=A,
             hysteresis_k=k_hyst,
-            urgency_availability=m.selection.urgency_availability,
+            urgency_availability=m.selection.urgency_availability if threatened else None,
         )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)

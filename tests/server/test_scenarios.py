@@ -181,6 +181,35 @@ def test_operator_disconnect_holds() -> None:
         asyncio.run(scenario())
 
 
+def test_a_hold_freezes_every_arm_and_gripper() -> None:
+    """While held, no arm moves: no joint or gripper command reaches a backend, the measured joints stay."""
+    with running_service(load_cell("inspection")) as (url, app):
+        svc = app.state.service  # type: ignore[attr-defined]
+
+        async def scenario() -> None:
+            async with websockets.connect(f"ws://{url}/ws/teleop") as op:
+                await op.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
+                await op.recv()
+                await op.send(json.dumps({"type": "resume"}))
+                await asyncio.sleep(0.5)  # the idle arm heads for its posture, the holder tracks the target
+                await op.send(json.dumps({"type": "hold"}))
+                t0 = time.monotonic()
+                while not svc.held:
+                    assert time.monotonic() - t0 < 1.0
+                    await asyncio.sleep(0.005)
+                await asyncio.sleep(0.1)  # the last command in flight completes (≤ one comm period)
+                sent = {rid: b.commands_received for rid, b in svc.backends.items()}
+                grippers = {rid: b.gripper.commanded_closed for rid, b in svc.backends.items()}
+                q = {rid: b.feedback().q.copy() for rid, b in svc.backends.items()}
+                await asyncio.sleep(1.0)  # seven selection cycles: transfers and idle moves would show
+                assert {rid: b.commands_received for rid, b in svc.backends.items()} == sent
+                assert {rid: b.gripper.commanded_closed for rid, b in svc.backends.items()} == grippers
+                for rid, b in svc.backends.items():
+                    np.testing.assert_array_equal(b.feedback().q, q[rid])
+
+        asyncio.run(scenario())
+
+
 def test_a_dead_selection_worker_holds_with_the_reason_and_is_restarted() -> None:
     with running_service(load_cell("inspection")) as (url, app):
         svc = app.state.service  # type: ignore[attr-defined]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -233,3 +234,16 @@ def test_batched_evaluator_equals_a_plain_per_sample_loop(cell_name: str, sample
         T_world_object=inp0.T_world_object,
     )
     _compare(ev, free)
+
+
+@pytest.mark.parametrize("held", [False, True])
+def test_a_still_object_in_a_symmetric_cell_stays_with_its_holder(held: bool) -> None:
+    """The inspection cell is mirror-symmetric: at the start both arms score alike. Nothing approaches the
+    holder (still operator, or held), so neither the hysteresis nor the urgency rule may hand it over."""
+    p0, ev = _initial("inspection")
+    holder = ev.cell.object.initial_holder or ev.cell.robots[0].id
+    for cycle in range(20):
+        traj = line_trajectory(p0, [0.0, 0.0, 0.0], t_end=1.0 + 0.144 * cycle)
+        inp = dataclasses.replace(holder_input(ev, traj), object_held=held)
+        res = ev.evaluate(inp)
+        assert res.selected == holder, f"cycle {cycle}: handed to {res.selected} with nothing approaching"
