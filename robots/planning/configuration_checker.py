@@ -18,6 +18,7 @@ capsule that is inside its margin does not get closer to what it is nearest to (
 
 from __future__ import annotations
 
+import itertools
 import logging
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
@@ -39,6 +40,10 @@ FIXED_CAPSULE_NAME = "base_link"
 
 APPROACH_EPS_M = 1e-7
 """Escape rule: a capsule inside its margin may not get closer by more than this per sample [m]."""
+
+
+_COARSE_MIN_STRIDES = 4
+"""Edges shorter than this many coarse strides are measured in one call (a call costs ~10 samples)."""
 
 
 def interpolate_edge(q_from: Array, q_to: Array, resolution_rad: float, *, include_start: bool) -> Array:
@@ -140,36 +145,94 @@ class ConfigurationChecker:
         """Check the edge ``q_from → q_to``; return its samples (k, 6) and how many are reachable.
 
         ``q_from`` is taken as valid (a tree node) unless ``escape``: then it may be inside a margin and the
-        escape rule applies from it. The reachable count ``r`` (0..k) is the length of the longest prefix
-        of samples that can be travelled from ``q_from``, ending on a VALID sample: ``samples[r − 1]``
-        is valid and every sample before it satisfies the rule. ``r == k`` means the whole edge is valid.
-
-        Cost: with ``coarse_stride`` s > 1 (and not ``escape``) two batched calls, first every s-th sample
-        (a blocked edge is usually found there, at 1/s of the cost), then the fine samples before the first
-        blocked coarse one; otherwise one call over all samples.
+        escape rule applies from it (one call over all samples). The reachable count ``r`` (0..k) is the
+        length of the longest prefix of samples that can be travelled from ``q_from``, ending on a VALID
+        sample: ``samples[r − 1]`` is valid and every sample before it satisfies the rule. ``r == k`` means
+        the whole edge is valid. Without ``escape`` see :meth:`edge_prefixes`.
         """
-        Q = interpolate_edge(q_from, q_to, self.resolution_rad, include_start=escape)
+        if not escape:
+            return self.edge_prefixes(q_from[None], q_to[None])[0]
+        Q = interpolate_edge(q_from, q_to, self.resolution_rad, include_start=True)
+        limit_end = self._limit_end(Q)
+        return Q[1:], self._escape_prefix(Q[:limit_end]) if limit_end > 0 else 0
+
+    def _limit_end(self, Q: Array) -> int:
+        """Index of the first sample of Q (k, 6) outside the limits (k: none). A straight joint line leaves
+        the box of limits at most once, so every sample before it is inside."""
         inside = self.within_limits(Q)
-        # a straight joint line leaves a box of limits at most once: the first out-of-limit sample ends it
-        limit_end = int(np.argmin(inside)) if not inside.all() else Q.shape[0]
-        if escape:
-            return Q[1:], self._escape_prefix(Q[:limit_end]) if limit_end > 0 else 0
-        if limit_end == 0:
-            return Q, 0
-        stride = self.coarse_stride
-        if stride <= 1 or limit_end <= stride:
-            return Q, self._valid_prefix(self.clear(self.distances(Q[:limit_end])))
-        coarse = np.arange(stride - 1, limit_end, stride)
-        coarse_clear = self.clear(self.distances(Q[coarse]))
-        blocked = np.flatnonzero(~coarse_clear)
-        end = int(coarse[blocked[0]]) if blocked.size else limit_end  # samples [end, …) need not be measured
-        fine = np.setdiff1d(np.arange(end), coarse, assume_unique=True)
-        clear = np.zeros(end, dtype=bool)
-        n_coarse_ok = int(blocked[0]) if blocked.size else coarse.size
-        clear[coarse[:n_coarse_ok]] = True
-        if fine.size:
-            clear[fine] = self.clear(self.distances(Q[fine]))
-        return Q, self._valid_prefix(clear)
+        return int(np.argmin(inside)) if not inside.all() else int(Q.shape[0])
+
+    def edge_prefixes(self, q_from: Array, q_to: Array, *, lazy: bool = False) -> list[tuple[Array, int]]:
+        """:meth:`edge_prefix` (no escape) of several edges ``q_from[i] → q_to[i]`` ((e, 6) each [rad]) at once.
+
+        Every edge's samples go into the same (at most two) batched calls: the first measures every
+        ``coarse_stride``-th sample of the long edges and every sample of the short ones (a blocked edge is
+        usually found there, at a fraction of the cost); the second the remaining samples of each long edge
+        before its first blocked coarse sample. Returns (samples (k_i, 6), reachable count) per edge.
+
+        ``lazy``: only the first call, over every ``coarse_stride``-th sample and the last of every edge; the
+        reachable count then ends on the last measured valid sample before the first measured invalid one.
+        A lazy prefix is NOT checked at ``resolution_rad``: the caller must verify what it keeps.
+        """
+        stride = max(1, self.coarse_stride)
+        edges = [
+            interpolate_edge(a, b, self.resolution_rad, include_start=False)
+            for a, b in zip(q_from, q_to, strict=True)
+        ]
+        ends = [self._limit_end(Q) for Q in edges]
+        clear = [np.zeros(e, dtype=bool) for e in ends]
+        if lazy:
+            first = [
+                np.unique(np.r_[np.arange(stride - 1, e, stride), e - 1]) if e else np.arange(0) for e in ends
+            ]
+            self._measure(edges, first, clear)
+            out = []
+            for Q, picks, c in zip(edges, first, clear, strict=True):
+                ok = c[picks]
+                n_ok = self._valid_prefix(ok)  # measured samples passed before the first blocked one
+                out.append((Q, int(picks[n_ok - 1]) + 1 if n_ok else 0))
+            return out
+        long_edge = [stride > 1 and e >= _COARSE_MIN_STRIDES * stride for e in ends]
+        first = [
+            np.arange(stride - 1, e, stride) if lg else np.arange(e) for e, lg in zip(ends, long_edge, strict=True)
+        ]
+        self._measure(edges, first, clear)
+        second: list[npt.NDArray[np.int64]] = []
+        for i, picks in enumerate(first):
+            if not long_edge[i]:
+                second.append(np.arange(0))
+                continue
+            blocked = np.flatnonzero(~clear[i][picks])
+            stop = int(picks[blocked[0]]) if blocked.size else ends[i]  # samples from here need no measuring
+            second.append(np.setdiff1d(np.arange(stop), picks, assume_unique=True))
+        self._measure(edges, second, clear)
+        return [(Q, self._valid_prefix(c)) for Q, c in zip(edges, clear, strict=True)]
+
+    def path_valid(self, waypoints: Array) -> bool:
+        """Whether every sample of the straight segments of ``waypoints`` (m, 6) [rad] (max joint step
+        ``resolution_rad``) after the first waypoint is valid: one batched call."""
+        W = np.asarray(waypoints, dtype=np.float64)
+        Q = np.concatenate(
+            [interpolate_edge(a, b, self.resolution_rad, include_start=False) for a, b in itertools.pairwise(W)]
+        )
+        return bool(np.all(self.valid(Q)))
+
+    def edges_valid(self, q_from: Array, q_to: Array, *, lazy: bool = False) -> BoolArray:
+        """(e,) whether each whole edge ``q_from[i] → q_to[i]`` ((e, 6) each [rad]) is valid (start taken as
+        valid); the batched calls of :meth:`edge_prefixes` (``lazy``: coarse samples only)."""
+        return np.array([r == Q.shape[0] for Q, r in self.edge_prefixes(q_from, q_to, lazy=lazy)], dtype=bool)
+
+    def _measure(self, edges: list[Array], picks: list[npt.NDArray[np.int64]], clear: list[BoolArray]) -> None:
+        """Measure samples ``edges[i][picks[i]]`` of every edge in one call; write ``clear[i][picks[i]]``."""
+        rows = [i for i in range(len(edges)) if picks[i].size]
+        if not rows:
+            return
+        ok = self.clear(self.distances(np.concatenate([edges[i][picks[i]] for i in rows])))
+        at = 0
+        for i in rows:
+            n = picks[i].size
+            clear[i][picks[i]] = ok[at : at + n]
+            at += n
 
     @staticmethod
     def _valid_prefix(clear: BoolArray) -> int:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -48,36 +48,64 @@ OtherArmCapsules = tuple[npt.ArrayLike, npt.ArrayLike]
 
 
 class _Tree:
-    """An RRT tree: nodes (n, 6) [rad] and each node's parent index (−1 for the root)."""
+    """An RRT tree: nodes (n, 6) [rad], each node's parent index (−1 for the root), whether the edge from the
+    parent is verified at full resolution, and whether the node is alive (a lazy edge that failed its
+    verification removes its child and everything below it)."""
 
     def __init__(self, root: Array, capacity: int = 256) -> None:
         self.nodes = np.empty((capacity, 6))
-        self.parent = np.empty(capacity, dtype=np.int64)
+        self.parent = np.full(capacity, -1, dtype=np.int64)
+        self.verified = np.ones(capacity, dtype=bool)
+        self.alive = np.ones(capacity, dtype=bool)
         self.nodes[0] = root
-        self.parent[0] = -1
         self.size = 1
 
-    def add(self, q: Array, parent: int) -> int:
+    def add(self, q: Array, parent: int, *, verified: bool) -> int:
         if self.size == self.nodes.shape[0]:
             self.nodes = np.concatenate([self.nodes, np.empty_like(self.nodes)])
-            self.parent = np.concatenate([self.parent, np.empty_like(self.parent)])
-        self.nodes[self.size] = q
-        self.parent[self.size] = parent
+            self.parent = np.concatenate([self.parent, np.full_like(self.parent, -1)])
+            self.verified = np.concatenate([self.verified, np.ones_like(self.verified)])
+            self.alive = np.concatenate([self.alive, np.ones_like(self.alive)])
+        k = self.size
+        self.nodes[k] = q
+        self.parent[k] = parent
+        self.verified[k] = verified
+        self.alive[k] = True
         self.size += 1
-        return self.size - 1
+        return k
 
     def nearest(self, q: Array) -> int:
-        """Index of the node nearest ``q`` (6,) (Euclidean joint distance)."""
+        """Index of the living node nearest ``q`` (6,) (Euclidean joint distance)."""
         d2 = np.sum((self.nodes[: self.size] - q) ** 2, axis=1)
+        d2[~self.alive[: self.size]] = np.inf
         return int(np.argmin(d2))
 
-    def chain(self, i: int) -> Array:
-        """(k, 6) nodes from ``i`` back to the root."""
+    def chain(self, i: int) -> list[int]:
+        """Node indices from ``i`` back to the root."""
         out = []
         while i >= 0:
-            out.append(self.nodes[i])
+            out.append(i)
             i = int(self.parent[i])
-        return np.array(out)
+        return out
+
+    def kill(self, i: int) -> None:
+        """Remove node ``i`` (not the root) and its descendants (children always come after their parent)."""
+        self.alive[i] = False
+        for k in range(i + 1, self.size):
+            if not self.alive[self.parent[k]]:
+                self.alive[k] = False
+
+
+class _Shortcut(NamedTuple):
+    """A candidate shortcut from arc length s1 to s2 [rad] (points p1 on segment k1, p2 on segment k2)."""
+
+    saving: float
+    s1: float
+    s2: float
+    k1: int
+    k2: int
+    p1: Array
+    p2: Array
 
 
 def _point_at(W: Array, cum: Array, s: float) -> tuple[int, Array]:
@@ -102,6 +130,9 @@ class JointPathPlanner:
         extend_step_rad: largest EXTEND step of RRT-Connect (Euclidean joint distance) [rad].
         goal_bias: probability of extending toward the other tree's root instead of a random sample [-].
         shortcut_attempts: random shortcuts tried on a found path [-].
+        shortcut_batch: shortcuts checked together in one round (one or two batched calls) [-].
+        lazy: RRT-Connect measures edges at every ``coarse_stride``-th sample and verifies the path found
+            at ``resolution_rad`` (searching again in full if that fails); shortcuts are screened likewise.
         coarse_stride: edges are first measured at every ``coarse_stride``-th sample, then the rest (1: all
             samples in one call; see :meth:`ConfigurationChecker.edge_prefix`).
     """
@@ -118,7 +149,9 @@ class JointPathPlanner:
         extend_step_rad: float = 1.0,
         goal_bias: float = 0.1,
         shortcut_attempts: int = 30,
+        shortcut_batch: int = 6,
         coarse_stride: int = 4,
+        lazy: bool = True,
     ) -> None:
         if not (np.isfinite(safety_distance) and safety_distance >= 0.0):
             raise InvalidInputError("safety_distance", f"must be finite and ≥ 0 [m], got {safety_distance}")
@@ -141,9 +174,13 @@ class JointPathPlanner:
         self.extend_step_rad = float(extend_step_rad)
         self.goal_bias = float(goal_bias)
         self.shortcut_attempts = int(shortcut_attempts)
+        if shortcut_batch < 1:
+            raise InvalidInputError("shortcut_batch", f"must be ≥ 1, got {shortcut_batch}")
+        self.shortcut_batch = int(shortcut_batch)
         if coarse_stride < 1:
             raise InvalidInputError("coarse_stride", f"must be ≥ 1, got {coarse_stride}")
         self.coarse_stride = int(coarse_stride)
+        self.lazy = bool(lazy)
         self.last_checker: ConfigurationChecker | None = None
         """The checker of the last :meth:`plan` call (its counters feed the benchmark)."""
 
@@ -233,7 +270,7 @@ class JointPathPlanner:
             return self._result(np.stack([qs, qg]), t0)
 
         rng = np.random.default_rng(self.seed)
-        W = self._rrt_connect(check, qs, qg, escape=escape, rng=rng, deadline=deadline)
+        W = self._rrt_connect(check, qs, qg, escape=escape, rng=rng, deadline=deadline, lazy=self.lazy)
         if W is None:
             logger.info(
                 "%s: no path within %.0f ms (%d configurations checked)",
@@ -253,32 +290,28 @@ class JointPathPlanner:
     # ------------------------------------------------------------------------------------------------------
     # RRT-Connect
 
-    def _grow(
-        self, check: ConfigurationChecker, tree: _Tree, target: Array, *, max_step: float, escape_root: bool
-    ) -> tuple[int, bool]:
-        """Grow ``tree`` from its node nearest ``target`` toward it (at most ``max_step`` [rad]).
+    def _add_prefix(
+        self, tree: _Tree, parent: int, q_from: Array, samples: Array, reach: int, *, verified: bool
+    ) -> int:
+        """Add the first ``reach`` samples (k, 6) of an edge from node ``parent`` (at ``q_from``) to ``tree``,
+        as nodes about ``extend_step_rad`` apart (denser trees give better nearest neighbours), ending on
+        ``samples[reach − 1]``. Returns the last node added (``parent`` when ``reach`` is 0). ``verified``:
+        the edge was checked at full resolution (not lazily)."""
+        if reach == 0:
+            return parent
+        spacing = float(np.linalg.norm(samples[-1] - q_from)) / samples.shape[0]  # [rad] between samples
+        every = max(1, int(self.extend_step_rad / max(spacing, 1e-12)))
+        for k in [*range(every - 1, reach - 1, every), reach - 1]:
+            parent = tree.add(samples[k], parent, verified=verified)
+        return parent
 
-        The edge is checked in one call; its valid prefix is added as nodes spaced about
-        ``extend_step_rad`` apart. Returns (index of the last node added or −1, target reached).
-        """
+    def _toward(self, tree: _Tree, target: Array, max_step: float) -> tuple[int, Array]:
+        """(nearest node of ``tree`` to ``target``, the point at most ``max_step`` [rad] from it toward it)."""
         i = tree.nearest(target)
-        q_near = tree.nodes[i].copy()
+        q_near = tree.nodes[i]
         delta = target - q_near
         dist = float(np.linalg.norm(delta))
-        if dist == 0.0:
-            return i, True
-        q_to = target if dist <= max_step else q_near + (max_step / dist) * delta
-        samples, reach = check.edge_prefix(q_near, q_to, escape=escape_root and i == 0)
-        if reach == 0:
-            return -1, False
-        # nodes every ~extend_step_rad along the valid prefix (denser trees give better nearest neighbours)
-        spacing = float(np.linalg.norm(q_to - q_near)) / samples.shape[0]  # [rad] between samples
-        step_samples = max(1, int(self.extend_step_rad / spacing))
-        parent = i
-        for k in [*range(step_samples - 1, reach - 1, step_samples), reach - 1]:
-            parent = tree.add(samples[k], parent)
-        reached = reach == samples.shape[0] and q_to is target
-        return parent, reached
+        return i, (target.copy() if dist <= max_step else q_near + (max_step / dist) * delta)
 
     def _rrt_connect(
         self,
@@ -289,22 +322,60 @@ class JointPathPlanner:
         escape: bool,
         rng: np.random.Generator,
         deadline: float,
+        lazy: bool,
     ) -> Array | None:
-        """Waypoints (m, 6) from qs to qg through the two trees, or None at the deadline."""
+        """Waypoints (m, 6) from qs to qg through the two trees, or None at the deadline.
+
+        One iteration: EXTEND tree ``a`` from its node nearest a random target by at most
+        ``extend_step_rad`` to ``q_new``, and CONNECT tree ``b`` greedily from its node nearest ``q_new``
+        straight to it. Both edges go into the same batched calls (the connect edge speculatively aims at the
+        full extend step; when the extend is cut short a second connect aims at where it stopped). An edge
+        from a start inside a margin follows the escape rule, checked on its own.
+
+        ``lazy`` (lazy collision checking): the other edges are measured at every ``coarse_stride``-th sample
+        only; when the trees connect, the unverified edges of the path are checked at ``resolution_rad`` (one
+        batched call per tree); an edge that fails (an obstacle slipped between two coarse samples) is cut
+        from its tree with everything below it, and the search goes on.
+        """
         start_tree, goal_tree = _Tree(qs), _Tree(qg)
         lo, hi = self.arm.q_lower, self.arm.q_upper
         a, b = start_tree, goal_tree
         while time.perf_counter() < deadline:
-            target = b.nodes[0] if rng.random() < self.goal_bias else rng.uniform(lo, hi)
-            a_escape, b_escape = escape and a is start_tree, escape and b is start_tree
-            new, _ = self._grow(check, a, target, max_step=self.extend_step_rad, escape_root=a_escape)
-            if new >= 0:
+            target = b.nodes[0].copy() if rng.random() < self.goal_bias else rng.uniform(lo, hi)
+            i, q_to = self._toward(a, target, self.extend_step_rad)
+            j = b.nearest(q_to)
+            a_escape = escape and a is start_tree and i == 0
+            b_escape = escape and b is start_tree and j == 0
+            q_a, q_b = a.nodes[i].copy(), b.nodes[j].copy()
+            if a_escape or b_escape:
+                ext = check.edge_prefix(q_a, q_to, escape=a_escape)
+                con = check.edge_prefix(q_b, q_to, escape=b_escape) if ext[1] == ext[0].shape[0] else None
+                ext_full, con_full = a_escape or not lazy, b_escape or not lazy
+            else:
+                ext, con = check.edge_prefixes(np.stack([q_a, q_b]), np.stack([q_to, q_to]), lazy=lazy)
+                ext_full = con_full = not lazy
+            new = self._add_prefix(a, i, q_a, *ext, verified=ext_full)
+            if ext[1] == 0:
+                a, b = b, a
+                continue
+            if con is not None:
+                other = self._add_prefix(b, j, q_b, *con, verified=con_full)
+            if ext[1] < ext[0].shape[0] or con is None:  # extend cut short: connect toward where it stopped
                 q_new = a.nodes[new].copy()
-                other, reached = self._grow(check, b, q_new, max_step=np.inf, escape_root=b_escape)
-                if reached:
-                    i_start, i_goal = (new, other) if a is start_tree else (other, new)
-                    forward = start_tree.chain(i_start)[::-1]  # start … connection
-                    backward = goal_tree.chain(i_goal)  # connection … goal
+                j = b.nearest(q_new)
+                q_b = b.nodes[j].copy()
+                if escape and b is start_tree and j == 0:
+                    con, con_full = check.edge_prefix(q_b, q_new, escape=True), True
+                else:
+                    con, con_full = check.edge_prefixes(q_b[None], q_new[None], lazy=lazy)[0], not lazy
+                other = self._add_prefix(b, j, q_b, *con, verified=con_full)
+            if con[1] == con[0].shape[0]:
+                i_start, i_goal = (new, other) if a is start_tree else (other, new)
+                if self._verify(check, start_tree, start_tree.chain(i_start)) & self._verify(
+                    check, goal_tree, goal_tree.chain(i_goal)
+                ):
+                    forward = start_tree.nodes[start_tree.chain(i_start)[::-1]]  # start … connection
+                    backward = goal_tree.nodes[goal_tree.chain(i_goal)]  # connection … goal
                     W = np.concatenate([forward, backward[1:]], axis=0)
                     W[0], W[-1] = qs, qg
                     logger.debug(
@@ -313,6 +384,22 @@ class JointPathPlanner:
                     return W
             a, b = b, a
         return None
+
+    @staticmethod
+    def _verify(check: ConfigurationChecker, tree: _Tree, chain: list[int]) -> bool:
+        """Check the unverified edges of a chain of nodes (leaf … root) at full resolution in one batched
+        call; mark them verified, or kill the child of each failing one. True when the whole chain is valid."""
+        todo = [k for k in chain[:-1] if not tree.verified[k]]
+        if not todo:
+            return True
+        ok = check.edges_valid(tree.nodes[tree.parent[todo]], tree.nodes[todo])
+        for k, good in zip(todo, ok, strict=True):
+            if good:
+                tree.verified[k] = True
+        for k, good in zip(todo, ok, strict=True):
+            if not good and tree.alive[k]:
+                tree.kill(k)
+        return bool(ok.all())
 
     # ------------------------------------------------------------------------------------------------------
     # shortcut smoothing
@@ -326,24 +413,53 @@ class JointPathPlanner:
         rng: np.random.Generator,
         deadline: float,
     ) -> Array:
-        """Shorten waypoints W (m, 6) by ``shortcut_attempts`` random valid shortcuts (stops at the deadline)."""
+        """Shorten waypoints W (m, 6) by random shortcuts (``shortcut_attempts`` in all; stops at the deadline).
+
+        Rounds of ``shortcut_batch`` candidates: each a pair of random points along the current path (a fifth
+        of them from the start itself, whose corner is the first to cut), all checked in the same batched
+        calls; the valid ones are applied greedily, largest saving first, skipping any that overlaps one
+        already applied in the round.
+        """
         W = W.copy()
-        for _ in range(self.shortcut_attempts):
-            if W.shape[0] <= 2 or time.perf_counter() >= deadline:
-                break
+        remaining = self.shortcut_attempts
+        while remaining > 0 and W.shape[0] > 2 and time.perf_counter() < deadline:
+            k = min(self.shortcut_batch, remaining)
+            remaining -= k
             cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(W, axis=0), axis=1))])
-            s1, s2 = np.sort(rng.uniform(0.0, cum[-1], size=2))
-            # a fifth of the attempts start at the start itself (the corner there is the first to cut)
-            if rng.random() < 0.2:
-                s1 = 0.0
-            k1, p1 = _point_at(W, cum, s1)
-            k2, p2 = _point_at(W, cum, s2)
-            if k1 == k2:
-                continue  # same segment: already straight
-            from_start = s1 == 0.0
-            samples, reach = check.edge_prefix(p1, p2, escape=escape and from_start)
-            if reach < samples.shape[0]:
+            s = np.sort(rng.uniform(0.0, cum[-1], size=(k, 2)), axis=1)
+            s[rng.random(k) < 0.2, 0] = 0.0
+            cands: list[_Shortcut] = []
+            for s1, s2 in s:
+                k1, p1 = _point_at(W, cum, float(s1))
+                k2, p2 = _point_at(W, cum, float(s2))
+                if k1 != k2:  # on the same segment: already straight
+                    saving = float(s2 - s1) - float(np.linalg.norm(p2 - p1))
+                    cands.append(_Shortcut(saving, float(s1), float(s2), k1, k2, p1, p2))
+            if not cands:
                 continue
-            head = W[: k1 + 1] if from_start else np.vstack([W[: k1 + 1], p1])
-            W = np.vstack([head, p2, W[k2 + 1 :]])
+            ok = np.zeros(len(cands), dtype=bool)
+            normal = [i for i, c in enumerate(cands) if not (escape and c.s1 == 0.0)]
+            if normal:  # screened (lazy: coarse samples only), the chosen ones are checked in full below
+                ok[normal] = check.edges_valid(
+                    np.stack([cands[i].p1 for i in normal]),
+                    np.stack([cands[i].p2 for i in normal]),
+                    lazy=self.lazy,
+                )
+            for i, c in enumerate(cands):
+                if escape and c.s1 == 0.0:  # the guard's escape rule from a start inside a margin
+                    samples, reach = check.edge_prefix(c.p1, c.p2, escape=True)
+                    ok[i] = reach == samples.shape[0]
+            chosen: list[_Shortcut] = []
+            for c in sorted((cands[i] for i in np.flatnonzero(ok)), key=lambda c: -c.saving):
+                if all(c.s2 <= o.s1 or c.s1 >= o.s2 for o in chosen):
+                    chosen.append(c)
+            screened = [c for c in chosen if self.lazy and not (escape and c.s1 == 0.0)]
+            if screened:
+                full = check.edges_valid(np.stack([c.p1 for c in screened]), np.stack([c.p2 for c in screened]))
+                failed = {id(c) for c, f in zip(screened, full, strict=True) if not f}
+                chosen = [c for c in chosen if id(c) not in failed]
+            # apply from the end of the path backward so the earlier segment indices stay right
+            for c in sorted(chosen, key=lambda c: -c.s1):
+                head = W[: c.k1 + 1] if c.s1 == 0.0 else np.vstack([W[: c.k1 + 1], c.p1])
+                W = np.vstack([head, c.p2, W[c.k2 + 1 :]])
         return W
