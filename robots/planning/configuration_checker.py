@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from robots.errors import InvalidInputError
+
 if TYPE_CHECKING:
     from robots.collision.collision_scene import CollisionScene
     from robots.kinematics.arm_model import ArmModel
@@ -96,9 +98,18 @@ class ConfigurationChecker:
         self._T_world_object = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
         self._los = self._T_world_object is not None and scene.line_of_sight_name is not None
         self._jaw_width = jaw_width
-        self._exclude = tuple(int(i) for i in exclude_links_from_los)
         names = [c.name for c in arm.capsules]
-        self._moving = np.array([n != FIXED_CAPSULE_NAME for n in names], dtype=bool)
+        self._moving = np.flatnonzero([n != FIXED_CAPSULE_NAME for n in names])
+        """Indices of the measured capsules (all but the fixed one): the scene is asked about these only."""
+        self._radii = np.asarray(arm.capsule_radii, dtype=np.float64)[self._moving]
+        excluded = [int(i) for i in exclude_links_from_los]
+        bad = [i for i in excluded if not 0 <= i < len(names)]
+        if bad:
+            raise InvalidInputError(
+                "exclude_links_from_los", f"capsule indices {bad} out of range 0..{len(names) - 1}"
+            )
+        # the line-of-sight exclusions, renumbered among the measured capsules
+        self._exclude = tuple(int(k) for k, i in enumerate(self._moving) if int(i) in excluded)
         self.n_checked = 0
         """Configurations measured so far (for throughput statistics)."""
         self.n_calls = 0
@@ -109,10 +120,10 @@ class ConfigurationChecker:
     def distances(self, Q: npt.ArrayLike) -> Array:
         """(n, c_moving) distance [m] of each moving capsule to its nearest obstacle, for Q (n, 6) [rad]."""
         Qa = np.asarray(Q, dtype=np.float64)
-        segments = self._arm.capsule_segments(Qa, jaw_width=self._jaw_width)
+        segments = self._arm.capsule_segments(Qa, jaw_width=self._jaw_width)[:, self._moving]
         result = self._scene.link_distances(
             segments,
-            self._arm.capsule_radii,
+            self._radii,
             T_world_object=self._T_world_object,
             others=self._others,
             include_line_of_sight=self._los,
@@ -120,7 +131,7 @@ class ConfigurationChecker:
         )
         self.n_checked += Qa.shape[0]
         self.n_calls += 1
-        return np.asarray(result.distance, dtype=np.float64)[:, self._moving]
+        return np.asarray(result.distance, dtype=np.float64)
 
     def within_limits(self, Q: npt.ArrayLike) -> BoolArray:
         """(n,) True where every joint of Q (n, 6) [rad] is within the arm's limits."""

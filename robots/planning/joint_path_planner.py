@@ -148,9 +148,9 @@ class JointPathPlanner:
         seed: int = 0,
         extend_step_rad: float = 1.0,
         goal_bias: float = 0.1,
-        shortcut_attempts: int = 30,
+        shortcut_attempts: int = 18,
         shortcut_batch: int = 6,
-        coarse_stride: int = 4,
+        coarse_stride: int = 6,
         lazy: bool = True,
     ) -> None:
         if not (np.isfinite(safety_distance) and safety_distance >= 0.0):

@@ -23,6 +23,7 @@ from robots.kinematics.cube_grasps import T_tool_object, object_grasps, pregrasp
 from robots.planning.joint_path import JointPath, path_length_rad
 from robots.planning.joint_path_planner import JointPathPlanner, time_parameterize
 from robots.safety.command_guard import CommandGuard
+from tests.robots.planning.two_arm_cell import object_pose, two_arm_cell
 
 T_C = 0.018  # [s]
 FINE_RAD = 0.005  # independent check resolution, 6× finer than the planner's [rad]
@@ -243,3 +244,26 @@ def test_time_parameterisation_refuses_bad_speeds() -> None:
         time_parameterize(JointPath(W, 0.0, 0.0), np.zeros(6), T_C)
     with pytest.raises(InvalidInputError):
         time_parameterize(JointPath(W, 0.0, 0.0), np.ones(6), 0.0)
+
+
+def test_the_checker_measures_the_line_of_sight_without_the_excluded_fingers() -> None:
+    """A cell with a camera: the checker's distances are the scene's, with base_link dropped and the fingers
+    (by their indices in ArmModel.capsules) kept off the line of sight."""
+    cell = two_arm_cell(camera=True, obstacle=True)
+    arm = ArmModel(cell.robots[0], cell.gripper)
+    scene = CollisionScene(cell)
+    names = [c.name for c in arm.capsules]
+    fingers = [i for i, n in enumerate(names) if n.startswith("gripper_finger")]
+    moving = [i for i, n in enumerate(names) if n != "base_link"]
+    T_obj = object_pose()
+    planner = JointPathPlanner(arm, scene, safety_distance=0.02)
+    check = planner.checker(T_world_object=T_obj, exclude_links_from_los=fingers)
+    Q = np.random.default_rng(3).uniform(arm.q_lower, arm.q_upper, (40, 6))
+    expected = scene.link_distances(
+        arm.capsule_segments(Q), arm.capsule_radii, T_world_object=T_obj, exclude_links_from_los=fingers
+    ).distance[:, moving]
+    np.testing.assert_array_equal(check.distances(Q), expected)
+    with_fingers = planner.checker(T_world_object=T_obj).distances(Q)
+    assert np.any(with_fingers < expected)  # the line of sight is measured, and the exclusion matters
+    with pytest.raises(InvalidInputError):
+        planner.checker(exclude_links_from_los=[len(names)])
