@@ -267,3 +267,34 @@ def test_the_checker_measures_the_line_of_sight_without_the_excluded_fingers() -
     assert np.any(with_fingers < expected)  # the line of sight is measured, and the exclusion matters
     with pytest.raises(InvalidInputError):
         planner.checker(exclude_links_from_los=[len(names)])
+
+
+def test_goes_around_another_arms_capsule_in_the_way(pipe: PipeCell) -> None:
+    """A capsule of "another arm" where R2's gripper passes halfway along a valid straight line."""
+    arm = pipe.arms["R2"]
+    q_goal = pipe.home_r2 + np.array([0.4, -0.2, 0.1, 0.3, 0.0, -0.5])
+    p_mid = arm.tool_pose(0.5 * (pipe.home_r2 + q_goal))[:3, 3]
+    half = np.array([0.0, 0.0, 0.05])  # a vertical capsule 0.1 m long, 4 cm radius, around the tool's path
+    blocker = {"R9": (np.array([[p_mid - half, p_mid + half]]), np.array([0.04]))}
+    planner = pipe.planner()
+    assert planner.plan(pipe.home_r2, q_goal, others=pipe.others).is_straight  # type: ignore[union-attr]
+    path = planner.plan(pipe.home_r2, q_goal, others={**pipe.others, **blocker})
+    assert path is not None
+    assert not path.is_straight
+    dense = _densify(path.waypoints, FINE_RAD)
+    d = pipe.scene.link_distances(
+        arm.capsule_segments(dense),
+        arm.capsule_radii,
+        others={**pipe.others, **blocker},
+        include_line_of_sight=False,
+    ).distance[:, 1:]  # capsule 0 is base_link
+    assert d.min() >= pipe.safety
+
+
+def test_shortcuts_shorten_the_search_path(pipe: PipeCell) -> None:
+    raw = pipe.planner(shortcut_attempts=0).plan(pipe.home_r2, pipe.q_pregrasp, others=pipe.others)
+    smooth = pipe.planner().plan(pipe.home_r2, pipe.q_pregrasp, others=pipe.others)
+    assert raw is not None
+    assert smooth is not None
+    assert smooth.length_rad < raw.length_rad
+    np.testing.assert_array_equal(smooth.waypoints[-1], pipe.q_pregrasp)
