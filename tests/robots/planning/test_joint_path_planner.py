@@ -20,6 +20,7 @@ from robots.errors import InvalidInputError
 from robots.geometry.se3 import translation
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import T_tool_object, object_grasps, pregrasp_pose
+from robots.planning.frozen_arms import frozen_arm_capsules
 from robots.planning.joint_path import JointPath, path_length_rad
 from robots.planning.joint_path_planner import JointPathPlanner, time_parameterize
 from robots.safety.command_guard import CommandGuard
@@ -52,8 +53,13 @@ class PipeCell:
         sol2 = r2.ik(T_pre @ T_to, T_to, self.home_r2)
         assert sol2.reachable[0]
         self.q_pregrasp = sol2.q[0]
-        seg_r1 = r1.capsule_segments(self.q_r1[None], jaw_width=self.size)[0]
-        self.others = {"R1": (seg_r1, r1.capsule_radii)}
+        self.others = frozen_arm_capsules(
+            self.arms,
+            {"R1": self.q_r1, "R2": self.home_r2},
+            planned_id="R2",
+            holder_ids={"R1"},
+            object_size=self.size,
+        )
 
     def planner(self, **options: float) -> JointPathPlanner:
         # generous budget: a loaded CI machine must not turn a planning test into a timeout test
@@ -298,3 +304,15 @@ def test_shortcuts_shorten_the_search_path(pipe: PipeCell) -> None:
     assert smooth is not None
     assert smooth.length_rad < raw.length_rad
     np.testing.assert_array_equal(smooth.waypoints[-1], pipe.q_pregrasp)
+
+
+def test_frozen_arms_are_the_other_arms_capsules_with_a_holders_fingers_closed(pipe: PipeCell) -> None:
+    r1 = pipe.arms["R1"]
+    assert set(pipe.others) == {"R1"}  # the planned arm is left out
+    segments, radii = pipe.others["R1"]
+    np.testing.assert_array_equal(segments, r1.capsule_segments(pipe.q_r1[None], jaw_width=pipe.size)[0])
+    np.testing.assert_array_equal(radii, r1.capsule_radii)
+    open_jaws = frozen_arm_capsules(pipe.arms, {"R1": pipe.q_r1}, planned_id="R2")["R1"][0]
+    assert not np.array_equal(open_jaws, segments)
+    with pytest.raises(InvalidInputError):
+        frozen_arm_capsules(pipe.arms, {"R1": np.full(6, np.nan)}, planned_id="R2")
