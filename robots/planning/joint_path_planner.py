@@ -8,14 +8,22 @@ finds a path whose every configuration is valid (:mod:`robots.planning.configura
 2. otherwise RRT-Connect (Kuffner & LaValle, ICRA 2000) in joint space, the joint limits as bounds: two
    trees grown from the start and the goal; each iteration EXTENDs one tree toward a random sample (the
    other tree's root with probability ``goal_bias``) by at most ``extend_step_rad``, then CONNECTs the
-   other tree greedily toward the new node; the trees swap roles every iteration. Edges are checked in
-   one batched scene call each, and an edge that is blocked part way keeps its valid prefix (greedy
-   connect in one call);
-3. shortcut smoothing: ``shortcut_attempts`` random pairs of points along the path, each replaced by the
-   straight line between them when that line is valid (checked like any edge).
+   other tree greedily toward the new node; the trees swap roles every iteration. Both edges of an
+   iteration go into the same batched scene call, and an edge blocked part way keeps its valid prefix
+   (the greedy connect in one call). Lazy collision checking (``lazy``, default): while searching, edges
+   are measured every ``coarse_stride``-th sample; when the trees meet, the path's unverified edges are
+   measured at ``resolution_rad`` (one call per tree) and a failing edge is cut from its tree;
+3. shortcut smoothing: ``shortcut_attempts`` random pairs of points along the path, in rounds of
+   ``shortcut_batch`` checked together (screened coarsely, the chosen ones checked at ``resolution_rad``);
+   each valid one replaces the path between its points by a straight line.
 
-No path within ``max_time_s`` → None. Random numbers come from ``numpy.random.default_rng(seed)`` drawn
-anew for each :meth:`JointPathPlanner.plan`, so a call is deterministic (as long as it does not time out).
+A returned path is valid at every sample of its segments spaced at most ``resolution_rad`` per joint. No
+path within ``max_time_s`` → None (smoothing stops at the deadline and keeps what it has). Random numbers
+come from ``numpy.random.default_rng(seed)`` drawn anew for each :meth:`JointPathPlanner.plan`, so a call is
+deterministic as long as it does not reach the deadline.
+
+Cost (``python -m benchmarks.bench_joint_path_planner``): a scene call costs ~0.8 ms plus ~60 µs per
+configuration in the pipe cell, so the planner counts calls as much as configurations.
 """
 
 from __future__ import annotations
