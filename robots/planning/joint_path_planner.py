@@ -379,8 +379,8 @@ class JointPathPlanner:
                 other = self._add_prefix(b, j, q_b, *con, verified=con_full)
             if con[1] == con[0].shape[0]:
                 i_start, i_goal = (new, other) if a is start_tree else (other, new)
-                if self._verify(check, start_tree, start_tree.chain(i_start)) & self._verify(
-                    check, goal_tree, goal_tree.chain(i_goal)
+                if self._verify(
+                    check, [(start_tree, start_tree.chain(i_start)), (goal_tree, goal_tree.chain(i_goal))]
                 ):
                     forward = start_tree.nodes[start_tree.chain(i_start)[::-1]]  # start … connection
                     backward = goal_tree.nodes[goal_tree.chain(i_goal)]  # connection … goal
@@ -394,17 +394,21 @@ class JointPathPlanner:
         return None
 
     @staticmethod
-    def _verify(check: ConfigurationChecker, tree: _Tree, chain: list[int]) -> bool:
-        """Check the unverified edges of a chain of nodes (leaf … root) at full resolution in one batched
-        call; mark them verified, or kill the child of each failing one. True when the whole chain is valid."""
-        todo = [k for k in chain[:-1] if not tree.verified[k]]
+    def _verify(check: ConfigurationChecker, chains: list[tuple[_Tree, list[int]]]) -> bool:
+        """Check the unverified edges of chains of nodes (leaf … root, one per tree) at full resolution, all in
+        the same batched calls; mark them verified, or cut the child of each failing one from its tree.
+        True when every edge of every chain is valid."""
+        todo = [(tree, k) for tree, chain in chains for k in chain[:-1] if not tree.verified[k]]
         if not todo:
             return True
-        ok = check.edges_valid(tree.nodes[tree.parent[todo]], tree.nodes[todo])
-        for k, good in zip(todo, ok, strict=True):
+        ok = check.edges_valid(
+            np.stack([tree.nodes[tree.parent[k]] for tree, k in todo]),
+            np.stack([tree.nodes[k] for tree, k in todo]),
+        )
+        for (tree, k), good in zip(todo, ok, strict=True):
             if good:
                 tree.verified[k] = True
-        for k, good in zip(todo, ok, strict=True):
+        for (tree, k), good in zip(todo, ok, strict=True):
             if not good and tree.alive[k]:
                 tree.kill(k)
         return bool(ok.all())
