@@ -298,6 +298,9 @@ class SelectionConfig(StrictModel):
     a_min: float = Field(0.5, ge=0.0, le=1.0)
     slope_cycles: int = Field(5, ge=2, le=50)
     """Evaluations used in the least-squares slope dReval/dt."""
+    urgency_availability: float | None = Field(0.3, gt=0.0, le=1.0)
+    """Urgency rule (beyond the paper): when the best other available robot has 0 ≤ Av < this, select it
+    regardless of the hysteresis; None: off."""
     auto_hysteresis: bool = False
     """Tune k online from the observed transfer rate (beyond the paper); off keeps the paper's fixed k."""
 

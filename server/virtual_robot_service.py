@@ -15,6 +15,10 @@ Two deadline-driven loops (:class:`~server.runtime.deadline_timer.DeadlineTimer`
 
 Holds latch: an operator ``hold``, a REST hold, the operator's disconnection and a backend fault all stop
 the target and the arms, and only ``resume`` releases them (refused while the holding arm is faulted).
+A new hold also tells every backend to stop where it is (:meth:`ArmBackend.hold`; val3: STOP, seq −4). A
+faulted arm is not commanded; a command its backend refuses (``BackendError``) faults it. While an arm is
+faulted, and on the cycle its fault clears (reconnected, fresh feedback), the controller continues it from
+its measured joints (:meth:`CellController.resync`), never from commands it did not execute.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from robots.selection.selection_result import (
     SelectionResult,
 )
 from server.backends import make_backend
-from server.backends.arm_backend import ArmBackend, GripperState
+from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import DeadlineTimer
@@ -119,6 +123,9 @@ class VirtualRobotService:
         if core is not None and core.evaluator is None:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
         self._worker_restart: asyncio.Task[None] | None = None
+        self._stop_task: asyncio.Task[None] | None = None
+        self._approach: Any = None
+        """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
@@ -145,6 +152,10 @@ class VirtualRobotService:
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
         self.faults: dict[str, str] = {}
+        self._prev_check_s: float | None = None
+        """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
+        self._old_feedback: dict[str, bool] = {}
+        """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
         self.last_output: Any = None
         self.last_result: SelectionResult | None = None
@@ -194,6 +205,9 @@ class VirtualRobotService:
                 await self._worker_restart
         if self.worker is not None:
             await asyncio.to_thread(self.worker.stop)
+        if self._stop_task is not None:
+            with contextlib.suppress(Exception):
+                await self._stop_task
         for backend in self.backends.values():
             await backend.stop()
 
@@ -260,9 +274,28 @@ class VirtualRobotService:
         if self._hold_reason is None:
             logger.warning("hold: %s", reason)
             self._hold_reason = reason
+            self._stop_arms()
         self.target.hold(reason)
         if self.core is not None:
             self.core.controller.hold(reason)
+
+    def _stop_arms(self) -> None:
+        """On a new hold: every backend stops where its arm is (val3: STOP, seq −4, drops buffered points)."""
+        try:
+            asyncio.get_running_loop()
+        except RuntimeError:  # not started yet: nothing moves
+            return
+        if self._stop_task is not None and not self._stop_task.done():
+            return
+
+        async def stop_all() -> None:
+            for rid, backend in self.backends.items():
+                try:
+                    await backend.hold()
+                except Exception:  # one arm's link must not keep the others moving
+                    logger.exception("%s: hold failed", rid)
+
+        self._stop_task = asyncio.create_task(stop_all(), name="hold-backends")
 
     def _refuse_if_held(self) -> None:
         if self._hold_reason is not None:
@@ -335,23 +368,42 @@ class VirtualRobotService:
 
     # ------------------------------------------------------------------ command loop (T_c)
 
-    def _check_backends(self, now: float) -> None:
+    def _check_backends(self, now: float) -> set[str]:
+        """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle."""
         stale_s = max(3.0 * self.comm_period_s, 0.05)
+        cleared: set[str] = set()
+        # A silence only counts when this process was awake to hear it: the backends' readers run on this same
+        # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
+        # A stream is stale when it was already old at the previous tick and that tick ran on time.
+        awake = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        self._prev_check_s = now
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
             reason: str | None = None
+            # a backend with its own watchdog (val3) reports silence as a fault itself
+            old = fb is None or (not backend.supervises_feedback and now - fb.time_s > stale_s)
+            was_old = self._old_feedback.get(rid, False)
+            self._old_feedback[rid] = old
             if not st.connected:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
-            elif fb is None or now - fb.time_s > stale_s:
+            elif old and was_old and awake:
                 reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
+            elif old and rid in self.faults and self.faults[rid].startswith("no feedback"):
+                continue  # still silent: keep the fault
             if reason is not None and rid not in self.faults:
-                self.faults[rid] = reason
-                self._latch_hold(f"{rid} {reason}")
+                self._mark_faulted(rid, reason)
             elif reason is None and rid in self.faults:
                 logger.info("%s: fault cleared (%s)", rid, self.faults.pop(rid))
+                cleared.add(rid)
+        return cleared
+
+    def _mark_faulted(self, rid: str, reason: str) -> None:
+        """The arm is never selected nor commanded until its backend reports it sound again; hold."""
+        self.faults[rid] = reason
+        self._latch_hold(f"{rid} {reason}")
 
     async def _command_loop(self) -> None:
         while True:
@@ -364,7 +416,7 @@ class VirtualRobotService:
 
     async def _command_tick(self) -> None:
         now = time.monotonic()
-        self._check_backends(now)
+        cleared = self._check_backends(now)
         self.target.step(now)
         if self.core is None:
             return
@@ -372,6 +424,10 @@ class VirtualRobotService:
         for rid, b in self.backends.items():
             fb = b.feedback()
             measured[rid] = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
+            if fb is not None and (rid in self.faults or rid in cleared):
+                # its commands are not delivered: the controller continues from where the arm really is (on
+                # reconnection: from the fresh feedback), never from a command it did not execute
+                self.core.controller.resync(rid, fb.q)
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
         self.last_output = out
@@ -379,7 +435,11 @@ class VirtualRobotService:
         for rid, q in out.commands.items():
             if rid in self.faults:
                 continue
-            await self.backends[rid].send_joint_command(q)
+            try:
+                await self.backends[rid].send_joint_command(q)
+            except BackendError as e:  # refused, nothing sent (not ready, out of limits): fault and hold
+                self._mark_faulted(rid, f"command refused: {e}")
+                continue
             self.metrics.commands_sent += 1
         for rid, closed in out.gripper.items():
             if rid not in self.faults:
@@ -431,11 +491,13 @@ class VirtualRobotService:
         try:
             if worker is None:
                 self._pending_obstacles.clear()
-                result: SelectionResult = await asyncio.to_thread(self.core.evaluator.evaluate, inp)
+                result: SelectionResult = await asyncio.to_thread(self._evaluate_in_thread, inp)
             else:
                 for name, T in self._pending_obstacles.items():
                     worker.set_obstacle_pose(name, T)
                 self._pending_obstacles.clear()
+                # §IV parameters changed live (console: hysteresis k, the A/B map) reach the worker's copy
+                worker.set_selection_config(self.cell.method.selection)
                 result = await worker.evaluate(inp)
         except SelectionWorkerError as e:
             self._latch_hold(e.reason)
@@ -443,6 +505,16 @@ class VirtualRobotService:
             return None
         self.metrics.selection_compute_s.append(time.monotonic() - t0)
         return result
+
+    def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
+        """The worker's job in this process: evaluate, then plan the selected robot's approach."""
+        assert self.core is not None
+        if self._approach is None:
+            from robots.planning.approach_path import ApproachPlanning
+
+            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
+        result: SelectionResult = self.core.evaluator.evaluate(inp)
+        return self._approach.with_approach_path(inp, result)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""
@@ -490,6 +562,7 @@ class VirtualRobotService:
             active_id=active if active is not None else next(iter(holders), None),
             T_world_object=self.T_world_object,
             busy_grasps=frozenset(committed.values()),
+            object_held=self.held or bool(getattr(self.last_output, "held", False)),
         )
 
     # ------------------------------------------------------------------ state

@@ -28,6 +28,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.arm_ik import arm_ik
+from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
 from robots.planning.joint_motion import joint_step
@@ -41,6 +42,19 @@ if TYPE_CHECKING:
 Array = npt.NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
+
+
+HARD_ABORT_REASONS = ("faulted", "disconnected", "unreachable", "no free grasp")
+"""Evaluation reasons that abort a running handover (the incoming arm cannot finish it)."""
+
+
+def _hard_abort_reason(reason: str | None) -> bool:
+    """A running transfer is undone only when the incoming arm cannot finish it (faulted, its grasp out of
+    reach). Soft reasons do not abort: "cannot take over in time" (Av < 0, Eq. 9), a low index (singularity,
+    joint limit, collision risk at the predicted pose) -- the guard already holds the active arm still at a
+    margin, so finishing the transfer is the safe way out; the gripper timeout and a blocked approach abort
+    inside :class:`Handover`."""
+    return reason is not None and reason.startswith(HARD_ABORT_REASONS)
 
 
 class ControllerError(ValueError):
@@ -110,6 +124,7 @@ class CellController:
             handover_safety_distance=cell.method.collision.handover_safety_distance,
             object_size=cell.object.size,
         )
+        # the same grasps as the evaluator and the collision checks: the TCP grasp_depth inside each face
         self.T_object_tool = object_grasps(cell.object)
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
 
@@ -175,6 +190,24 @@ class CellController:
     def resume(self) -> None:
         self._operator_hold = None
 
+    def resync(self, robot_id: str, q_measured: npt.ArrayLike) -> None:
+        """Continue ``robot_id`` from its measured joints (6,) [rad] instead of its last command.
+
+        For an arm whose commands are not being delivered (faulted, link lost, reconnecting): its real
+        joints stop following the commands, so the next command, the collision checks of the other arms
+        against it and, for the holder, the object pose must start from where it really is. Bad input raises
+        :class:`ControllerError` and changes nothing.
+        """
+        if robot_id not in self._last:
+            raise ControllerError(f"unknown robot {robot_id!r}")
+        q = np.asarray(q_measured, dtype=np.float64)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ControllerError(f"{robot_id}: measured q must be 6 finite joints [rad], got {q}")
+        self._last[robot_id] = q.copy()
+        self._seeded = True
+        if robot_id == self.active_id and self._handover is None:
+            self.T_world_object = self._object_pose()
+
     # ------------------------------------------------------------------------------------------------------
 
     def on_selection(self, result: SelectionResult, *, time_s: float | None = None) -> None:
@@ -187,7 +220,7 @@ class CellController:
         ho = self._handover
         if ho is not None:
             ev = result.robots.get(ho.to_id)
-            if ho.can_abort and ev is not None and not ev.available:
+            if ho.can_abort and ev is not None and _hard_abort_reason(ev.reason):
                 ho.abort(f"{ho.to_id} became unavailable: {ev.reason}", now)
         elif result.selected is not None and result.selected != self.active_id:
             ev = result.robots.get(result.selected)
@@ -207,6 +240,7 @@ class CellController:
                     grasp_timeout_s=max(self.planning.grasp_timeout_s, 4.0 * self.cell.gripper.close_time_s),
                     both_hold_s=self.cell.method.timing.selection_period_s,
                     stall_timeout_s=self.planning.stall_timeout_s,
+                    approach_path=ev.approach_path,
                 )
         self._update_idle_targets(result)
 
@@ -313,19 +347,24 @@ class CellController:
                 if not bool(sol.reachable[0]):
                     hold_reason = f"target unreachable for {rid}"
                 else:
-                    q_next = joint_step(self._last[rid], sol.q[0], arm.v_max, self.comm_period_s)
-                    v = self.guard.check(
-                        rid,
-                        self._last[rid],
-                        q_next,
+                    # the object moves along the SE(3) path to the target, as far as the arm follows this tick
+                    # (IK per tick, within the speed limits, guard-checked): never a joint-space swing to a
+                    # distant IK branch that would carry the object away from the target
+                    res = coupled_step(
+                        [CoupledArm(rid, self._T_tool_object(rid), self._last[rid])],
+                        self.T_world_object,
+                        T_target,
+                        arms=self.arms,
+                        guard=self.guard,
+                        comm_period_s=self.comm_period_s,
                         q_others={k: q for k, q in self._last.items() if k != rid},
-                        T_world_object=arm.object_pose(q_next, self._T_tool_object(rid)),
                         holder_ids=holders,
+                        transfer_ids=frozenset(),
                     )
-                    commands[rid] = v.q_command
-                    if not v.accepted:
-                        hold_reason = v.reason
-                        refusals[rid] = v.reason or ""
+                    commands[rid] = res.commands[rid]
+                    if res.reason is not None:
+                        hold_reason = res.reason
+                        refusals[rid] = res.reason
         # idle arms
         busy = {self.active_id}
         if ho is not None:

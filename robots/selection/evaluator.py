@@ -9,11 +9,15 @@ Per cycle (EQUATIONS.md §A–F):
 1. §A: predict the operator's trajectory k steps ahead, each point a distribution Ω(p_i, d_i). Point 0 is
    where the object is now (the holding arm's pose, d_0 = 0); points 1..k are the prediction.
 2. For each robot, its candidate grasps: the active robot its current grasp, every other robot every free
-   grasp. One batched IK per robot solves, for every candidate, the object now, the k predicted means, the N
-   samples of each Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s
-   sources of step i) and the pre-grasp; one batched FK+Jacobian call follows.
+   grasp. A first batched IK per robot solves, for every candidate, the object now, the k predicted means and
+   the pre-grasp. The candidates that reach the object now get a second batched IK of the N samples of each
+   Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
+   step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
+   t'_imp = 0, so their samples are not solved.
 3. §B Eqs. (1)–(2): RJ from the joints along the means, limits tightened by the learnt joint deviations d'.
-4. §C Eqs. (3)–(8): Φ from the sampled Jacobians (robots.indices.dexterity_index), normalised by the arm's ψ_ref.
+4. §C Eqs. (3)–(8): one decomposition of every sampled Jacobian (reused across steps when M = N), then every
+   step at once (robots.indices.dexterity_index.dexterity_index_stacked), normalised by the arm's ψ_ref.
+   The sample poses and the source → target directions are computed once per cycle for all robots.
 5. §D Eqs. (9)–(10): link distances now and at p_1 (scene, camera line of sight, the other arms), impact
    times, t_transf estimated from the approach motion, availability, CR.
 6. §E Eq. (11) Reval per candidate; each robot keeps its best grasp (highest Reval among those it can take
@@ -49,15 +53,14 @@ from robots.indices.collision_risk import (
     availability,
     collision_risk,
     link_impact_times,
-    transfer_time,
+    transfer_times,
 )
 from robots.indices.dexterity_index import (
-    DexterityStep,
-    dexterity_index,
-    guard_sigma_min,
+    dexterity_index_stacked,
     psi_reference_from_jacobians,
+    step_directions,
 )
-from robots.indices.distribution_sampling import DistributionSamples, sample_distribution
+from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel
@@ -85,8 +88,11 @@ BoolArray = npt.NDArray[np.bool_]
 
 logger = logging.getLogger(__name__)
 
+
 _PSI_REF_SAMPLES = 4000
 """Random configurations used for ψ_ref (fixed seed: a property of the arm model, not of the run)."""
+_PSI_REF_CACHE: dict[tuple[object, ...], float] = {}
+"""ψ_ref by everything it depends on (kinematics with the base pose, limits, gripper, grasp, dexterity options)."""
 
 
 @dataclass(frozen=True)
@@ -103,9 +109,22 @@ class _CandidateIndices:
     t_imp: Array  # (C,)
     t_transf: Array  # (C,)
     min_distance: Array  # (C,) [m] now, before the margins
-    nearest: tuple[str, ...]  # (C,)
+    nearest: tuple[str | None, ...]  # (C,) None where unreachable now
     J_now: Array  # (C, 6, 6)
     theta_means: Array  # (C, k+1, 6)
+
+
+@dataclass(frozen=True)
+class _CycleSamples:
+    """The sampled object poses of one cycle and what only depends on them (shared by every robot and grasp)."""
+
+    tgt_T: Array  # (k, N, 4, 4) the N samples of Ω(p_i), i = 1..k (Eq. (5)'s targets of step i−1)
+    tgt_densities: Array  # (k, N)
+    src_T: Array | None  # (k−1, M, 4, 4) samples of Ω(p_i), i = 1..k−1, when M ≠ N; None when the targets serve
+    src_densities: Array  # (k, M): step 0 one sample (the current pose, density 1) padded with zeros
+    u: Array  # (k, M, N, m) unit motions (Δp, L·Δθ) source → target, Eq. (4)
+    moving: BoolArray  # (k, M, N)
+    next_std: Array  # (k, 6) d_{i+1}
 
 
 class Evaluator:
@@ -148,18 +167,60 @@ class Evaluator:
 
     # ------------------------------------------------------------------------------------------------------
 
+    @property
+    def cell(self) -> CellConfig:
+        """The cell this evaluator scores."""
+        return self._cell
+
+    @property
+    def arms(self) -> dict[str, ArmModel]:
+        """The arm models by robot id."""
+        return self._arms
+
+    @property
+    def scene(self) -> CollisionScene:
+        """The collision scene (static obstacles, camera line of sight)."""
+        return self._scene
+
+    @property
+    def reval_histories(self) -> dict[str, RevalHistory]:
+        """Each robot's recent (time, Reval), feeding dReval/dt of Eq. (12) (read-only use)."""
+        return self._history
+
+    def hysteresis_k(self, time_s: float) -> float:
+        """The hysteresis k of Eq. (12) at ``time_s`` [s] (the tuner's when ``auto_hysteresis``)."""
+        return self._tuner.k(time_s) if self._tuner is not None else self._cell.method.selection.hysteresis_k
+
+    def candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
+        """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
+        return self._candidate_grasps(r, inp)
+
     def psi_ref(self, robot_id: str) -> float:
         """ψ_ref of an arm [m/s per rad/s] (§C): the configured percentile of σ_max of J_s over its workspace."""
         return self._psi_ref[robot_id]
 
     def _psi_reference(self, arm: ArmModel) -> float:
         d = self._cell.method.dexterity
-        rng = np.random.default_rng(20090601)
-        Q = rng.uniform(arm.q_lower, arm.q_upper, size=(_PSI_REF_SAMPLES, 6))
-        J = arm.object_jacobians(Q, self.T_tool_object[0])
-        return psi_reference_from_jacobians(
-            J, d.characteristic_length, d.psi_ref_percentile, translation_only=d.translation_only
+        T_to = self.T_tool_object[0]
+        key = (
+            arm.model.name,
+            tuple(np.asarray(pl.homogeneous).tobytes() for pl in arm.model.jointPlacements),
+            arm.q_lower.tobytes(),
+            arm.q_upper.tobytes(),
+            arm.T_flange_tool.tobytes(),
+            T_to.tobytes(),
+            d.characteristic_length,
+            d.psi_ref_percentile,
+            d.translation_only,
         )
+        if key not in _PSI_REF_CACHE:  # the same arm model gives the same ψ_ref: computed once per process
+            rng = np.random.default_rng(20090601)
+            Q = rng.uniform(arm.q_lower, arm.q_upper, size=(_PSI_REF_SAMPLES, 6))
+            J = arm.object_jacobians(Q, T_to)
+            _PSI_REF_CACHE[key] = psi_reference_from_jacobians(
+                J, d.characteristic_length, d.psi_ref_percentile, translation_only=d.translation_only
+            )
+        return _PSI_REF_CACHE[key]
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -178,16 +239,7 @@ class Evaluator:
         T_means = pose_matrix(positions, quats)  # (k+1, 4, 4)
         T_means[0] = T_now
 
-        # N samples of each Ω(p_i), i = 1..k (shared by every robot: they are the object's poses)
-        targets = sample_distribution(
-            positions[1:], quats[1:], std[1:], self._N, coverage_sigmas=m.dexterity.coverage_sigmas
-        )
-        if self._M == self._N:
-            sources = targets
-        else:
-            sources = sample_distribution(
-                positions[1:], quats[1:], std[1:], self._M, coverage_sigmas=m.dexterity.coverage_sigmas
-            )
+        samples = self._cycle_samples(T_means, positions, quats, std)
 
         robots = {r.robot_id: r for r in inp.robots}
         active = robots.get(inp.active_id) if inp.active_id is not None else None
@@ -199,7 +251,7 @@ class Evaluator:
             if not grasps:
                 continue
             candidates[r.robot_id] = self._evaluate_robot(
-                r, grasps, robots, inp, T_means, targets, sources, std, is_active=r is active
+                r, grasps, robots, T_means, samples, is_active=r is active
             )
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
@@ -211,6 +263,9 @@ class Evaluator:
             if active is not None and active.robot_id in candidates
             else T_max
         )
+        if inp.object_held and t_imp_active > 0.0:
+            # held still, the active arm does not approach anything: no impact within the horizon (Eq. 9)
+            t_imp_active = T_max
         A, _B = accel_weights(pred.acceleration, m.selection)
         evaluations: dict[str, RobotEvaluation] = {}
         sel_candidates: list[SelectionCandidate] = []
@@ -220,10 +275,23 @@ class Evaluator:
             slope = self._history[r.robot_id].slope(cycles=m.selection.slope_cycles)
             evaluations[r.robot_id] = ev
             sel_candidates.append(
-                SelectionCandidate(r.robot_id, ev.Reval, slope, available=ev.available, reason=ev.reason)
+                SelectionCandidate(
+                    r.robot_id,
+                    ev.Reval,
+                    slope,
+                    available=ev.available,
+                    reason=ev.reason,
+                    availability=ev.availability,
+                )
             )
         k_hyst = self._tuner.k(inp.time_s) if self._tuner is not None else m.selection.hysteresis_k
-        selection = select_robot(sel_candidates, active_id=inp.active_id, A=A, hysteresis_k=k_hyst)
+        selection = select_robot(
+            sel_candidates,
+            active_id=inp.active_id,
+            A=A,
+            hysteresis_k=k_hyst,
+            urgency_availability=m.selection.urgency_availability,
+        )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)
         if selection.selected is not None:
@@ -256,11 +324,48 @@ class Evaluator:
 
     # ------------------------------------------------------------------------------------------------------
 
+    def _cycle_samples(self, T_means: Array, positions: Array, quats: Array, std: Array) -> _CycleSamples:
+        """N samples of each Ω(p_i), i = 1..k (M more when M ≠ N), and the source → target directions."""
+        d = self._cell.method.dexterity
+        k, N, M = self._k, self._N, self._M
+        tgt = sample_distribution(positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas)
+        if M == N:
+            src_T = None
+            src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
+        else:
+            src = sample_distribution(positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas)
+            src_T = pose_matrix(src.positions, src.quaternions)
+            src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
+        # step 0: the current pose alone (padded to M with zero-density copies, masked as invalid)
+        pos0 = np.broadcast_to(T_means[0, :3, 3], (1, M, 3))
+        quat0 = np.broadcast_to(quats[0], (1, M, 4))
+        dens0 = np.zeros((1, M))
+        dens0[0, 0] = 1.0
+        src_positions = np.concatenate([pos0, src_pos], axis=0)
+        src_quats = np.concatenate([quat0, src_quat], axis=0)
+        u, moving = step_directions(
+            src_positions,
+            src_quats,
+            tgt.positions,
+            tgt.quaternions,
+            L=d.characteristic_length,
+            translation_only=d.translation_only,
+        )
+        return _CycleSamples(
+            tgt_T=pose_matrix(tgt.positions, tgt.quaternions),
+            tgt_densities=tgt.densities,
+            src_T=src_T,
+            src_densities=np.concatenate([dens0, src_dens], axis=0),
+            u=u,
+            moving=moving,
+            next_std=std[1:],
+        )
+
     def _candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
         """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
         if r.robot_id == inp.active_id and r.grasp is not None:
             return (r.grasp,)
-        if r.holding and r.grasp is not None:  # a second holder during a transfer keeps its grasp
+        if r.grasp is not None:  # the incoming robot of a transfer (approaching or holding) keeps its grasp
             return (r.grasp,)
         return tuple(g for g in range(N_GRASPS) if g not in inp.busy_grasps)
 
@@ -269,137 +374,142 @@ class Evaluator:
         r: RobotInput,
         grasps: tuple[int, ...],
         robots: dict[str, RobotInput],
-        inp: EvaluationInput,
         T_means: Array,
-        targets: DistributionSamples,
-        sources: DistributionSamples,
-        std: Array,
+        samples: _CycleSamples,
         *,
         is_active: bool,
     ) -> _CandidateIndices:
         m = self._cell.method
         arm = self._arms[r.robot_id]
-        k, N = self._k, self._N
+        k = self._k
         C = len(grasps)
         T_to = self.T_tool_object[list(grasps)]  # (C, 4, 4)
         T_ot = self.T_object_tool[list(grasps)]
-        tgt_T = pose_matrix(targets.positions, targets.quaternions)  # (k, N, 4, 4)
-        reuse = sources is targets
-        src_T = None if reuse else pose_matrix(sources.positions[:-1], sources.quaternions[:-1])
+        reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
         T_pre = pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to  # object at pre-grasp
 
-        # the object poses to solve, per candidate: now, k means, k·N targets, [(k−1)·M sources], pre-grasp
-        blocks = [
-            np.broadcast_to(T_means, (C, k + 1, 4, 4)),
-            np.broadcast_to(tgt_T.reshape(-1, 4, 4), (C, k * N, 4, 4)),
-        ]
-        if src_T is not None:
-            blocks.append(np.broadcast_to(src_T.reshape(-1, 4, 4), (C, src_T.shape[0] * src_T.shape[1], 4, 4)))
-        blocks.append(T_pre[:, None])
-        T_all = np.concatenate(blocks, axis=1)  # (C, P, 4, 4)
-        P = T_all.shape[1]
-        T_to_all = np.broadcast_to(T_to[:, None], (C, P, 4, 4)).reshape(-1, 4, 4)
-        ik = arm.ik(T_all.reshape(-1, 4, 4), T_to_all, r.q)
-        Q = ik.q.reshape(C, P, 6)
-        ok = ik.reachable.reshape(C, P)
+        # stage A, every candidate: the object now, the k means and the pre-grasp
+        T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
+        T_to_a = np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4)
+        ik = arm.ik(T_a.reshape(-1, 4, 4), T_to_a, r.q, validate=False)  # rigid by construction
+        Q = ik.q.reshape(C, k + 2, 6)
+        ok = ik.reachable.reshape(C, k + 2)
         if is_active:  # the active robot is where it is: its measured joints, not an IK branch
             Q[:, 0] = r.q
             ok[:, 0] = True
         Q_safe = np.where(ok[..., None], Q, 0.0)
-        J_all = np.asarray(arm.object_jacobians(Q_safe.reshape(-1, 6), T_to_all)).reshape(C, P, 6, 6)
+        J_now = np.asarray(arm.object_jacobians(Q_safe[:, 0], T_to))  # (C, 6, 6)
 
         # §B, Eqs. (1)–(2)
         theta = np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan)
         d_prime = self.joint_deviation.std()
         J_bar, RJ = weighted_joint_limit_index_batch(theta, arm.q_lower, arm.q_upper, d_prime, b=m.joint_limits.b)
 
-        # §C, Eqs. (3)–(8)
-        d = m.dexterity
-        tgt_J = J_all[:, k + 1 : k + 1 + k * N].reshape(C, k, N, 6, 6)
-        tgt_ok = ok[:, k + 1 : k + 1 + k * N].reshape(C, k, N)
-        tgt_smin = guard_sigma_min(tgt_J, L=d.characteristic_length, translation_only=d.translation_only)
-        if reuse:
-            src_J, src_ok, src_pos, src_quat, src_dens = (
-                tgt_J,
-                tgt_ok,
-                targets.positions,
-                targets.quaternions,
-                targets.densities,
-            )
-        else:
-            off = k + 1 + k * N
-            Mn = self._M
-            src_J = J_all[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn, 6, 6)
-            src_ok = ok[:, off : off + (k - 1) * Mn].reshape(C, k - 1, Mn)
-            src_pos, src_quat, src_dens = sources.positions, sources.quaternions, sources.densities
-        steps = []
-        for i in range(k):
-            if i == 0:
-                jac, val = J_all[:, 0:1], ok[:, 0:1]
-                pos, quat, dens = T_means[0:1, :3, 3], _quat_of(T_means[0:1]), np.ones(1)
-            else:
-                jac, val = src_J[:, i - 1], src_ok[:, i - 1]
-                pos, quat, dens = src_pos[i - 1], src_quat[i - 1], src_dens[i - 1]
-            steps.append(
-                DexterityStep(
-                    jacobians=jac,
-                    positions=pos,
-                    quaternions=quat,
-                    densities=dens,
-                    valid=val,
-                    next_positions=targets.positions[i],
-                    next_quaternions=targets.quaternions[i],
-                    next_densities=targets.densities[i],
-                    next_valid=tgt_ok[:, i],
-                    next_sigma_min=np.where(tgt_ok[:, i], tgt_smin[:, i], 0.0),
-                    next_std=std[i + 1],
-                )
-            )
-        dex = dexterity_index(
-            steps,
-            L=d.characteristic_length,
-            psi_ref=self._psi_ref[r.robot_id],
-            sigma_threshold=d.sigma_threshold,
-            translation_only=d.translation_only,
-            weights=d.horizon_weights,
-        )
+        # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
+        # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
+        Phi = np.zeros(C)
+        singular = np.zeros(C, dtype=bool)
+        live = np.flatnonzero(ok[:, 0])
+        if live.size:
+            Phi[live], singular[live] = self._dexterity(arm, r, samples, T_to[live], J_now[live], reuse=reuse)
 
-        # §D, Eqs. (9)–(10): distances now and at p_1
+        # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
+        # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
         q_act = Q_safe[:, 0]
         q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
-        d_act, d_next, dmin, nearest = self._distances(
-            r.robot_id, np.concatenate([q_act, q_next]), robots, np.stack([T_means[0]] * C + [T_means[1]] * C)
-        )
         c = m.collision
-        t_imp = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
-        t_imp = np.where(ok[:, 0], t_imp, 0.0)
+        t_imp = np.zeros(C)
+        dmin = np.full(C, np.inf)
+        nearest: list[str | None] = [None] * C
+        if live.size:
+            n_l = live.size
+            d_act, d_next, dmin_l, nearest_l = self._distances(
+                r.robot_id,
+                np.concatenate([q_act[live], q_next[live]]),
+                robots,
+                np.stack([T_means[0]] * n_l + [T_means[1]] * n_l),
+            )
+            t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
+            dmin[live] = dmin_l
+            for j, name in zip(live.tolist(), nearest_l, strict=True):
+                nearest[j] = name
         if is_active:
             t_transf = np.zeros(C)
         else:
-            q_pre = Q_safe[:, -1]
-            t_transf = np.array(
-                [
-                    transfer_time(r.q, q_pre[j], q_act[j], arm.v_max, collision=c, gripper=self._cell.gripper)
-                    if ok[j, -1] and ok[j, 0]
-                    else np.inf
-                    for j in range(C)
-                ]
+            both = ok[:, -1] & ok[:, 0]
+            t_transf = transfer_times(
+                r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
             )
+            t_transf = np.where(both, t_transf, np.inf)
         return _CandidateIndices(
             grasps=grasps,
             q_now=np.where(ok[:, 0, None], Q[:, 0], np.nan),
             reachable_now=ok[:, 0].copy(),
             J_bar=J_bar,
             RJ=RJ,
-            Phi=dex.Phi,
-            singular=dex.singular,
+            Phi=Phi,
+            singular=singular,
             t_imp=t_imp,
             t_transf=t_transf,
             min_distance=dmin,
-            nearest=nearest,
-            J_now=J_all[:, 0],
+            nearest=tuple(nearest),
+            J_now=J_now,
             theta_means=theta,
         )
+
+    def _dexterity(
+        self, arm: ArmModel, r: RobotInput, samples: _CycleSamples, T_to: Array, J_now: Array, *, reuse: bool
+    ) -> tuple[Array, BoolArray]:
+        """Φ and the singularity flag (C,) of C candidates that reach the object now (J_now (C, 6, 6))."""
+        d = self._cell.method.dexterity
+        k, N = self._k, self._N
+        C = T_to.shape[0]
+        Mn = samples.src_densities.shape[1]
+        blocks = [samples.tgt_T.reshape(-1, 4, 4)]
+        if not reuse:
+            assert samples.src_T is not None
+            blocks.append(samples.src_T.reshape(-1, 4, 4))
+        T_b = np.concatenate(blocks)  # (P, 4, 4): the object's sample poses, the same for every candidate
+        P = T_b.shape[0]
+        T_to_b = np.broadcast_to(T_to[:, None], (C, P, 4, 4)).reshape(-1, 4, 4)
+        ik = arm.ik(np.broadcast_to(T_b, (C, P, 4, 4)).reshape(-1, 4, 4), T_to_b, r.q, validate=False)
+        ok = ik.reachable.reshape(C, P)
+        Q_safe = np.where(ok[:, :, None], ik.q.reshape(C, P, 6), 0.0)
+        J_b = np.asarray(arm.object_jacobians(Q_safe.reshape(-1, 6), T_to_b)).reshape(C, P, 6, 6)
+        # one decomposition of every sampled Jacobian: a step's targets are the next step's sources (M = N)
+        L, tr = d.characteristic_length, d.translation_only
+        J_tgt = J_b[:, : k * N].reshape(C, k, N, 6, 6)
+        tgt_ok = ok[:, : k * N].reshape(C, k, N)
+        U_tgt, s_tgt = _scaled_svd(J_tgt, tgt_ok, L, tr)
+        U_now, s_now = _scaled_svd(J_now, np.ones(C, dtype=bool), L, tr)
+        if reuse:
+            U_src, s_src, src_ok = U_tgt[:, : k - 1], s_tgt[:, : k - 1], tgt_ok[:, : k - 1]
+        else:
+            src_ok = ok[:, k * N :].reshape(C, k - 1, Mn)
+            U_src, s_src = _scaled_svd(J_b[:, k * N :].reshape(C, k - 1, Mn, 6, 6), src_ok, L, tr)
+        # step 0 has one source (the current pose), padded to M with invalid, zero-density samples
+        U0 = np.broadcast_to(U_now[:, None, None], (C, 1, Mn, *U_now.shape[1:]))
+        s0 = np.broadcast_to(s_now[:, None, None], (C, 1, Mn, s_now.shape[-1]))
+        ok0 = np.zeros((C, 1, Mn), dtype=bool)
+        ok0[:, 0, 0] = True
+        dex = dexterity_index_stacked(
+            src_U=np.concatenate([U0, U_src], axis=1),
+            src_sigma=np.concatenate([s0, s_src], axis=1),
+            src_valid=np.concatenate([ok0, src_ok], axis=1),
+            src_densities=samples.src_densities,
+            u=samples.u,
+            moving=samples.moving,
+            next_valid=tgt_ok,
+            next_sigma_min=s_tgt[..., -1],
+            next_densities=samples.tgt_densities,
+            next_std=samples.next_std,
+            L=L,
+            psi_ref=self._psi_ref[r.robot_id],
+            sigma_threshold=d.sigma_threshold,
+            translation_only=tr,
+            weights=d.horizon_weights,
+        )
+        return dex.Phi, dex.singular
 
     def _distances(
         self, robot_id: str, Qn: Array, robots: dict[str, RobotInput], T_object: Array
@@ -508,6 +618,40 @@ class Evaluator:
             min_distance_m=float(cand.min_distance[j]),
             nearest_obstacle=cand.nearest[j],
         )
+
+
+_EIG_COND_SQ = 1e-6
+"""λ_min/λ_max of J_s·J_sᵀ below which the eigen route is not accurate enough (cond(J_s) > 1e3): SVD there."""
+
+
+def _scaled_svd(J: Array, valid: BoolArray, L: float, translation_only: bool) -> tuple[Array, Array]:
+    """(U (…, m, m), σ (…, m) descending) of the scaled Jacobians ``J_s = diag(I3, L·I3)·J`` (…, 6, 6).
+
+    Only where ``valid`` (…,) (the reachable samples; the others are masked by every index, they get U = I,
+    σ = 0). From the symmetric eigenproblem ``J_s·J_sᵀ = U·diag(σ²)·Uᵀ`` (U: the left singular vectors),
+    about 3x cheaper than numpy's batched SVD for 6×6 matrices. Its relative error grows like ε·cond(J_s)²:
+    ≈ 1e-13 for any configuration above the singularity guard (σ_min ≥ σ_threshold, cond ≲ 100), ≤ 1e-10 at
+    the cut-off; matrices with cond(J_s) > 1e3 (near a singularity, where σ_min, the dead axes of Eq. (4)
+    and the guard need the SVD's accuracy) are decomposed by the SVD instead.
+    """
+    m = 3 if translation_only else 6
+    U = np.broadcast_to(np.eye(m), (*J.shape[:-2], m, m)).copy()
+    sigma = np.zeros((*J.shape[:-2], m))
+    if not np.any(valid):
+        return U, sigma
+    Js = J[valid][..., :m, :].copy()
+    if not translation_only:
+        Js[..., 3:, :] *= L
+    lam, V = np.linalg.eigh(Js @ np.swapaxes(Js, -1, -2))  # ascending
+    U_v = V[..., ::-1]
+    s_v = np.sqrt(np.maximum(lam[..., ::-1], 0.0))
+    bad = lam[..., 0] <= _EIG_COND_SQ * lam[..., -1]
+    if np.any(bad):
+        U_v, s_v = U_v.copy(), s_v.copy()
+        U_b, s_b, _ = np.linalg.svd(Js[bad], full_matrices=False)
+        U_v[bad], s_v[bad] = U_b, s_b
+    U[valid], sigma[valid] = U_v, s_v
+    return U, sigma
 
 
 def _quat_of(T: Array) -> Array:
