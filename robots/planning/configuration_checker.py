@@ -12,8 +12,9 @@ An edge ``a → b`` is the straight joint line ``q(t) = a + t·(b − a)``, samp
 than ``resolution_rad`` between samples; all its samples are measured in ONE batched scene call.
 
 Escape rule (the command guard's, :mod:`robots.safety.command_guard`): an edge that starts at a
-configuration inside a margin (an arm pushed there) is allowed as long as, from sample to sample, every
-capsule that is inside its margin does not get closer to what it is nearest to (by more than 1e-7 m).
+configuration inside a margin (an arm pushed there) is allowed as long as, from sample to sample, nothing
+inside its margin gets closer (by more than 1e-7 m), watched per capsule for the static scene and the line
+of sight and per capsule pair for the other arms, as the guard does.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from robots.collision.segment_distance import capsule_distances
 from robots.errors import InvalidInputError
 
 if TYPE_CHECKING:
@@ -132,6 +134,31 @@ class ConfigurationChecker:
         self.n_checked += Qa.shape[0]
         self.n_calls += 1
         return np.asarray(result.distance, dtype=np.float64)
+
+    def escape_distances(self, Q: npt.ArrayLike) -> Array:
+        """(n, c + Σ c·c_o) the distances the guard's escape rule watches, for Q (n, 6) [rad]: per moving
+        capsule the nearest static obstacle or line of sight, then per (capsule, other arm's capsule) pair."""
+        Qa = np.asarray(Q, dtype=np.float64)
+        segments = self._arm.capsule_segments(Qa, jaw_width=self._jaw_width)[:, self._moving]
+        static = self._scene.link_distances(
+            segments,
+            self._radii,
+            T_world_object=self._T_world_object,
+            others=(),
+            include_line_of_sight=self._los,
+            exclude_links_from_los=self._exclude if self._los else (),
+        ).distance
+        columns = [np.asarray(static, dtype=np.float64)]
+        for seg_o, rad_o in self._others.values():
+            S_o = np.asarray(seg_o, dtype=np.float64)
+            r_o = np.asarray(rad_o, dtype=np.float64)
+            pairs = capsule_distances(
+                segments[:, :, None], self._radii[None, :, None], S_o[None, None], r_o[None, None]
+            ).distance  # (n, c, c_o)
+            columns.append(pairs.reshape(Qa.shape[0], -1))
+        self.n_checked += Qa.shape[0]
+        self.n_calls += 1
+        return np.concatenate(columns, axis=1)
 
     def within_limits(self, Q: npt.ArrayLike) -> BoolArray:
         """(n,) True where every joint of Q (n, 6) [rad] is within the arm's limits."""
@@ -253,9 +280,10 @@ class ConfigurationChecker:
 
     def _escape_prefix(self, Q: Array) -> int:
         """Reachable count along samples Q (k + 1, 6) whose first row is the start (escape rule)."""
-        D = self.distances(Q)
+        D = self.escape_distances(Q)
         clear = self.clear(D)[1:]
-        # sample i is allowed when every capsule inside its margin there is not closer than at i − 1
+        # sample i is allowed when every capsule (pair) inside its margin there is not closer than at i − 1,
+        # watched as the guard does: capsule to the static scene, capsule to each capsule of another arm
         inside_margin = self.safety_distance > D[1:]
         closer = D[1:] < D[:-1] - APPROACH_EPS_M
         allowed = ~np.any(inside_margin & closer, axis=1)

@@ -16,6 +16,7 @@ from hypothesis.extra import numpy as hnp
 from config.loader import load_cell
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
+from robots.collision.segment_distance import capsule_distances
 from robots.errors import InvalidInputError
 from robots.geometry.se3 import translation
 from robots.kinematics.arm_model import ArmModel
@@ -91,6 +92,25 @@ def _densify(W: np.ndarray, step_rad: float) -> np.ndarray:
     return np.concatenate(pts)
 
 
+def _stream_through_guard(pipe: PipeCell, q_start: np.ndarray, commands: np.ndarray) -> None:
+    """Every command, tick after tick from ``q_start``, is accepted by the command guard (R1 holding)."""
+    guard = CommandGuard(
+        pipe.arms,
+        pipe.scene,
+        comm_period_s=T_C,
+        safety_distance=pipe.safety,
+        handover_safety_distance=pipe.cell.method.collision.handover_safety_distance,
+        object_size=pipe.size,
+    )
+    q_last = q_start
+    for k, q in enumerate(commands):
+        v = guard.check(
+            "R2", q_last, q, q_others={"R1": pipe.q_r1}, T_world_object=T_OBJECT, holder_ids={"R1"}, log=False
+        )
+        assert v.accepted, f"tick {k}/{len(commands)}: {v.reason}"
+        q_last = q
+
+
 def _straight_is_blocked(pipe: PipeCell, q_a: np.ndarray, q_b: np.ndarray) -> bool:
     return bool(np.any(pipe.distances(_densify(np.stack([q_a, q_b]), FINE_RAD)) < pipe.safety))
 
@@ -119,22 +139,8 @@ def test_every_tick_of_the_planned_path_passes_the_guard(pipe: PipeCell) -> None
     assert path is not None
     arm = pipe.arms["R2"]
     commands = time_parameterize(path, arm.v_max, T_C)
-    guard = CommandGuard(
-        pipe.arms,
-        pipe.scene,
-        comm_period_s=T_C,
-        safety_distance=pipe.safety,
-        handover_safety_distance=pipe.cell.method.collision.handover_safety_distance,
-        object_size=pipe.size,
-    )
-    q_last = pipe.home_r2
-    for k, q in enumerate(commands):
-        v = guard.check(
-            "R2", q_last, q, q_others={"R1": pipe.q_r1}, T_world_object=T_OBJECT, holder_ids={"R1"}, log=False
-        )
-        assert v.accepted, f"tick {k}/{len(commands)}: {v.reason}"
-        q_last = q
-    np.testing.assert_array_equal(q_last, pipe.q_pregrasp)
+    _stream_through_guard(pipe, pipe.home_r2, commands)
+    np.testing.assert_array_equal(commands[-1], pipe.q_pregrasp)
 
 
 def test_a_straight_line_that_is_valid_gives_two_waypoints(pipe: PipeCell) -> None:
@@ -207,6 +213,7 @@ def test_a_start_inside_a_margin_may_be_left_but_not_approached(pipe: PipeCell) 
     closer = D[1:] < D[:-1] - 1e-6
     assert not np.any(inside & closer), "the path brings a capsule inside its margin closer"
     assert D[-1].min() >= pipe.safety
+    _stream_through_guard(pipe, q_in, time_parameterize(path, pipe.arms["R2"].v_max, T_C))
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -316,3 +323,29 @@ def test_frozen_arms_are_the_other_arms_capsules_with_a_holders_fingers_closed(p
     assert not np.array_equal(open_jaws, segments)
     with pytest.raises(InvalidInputError):
         frozen_arm_capsules(pipe.arms, {"R1": np.full(6, np.nan)}, planned_id="R2")
+
+
+def test_a_start_inside_another_arms_margin_moves_no_capsule_pair_closer(pipe: PipeCell) -> None:
+    """The escape rule as the guard applies it to other arms: per capsule pair."""
+    arm = pipe.arms["R2"]
+    q_goal = pipe.home_r2 + np.array([0.4, -0.2, 0.1, 0.3, 0.0, -0.5])
+    p_mid = arm.tool_pose(0.5 * (pipe.home_r2 + q_goal))[:3, 3]
+    half = np.array([0.0, 0.0, 0.05])
+    blocker_seg, blocker_rad = np.array([[p_mid - half, p_mid + half]]), np.array([0.04])
+    others = {**pipe.others, "R9": (blocker_seg, blocker_rad)}
+
+    def pair_distances(Q: np.ndarray) -> np.ndarray:
+        S = arm.capsule_segments(Q)[:, 1:]  # moving capsules
+        r = arm.capsule_radii[1:]
+        return capsule_distances(S, r[None], blocker_seg[:, None], blocker_rad[:, None]).distance  # (n, c)
+
+    line = _densify(np.stack([pipe.home_r2, q_goal]), FINE_RAD)
+    d_line = pair_distances(line).min(axis=1)
+    k = int(np.flatnonzero(d_line < pipe.safety)[0]) + 2  # a few mm inside the blocker's margin
+    q_in = line[k]
+    assert 0.0 < d_line[k] < pipe.safety
+    path = pipe.planner().plan(q_in, pipe.q_pregrasp, others=others)
+    assert path is not None
+    P = pair_distances(_densify(path.waypoints, FINE_RAD))
+    assert not np.any((P[1:] < pipe.safety) & (P[1:] < P[:-1] - 1e-6))
+    assert P[-1].min() >= pipe.safety
