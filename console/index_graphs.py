@@ -30,6 +30,10 @@ TITLES = {
     "Q": "Q decision (Eq. 12)",
 }
 WINDOW_S = 30.0
+Y_RANGES = {"RJ": (0.0, 1.0), "Phi": (0.0, 1.0), "CR": (0.0, 1.0), "Reval": (0.0, 1.0), "Q": (-0.2, 1.4)}
+"""Fixed y ranges: the indices live in [0, 1]; Q = k·(A·Reval + B·dReval/dt) can leave it a little. Fixed,
+because uPlot's automatic range turns NaN when a series is all gaps (no transfer marks yet), and then
+nothing is drawn."""
 
 
 class IndexHistory:
@@ -84,7 +88,7 @@ class IndexHistory:
             for rid in self.robot_ids
         ]
         finite = [a[np.isfinite(a)] for a in per_robot]
-        top = max([1.0, *[float(a.max()) for a in finite if a.size]])
+        top = min(max([1.0, *[float(a.max()) for a in finite if a.size]]), Y_RANGES[index][1])
         marks = np.array([top if r[2] else np.nan for r in self._rows], dtype=np.float64)
         return (t_rel, *per_robot, marks)
 
@@ -127,7 +131,10 @@ class IndexGraphs:
                     data=history.series(index),
                     series=series,
                     title=TITLES[index],
-                    scales={"x": {"time": False, "range": [-history.window_s, 0.0]}},
+                    scales={
+                        "x": {"time": False, "range": [-history.window_s, 0.0]},
+                        "y": {"auto": False, "range": list(Y_RANGES[index])},
+                    },
                     aspect=2.2,
                 )
 

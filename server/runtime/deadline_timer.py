@@ -35,9 +35,9 @@ class DeadlineTimer:
             skipped = math.floor((now - self._next_s) / self.period_s)
             self.missed += skipped
             self._next_s += skipped * self.period_s
-        delay = self._next_s - now
-        if delay > 0.0:
-            await asyncio.sleep(delay)
+        # always yield, even when the deadline has passed: after a stall the other tasks (the backends' feedback
+        # readers, the WebSocket handlers) must run before the next tick, or back-to-back ticks see stale data
+        await asyncio.sleep(max(0.0, self._next_s - now))
         due = self._next_s
         self.lateness_s.append(max(0.0, time.monotonic() - due))
         self.ticks += 1

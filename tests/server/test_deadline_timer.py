@@ -1,0 +1,54 @@
+"""The loops' timer: absolute deadlines, missed ticks counted, and other tasks always run between ticks."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import pytest
+
+from server.runtime.deadline_timer import DeadlineTimer
+
+
+def test_ticks_keep_their_phase_and_count_missed_deadlines() -> None:
+    async def run() -> tuple[list[float], int]:
+        timer = DeadlineTimer(0.02)
+        dues = [await timer.wait() for _ in range(3)]
+        time.sleep(0.07)  # the loop stalls for 3.5 periods
+        dues.append(await timer.wait())
+        return dues, timer.missed
+
+    dues, missed = asyncio.run(run())
+    assert dues[1] - dues[0] == pytest.approx(0.02)
+    assert dues[2] - dues[1] == pytest.approx(0.02)
+    assert missed >= 2
+    assert (dues[3] - dues[0]) / 0.02 == pytest.approx(round((dues[3] - dues[0]) / 0.02), abs=1e-6)
+
+
+def test_a_late_tick_still_lets_the_other_tasks_run_first() -> None:
+    """After a stall, back-to-back ticks without a yield would see every feedback stream as silent."""
+
+    async def run() -> list[str]:
+        events: list[str] = []
+        timer = DeadlineTimer(0.02)
+        await timer.wait()
+
+        async def feedback_reader() -> None:
+            while True:
+                events.append("feedback")
+                await asyncio.sleep(0)
+
+        reader = asyncio.create_task(feedback_reader())
+        await asyncio.sleep(0)
+        time.sleep(0.05)  # stall: the next deadlines are already past
+        events.append("stall")
+        for _ in range(3):
+            await timer.wait()
+            events.append("tick")
+        reader.cancel()
+        return events
+
+    events = asyncio.run(run())
+    after = events[events.index("stall") :]
+    ticks = [i for i, e in enumerate(after) if e == "tick"]
+    assert all(after[i - 1] == "feedback" for i in ticks), after
