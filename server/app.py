@@ -48,18 +48,14 @@ def create_app(
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         await service.start()
-        demo_task = None
         if demo is not None:
-            from server.demo.demo_player import DemoPlayer
-
-            demo_task = DemoPlayer.for_cell(service, demo).start()
+            service.start_demo(demo)
         if viewer:
             app.state.console = start_console(service, host=viewer_host, port=cell.server.viewer_port)
         try:
             yield
         finally:
-            if demo_task is not None:
-                demo_task.cancel()
+            service.stop_demo()
             if app.state.console is not None:
                 app.state.console.stop()
             await service.stop()

@@ -161,6 +161,7 @@ class VirtualRobotService:
         self._old_feedback: dict[str, bool] = {}
         """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
+        self._demo_task: asyncio.Task[None] | None = None
         self.last_output: Any = None
         self.last_result: SelectionResult | None = None
         self.last_state: dict[str, Any] | None = None
@@ -216,6 +217,37 @@ class VirtualRobotService:
             await backend.stop()
 
     # ------------------------------------------------------------------ operator
+
+    # ------------------------------------------------------------------ demos (CLI --demo, console controls)
+
+    @property
+    def demo_names(self) -> tuple[str, ...]:
+        """The built-in demos this cell can play (``pipe`` needs a cylinder obstacle named ``pipe``)."""
+        from server.demo.demo_player import DEMOS
+
+        has_pipe = any(o.name == "pipe" and o.kind == "cylinder" for o in self.cell.obstacles)
+        return tuple(d for d in DEMOS if d != "pipe" or has_pipe)
+
+    @property
+    def demo_playing(self) -> bool:
+        return self._demo_task is not None and not self._demo_task.done()
+
+    def start_demo(self, name: str) -> None:
+        """Play a built-in trajectory as the operator (refused while an operator or another demo is on)."""
+        from server.demo.demo_player import DemoPlayer
+
+        if name not in self.demo_names:
+            raise ValueError(f"unknown demo {name!r} for this cell; available: {', '.join(self.demo_names)}")
+        if self.demo_playing:
+            raise ValueError("a demo is already playing; stop it first")
+        if self.operator is not None:
+            raise ValueError("an operator is connected; the demo would take the operator's place")
+        self._demo_task = DemoPlayer.for_cell(self, name).start()
+
+    def stop_demo(self) -> None:
+        """Stop the demo: it gives the operator slot back and the Virtual Robot holds (an operator left)."""
+        if self._demo_task is not None and not self._demo_task.done():
+            self._demo_task.cancel()
 
     def claim_operator(self, client: object) -> bool:
         """Make ``client`` the operator if nobody is; one operator at a time."""

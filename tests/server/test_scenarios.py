@@ -238,3 +238,28 @@ def test_a_dead_selection_worker_holds_with_the_reason_and_is_restarted() -> Non
         while not (svc.worker.alive and svc.worker.pid != first_pid):
             assert time.monotonic() < deadline, "the worker was not restarted"
             time.sleep(0.1)
+
+
+def test_demos_start_and_stop_from_the_service_and_an_operator_blocks_them() -> None:
+    with running_service(load_cell("pipe")) as (url, app):
+        svc = app.state.service  # type: ignore[attr-defined]
+        assert svc.demo_names == ("pipe", "inspection")
+
+        async def scenario() -> None:  # on the service's own loop: demos are asyncio tasks of that loop
+            svc.start_demo("pipe")
+            await asyncio.sleep(0.5)
+            assert svc.demo_playing
+            with pytest.raises(ValueError, match="already playing"):
+                svc.start_demo("inspection")
+            svc.stop_demo()
+            await asyncio.sleep(0.2)
+            assert not svc.demo_playing
+            assert svc.held  # the demo (the operator) left: the Virtual Robot holds
+            async with websockets.connect(f"ws://{url}/ws/teleop") as op:
+                await op.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
+                await op.recv()
+                with pytest.raises(ValueError, match="operator is connected"):
+                    svc.start_demo("pipe")
+
+        fut = asyncio.run_coroutine_threadsafe(scenario(), svc._tasks[0].get_loop())
+        fut.result(20.0)
