@@ -62,6 +62,10 @@ from server.teleop.operator_target import OperatorTarget
 
 logger = logging.getLogger(__name__)
 
+FEEDBACK_SILENCE_S = 0.1
+"""A backend without feedback this long (and at least 3·T_c) is faulted [s]: five periods of the val3 driver's
+50 Hz JOINT_POSITION stream."""
+
 Array = npt.NDArray[np.float64]
 
 SELECTION_TIMEOUT_PERIODS = 4.0
@@ -124,6 +128,8 @@ class VirtualRobotService:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
         self._worker_restart: asyncio.Task[None] | None = None
         self._stop_task: asyncio.Task[None] | None = None
+        self._approach: Any = None
+        """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
@@ -155,6 +161,7 @@ class VirtualRobotService:
         self._old_feedback: dict[str, bool] = {}
         """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
+        self._demo_task: asyncio.Task[None] | None = None
         self.last_output: Any = None
         self.last_result: SelectionResult | None = None
         self.last_state: dict[str, Any] | None = None
@@ -210,6 +217,37 @@ class VirtualRobotService:
             await backend.stop()
 
     # ------------------------------------------------------------------ operator
+
+    # ------------------------------------------------------------------ demos (CLI --demo, console controls)
+
+    @property
+    def demo_names(self) -> tuple[str, ...]:
+        """The built-in demos this cell can play (``pipe`` needs a cylinder obstacle named ``pipe``)."""
+        from server.demo.demo_player import DEMOS
+
+        has_pipe = any(o.name == "pipe" and o.kind == "cylinder" for o in self.cell.obstacles)
+        return tuple(d for d in DEMOS if d != "pipe" or has_pipe)
+
+    @property
+    def demo_playing(self) -> bool:
+        return self._demo_task is not None and not self._demo_task.done()
+
+    def start_demo(self, name: str) -> None:
+        """Play a built-in trajectory as the operator (refused while an operator or another demo is on)."""
+        from server.demo.demo_player import DemoPlayer
+
+        if name not in self.demo_names:
+            raise ValueError(f"unknown demo {name!r} for this cell; available: {', '.join(self.demo_names)}")
+        if self.demo_playing:
+            raise ValueError("a demo is already playing; stop it first")
+        if self.operator is not None:
+            raise ValueError("an operator is connected; the demo would take the operator's place")
+        self._demo_task = DemoPlayer.for_cell(self, name).start()
+
+    def stop_demo(self) -> None:
+        """Stop the demo: it gives the operator slot back and the Virtual Robot holds (an operator left)."""
+        if self._demo_task is not None and not self._demo_task.done():
+            self._demo_task.cancel()
 
     def claim_operator(self, client: object) -> bool:
         """Make ``client`` the operator if nobody is; one operator at a time."""
@@ -368,7 +406,7 @@ class VirtualRobotService:
 
     def _check_backends(self, now: float) -> set[str]:
         """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle."""
-        stale_s = max(3.0 * self.comm_period_s, 0.05)
+        stale_s = max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S)
         cleared: set[str] = set()
         # A silence only counts when this process was awake to hear it: the backends' readers run on this same
         # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
@@ -426,6 +464,11 @@ class VirtualRobotService:
                 # its commands are not delivered: the controller continues from where the arm really is (on
                 # reconnection: from the fresh feedback), never from a command it did not execute
                 self.core.controller.resync(rid, fb.q)
+        if self.held:
+            # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
+            # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
+            # was sent when the hold latched). The controller resumes from those commands after `resume`.
+            return
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
         self.last_output = out
@@ -489,7 +532,7 @@ class VirtualRobotService:
         try:
             if worker is None:
                 self._pending_obstacles.clear()
-                result: SelectionResult = await asyncio.to_thread(self.core.evaluator.evaluate, inp)
+                result: SelectionResult = await asyncio.to_thread(self._evaluate_in_thread, inp)
             else:
                 for name, T in self._pending_obstacles.items():
                     worker.set_obstacle_pose(name, T)
@@ -503,6 +546,16 @@ class VirtualRobotService:
             return None
         self.metrics.selection_compute_s.append(time.monotonic() - t0)
         return result
+
+    def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
+        """The worker's job in this process: evaluate, then plan the selected robot's approach."""
+        assert self.core is not None
+        if self._approach is None:
+            from robots.planning.approach_path import ApproachPlanning
+
+            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
+        result: SelectionResult = self.core.evaluator.evaluate(inp)
+        return self._approach.with_approach_path(inp, result)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""
@@ -550,6 +603,7 @@ class VirtualRobotService:
             active_id=active if active is not None else next(iter(holders), None),
             T_world_object=self.T_world_object,
             busy_grasps=frozenset(committed.values()),
+            object_held=self.held or bool(getattr(self.last_output, "held", False)),
         )
 
     # ------------------------------------------------------------------ state

@@ -54,6 +54,9 @@ class EvaluationInput:
     """(4, 4) the object's pose now (where the holding arm has it)."""
     busy_grasps: frozenset[int] = frozenset()
     """Grasps taken by a holding arm: not free for candidates (the active one keeps its own)."""
+    object_held: bool = False
+    """The Virtual Robot holds the object still (a hold, or the active arm stopped by the guard): Eq. (9)
+    then takes the active robot's t'_imp of a non-moving object (T_max, 0 at contact)."""
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,10 @@ class RobotEvaluation:
     min_distance_m: float = float("inf")
     """Smallest link distance now [m] and what it is to."""
     nearest_obstacle: str | None = None
+    approach_path: Array | None = None
+    """(m, 6) collision-free joint waypoints [rad] from its joints now to the pre-grasp of ``grasp``, planned
+    when this robot is selected to take the task over (:mod:`robots.planning.approach_path`); None
+    otherwise or when no path was found (the handover then tries the straight joint line)."""
 
 
 @dataclass(frozen=True)
