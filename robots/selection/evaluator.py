@@ -24,6 +24,13 @@ Per cycle (EQUATIONS.md §A–F):
    over in time).
 7. §F Eqs. (12)–(13): Q with the acceleration-dependent A/B and the hysteresis k; Rsel.
 
+Steps 2–5 run for all robots at once (issue #3, the cycle's cost is mostly a fixed cost per numpy call): the
+robots of one arm model share each call, each pose solved in its own arm's base frame
+(:func:`robots.kinematics.arm_model.ik_arms`: one OPW call for every robot's stage-A poses, one for every
+stage-B pose), one eigen/SVD pass and one Eqs. (5)–(8) pass over every robot's candidates (ψ_ref per
+candidate), one scene query and one gripper query over every robot's configurations (each robot's own
+capsules masked out). The numbers are those of one robot at a time (tests/robots/selection).
+
 Decisions of this module (beyond EQUATIONS.md):
 
 - Distances exclude the arm's ``base_link`` capsule (it cannot move: its contact with the table it is
