@@ -48,7 +48,7 @@ from robots.kinematics.opw_inverse_kinematics import (
 from robots.kinematics.opw_parameters import RX60_OPW, OpwParameters
 from robots.kinematics.parallel_gripper import T_flange_tool as gripper_T_flange_tool
 from robots.kinematics.parallel_gripper import check_jaw_width, gripper_capsules
-from robots.kinematics.serial_chain import SerialChain
+from robots.kinematics.serial_chain import ChainFrames, SerialChain
 
 Array = npt.NDArray[np.float64]
 
@@ -323,9 +323,16 @@ class ArmModel:
         [rad/s per rad/s]; both in world axes (pinocchio ``LOCAL_WORLD_ALIGNED`` of an object frame).
         The result may be a non-contiguous view (sample axis last in memory).
         """
-        Qa = self._chain.check_configurations(Q)
-        T_last_object = self._T_last_object(T_tool_object, Qa.shape[0])
-        frames = self._chain.forward(Qa)
+        return self.object_jacobians_at(self.chain_frames(Q), T_tool_object)
+
+    def chain_frames(self, Q: npt.ArrayLike) -> ChainFrames:
+        """The joint frames of ``Q`` (n, 6) [rad] (checked), for :meth:`object_jacobians_at` and
+        :meth:`capsule_segments_at`: one forward pass serving several queries on the same configurations."""
+        return self._chain.forward(Q)
+
+    def object_jacobians_at(self, frames: ChainFrames, T_tool_object: npt.ArrayLike) -> Array:
+        """:meth:`object_jacobians` of the configurations of ``frames`` (:meth:`chain_frames`)."""
+        T_last_object = self._T_last_object(T_tool_object, frames.n)
         i = self._chain.n_joints - 1
         G = frames.G[i]
         Pt = self._chain.P[i].T
@@ -351,7 +358,10 @@ class ArmModel:
         ``jaw_width`` [m]: the gap between the fingers (default ``gripper.jaw_opening``; the cube's size when
         the gripper is closed on it). Radii in :attr:`capsule_radii`.
         """
-        Qa = self._chain.check_configurations(Q)
+        return self.capsule_segments_at(self.chain_frames(Q), jaw_width=jaw_width)
+
+    def capsule_segments_at(self, frames: ChainFrames, *, jaw_width: float | None = None) -> Array:
+        """:meth:`capsule_segments` of the configurations of ``frames`` (:meth:`chain_frames`)."""
         local = self._cap_local
         if jaw_width is not None and check_jaw_width(self.gripper, jaw_width) != self.gripper.jaw_opening:
             local = local.copy()
@@ -360,7 +370,6 @@ class ArmModel:
                 local[self._first_gripper_capsule + k] = self._flange_to_joint(
                     np.array([cap.a_flange, cap.b_flange])
                 )
-        frames = self._chain.forward(Qa)
         out = np.empty((frames.n, len(self.capsules), 2, 3))
         mv = self._cap_moving
         out[:, mv] = self._chain.points_on_joints(frames, self._cap_joint[mv] - 1, local[mv])

@@ -73,6 +73,7 @@ from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
+from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.decision_function import (
@@ -444,19 +445,26 @@ class Evaluator:
             Q_safe = np.where(ok[..., None], Q, 0.0)
             stage.append((Q, ok, Q_safe, theta, jl_i[0], jl_i[1], np.flatnonzero(ok[:, 0])))
 
-        # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
-        # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
-        Phis, singulars, J_nows = self._dexterity(todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples)
-
-        # §D, Eqs. (9)–(10): distances now and at p_1, for the candidates that reach the object now (an
-        # unreachable grasp has t'_imp = 0 and no configuration to measure: distance inf, nearest None)
+        # the configurations of §D (distances now and at p_1, for the candidates that reach the object now:
+        # an unreachable grasp has t'_imp = 0 and no configuration to measure, distance inf, nearest None)
+        # and the robot where it is now (an obstacle of the others) join the FK pass of its Jacobians
         Qn: dict[str, Array] = {}
         for (r, _), (_, ok, Q_safe, _, _, _, live) in zip(todo, stage, strict=True):
             if live.size:
                 q_act = Q_safe[:, 0]
                 q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
                 Qn[r.robot_id] = np.concatenate([q_act[live], q_next[live]])
-        distances = self._distances(Qn, robots, T_means) if Qn else {}
+        extra = [np.concatenate([Qn[r.robot_id], r.q[None]]) if r.robot_id in Qn else r.q[None] for r, _ in todo]
+
+        # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
+        # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
+        Phis, singulars, J_nows, extra_frames = self._dexterity(
+            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra
+        )
+
+        # §D, Eqs. (9)–(10)
+        frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
+        distances = self._distances(Qn, robots, T_means, frames_of) if Qn else {}
 
         out: dict[str, _CandidateIndices] = {}
         c = m.collision
@@ -506,11 +514,13 @@ class Evaluator:
         T_to_all: list[Array],
         now: list[tuple[Array, IntArray]],
         samples: _CycleSamples,
-    ) -> tuple[list[Array], list[BoolArray], list[Array]]:
+        extra: list[Array],
+    ) -> tuple[list[Array], list[BoolArray], list[Array], list[ChainFrames]]:
         """Φ, the singularity flag (C,) and J_now (C, 6, 6) of every robot's C candidates.
 
         ``now[i]``: robot i's stage-A joints (C, k+2, 6) (0 where unreachable) and its live candidates (those
-        that reach the object now; the others keep Φ = 0).
+        that reach the object now; the others keep Φ = 0). ``extra[i]`` (e, 6): more configurations of robot i
+        put through the same forward pass; their joint frames are returned last, one per robot.
         """
         d = self._cell.method.dexterity
         k, N = self._k, self._N
@@ -534,31 +544,36 @@ class Evaluator:
             [todo[i][0].q for i in idx],
         )
         J_nows: list[Array] = []
+        extra_frames: list[ChainFrames] = []
         Js: dict[int, Array] = {}
         oks: dict[int, BoolArray] = {}
         for i, (Q_safe_a, live) in enumerate(now):
             C = Q_safe_a.shape[0]
             if i not in T_to_b:
-                J_nows.append(np.asarray(arms[i].object_jacobians(Q_safe_a[:, 0], T_to_all[i])))
+                frames = arms[i].chain_frames(np.concatenate([Q_safe_a[:, 0], extra[i]]))
+                J_nows.append(np.asarray(arms[i].object_jacobians_at(_frames_slice(frames, 0, C), T_to_all[i])))
+                extra_frames.append(_frames_slice(frames, C, frames.n))
                 continue
             ik = iks[idx.index(i)]
             Cl = live.size
             ok = ik.reachable.reshape(Cl, P)
             Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
-            # one FK+Jacobian call: the C candidates now, then the live ones' P samples
+            # one forward pass: the C candidates now, the live ones' P samples (their Jacobians), the extras
+            n_J = C + Cl * P
+            frames = arms[i].chain_frames(np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6), extra[i]]))
             J = np.asarray(
-                arms[i].object_jacobians(
-                    np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6)]),
-                    np.concatenate([T_to_all[i], T_to_b[i]]),
+                arms[i].object_jacobians_at(
+                    _frames_slice(frames, 0, n_J), np.concatenate([T_to_all[i], T_to_b[i]])
                 )
             )
+            extra_frames.append(_frames_slice(frames, n_J, frames.n))
             J_nows.append(J[:C])
             Js[i] = J[C:].reshape(Cl, P, 6, 6)
             oks[i] = ok
         Phis = [np.zeros(len(g)) for _, g in todo]
         singulars = [np.zeros(len(g), dtype=bool) for _, g in todo]
         if not idx:
-            return Phis, singulars, J_nows
+            return Phis, singulars, J_nows, extra_frames
         # one decomposition of every sampled Jacobian of every robot (and of J_now): a step's targets are
         # the next step's sources (M = N)
         L, tr = d.characteristic_length, d.translation_only
@@ -615,23 +630,33 @@ class Evaluator:
             Phis[i][live] = dex.Phi[start : start + n]
             singulars[i][live] = dex.singular[start : start + n]
             start += n
-        return Phis, singulars, J_nows
+        return Phis, singulars, J_nows, extra_frames
 
     def _distances(
-        self, Qn: dict[str, Array], robots: dict[str, RobotInput], T_means: Array
+        self,
+        Qn: dict[str, Array],
+        robots: dict[str, RobotInput],
+        T_means: Array,
+        frames_of: dict[str, ChainFrames],
     ) -> dict[str, tuple[Array, Array, Array, tuple[str, ...]]]:
         """Link distances minus the margins, per robot id for its 2C configurations ``Qn`` (C now, then C at p_1).
 
         Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``.
         Robots with the same link capsules share one scene query and one gripper query (each robot's own
-        capsules masked out), the other arms' capsules computed once per cycle.
+        capsules masked out), the other arms' capsules computed once per cycle. ``frames_of[robot]``: the joint
+        frames of ``Qn[robot]`` (when it has some) followed by its measured joints, from the Jacobians' pass.
         """
         size = self._cell.object.size
         body: dict[str, tuple[Array, Array]] = {}
         grip: dict[str, tuple[Array, Array]] = {}
         for oid, o in robots.items():  # every arm where it is now, as an obstacle of the others
             oarm = self._arms[oid]
-            seg = oarm.capsule_segments(o.q[None], jaw_width=size if o.holding else None)[0]
+            jaw = size if o.holding else None
+            if oid in frames_of:
+                f = frames_of[oid]
+                seg = oarm.capsule_segments_at(_frames_slice(f, f.n - 1, f.n), jaw_width=jaw)[0]
+            else:
+                seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
             g = self._gripper_caps[oid]
             b = np.setdiff1d(np.arange(seg.shape[0]), g)
             body[oid] = (seg[b], oarm.capsule_radii[b])
@@ -650,7 +675,7 @@ class Evaluator:
                 groups.append([rid])
         out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
         for members in groups:
-            out.update(self._distances_of(members, Qn, robots, T_means, body, grip))
+            out.update(self._distances_of(members, Qn, robots, T_means, body, grip, frames_of))
         return out
 
     def _distances_of(
@@ -661,6 +686,7 @@ class Evaluator:
         T_means: Array,
         body: dict[str, tuple[Array, Array]],
         grip: dict[str, tuple[Array, Array]],
+        frames_of: dict[str, ChainFrames],
     ) -> dict[str, tuple[Array, Array, Array, tuple[str, ...]]]:
         """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query."""
         m = self._cell.method.collision
@@ -668,9 +694,9 @@ class Evaluator:
         radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
         S = np.concatenate(
             [
-                self._arms[rid].capsule_segments(Qn[rid], jaw_width=self._cell.object.size)[
-                    :, self._moving_caps[rid]
-                ]
+                self._arms[rid].capsule_segments_at(
+                    _frames_slice(frames_of[rid], 0, Qn[rid].shape[0]), jaw_width=self._cell.object.size
+                )[:, self._moving_caps[rid]]
                 for rid in members
             ]
         )
@@ -821,6 +847,11 @@ def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
         else:
             groups.append([i])
     return groups
+
+
+def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
+    """The joint frames of configurations ``start:stop`` of a forward pass."""
+    return ChainFrames(frames.G[..., start:stop], frames.p[..., start:stop])
 
 
 def _same_limits(a: ArmModel, b: ArmModel) -> bool:
