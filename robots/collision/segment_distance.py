@@ -101,11 +101,15 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
         (_clamp01(_safe_div(-c, a, ~a_pt)), 0.0),
         (_clamp01(_safe_div(b - c, a, ~a_pt)), 1.0),
     )
-    # ‖(p1 + s·d1) − (p2 + t·d2)‖² − ‖r‖² = s²a + t²e − 2st·b + 2s·c − 2t·f
-    b2, c2, f2 = 2.0 * b, 2.0 * c, 2.0 * f
+    # compare ‖r + s·d1 − t·d2‖² from the points themselves: the expanded form s²a + t²e − 2st·b + 2s·c − 2t·f
+    # (relative to ‖r‖²) cancels catastrophically for near-collinear pairs far from the origin and could pick a
+    # candidate 1e-8 m worse than the best (hypothesis found one sharing an end point)
     best_sq = None
     for s_k, t_k in candidates:
-        sq = s_k * (a * s_k - b2 * t_k + c2) + t_k * (e * t_k - f2)
+        dx = r[..., 0] + s_k * d1[..., 0] - t_k * d2[..., 0]
+        dy = r[..., 1] + s_k * d1[..., 1] - t_k * d2[..., 1]
+        dz = r[..., 2] + s_k * d1[..., 2] - t_k * d2[..., 2]
+        sq = dx * dx + dy * dy + dz * dz
         if best_sq is None:
             best_sq, s, t = sq, np.broadcast_to(s_k, sq.shape), np.broadcast_to(t_k, sq.shape)
         else:

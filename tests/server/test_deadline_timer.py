@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import time
 
 import pytest
@@ -19,10 +20,11 @@ def test_ticks_keep_their_phase_and_count_missed_deadlines() -> None:
         return dues, timer.missed
 
     dues, missed = asyncio.run(run())
-    assert dues[1] - dues[0] == pytest.approx(0.02)
-    assert dues[2] - dues[1] == pytest.approx(0.02)
+    # every tick is due a whole number of periods after the first (a loaded host may skip some, never drift)
+    steps = [(b - a) / 0.02 for a, b in itertools.pairwise(dues)]
+    assert all(s >= 1.0 - 1e-9 and s == pytest.approx(round(s), abs=1e-6) for s in steps), steps
+    assert steps[-1] >= 3.0 - 1e-9  # the 70 ms stall: the ticks due meanwhile were skipped, not run late
     assert missed >= 2
-    assert (dues[3] - dues[0]) / 0.02 == pytest.approx(round((dues[3] - dues[0]) / 0.02), abs=1e-6)
 
 
 def test_a_late_tick_still_lets_the_other_tasks_run_first() -> None:

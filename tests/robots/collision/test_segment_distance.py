@@ -141,3 +141,10 @@ def test_batched_broadcast_equals_pairwise() -> None:
 def test_bad_shape_is_refused() -> None:
     with pytest.raises(ValueError, match=r"\(\.\.\., 2, 3\)"):
         segment_distances(np.zeros((3, 3)), np.zeros((2, 3)))
+
+
+def test_near_collinear_segments_sharing_an_end_point_touch() -> None:
+    """Found by hypothesis: the expanded distance form cancelled and reported 6.4e-9 m for a shared end point."""
+    a = np.array([[0.625, 0.0, 0.0], [4.49e-9, 4.49e-9, 4.49e-9]])
+    b = np.array([[0.625, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    assert segment_distances(a, b).distance == pytest.approx(0.0, abs=1e-12)
