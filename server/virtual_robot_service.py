@@ -154,6 +154,8 @@ class VirtualRobotService:
         self.faults: dict[str, str] = {}
         self._prev_check_s: float | None = None
         """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
+        self._prev_awake = False
+        """The previous check ran on time (within the staleness limit of the one before it)."""
         self._old_feedback: dict[str, bool] = {}
         """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
@@ -374,9 +376,15 @@ class VirtualRobotService:
         cleared: set[str] = set()
         # A silence only counts when this process was awake to hear it: the backends' readers run on this same
         # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
-        # A stream is stale when it was already old at the previous tick and that tick ran on time.
+        # A stream is stale when it was already old at the previous tick and that tick ran on time, and so
+        # does this one. "On time" is about the gap BEFORE each tick: the catch-up tick that the command timer
+        # runs right after a stall follows the late tick closely, but the readers have had no turn in between
+        # (the timer does not yield when it is behind), so it must not count the late tick as awake.
         awake = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        prev_awake = self._prev_awake
+        self._prev_awake = awake
         self._prev_check_s = now
+        awake = awake and prev_awake
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()

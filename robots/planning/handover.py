@@ -342,6 +342,7 @@ class Handover:
         offsets = {f: 0.0, t: 0.0}
         offsets[moving] = self.offset_m if self.phase in (HandoverPhase.APPROACH, HandoverPhase.RETREAT) else 0.0
         res: CoupledStep | None = None
+        blocked: str | None = None  # why the moving gripper could not slide this tick (the stall's reason)
         for off in (new_offset, offsets[moving]) if new_offset != offsets[moving] else (new_offset,):
             trial = {**offsets, moving: off}
             members = [CoupledArm(r, self._T_tool_object(r, trial[r]), commands[r]) for r in (f, t)]
@@ -362,6 +363,7 @@ class Handover:
                     self._progress_s = time_s
                 self.offset_m = off
                 break
+            blocked = blocked or res.reason
         assert res is not None
         if res.reason is not None:
             hold_reason = hold_reason or res.reason
@@ -370,7 +372,9 @@ class Handover:
         T_obj = res.T_world_object
         commands.update(res.commands)
         if self.phase is HandoverPhase.APPROACH and self.offset_m > 0.0:
-            self._stalled(time_s, res.reason or res.limited_by or "the approach along the face normal is blocked")
+            self._stalled(
+                time_s, blocked or res.reason or res.limited_by or "the approach along the face normal is blocked"
+            )
         if self.phase is HandoverPhase.APPROACH and self.offset_m <= 0.0:
             self._gripper_closed[t] = True
             self._enter(HandoverPhase.GRASP, time_s)

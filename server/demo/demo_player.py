@@ -18,6 +18,13 @@ Like a human operator watching the state, the player paces itself on the object:
 holds the object still, or the object lags the target by more than ``LAG_M`` / ``LAG_RAD``, it sends a zero
 twist (the target waits for the object instead of running away along the path). The demo's clock is the
 time it actually moved, so "two full turns" are two turns of the object.
+
+Also like that operator, it presses *resume* after a hold for a feedback silence that is over: when the
+service has been held for ``RESUME_AFTER_S`` because an arm's feedback went silent, and no arm is faulted any
+more (on a loaded host a silence of a few ticks latches a hold even though every stream is back a tick later).
+The service's own :meth:`~server.virtual_robot_service.VirtualRobotService.resume` still refuses while it is
+unsafe (a faulted holder, a dead selection worker); every other hold (the operator's, a fault still present,
+an internal error, a dead worker) is left to a human.
 """
 
 from __future__ import annotations
@@ -53,6 +60,8 @@ LAG_RAD = 0.03
 """... or rotated more than this from it [rad]."""
 MAX_WAIT_S = 30.0
 """A demo that waited this long in total gives up (the service holds; the reason is in its state) [s]."""
+RESUME_AFTER_S = 0.5
+"""A service hold whose faults have all cleared is resumed by the player after this long [s] (see module)."""
 
 
 def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[TwistAt, float]:
@@ -124,6 +133,21 @@ class DemoPlayer:
         dp, dr = pose_error(svc.T_world_object, svc.target.T_world_target)
         return bool(dp <= LAG_M and dr <= LAG_RAD)
 
+    def _resume_cleared_hold(self, held_for_s: float) -> bool:
+        """Resume a service hold whose faults have cleared (see module); True when it resumed."""
+        svc = self.service
+        reason = svc.hold_reason
+        transient = reason is not None and any(reason.startswith(f"{r.id} no feedback") for r in svc.cell.robots)
+        if not transient or held_for_s < RESUME_AFTER_S or svc.faults:
+            return False
+        try:
+            svc.resume()
+        except ProtocolError as e:
+            logger.debug("demo %s cannot resume yet: %s", self.name, e.message)
+            return False
+        logger.warning("demo %s resumed after a hold whose cause cleared: %s", self.name, reason)
+        return True
+
     def start(self) -> asyncio.Task[None]:
         return asyncio.create_task(self.run(), name=f"demo-{self.name}")
 
@@ -139,7 +163,11 @@ class DemoPlayer:
             k = 0
             t = 0.0  # demo time: advances only while the object follows
             waited = 0.0
+            held_for = 0.0
             while t < self.duration_s and waited < MAX_WAIT_S:
+                held_for = held_for + period if self.service.held else 0.0
+                if self._resume_cleared_hold(held_for):
+                    held_for = 0.0
                 if self._object_follows():
                     linear, angular = self.twist_at(t, self.service.target.position)
                     t += period

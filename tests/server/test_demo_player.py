@@ -1,0 +1,64 @@
+"""The demo player resumes a hold for a feedback silence that is over, and no other hold."""
+
+from __future__ import annotations
+
+import pytest
+
+import server.demo.demo_player as demo_module
+from config.loader import load_cell
+from server.demo.demo_player import DemoPlayer
+from server.teleop.messages import ErrorCode, ProtocolError
+from server.virtual_robot_service import VirtualRobotService
+
+
+@pytest.fixture(scope="module")
+def service() -> VirtualRobotService:
+    return VirtualRobotService(load_cell("inspection"), token="t", selection_worker=False)
+
+
+def _player(svc: VirtualRobotService) -> DemoPlayer:
+    svc._hold_reason = None
+    svc.faults.clear()
+    return DemoPlayer.for_cell(svc, "inspection")
+
+
+def test_a_cleared_feedback_silence_is_resumed_after_the_delay(service: VirtualRobotService) -> None:
+    player = _player(service)
+    service.hold("R1 no feedback for 66 ms")
+    assert not player._resume_cleared_hold(0.5 * demo_module.RESUME_AFTER_S)
+    assert service.held
+    assert player._resume_cleared_hold(demo_module.RESUME_AFTER_S)
+    assert not service.held
+
+
+def test_a_silence_still_present_is_not_resumed(service: VirtualRobotService) -> None:
+    player = _player(service)
+    service.faults["R1"] = "no feedback for 300 ms"
+    service.hold("R1 no feedback for 300 ms")
+    assert not player._resume_cleared_hold(10.0)
+    assert service.held
+    assert service.hold_reason == "R1 no feedback for 300 ms"
+
+
+@pytest.mark.parametrize(
+    "reason", ["operator hold", "operator disconnected", "internal error in the command loop"]
+)
+def test_other_holds_are_left_to_a_human(service: VirtualRobotService, reason: str) -> None:
+    player = _player(service)
+    service.hold(reason)
+    assert not player._resume_cleared_hold(10.0)
+    assert service.hold_reason == reason
+
+
+def test_a_resume_the_service_refuses_changes_nothing(
+    service: VirtualRobotService, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    player = _player(service)
+    service.hold("R2 no feedback for 70 ms")
+
+    def refuse() -> None:
+        raise ProtocolError(ErrorCode.CANNOT_RESUME, "not now")
+
+    monkeypatch.setattr(service, "resume", refuse)
+    assert not player._resume_cleared_hold(10.0)
+    assert service.hold_reason == "R2 no feedback for 70 ms"
