@@ -370,17 +370,22 @@ class VirtualRobotService:
 
     # ------------------------------------------------------------------ command loop (T_c)
 
-    def _check_backends(self, now: float) -> set[str]:
-        """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle."""
+    def _check_backends(self, now: float, *, readers_had_turn: bool = True) -> set[str]:
+        """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle.
+
+        ``readers_had_turn``: the loop's other tasks (the backends' readers) ran since the previous check
+        (False for a tick the command timer runs straight after an overrun one, without sleeping).
+        """
         stale_s = max(3.0 * self.comm_period_s, 0.05)
         cleared: set[str] = set()
         # A silence only counts when this process was awake to hear it: the backends' readers run on this same
         # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
-        # A stream is stale when it was already old at the previous tick and that tick ran on time, and so
-        # does this one. "On time" is about the gap BEFORE each tick: the catch-up tick that the command timer
-        # runs right after a stall follows the late tick closely, but the readers have had no turn in between
-        # (the timer does not yield when it is behind), so it must not count the late tick as awake.
-        awake = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        # A stream is stale when it was already old at the previous tick and that tick was awake, and so is
+        # this one. Awake: on time (within the staleness limit of the check before it) AND the readers had a
+        # turn before it. After a stall the command timer runs its catch-up ticks back to back without
+        # yielding: they follow each other closely, but no reader has published in between, so they see the
+        # same old feedback and must not count.
+        awake = readers_had_turn and self._prev_check_s is not None and now - self._prev_check_s <= stale_s
         prev_awake = self._prev_awake
         self._prev_awake = awake
         self._prev_check_s = now
@@ -417,14 +422,14 @@ class VirtualRobotService:
         while True:
             await self.command_timer.wait()
             try:
-                await self._command_tick()
+                await self._command_tick(readers_had_turn=self.command_timer.slept)
             except Exception:  # a bug must not silently stop the arms' stream: hold and log
                 logger.exception("command tick failed")
                 self._latch_hold("internal error in the command loop")
 
-    async def _command_tick(self) -> None:
+    async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
         now = time.monotonic()
-        cleared = self._check_backends(now)
+        cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
         self.target.step(now)
         if self.core is None:
             return

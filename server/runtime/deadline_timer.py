@@ -25,6 +25,9 @@ class DeadlineTimer:
         self.ticks = 0
         self.lateness_s: deque[float] = deque(maxlen=history)
         """Wake-up minus deadline of recent ticks [s]."""
+        self.slept = False
+        """The last :meth:`wait` slept: the loop's other tasks had a turn before this tick (False for a tick
+        run straight after an overrun one)."""
 
     async def wait(self) -> float:
         """Sleep until the next deadline; return the scheduled time of this tick (monotonic [s])."""
@@ -36,6 +39,7 @@ class DeadlineTimer:
             self.missed += skipped
             self._next_s += skipped * self.period_s
         delay = self._next_s - now
+        self.slept = delay > 0.0
         if delay > 0.0:
             await asyncio.sleep(delay)
         due = self._next_s

@@ -7,10 +7,14 @@ old feedback, yet nothing was silent while the service was awake to hear it.
 
 from __future__ import annotations
 
+import asyncio
+import time
+
 import pytest
 
 from config.loader import load_cell
 from server.backends.sim_backend import SimBackend
+from server.runtime.deadline_timer import DeadlineTimer
 from server.virtual_robot_service import VirtualRobotService
 
 T_C = 0.018
@@ -27,17 +31,18 @@ def _publish_all(svc: VirtualRobotService, now: float) -> None:
         b._publish(now)
 
 
-def test_a_late_tick_and_its_catch_up_tick_do_not_fault(service: VirtualRobotService) -> None:
+def test_a_late_tick_and_its_catch_up_ticks_do_not_fault(service: VirtualRobotService) -> None:
     t = 100.0
     for _ in range(5):  # steady ticks, fresh feedback
         t += T_C
         _publish_all(service, t)
         service._check_backends(t)
-    # the loop stalls 150 ms; the late tick and the catch-up tick run before the readers publish
-    t += 0.150
-    service._check_backends(t)
-    t += 0.001
-    service._check_backends(t)
+    # the loop stalls 80 ms; the late tick and three catch-up ticks run back to back, before any reader runs
+    t += 0.080
+    service._check_backends(t, readers_had_turn=False)
+    for _ in range(3):
+        t += 0.005
+        service._check_backends(t, readers_had_turn=False)
     assert service.faults == {}
     assert not service.held
     # the readers have their turn before the next (on-time) tick
@@ -46,6 +51,22 @@ def test_a_late_tick_and_its_catch_up_tick_do_not_fault(service: VirtualRobotSer
     service._check_backends(t)
     assert service.faults == {}
     assert not service.held
+
+
+async def _timer_ticks(timer: DeadlineTimer, n: int, *, stall_s: float) -> list[bool]:
+    slept = []
+    for k in range(n):
+        await timer.wait()
+        slept.append(timer.slept)
+        if k == 1:
+            time.sleep(stall_s)  # the tick overruns: the loop is blocked
+    return slept
+
+
+def test_the_timer_says_which_ticks_ran_without_sleeping() -> None:
+    slept = asyncio.run(_timer_ticks(DeadlineTimer(0.01), 6, stall_s=0.035))
+    assert slept[2] is False  # straight after the overrun
+    assert slept[-1] is True  # back on its deadlines
 
 
 def test_a_silence_on_time_faults_the_arm_and_holds(service: VirtualRobotService) -> None:
