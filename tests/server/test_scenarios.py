@@ -128,12 +128,6 @@ def test_a_single_arm_cannot_orbit_the_pipe() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="R2's approach to its grasp above the pipe still stalls: the idle R2 is refused on its straight "
-    "joint line toward its idle posture (finger 4-9 mm from the pipe) and R1 reaches a singularity first "
-    "(python -m scripts.simulate_demo pipe shows it in seconds)",
-)
 def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
     cell = load_cell("pipe")
     checker = Checker(cell)
