@@ -18,8 +18,18 @@ Decisions made here:
 - A sample with no IK solution is a pose the arm cannot reach: a target sample counts as ψ = 0 in Eq. (5), a
   source sample as φ = 0 in Eq. (7) (its density still in the denominator). An unreachable current pose
   therefore gives Φ = 0.
-- Singularity guard: if any reachable sample (source or target, any step) has
-  ``σ_min(J_s) < σ_threshold``, Φ = 0.
+- Singularity guard: if any reachable sample (source or target, any step) **inside the guard's core** of its
+  distribution has ``σ_min(J_s) < σ_threshold``, Φ = 0. The core is the 68.3 % probability region of
+  Ω(p, d), the 1σ interval generalised to the D dimensions with d > 0: the samples whose Mahalanobis radius
+  ``‖offset/d‖`` is at most ``√χ²_D(0.683)`` (1.00, 1.52, 1.88, 2.17, 2.43, 2.65 for D = 1..6,
+  :func:`guard_core`); the current pose (step 0's source) is always in it. **Choice** (EQUATIONS.md: "any
+  sample"): the samples cover ±c·d (c = 2 by default) so that Eqs. (5)–(8) see the tails, weighted by their
+  density; letting the far corners of the box veto the index as well made the guard fire on poses the
+  operator is unlikely to reach. Measured on the pipe orbit (``scripts/simulate_demo.py``): R1 on grasp 3
+  over the top had σ_min ≥ 0.041 along all six predicted means while its ±2σ samples of step 5 (±16 mm)
+  reached 0.017 < σ_threshold = 0.02, so R1 was reported "singular" 0.6 s before its mean path came near
+  the singularity (σ_min 0.006 at step 5, 6.05 s), and the service held during the handover. The tails
+  still lower Φ through Eqs. (5)–(8). ``guard_core=None`` (every sample) keeps the paper's literal reading.
 - A target sample at zero distance from its source has no direction: it is scored with the worst direction,
   ``σ_min`` (conservative).
 """
@@ -44,6 +54,31 @@ HorizonWeights = Literal["inverse_step", "inverse_deviation"]
 
 _ZERO_MOTION = 1e-12
 """A (Δp, L·Δθ) shorter than this [m] has no direction."""
+
+GUARD_PROBABILITY = 0.683
+"""Probability mass of Ω inside the singularity guard's core (the 1σ interval's, in any dimension)."""
+
+_CHI2_683 = (1.0, 2.2957, 3.5267, 4.7195, 5.8876, 7.0406)
+"""χ²_D quantile at GUARD_PROBABILITY for D = 1..6 (D = 2: −2·ln(1 − 0.683) exactly; the others tabulated)."""
+
+
+def guard_core(offsets: npt.ArrayLike, std: npt.ArrayLike) -> BoolArray:
+    """(…, N) bool: the samples inside the singularity guard's core of their distribution (see module).
+
+    Args:
+        offsets: (…, N, 6) each sample's offset from its mean (Δposition [m], rotation vector [rad]).
+        std: (…, 6) the distribution's d (broadcast against the sample axis); dimensions with d = 0 are left
+            out (a zero-deviation distribution has every sample at its mean: all in the core).
+    """
+    x = np.asarray(offsets, dtype=np.float64)
+    d = np.asarray(std, dtype=np.float64)[..., None, :]
+    if x.shape[-1] != 6 or not (np.all(np.isfinite(x)) and np.all(np.isfinite(d)) and np.all(d >= 0.0)):
+        raise IndexInputError("guard_core", "need (…, N, 6) finite offsets and (…, 6) finite d ≥ 0")
+    live = d > 0.0
+    z2 = np.sum(np.where(live, (x / np.where(live, d, 1.0)) ** 2, 0.0), axis=-1)
+    D = np.sum(live, axis=-1)  # (…, 1)
+    limit = np.asarray(_CHI2_683)[np.clip(D - 1, 0, 5)]
+    return np.asarray((D == 0) | (z2 <= limit * (1.0 + 1e-12)), dtype=bool)
 
 
 @dataclass(frozen=True)
@@ -74,6 +109,10 @@ class DexterityStep:
     any value where ``next_valid`` is False."""
     next_std: Array
     """(6,) d_{i+1}: 3 position [m], 3 orientation [rad]; used by the ``inverse_deviation`` weights."""
+    guard: BoolArray | None = None
+    """(M_i,) the sources inside the singularity guard's core (:func:`guard_core`); None: every sample."""
+    next_guard: BoolArray | None = None
+    """(N,) the targets inside the guard's core; None: every sample."""
 
 
 @dataclass(frozen=True)
@@ -262,12 +301,22 @@ def dexterity_index(
         phi = np.where(valid, phi, 0.0)  # unreachable source: φ = 0
         P_cur = np.asarray(s.densities, dtype=np.float64)
         raw[:, i] = phi @ P_cur / np.sum(P_cur)  # Eqs. (7)–(8), (C,)
-        # singularity guard over reachable source and target samples
+        # singularity guard over reachable source and target samples inside the guard's core
         smin_cur = np.where(valid, sigma[..., -1], np.inf)
         smin_next = np.where(next_valid, np.asarray(s.next_sigma_min, dtype=np.float64), np.inf)
         smin = np.minimum(smin_cur.min(axis=1), smin_next.min(axis=1))
         sigma_seen = np.minimum(sigma_seen, smin)
-        singular |= smin < sigma_threshold
+        g_cur = np.ones(valid.shape[1], dtype=bool) if s.guard is None else np.asarray(s.guard, dtype=bool)
+        g_next = (
+            np.ones(next_valid.shape[1], dtype=bool)
+            if s.next_guard is None
+            else np.asarray(s.next_guard, dtype=bool)
+        )
+        smin_g = np.minimum(
+            np.where(g_cur[None], smin_cur, np.inf).min(axis=1),
+            np.where(g_next[None], smin_next, np.inf).min(axis=1),
+        )
+        singular |= smin_g < sigma_threshold
     omega = horizon_weights(
         np.stack([np.asarray(s.next_std, dtype=np.float64) for s in steps]),
         L=L,
@@ -321,7 +370,8 @@ def dexterity_index_reference(
                 Js = J[:3] if translation_only else scale @ J
                 smin = float(np.linalg.svd(Js, compute_uv=False)[-1])
                 sigma_seen[c] = min(sigma_seen[c], smin)
-                singular[c] |= smin < sigma_threshold
+                if s.guard is None or bool(s.guard[m]):
+                    singular[c] |= smin < sigma_threshold
                 J_pinv = np.linalg.pinv(Js, rcond=0.0)
                 num_m = 0.0
                 for n in range(P_next.shape[0]):
@@ -349,7 +399,8 @@ def dexterity_index_reference(
                 if s.next_valid[c, n]:
                     sm = float(s.next_sigma_min[c, n])
                     sigma_seen[c] = min(sigma_seen[c], sm)
-                    singular[c] |= sm < sigma_threshold
+                    if s.next_guard is None or bool(s.next_guard[n]):
+                        singular[c] |= sm < sigma_threshold
     omega = horizon_weights(
         np.stack([np.asarray(s.next_std, dtype=np.float64) for s in steps]),
         L=L,
@@ -427,6 +478,8 @@ def dexterity_index_stacked(
     sigma_threshold: float,
     translation_only: bool = False,
     weights: HorizonWeights = "inverse_step",
+    src_guard: BoolArray | None = None,
+    next_guard: BoolArray | None = None,
 ) -> DexterityResult:
     """:func:`dexterity_index` with every step stacked on one axis, from SVD factors the caller already has.
 
@@ -443,6 +496,8 @@ def dexterity_index_stacked(
         next_valid, next_sigma_min: (C, k, N): IK solution and σ_min at each target sample.
         next_densities: (k, N) > 0; next_std: (k, 6) d_{i+1}.
         psi_ref: ψ_ref, a float or one per candidate (C,) [m/s per rad/s].
+        src_guard, next_guard: (k, M) and (k, N) bool, the samples inside the singularity guard's core
+            (:func:`guard_core`; step 0's single source in it); None: every sample.
     """
     # Eq. (4) for every (candidate, step, source, target): (C, k, M, N)
     psi = directional_manipulability_svd(src_U[:, :, :, None], src_sigma[:, :, :, None], u[None])
@@ -453,11 +508,16 @@ def dexterity_index_stacked(
     phi = np.where(src_valid, phi, 0.0)  # unreachable source: φ = 0
     # Eqs. (7)–(8): Φ_{i,i+1} (C, k)
     raw = np.einsum("ckm,km->ck", phi, src_densities) / np.sum(src_densities, axis=-1)[None, :]
-    # singularity guard over reachable source and target samples
-    smin_cur = np.where(src_valid, src_sigma[..., -1], np.inf).min(axis=2)
-    smin_next = np.where(next_valid, next_sigma_min, np.inf).min(axis=2)
-    smin = np.minimum(smin_cur, smin_next)  # (C, k)
-    singular = np.any(smin < sigma_threshold, axis=1)
+    # singularity guard over reachable source and target samples inside the guard's core
+    smin_cur_all = np.where(src_valid, src_sigma[..., -1], np.inf)  # (C, k, M)
+    smin_next_all = np.where(next_valid, next_sigma_min, np.inf)  # (C, k, N)
+    smin = np.minimum(smin_cur_all.min(axis=2), smin_next_all.min(axis=2))  # (C, k)
+    if src_guard is not None:
+        smin_cur_all = np.where(src_guard[None], smin_cur_all, np.inf)
+    if next_guard is not None:
+        smin_next_all = np.where(next_guard[None], smin_next_all, np.inf)
+    smin_guard = np.minimum(smin_cur_all.min(axis=2), smin_next_all.min(axis=2))
+    singular = np.any(smin_guard < sigma_threshold, axis=1)
     omega = horizon_weights(next_std, L=L, mode=weights, translation_only=translation_only)
     ref = np.asarray(psi_ref, dtype=np.float64).reshape(-1, 1)
     normalised = np.clip(raw / ref, 0.0, 1.0)

@@ -57,6 +57,7 @@ from robots.indices.collision_risk import (
 )
 from robots.indices.dexterity_index import (
     dexterity_index_stacked,
+    guard_core,
     psi_reference_from_jacobians,
     step_directions,
 )
@@ -125,12 +126,33 @@ class _CycleSamples:
     u: Array  # (k, M, N, m) unit motions (Δp, L·Δθ) source → target, Eq. (4)
     moving: BoolArray  # (k, M, N)
     next_std: Array  # (k, 6) d_{i+1}
+    tgt_guard: BoolArray | None = None  # (k, N) targets inside the singularity guard's core; None: all
+    src_guard: BoolArray | None = None  # (k, M) sources inside it (step 0: the current pose); None: all
+
+
+def singularity_guard_mode(cell: CellConfig, override: str | None = None) -> str:
+    """``"core"`` (default: the guard looks at the samples in the 68 % region of Ω, see
+    robots.indices.dexterity_index) or ``"every_sample"`` (the paper's literal reading): ``override``, else
+    ``method.dexterity.singularity_guard`` when the cell schema has that field."""
+    mode = override if override is not None else str(getattr(cell.method.dexterity, "singularity_guard", "core"))
+    if mode not in ("core", "every_sample"):
+        raise ValueError(f"method.dexterity.singularity_guard must be 'core' or 'every_sample', got {mode!r}")
+    return mode
 
 
 class Evaluator:
     """Evaluates every robot of a cell each selection cycle (see the module docstring)."""
 
-    def __init__(self, cell: CellConfig, arms: dict[str, ArmModel], scene: CollisionScene) -> None:
+    def __init__(
+        self,
+        cell: CellConfig,
+        arms: dict[str, ArmModel],
+        scene: CollisionScene,
+        *,
+        singularity_guard: str | None = None,
+    ) -> None:
+        """``singularity_guard``: ``"core"`` or ``"every_sample"`` (see :func:`singularity_guard_mode`);
+        None takes the cell's."""
         self._cell = cell
         self._arms = arms
         self._scene = scene
@@ -139,6 +161,7 @@ class Evaluator:
         self._k = m.prediction.horizon_steps
         self._N = m.dexterity.samples_next
         self._M = m.dexterity.samples_current
+        self._guard_mode = singularity_guard_mode(cell, singularity_guard)
         self.T_object_tool = object_grasps(cell.object)
         """(6, 4, 4) the grasps."""
         self.T_tool_object = pose_inverse(self.T_object_tool)
@@ -181,6 +204,11 @@ class Evaluator:
     def scene(self) -> CollisionScene:
         """The collision scene (static obstacles, camera line of sight)."""
         return self._scene
+
+    @property
+    def singularity_guard(self) -> str:
+        """``"core"`` or ``"every_sample"``: which samples the singularity guard looks at."""
+        return self._guard_mode
 
     @property
     def reval_histories(self) -> dict[str, RevalHistory]:
@@ -329,13 +357,22 @@ class Evaluator:
         d = self._cell.method.dexterity
         k, N, M = self._k, self._N, self._M
         tgt = sample_distribution(positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas)
+        core = self._guard_mode == "core"
+        tgt_guard = guard_core(tgt.offsets, std[1:]) if core else None
         if M == N:
             src_T = None
             src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
+            src_core = None if tgt_guard is None else tgt_guard[:-1]
         else:
             src = sample_distribution(positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas)
             src_T = pose_matrix(src.positions, src.quaternions)
             src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
+            src_core = guard_core(src.offsets, std[1:k]) if core else None
+        src_guard = None
+        if src_core is not None:
+            g0 = np.zeros((1, M), dtype=bool)
+            g0[0, 0] = True  # the current pose
+            src_guard = np.concatenate([g0, src_core], axis=0)
         # step 0: the current pose alone (padded to M with zero-density copies, masked as invalid)
         pos0 = np.broadcast_to(T_means[0, :3, 3], (1, M, 3))
         quat0 = np.broadcast_to(quats[0], (1, M, 4))
@@ -359,6 +396,8 @@ class Evaluator:
             u=u,
             moving=moving,
             next_std=std[1:],
+            tgt_guard=tgt_guard,
+            src_guard=src_guard,
         )
 
     def _candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
@@ -508,6 +547,8 @@ class Evaluator:
             sigma_threshold=d.sigma_threshold,
             translation_only=tr,
             weights=d.horizon_weights,
+            src_guard=samples.src_guard,
+            next_guard=samples.tgt_guard,
         )
         return dex.Phi, dex.singular
 

@@ -21,7 +21,7 @@ import numpy.typing as npt
 from robots.collision.segment_distance import capsule_distances
 from robots.geometry.se3 import matrix_to_quat, pose_matrix
 from robots.indices.collision_risk import transfer_time
-from robots.indices.dexterity_index import DexterityStep, dexterity_index_reference
+from robots.indices.dexterity_index import DexterityStep, dexterity_index_reference, guard_core
 from robots.indices.distribution_sampling import sample_distribution
 from robots.kinematics.cube_grasps import pregrasp_pose
 from robots.selection.decision_function import accel_weights, decision_value
@@ -237,15 +237,19 @@ def _candidate(
                 for q, ok in nq
             ]
         )
+        core = ev.singularity_guard == "core"
+        next_guard = guard_core(t.offsets, std[i + 1]) if core else None
         if i == 0:
             q0, ok0 = means[0]
             Js, oks = [jac(q0, ok0)], [ok0]
             pos, quat, dens = T_means[0][None, :3, 3], matrix_to_quat(T_means[0][:3, :3])[None], np.ones(1)
+            guard = np.ones(1, dtype=bool) if core else None
         else:
             s = src[i - 1]
             sq = [solve(pose_matrix(s.positions[n], s.quaternions[n])) for n in range(s.positions.shape[0])]
             Js, oks = [jac(q, ok) for q, ok in sq], [ok for _, ok in sq]
             pos, quat, dens = s.positions, s.quaternions, s.densities
+            guard = guard_core(s.offsets, std[i]) if core else None
         steps.append(
             DexterityStep(
                 jacobians=np.array(Js)[None],
@@ -259,6 +263,8 @@ def _candidate(
                 next_valid=n_ok[None],
                 next_sigma_min=n_smin[None],
                 next_std=std[i + 1],
+                guard=guard,
+                next_guard=next_guard,
             )
         )
     dex = dexterity_index_reference(

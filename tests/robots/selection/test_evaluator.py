@@ -147,7 +147,9 @@ def test_phi_falls_toward_a_singularity_as_the_arm_stretches() -> None:
     cell = load_cell("inspection")
     p0 = np.array(cell.object.initial_pose.position)
     phi, reasons = [], []
-    for dy in np.linspace(0.0, 0.05, 6):  # R1 stands at y = −0.6: +y stretches it
+    # R1 stands at y = −0.6: +y stretches it. The guard looks at the 68 % core of each Ω (prior d = 10 mm):
+    # its samples cross σ_threshold between 6 and 8 cm of stretch
+    for dy in np.linspace(0.0, 0.08, 5):
         ev = make_evaluator(cell)
         e = ev.evaluate(holder_input(ev, line_trajectory(p0 + np.array([0.0, dy, 0.0]), [0.0, 0.1, 0.0]))).robots[
             "R1"
@@ -158,6 +160,24 @@ def test_phi_falls_toward_a_singularity_as_the_arm_stretches() -> None:
     assert phi[0] > phi[1] > phi[2] > 0.0
     assert phi[-1] == 0.0
     assert reasons[-1] == "singularity"
+
+
+def test_the_literal_guard_on_every_sample_fires_earlier_than_the_core() -> None:
+    """At 5 cm of stretch R1's predicted means keep σ_min ≥ 0.042 (2× σ_threshold): only the far corners of
+    the ±2σ sample box dip below it. The paper's literal reading zeroes Φ there; the core guard keeps Φ > 0."""
+    cell = load_cell("inspection")
+    p0 = np.array(cell.object.initial_pose.position)
+    out = {}
+    for mode in ("core", "every_sample"):
+        ev = make_evaluator(cell)
+        ev = Evaluator(cell, ev.arms, ev.scene, singularity_guard=mode)
+        out[mode] = ev.evaluate(
+            holder_input(ev, line_trajectory(p0 + np.array([0.0, 0.05, 0.0]), [0.0, 0.1, 0.0]))
+        ).robots["R1"]
+    assert out["every_sample"].Phi == 0.0
+    assert out["every_sample"].reason == "singularity"
+    assert out["core"].Phi > 0.1
+    assert out["core"].reason is None
 
 
 def _switches_at_boundary(k: float, cycles: int = 20) -> int:
