@@ -126,6 +126,8 @@ class VirtualRobotService:
         self._stop_task: asyncio.Task[None] | None = None
         self._approach: Any = None
         """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
+        self._idle_planning: Any = None
+        """``IdlePlanning`` likewise."""
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
@@ -524,10 +526,13 @@ class VirtualRobotService:
         assert self.core is not None
         if self._approach is None:
             from robots.planning.approach_path import ApproachPlanning
+            from robots.planning.idle_path import IdlePlanning
 
             self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
+            self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.scene)
         result: SelectionResult = self.core.evaluator.evaluate(inp)
-        return self._approach.with_approach_path(inp, result)
+        result = self._approach.with_approach_path(inp, result)
+        return self._idle_planning.with_idle_paths(inp, result)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""

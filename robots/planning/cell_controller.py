@@ -9,7 +9,8 @@ where the object is, who holds it, and whether (and why) it is held still:
   command holds the object still (the arm keeps its last accepted command) with the reason;
 - a transfer (:class:`~robots.planning.handover.Handover`) started by :meth:`on_selection` when the
   selection (Eq. (13)) picks another available arm;
-- idle arms step toward their idle posture (:mod:`robots.planning.idle_posture`), guard-checked too.
+- idle arms step toward their idle posture (:mod:`robots.planning.idle_posture`), guard-checked too; along
+  the selection worker's planned path (:mod:`robots.planning.idle_path`) when the straight line is blocked.
 
 The object pose reported is the FK of the holding arm's last command with its grasp: it never "teleports".
 """
@@ -32,6 +33,8 @@ from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
 from robots.planning.joint_motion import joint_step
+from robots.planning.joint_path import JointPath, path_length_rad
+from robots.planning.path_timing import time_parameterize
 from robots.safety.command_guard import CommandGuard
 from robots.selection.selection_result import SelectionResult
 
@@ -55,6 +58,10 @@ def _hard_abort_reason(reason: str | None) -> bool:
     margin, so finishing the transfer is the safe way out; the gripper timeout and a blocked approach abort
     inside :class:`Handover`."""
     return reason is not None and reason.startswith(HARD_ABORT_REASONS)
+
+
+_IDLE_PATH_START_TOLERANCE_RAD = 0.3
+"""A planned idle path is followed only if it starts this close to the arm's last command, per joint [rad]."""
 
 
 class ControllerError(ValueError):
@@ -155,6 +162,8 @@ class CellController:
         self._operator_hold: str | None = None
         self._selection_hold: str | None = None
         self._idle_targets: dict[str, Array] = {}
+        self._idle_paths: dict[str, tuple[Array, int]] = {}
+        """Per idle robot: (per-tick commands (n, 6) [rad] along its planned idle path, next index)."""
         self._last_selection: SelectionResult | None = None
         self.T_world_object = self._object_pose()
 
@@ -253,6 +262,8 @@ class CellController:
                 continue
             ev = result.robots.get(rid)
             g = None if ev is None else ev.grasp
+            if ev is not None and ev.idle_path is not None:
+                self._follow_idle_path(rid, np.asarray(ev.idle_path, dtype=np.float64))
             target = idle_posture(
                 self.arms[rid],
                 T_world_object=self.T_world_object,
@@ -265,8 +276,38 @@ class CellController:
                 scene=self.scene,
                 backoff_factors=self.planning.idle_backoff_factors,
                 wanted_clearance_m=self.planning.idle_wanted_clearance,
+                min_clearance_m=self.cell.method.collision.safety_distance,
             )
             self._idle_targets[rid] = target.q
+
+    def _follow_idle_path(self, robot_id: str, waypoints: Array) -> None:
+        """Follow ``waypoints`` (m, 6) [rad] (the worker's idle path) from the next tick, within v_max·T_c.
+
+        The plan starts at the joints measured for the selection; the arm's last command may be a tick or two
+        further: a short straight (guard-checked) segment joins them. A plan that does not start near the
+        arm is ignored (the straight line toward the idle posture goes on)."""
+        q = self._last[robot_id]
+        if waypoints.ndim != 2 or waypoints.shape[1] != 6 or waypoints.shape[0] < 2:
+            return
+        if float(np.max(np.abs(waypoints[0] - q))) > _IDLE_PATH_START_TOLERANCE_RAD:
+            logger.info("%s: planned idle path does not start where the arm is; ignored", robot_id)
+            return
+        W = np.vstack([q, waypoints])
+        commands = time_parameterize(
+            JointPath(W, path_length_rad(W), 0.0), self.arms[robot_id].v_max, self.comm_period_s
+        )
+        self._idle_paths[robot_id] = (np.asarray(commands, dtype=np.float64), 0)
+
+    def _idle_command(self, robot_id: str, goal: Array) -> tuple[Array, bool]:
+        """The idle arm's next command [rad]: along its planned path while it has one, else one step of the
+        straight line toward ``goal``; and whether it is a path command."""
+        plan = self._idle_paths.get(robot_id)
+        if plan is not None:
+            commands, i = plan
+            if i < commands.shape[0]:
+                return np.asarray(commands[i], dtype=np.float64), True
+            del self._idle_paths[robot_id]
+        return joint_step(self._last[robot_id], goal, self.arms[robot_id].v_max, self.comm_period_s), False
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -371,11 +412,12 @@ class CellController:
             busy |= {ho.from_id, ho.to_id}
         for rid in self.robot_ids:
             if rid in busy:
+                self._idle_paths.pop(rid, None)
                 continue
             goal = self._idle_targets.get(rid)
             if goal is None:
                 continue
-            q_next = joint_step(self._last[rid], goal, self.arms[rid].v_max, self.comm_period_s)
+            q_next, on_path = self._idle_command(rid, goal)
             v = self.guard.check(
                 rid,
                 self._last[rid],
@@ -387,6 +429,9 @@ class CellController:
             commands[rid] = v.q_command
             if not v.accepted:
                 refusals[rid] = v.reason or ""
+            elif on_path:
+                cmds, i = self._idle_paths[rid]
+                self._idle_paths[rid] = (cmds, i + 1)
         self._last = {rid: np.asarray(q, dtype=np.float64).copy() for rid, q in commands.items()}
         if ho is None or self._handover is None:
             self.T_world_object = self._object_pose()

@@ -131,6 +131,9 @@ class RobotEvaluation:
     """(m, 6) collision-free joint waypoints [rad] from its joints now to the pre-grasp of ``grasp``, planned
     when this robot is selected to take the task over (:mod:`robots.planning.approach_path`); None
     otherwise or when no path was found (the handover then tries the straight joint line)."""
+    idle_path: Array | None = None
+    """(m, 6) collision-free joint waypoints [rad] from its joints now to its idle posture, planned for an idle
+    robot whose straight joint line there is blocked (:mod:`robots.planning.idle_path`); None otherwise."""
 
 
 @dataclass(frozen=True)

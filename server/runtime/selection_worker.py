@@ -58,6 +58,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     from robots.collision.collision_scene import CollisionScene
     from robots.kinematics.arm_model import ArmModel
     from robots.planning.approach_path import ApproachPlanning
+    from robots.planning.idle_path import IdlePlanning
     from robots.selection.evaluator import Evaluator
 
     cell = CellConfig.model_validate_json(cell_json)
@@ -65,6 +66,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     scene = CollisionScene(cell)
     evaluator = Evaluator(cell, arms, scene)
     approach = ApproachPlanning(cell, arms, scene)
+    idle = IdlePlanning(cell, arms, scene)
     conn.send(("ready", os.getpid()))
     while True:
         try:
@@ -81,7 +83,8 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
             try:
-                conn.send(("result", seq, approach.with_approach_path(inp, evaluator.evaluate(inp))))
+                result = approach.with_approach_path(inp, evaluator.evaluate(inp))
+                conn.send(("result", seq, idle.with_idle_paths(inp, result)))
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))
