@@ -276,7 +276,6 @@ class CellController:
                 scene=self.scene,
                 backoff_factors=self.planning.idle_backoff_factors,
                 wanted_clearance_m=self.planning.idle_wanted_clearance,
-                min_clearance_m=self.cell.method.collision.safety_distance,
             )
             self._idle_targets[rid] = target.q
 

@@ -115,7 +115,6 @@ class IdlePlanning:
             scene=self._scene,
             backoff_factors=planning.idle_backoff_factors,
             wanted_clearance_m=planning.idle_wanted_clearance,
-            min_clearance_m=self._cell.method.collision.safety_distance,
         )
         return np.asarray(target.q, dtype=np.float64)
 

@@ -6,11 +6,8 @@ multiples of the pre-grasp standoff, ``T_world_tool = T_world_object · T_object
 for f in ``backoff_factors`` (default 2×, then 1.5×, 2.5×, 3×, and the pre-grasp itself as a last resort in a
 cramped cell); among the reachable candidates it takes the one with the most clearance (capped at
 ``wanted_clearance_m``, so that among clear candidates the earliest factor wins) from the active
-arm's capsules, the static obstacles and the camera's line of sight. A candidate closer than
-``min_clearance_m`` (the guard's safety distance) to any of them is never taken: the guard would refuse the
-last steps toward it and the arm would stop short, somewhere on the way. With no clear candidate it falls back
-to ``home_q`` if that is clear, else it stays where it is (``q_ref``). Every move toward the target is still
-stepped and guard-checked like the active arm's.
+arm's capsules, the static obstacles and the camera's line of sight. With no reachable candidate it falls
+back to ``home_q``. Every move toward the target is still stepped and guard-checked like the active arm's.
 """
 
 from __future__ import annotations
@@ -46,7 +43,7 @@ class IdlePosture:
     clearance_m: float
     """Smallest distance of its capsules to the active arm, obstacles and the line of sight [m]."""
     source: str
-    """"pregrasp", "home" or "stay" (no clear candidate, home not clear either)."""
+    """"pregrasp" or "home"."""
 
 
 def idle_posture(
@@ -62,7 +59,6 @@ def idle_posture(
     scene: CollisionScene | None,
     backoff_factors: Sequence[float] = (2.0, 1.5, 2.5, 3.0, 1.0),
     wanted_clearance_m: float = 0.10,
-    min_clearance_m: float = 0.0,
 ) -> IdlePosture:
     """The idle target of ``arm`` (see module).
 
@@ -76,7 +72,6 @@ def idle_posture(
         home_q: (6,) fallback [rad].
         active: the active arm's (segments (c, 2, 3), radii (c,)) [m], or None.
         scene: obstacles and line of sight, or None.
-        min_clearance_m: candidates (and home) closer than this to anything are not taken [m].
     """
     T_obj = np.asarray(T_world_object, dtype=np.float64)
     q_home = np.asarray(home_q, dtype=np.float64)
@@ -89,15 +84,9 @@ def idle_posture(
             sol = arm_ik(arm, T_obj[None], T_tool_object, q_ref)
             if bool(np.asarray(sol.reachable)[0]):
                 q = np.asarray(sol.q, dtype=np.float64)[0]
-                clearance = _clearance(arm, q, T_obj, active, scene)
-                if clearance >= min_clearance_m:
-                    candidates.append((d, clearance, q))
+                candidates.append((d, _clearance(arm, q, T_obj, active, scene), q))
     if not candidates:
-        home_clearance = _clearance(arm, q_home, T_obj, active, scene)
-        if home_clearance >= min_clearance_m:
-            return IdlePosture(q_home.copy(), None, 0.0, home_clearance, "home")
-        q_stay = np.asarray(q_ref, dtype=np.float64).copy()
-        return IdlePosture(q_stay, None, 0.0, _clearance(arm, q_stay, T_obj, active, scene), "stay")
+        return IdlePosture(q_home.copy(), None, 0.0, _clearance(arm, q_home, T_obj, active, scene), "home")
     # most clearance up to the wanted one; among equals, the first in ``backoff_factors`` order
     best = max(range(len(candidates)), key=lambda i: (min(candidates[i][1], wanted_clearance_m), -i))
     d, clearance, q = candidates[best]
@@ -111,16 +100,11 @@ def _clearance(
     active: tuple[Array, Array] | None,
     scene: CollisionScene | None,
 ) -> float:
-    # the base capsule is left out, as in the evaluator and the guard: it cannot move, and it stands on the
-    # floor or table it is mounted on (5 mm from it in the shipped cells, which would cap every candidate's
-    # clearance at that)
-    moving = np.array([i for i, c in enumerate(arm.capsules) if c.name != "base_link"], dtype=np.int64)
-    segments = np.asarray(arm.capsule_segments(q[None]))[0][moving]
-    radii = np.asarray(arm.capsule_radii)[moving]
+    segments = np.asarray(arm.capsule_segments(q[None]))[0]
     best = float("inf")
     if active is not None:
-        best = float(np.min(capsule_pair_distances(segments, radii, active[0], active[1])))
+        best = float(np.min(capsule_pair_distances(segments, arm.capsule_radii, active[0], active[1])))
     if scene is not None:
-        d = scene.link_distances(segments[None], radii, T_world_object=T_world_object, others=[])
+        d = scene.link_distances(segments[None], arm.capsule_radii, T_world_object=T_world_object, others=[])
         best = min(best, float(np.min(d.distance)))
     return best

@@ -1,5 +1,5 @@
-"""Idle arms: a posture inside a margin is never chosen; a blocked straight line to the posture is planned
-around (robots.planning.idle_path) and the controller follows the plan tick by tick, guard-checked."""
+"""Idle arms: a blocked straight line to the idle posture is planned around (robots.planning.idle_path) and
+the controller follows the plan tick by tick, guard-checked."""
 
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.cell_controller import CellController
 from robots.planning.idle_path import IdlePlanning
-from robots.planning.idle_posture import idle_posture
 from robots.selection.selection_result import (
     EvaluationInput,
     PredictedTrajectory,
@@ -147,24 +146,3 @@ def test_the_controller_follows_the_idle_path_within_the_speed_limits(blocked) -
     Q = np.array(seen)
     assert _min_distance(scene, arms["R2"], Q, T_obj, q1, arms["R1"]) >= SAFETY_M - 1e-3
     assert float(np.max(np.abs(Q[-1] - goal))) < 1e-2  # it got there (the controller's own idle target)
-
-
-def test_an_idle_posture_inside_a_margin_is_never_chosen() -> None:
-    cell = load_cell("pipe")
-    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
-    scene = CollisionScene(cell)
-    ctrl = CellController(cell, arms, scene)
-    T_obj = ctrl.T_world_object
-    G = object_grasps(cell.object)
-    kw = {
-        "T_world_object": T_obj, "grasp": 2, "T_object_tool": G[2], "standoff_m": 0.08,
-        "q_ref": ctrl.initial_q["R2"], "home_q": np.array(cell.robots[1].home_q), "active": None, "scene": scene,
-    }  # fmt: skip
-    free = idle_posture(arms["R2"], **kw, min_clearance_m=0.0)
-    strict = idle_posture(arms["R2"], **kw, min_clearance_m=free.clearance_m + 1e-3)
-    assert strict.clearance_m >= free.clearance_m + 1e-3 or strict.source in ("home", "stay")
-    if strict.source == "stay":
-        np.testing.assert_array_equal(strict.q, ctrl.initial_q["R2"])
-    impossible = idle_posture(arms["R2"], **kw, min_clearance_m=10.0)
-    assert impossible.source == "stay"
-    np.testing.assert_array_equal(impossible.q, ctrl.initial_q["R2"])
