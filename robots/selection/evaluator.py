@@ -476,6 +476,10 @@ class Evaluator:
             t_transf = np.zeros(C)
         else:
             both = ok[:, -1] & ok[:, 0]
+            if r.grasp is None and not r.holding and live.size:
+                # a free robot must get there with its jaws OPEN: its pre-grasp and its grasp pose before closing,
+                # fingers included against the line of sight, must be outside every margin of the static scene
+                both[live] &= self._open_approach_clear(r.robot_id, Q_safe[live, -1], Q_safe[live, 0], T_means[0])
             t_transf = transfer_times(
                 r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
             )
@@ -551,6 +555,26 @@ class Evaluator:
             next_guard=samples.tgt_guard,
         )
         return dex.Phi, dex.singular
+
+    def _open_approach_clear(self, robot_id: str, Q_pre: Array, Q_grasp: Array, T_object: Array) -> BoolArray:
+        """(C,) the approach of C candidates can be made with open jaws: the pre-grasp configurations
+        Q_pre (C, 6) and the grasp configurations Q_grasp (C, 6) [rad], gripper open, keep every moving capsule
+        (fingers included against the camera's line of sight) at least the safety distance from the static
+        obstacles and the line of sight to the object at T_object (4, 4). The guard refuses the approach legs
+        otherwise (an open finger entering the line of sight next to the cube), so such a grasp cannot be
+        taken over: t_transf = ∞ (Eq. 9)."""
+        arm = self._arms[robot_id]
+        moving = self._moving_caps[robot_id]
+        Qn = np.concatenate([Q_pre, Q_grasp])
+        S = arm.capsule_segments(Qn, jaw_width=None)[:, moving]
+        ld = self._scene.link_distances(S, arm.capsule_radii[moving], T_world_object=T_object)
+        d = ld.distance.min(axis=1)
+        C = Q_pre.shape[0]
+        return np.asarray(
+            (d[:C] >= self._cell.method.collision.safety_distance)
+            & (d[C:] >= self._cell.method.collision.safety_distance),
+            dtype=bool,
+        )
 
     def _distances(
         self, robot_id: str, Qn: Array, robots: dict[str, RobotInput], T_object: Array

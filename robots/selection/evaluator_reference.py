@@ -295,6 +295,14 @@ def _candidate(
     else:
         T_pre = pregrasp_pose(T_means[0], ev.T_object_tool[g], cell.object.pregrasp_standoff) @ T_to
         q_pre, ok_pre = solve(T_pre)
+        if ok_pre and means[0][1] and r.grasp is None and not r.holding:
+            # the approach with open jaws: pre-grasp and grasp, fingers against the line of sight too
+            moving = [i for i, cap in enumerate(arm.capsules) if cap.name != "base_link"]
+            for q_open in (q_pre, q_act):
+                seg = arm.capsule_segments(q_open[None], jaw_width=None)[:, moving]
+                ld = ev.scene.link_distances(seg, arm.capsule_radii[moving], T_world_object=T_means[0])
+                if float(ld.distance.min()) < c.safety_distance:
+                    ok_pre = False
         t_transf = (
             transfer_time(r.q, q_pre, q_act, arm.v_max, collision=c, gripper=cell.gripper)
             if ok_pre and means[0][1]
