@@ -93,6 +93,7 @@ def run(name: str, seconds: float, *, verbose: bool) -> dict[str, Any]:
     async def main() -> None:
         nonlocal t_demo, worst_track, min_obst, min_arms, last_key
         n_ticks = int(seconds / tc)
+        stuck = 0.0
         for k in range(n_ticks):
             clock.now += tc
             for b in svc.backends.values():
@@ -103,8 +104,13 @@ def run(name: str, seconds: float, *, verbose: bool) -> dict[str, Any]:
                 if player._object_follows():
                     lin, ang = player.twist_at(t_demo, svc.target.position)
                     t_demo += tc
+                    stuck = 0.0
                 else:
                     lin, ang = np.zeros(3), np.zeros(3)
+                    stuck += tc
+                    t_turned = player.step_time(t_demo, stuck)  # the player's turn-back (inspection sweep)
+                    if t_turned != t_demo:
+                        t_demo, stuck = t_turned, 0.0
                 with contextlib.suppress(ProtocolError):
                     svc.handle_command(TwistCommand(type="twist", linear=tuple(lin), angular=tuple(ang)))
             await svc._command_tick()

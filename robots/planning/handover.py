@@ -171,6 +171,8 @@ class Handover:
         self.abort_reason: str | None = None
         self._phase_since_s = start_time_s
         self._both_closed_since_s: float | None = None
+        self._release_wait: str | None = None
+        """Why the release waits (the outgoing gripper's open fingers would be inside a margin), or None."""
         self._gripper_closed = {from_id: True, to_id: False}
         self._approach_waypoints = None if approach_path is None else np.asarray(approach_path, dtype=np.float64)
         """(m, 6) planned joint leg to the pre-grasp [rad] (robots.planning.approach_path), or None."""
@@ -271,7 +273,12 @@ class Handover:
             target_hold_reason: why the object must not follow the operator (an operator or selection hold).
         """
         f, t = self.from_id, self.to_id
-        self._transitions(time_s, gripper_states)
+        release_blocked = None
+        if self.phase is HandoverPhase.GRASP and not self.aborted:
+            release_blocked = guard.open_jaws_clear(
+                f, np.asarray(last_commands[f], dtype=np.float64), T_world_object=T_world_object
+            )
+        self._transitions(time_s, gripper_states, release_blocked=release_blocked)
         q_from = np.asarray(last_commands[f], dtype=np.float64)
         q_to = np.asarray(last_commands[t], dtype=np.float64)
         others = {k: np.asarray(v) for k, v in last_commands.items() if k not in (f, t)}
@@ -411,15 +418,23 @@ class Handover:
             return self.abort(f"approach blocked for {self.stall_timeout_s:.1f} s: {reason}", time_s)
         return False
 
-    def _transitions(self, time_s: float, gripper_states: Mapping[str, str]) -> None:
-        """Phase changes driven by the grippers' reports and the clock."""
+    def _transitions(
+        self, time_s: float, gripper_states: Mapping[str, str], *, release_blocked: str | None = None
+    ) -> None:
+        """Phase changes driven by the grippers' reports and the clock. ``release_blocked``: why the outgoing
+        gripper must not open where it is (its open fingers inside a margin, e.g. the camera's line of
+        sight): both arms keep holding and following the object until it can."""
         f, t = self.from_id, self.to_id
         if self.phase is HandoverPhase.GRASP:
             if gripper_states.get(t) == GRIPPER_CLOSED:
                 if self._both_closed_since_s is None:
                     self._both_closed_since_s = time_s
                     logger.info("handover %s → %s: %s closed, both hold", f, t, t)
-                if time_s - self._both_closed_since_s >= self.both_hold_s - 1e-9:
+                if release_blocked is not None:
+                    if release_blocked != self._release_wait:
+                        logger.info("handover %s → %s: release waits: %s", f, t, release_blocked)
+                    self._release_wait = release_blocked
+                elif time_s - self._both_closed_since_s >= self.both_hold_s - 1e-9:
                     self._gripper_closed[f] = False  # only now: the other gripper reported CLOSED
                     self._enter(HandoverPhase.RELEASE, time_s)
             elif time_s - self._phase_since_s > self.grasp_timeout_s:

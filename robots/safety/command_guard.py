@@ -218,6 +218,29 @@ class CommandGuard:
 
     # ------------------------------------------------------------------------------------------------------
 
+    def open_jaws_clear(
+        self, robot_id: str, q: npt.ArrayLike, *, T_world_object: npt.ArrayLike | None
+    ) -> str | None:
+        """None when ``robot_id`` at ``q`` (6,) [rad] can open its gripper there: every capsule, the open fingers
+        included (also against the camera's line of sight to the object at ``T_world_object``), at least the
+        safety distance from the static obstacles; else why not. Opening is no joint command, so the guard
+        cannot refuse it on its own: a handover asks before it releases (the other arms are not checked here:
+        the two grippers on the cube keep the handover margin, checked on the joint commands)."""
+        segments = self._segments(robot_id, np.asarray(q, dtype=np.float64), frozenset())
+        T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
+        d, what = self._obstacle_distances(robot_id, segments, T_obj, frozenset())
+        # the base stands on what it is mounted on: it does not move when the gripper opens
+        d = np.where([n == "base_link" for n in self._names[robot_id]], np.inf, d)
+        if d.size == 0:
+            return None
+        k = int(np.argmin(d))
+        if d[k] >= self.safety_distance:
+            return None
+        return (
+            f"{robot_id}'s open {self._names[robot_id][k]} would be {d[k]:.3f} m from {what[k]} "
+            f"(safety distance {self.safety_distance:.3f} m)"
+        )
+
     def _jaw_width(self, robot_id: str, holder_ids: Set[str]) -> float | None:
         return self.object_size if robot_id in holder_ids and self.object_size is not None else None
 

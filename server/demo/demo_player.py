@@ -39,8 +39,8 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CylinderObstacle
-from robots.geometry.se3 import pose_error, quat_to_matrix
-from server.teleop.messages import ProtocolError, TwistCommand
+from robots.geometry.se3 import matrix_to_quat, pose_error, quat_to_matrix
+from server.teleop.messages import PoseCommand, ProtocolError, TwistCommand
 from server.virtual_robot_service import VirtualRobotService
 
 logger = logging.getLogger(__name__)
@@ -48,6 +48,8 @@ logger = logging.getLogger(__name__)
 Array = npt.NDArray[np.float64]
 TwistAt = Callable[[float, Array], tuple[Array, Array]]
 """(time since start [s], object position (3,) [m]) -> (linear [m/s], angular [rad/s]); empty when done."""
+TurnBack = Callable[[float], float]
+"""Demo time [s] -> the demo time at which the trajectory passes the same pose the other way."""
 
 DEMOS = ("pipe", "inspection")
 PIPE_ORBIT_RATE = 0.3
@@ -58,6 +60,9 @@ LAG_M = 0.004
 """The player waits while the object is farther than this from the target [m]."""
 LAG_RAD = 0.03
 """... or rotated more than this from it [rad]."""
+TURN_BACK_AFTER_S = 1.5
+"""A sweep whose object has not followed for this long while the service is not held (the Virtual Robot holds
+it: no arm can go further that way) turns back, like an operator would [s]."""
 MAX_WAIT_S = 30.0
 """A demo that waited this long in total gives up (the service holds; the reason is in its state) [s]."""
 RESUME_AFTER_S = 0.5
@@ -93,8 +98,20 @@ def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[Twi
 
 def inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[TwistAt, float]:
     """Turn the cube about world z: 0 → +π/2 → −π/2 → … (twist function, duration [s])."""
+    twist, duration, _turn = _inspection_sweep(service, sweeps=sweeps)
+    return twist, duration
+
+
+def _inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[TwistAt, float, TurnBack]:
+    """:func:`inspection_sweep` and its turn-back: the demo time mirrored about the next turning point."""
     rate = min(INSPECTION_TURN_RATE, 0.5 * service.cell.server.max_angular_speed)
     quarter = (math.pi / 2.0) / rate
+
+    def turn_back(t: float) -> float:
+        # the triangle wave turns at t = quarter + 2·quarter·n; mirroring t about the next turn gives the same
+        # angle, moving the other way
+        n = max(0, math.ceil((t - quarter) / (2.0 * quarter)))
+        return 2.0 * (quarter + 2.0 * quarter * n) - t
 
     def twist(t: float, _p: Array) -> tuple[Array, Array]:
         # triangle wave: +rate for one quarter, then alternate −rate / +rate over half turns
@@ -102,27 +119,63 @@ def inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[
         sign = 1.0 if t < quarter or math.floor(phase) % 2 == 1 else -1.0
         return np.zeros(3), np.array([0.0, 0.0, sign * rate])
 
-    return twist, quarter + sweeps * 2.0 * quarter
+    return twist, quarter + sweeps * 2.0 * quarter, turn_back
 
 
 class DemoPlayer:
     """Plays one trajectory as the operator."""
 
-    def __init__(self, service: VirtualRobotService, twist_at: TwistAt, duration_s: float, name: str) -> None:
+    def __init__(
+        self,
+        service: VirtualRobotService,
+        twist_at: TwistAt,
+        duration_s: float,
+        name: str,
+        *,
+        turn_back: TurnBack | None = None,
+    ) -> None:
         self.service = service
         self.twist_at = twist_at
         self.duration_s = duration_s
         self.name = name
+        self.turn_back = turn_back
+        """None: the trajectory only waits for the object (the pipe orbit)."""
 
     @classmethod
     def for_cell(cls, service: VirtualRobotService, name: str) -> DemoPlayer:
         if name == "pipe":
             twist, duration = pipe_orbit(service)
         elif name == "inspection":
-            twist, duration = inspection_sweep(service)
+            twist, duration, turn = _inspection_sweep(service)
+            return cls(service, twist, duration, name, turn_back=turn)
         else:
             raise ValueError(f"unknown demo {name!r}; built-in: {', '.join(DEMOS)}")
         return cls(service, twist, duration, name)
+
+    def step_time(self, t: float, stuck_s: float) -> float:
+        """The demo time to continue from after the object has not followed for ``stuck_s`` [s] (see
+        ``TURN_BACK_AFTER_S``): mirrored by :attr:`turn_back` once (the caller resets ``stuck_s``), else ``t``.
+        The target is put back on the object first (a pose command, as an operator's device would), so that
+        the object can follow the turned sweep at once."""
+        svc = self.service
+        if self.turn_back is None or stuck_s < TURN_BACK_AFTER_S or svc.held:
+            return t
+        p = svc.T_world_object[:3, 3]
+        q = matrix_to_quat(svc.T_world_object[:3, :3])
+        try:
+            svc.handle_command(PoseCommand(type="pose", position=tuple(p), orientation=tuple(q)))
+        except ProtocolError as e:
+            logger.debug("demo %s: target reset refused: %s", self.name, e.message)
+            return t
+        t_new = self.turn_back(t)
+        logger.warning(
+            "demo %s turns back at %.1f s: the object has not followed for %.1f s (%s)",
+            self.name,
+            t,
+            stuck_s,
+            getattr(svc.last_output, "hold_reason", None),
+        )
+        return t_new
 
     def _object_follows(self) -> bool:
         """The Virtual Robot is not holding the object still and the object is with the target."""
@@ -164,6 +217,7 @@ class DemoPlayer:
             t = 0.0  # demo time: advances only while the object follows
             waited = 0.0
             held_for = 0.0
+            stuck = 0.0
             while t < self.duration_s and waited < MAX_WAIT_S:
                 held_for = held_for + period if self.service.held else 0.0
                 if self._resume_cleared_hold(held_for):
@@ -171,9 +225,14 @@ class DemoPlayer:
                 if self._object_follows():
                     linear, angular = self.twist_at(t, self.service.target.position)
                     t += period
+                    stuck = 0.0
                 else:
                     linear, angular = np.zeros(3), np.zeros(3)
                     waited += period
+                    stuck += period
+                    t_turned = self.step_time(t, stuck)
+                    if t_turned != t:
+                        t, stuck = t_turned, 0.0
                 try:
                     self.service.handle_command(
                         TwistCommand(type="twist", linear=tuple(linear), angular=tuple(angular))
