@@ -153,6 +153,8 @@ def test_inspection_sweep_hands_over_before_the_line_of_sight() -> None:
         asyncio.run(_observe(url, checker, until=lambda s: False, timeout_s=30.0))
     actives = {s["active"] for s in checker.states}
     assert actives == {"R1", "R2"}, "no transfer happened during the sweep"
+    transfers = sum(1 for a, b in itertools.pairwise(checker.states) if a["active"] != b["active"])
+    assert transfers >= 2, "the cube was not handed back to R1 (the demo sweeps back and forth)"
 
 
 def test_operator_disconnect_holds() -> None:
