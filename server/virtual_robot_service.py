@@ -387,11 +387,13 @@ class VirtualRobotService:
         # turn before it. After a stall the command timer runs its catch-up ticks back to back without
         # yielding: they follow each other closely, but no reader has published in between, so they see the
         # same old feedback and must not count.
-        awake = readers_had_turn and self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        # (A backend that supervises its own feedback (val3) keeps the plain on-time rule: its silence is its
+        # own fault report, only a missing first frame is judged here.)
+        on_time = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
         prev_awake = self._prev_awake
-        self._prev_awake = awake
+        self._prev_awake = on_time and readers_had_turn
         self._prev_check_s = now
-        awake = awake and prev_awake
+        awake_strict = on_time and readers_had_turn and prev_awake
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
@@ -404,7 +406,7 @@ class VirtualRobotService:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
-            elif old and was_old and awake:
+            elif old and was_old and (on_time if backend.supervises_feedback else awake_strict):
                 reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
             elif old and rid in self.faults and self.faults[rid].startswith("no feedback"):
                 continue  # still silent: keep the fault
