@@ -266,6 +266,9 @@ class DexterityConfig(StrictModel):
     """σ_threshold: any sample with σ_min below it makes Φ = 0 (singularity guard) [m/s per rad/s]."""
     horizon_weights: Literal["inverse_step", "inverse_deviation"] = "inverse_step"
     """ω_i ∝ 1/(i+1) (default) or the paper's literal reading (∝ 1/deviation)."""
+    singularity_guard: Literal["core", "every_sample"] = "core"
+    """Which samples the singularity guard (Eqs. 5–8) looks at: those in the 68 % core of each predicted
+    distribution (default) or every sample of the ±c·d box (the paper's literal reading)."""
     psi_ref_percentile: float = Field(95.0, gt=0.0, le=100.0)
     """ψ_ref: this percentile of σ_max over random reachable configurations of the arm model."""
 

@@ -130,6 +130,8 @@ class VirtualRobotService:
         self._stop_task: asyncio.Task[None] | None = None
         self._approach: Any = None
         """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
+        self._idle_planning: Any = None
+        """``IdlePlanning`` likewise."""
         self.limits: dict[str, Any] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
@@ -158,6 +160,8 @@ class VirtualRobotService:
         self.faults: dict[str, str] = {}
         self._prev_check_s: float | None = None
         """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
+        self._prev_awake = False
+        """The previous check ran on time (within the staleness limit of the one before it)."""
         self._old_feedback: dict[str, bool] = {}
         """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
@@ -404,15 +408,28 @@ class VirtualRobotService:
 
     # ------------------------------------------------------------------ command loop (T_c)
 
-    def _check_backends(self, now: float) -> set[str]:
-        """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle."""
+    def _check_backends(self, now: float, *, readers_had_turn: bool = True) -> set[str]:
+        """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle.
+
+        ``readers_had_turn``: the loop's other tasks (the backends' readers) ran since the previous check
+        (False for a tick the command timer runs straight after an overrun one, without sleeping).
+        """
         stale_s = max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S)
         cleared: set[str] = set()
         # A silence only counts when this process was awake to hear it: the backends' readers run on this same
         # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
-        # A stream is stale when it was already old at the previous tick and that tick ran on time.
-        awake = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        # A stream is stale when it was already old at the previous tick and that tick was awake, and so is
+        # this one. Awake: on time (within the staleness limit of the check before it) AND the readers had a
+        # turn before it. After a stall the command timer runs its catch-up ticks back to back without
+        # yielding: they follow each other closely, but no reader has published in between, so they see the
+        # same old feedback and must not count.
+        # (A backend that supervises its own feedback (val3) keeps the plain on-time rule: its silence is its
+        # own fault report, only a missing first frame is judged here.)
+        on_time = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
+        prev_awake = self._prev_awake
+        self._prev_awake = on_time and readers_had_turn
         self._prev_check_s = now
+        awake_strict = on_time and readers_had_turn and prev_awake
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
@@ -425,7 +442,7 @@ class VirtualRobotService:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
-            elif old and was_old and awake:
+            elif old and was_old and (on_time if backend.supervises_feedback else awake_strict):
                 reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
             elif old and rid in self.faults and self.faults[rid].startswith("no feedback"):
                 continue  # still silent: keep the fault
@@ -445,14 +462,14 @@ class VirtualRobotService:
         while True:
             await self.command_timer.wait()
             try:
-                await self._command_tick()
+                await self._command_tick(readers_had_turn=self.command_timer.slept)
             except Exception:  # a bug must not silently stop the arms' stream: hold and log
                 logger.exception("command tick failed")
                 self._latch_hold("internal error in the command loop")
 
-    async def _command_tick(self) -> None:
+    async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
         now = time.monotonic()
-        cleared = self._check_backends(now)
+        cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
         self.target.step(now)
         if self.core is None:
             return
@@ -552,10 +569,13 @@ class VirtualRobotService:
         assert self.core is not None
         if self._approach is None:
             from robots.planning.approach_path import ApproachPlanning
+            from robots.planning.idle_path import IdlePlanning
 
             self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
+            self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.scene)
         result: SelectionResult = self.core.evaluator.evaluate(inp)
-        return self._approach.with_approach_path(inp, result)
+        result = self._approach.with_approach_path(inp, result)
+        return self._idle_planning.with_idle_paths(inp, result)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""

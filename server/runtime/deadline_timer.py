@@ -25,6 +25,9 @@ class DeadlineTimer:
         self.ticks = 0
         self.lateness_s: deque[float] = deque(maxlen=history)
         """Wake-up minus deadline of recent ticks [s]."""
+        self.slept = False
+        """The last :meth:`wait` slept: the loop's other tasks had a turn before this tick (False for a tick
+        run straight after an overrun one)."""
 
     async def wait(self) -> float:
         """Sleep until the next deadline; return the scheduled time of this tick (monotonic [s])."""
@@ -37,6 +40,7 @@ class DeadlineTimer:
             self._next_s += skipped * self.period_s
         # always yield, even when the deadline has passed: after a stall the other tasks (the backends' feedback
         # readers, the WebSocket handlers) must run before the next tick, or back-to-back ticks see stale data
+        self.slept = True  # this wait yielded to the loop (always: see above), so the other tasks had a turn
         await asyncio.sleep(max(0.0, self._next_s - now))
         due = self._next_s
         self.lateness_s.append(max(0.0, time.monotonic() - due))

@@ -128,12 +128,6 @@ def test_a_single_arm_cannot_orbit_the_pipe() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="R2's approach to its grasp above the pipe still stalls: the idle R2 is refused on its straight "
-    "joint line toward its idle posture (finger 4-9 mm from the pipe) and R1 reaches a singularity first "
-    "(python -m scripts.simulate_demo pipe shows it in seconds)",
-)
 def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
     cell = load_cell("pipe")
     checker = Checker(cell)
@@ -159,6 +153,8 @@ def test_inspection_sweep_hands_over_before_the_line_of_sight() -> None:
         asyncio.run(_observe(url, checker, until=lambda s: False, timeout_s=30.0))
     actives = {s["active"] for s in checker.states}
     assert actives == {"R1", "R2"}, "no transfer happened during the sweep"
+    transfers = sum(1 for a, b in itertools.pairwise(checker.states) if a["active"] != b["active"])
+    assert transfers >= 2, "the cube was not handed back to R1 (the demo sweeps back and forth)"
 
 
 def test_operator_disconnect_holds() -> None:
