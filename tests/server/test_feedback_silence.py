@@ -1,8 +1,9 @@
 """The service's feedback-silence rule: a real silence faults the arm; a stall of the service's own loop does not.
 
-The backends' readers run on the service's event loop. After the loop itself stalls (a loaded host), the
-command timer runs a late tick and then a catch-up tick back to back, before any reader had a turn: both see
-old feedback, yet nothing was silent while the service was awake to hear it.
+The backends' readers run on the service's event loop. After the loop itself stalls (a loaded host), every
+stream looks old at the first tick, yet nothing was silent while the service was awake to hear it. The timer
+yields before every tick, so the readers run before the next one; a tick that did not follow a turn of the
+readers (``readers_had_turn=False``) is never taken as evidence of silence either.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pytest
 from config.loader import load_cell
 from server.backends.sim_backend import SimBackend
 from server.runtime.deadline_timer import DeadlineTimer
-from server.virtual_robot_service import VirtualRobotService
+from server.virtual_robot_service import FEEDBACK_SILENCE_S, VirtualRobotService
 
 T_C = 0.018
 
@@ -53,20 +54,20 @@ def test_a_late_tick_and_its_catch_up_ticks_do_not_fault(service: VirtualRobotSe
     assert not service.held
 
 
-async def _timer_ticks(timer: DeadlineTimer, n: int, *, stall_s: float) -> list[bool]:
-    slept = []
-    for k in range(n):
-        await timer.wait()
-        slept.append(timer.slept)
-        if k == 1:
-            time.sleep(stall_s)  # the tick overruns: the loop is blocked
-    return slept
+def test_the_timer_yields_before_every_tick_even_after_an_overrun() -> None:
+    """The readers get their turn before each tick (tests/server/test_deadline_timer.py shows the order)."""
 
+    async def ticks() -> list[bool]:
+        timer = DeadlineTimer(0.01)
+        slept = []
+        for k in range(6):
+            await timer.wait()
+            slept.append(timer.slept)
+            if k == 1:
+                time.sleep(0.035)  # the tick overruns: the loop is blocked
+        return slept
 
-def test_the_timer_says_which_ticks_ran_without_sleeping() -> None:
-    slept = asyncio.run(_timer_ticks(DeadlineTimer(0.01), 6, stall_s=0.035))
-    assert slept[2] is False  # straight after the overrun
-    assert slept[-1] is True  # back on its deadlines
+    assert all(asyncio.run(ticks()))
 
 
 def test_a_silence_on_time_faults_the_arm_and_holds(service: VirtualRobotService) -> None:
@@ -105,5 +106,5 @@ def test_a_silence_is_faulted_within_about_five_ticks(service: VirtualRobotServi
         n += 1
         service._check_backends(t)
         assert n < 10
-    stale_s = max(3.0 * T_C, 0.05)
+    stale_s = max(3.0 * T_C, FEEDBACK_SILENCE_S)
     assert t - last <= stale_s + 2 * T_C + 1e-9

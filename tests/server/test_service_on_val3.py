@@ -207,6 +207,10 @@ def test_killing_the_holders_controller_holds_until_it_is_back_then_resumes_from
         run.emulators.start("R1")
         q_back = np.asarray(run.emulators.get("R1", "q"))
         wait_until(lambda: "R1" not in svc.faults, 10.0, "R1 reconnected")
+        time.sleep(0.3)
+        # still held: a held Virtual Robot sends no motion, only the new session's STOP
+        assert all(p.seq < 0 for p in run.received("R1")[n_before:]), "no point while held"
+        run.call(svc.resume)
         wait_until(lambda: len(run.received("R1")) > n_before + 3, 5.0, "points after reconnection")
         after = run.received("R1")[n_before:]
         assert after[0].seq == STOP, "a new session starts with STOP (whatever was buffered is dropped)"
@@ -216,7 +220,6 @@ def test_killing_the_holders_controller_holds_until_it_is_back_then_resumes_from
         assert np.all(np.abs(first.q - q_back) <= arm.v_max * T_c + 1e-6), (
             "the first point after reconnection starts from where the arm is, not from a pre-fault target"
         )
-        run.call(svc.resume)
         wait_for_motion(run, "R1")
         check_limits_and_speed(run.cell, "R1", after)
 
