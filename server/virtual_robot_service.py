@@ -349,17 +349,23 @@ class VirtualRobotService:
             return False
         holders = self._holders()
         busy = set(self._committed_grasps().values())
-        for rid, arm in self.core.arms.items():
+        # the holders first (their own grasp usually answers), each arm's grasps in ONE batched IK call:
+        # this runs every command tick while a twist streams
+        order = sorted(self.core.arms, key=lambda rid: holders.get(rid) is None)
+        for rid in order:
             if rid in self.faults:
                 continue
+            arm = self.core.arms[rid]
             fb = self.backends[rid].feedback()
             q_ref = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
             own = holders.get(rid)
             grasps = [own] if own is not None else [g for g in range(6) if g not in busy]
-            for g in grasps:
-                sol = arm.ik(T_world_object[None], self.core.T_tool_object[g], q_ref)
-                if bool(np.asarray(sol.reachable)[0]):
-                    return True
+            if not grasps:
+                continue
+            T = np.broadcast_to(T_world_object, (len(grasps), 4, 4))
+            sol = arm.ik(T, self.core.T_tool_object[grasps], q_ref)
+            if bool(np.any(sol.reachable)):
+                return True
         return False
 
     def _holders(self) -> dict[str, int | None]:
