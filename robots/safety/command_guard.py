@@ -25,7 +25,9 @@ or is pushed, inside a margin could never leave it).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import math
 from collections.abc import Mapping, Set
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -47,6 +49,9 @@ GRIPPER_CAPSULE_PREFIX = "gripper_"
 """Capsules whose name starts with this belong to the gripper (body and fingers)."""
 FINGER_CAPSULE_PREFIX = "gripper_finger"
 """Capsules whose name starts with this are the gripper's fingers."""
+
+SWEEP_STEP_RAD = 0.03
+"""Largest joint step between two configurations the guard checks along one command step [rad]."""
 
 _APPROACH_EPS_M = 1e-7
 """A pair inside its margin may keep its distance or grow it; shrinking by more than this is refused [m]."""
@@ -205,16 +210,28 @@ class CommandGuard:
                 details={"joint": j + 1, "step": float(step[j]), "reach": float(reach[j])},
             )
 
-        # 4–5. collisions, at the new command and (for the escape rule) at the last one
-        return self._check_collisions(
-            robot_id,
-            q_last,
-            q,
-            q_others=q_others,
-            T_world_object=T_world_object,
-            holder_ids=holder_ids,
-            transfer_ids=transfer_ids,
-        )
+        # 4–5. collisions along the step, not only at its end: the arm moves on the straight joint line from
+        # q_last to q during the period, and a fast step (J1 at full speed: 0.09 rad, 5 cm at the flange) could
+        # cut through a margin that both end points respect. Checked at sub-steps of ≤ SWEEP_STEP_RAD.
+        n_sub = max(1, math.ceil(float(np.max(step)) / SWEEP_STEP_RAD - 1e-9))
+        q_prev = q_last
+        verdict: GuardVerdict | None = None
+        for k in range(1, n_sub + 1):
+            q_k = q if k == n_sub else q_last + (k / n_sub) * (q - q_last)
+            verdict = self._check_collisions(
+                robot_id,
+                q_prev,
+                q_k,
+                q_others=q_others,
+                T_world_object=T_world_object,
+                holder_ids=holder_ids,
+                transfer_ids=transfer_ids,
+            )
+            if not verdict.accepted:
+                return dataclasses.replace(verdict, q_command=q_last.copy())
+            q_prev = q_k
+        assert verdict is not None
+        return verdict
 
     # ------------------------------------------------------------------------------------------------------
 

@@ -152,3 +152,50 @@ def test_an_arm_inside_a_margin_may_move_out_of_it() -> None:
     q_back = joint_step(q_deeper, q, arms["R1"].v_max, T_C)
     v = _check(guard, q_deeper, q_back, T_obj, R2_AWAY)
     assert v.accepted, v.reason
+
+
+def test_refuses_a_step_that_cuts_through_a_margin_between_clear_end_points() -> None:
+    """A full-speed J1 step moves the gripper several cm (here over a 36 ms link period: 11 cm); a thin post in
+    the middle of that sweep is missed by both end points but hit on the way: the guard checks the step along
+    its joint line."""
+    cell = two_arm_cell()
+    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+    arm = arms["R1"]
+    # leaning out, tool down, jaws radial: the fingers cross the sweep one behind the other
+    q0 = np.array([0.0, 1.4, 0.1, 0.0, np.pi - 1.5, np.pi / 2])
+    step = np.zeros(6)
+    period = 2 * T_C
+    step[0] = 0.999 * arm.v_max[0] * period  # J1 at full speed for one period
+    q1 = q0 + step
+    finger = next(i for i, c in enumerate(arm.capsules) if c.name == "gripper_finger_pos_y")
+    p_mid = arm.capsule_segments(((q0 + q1) / 2)[None])[0, finger, 1]  # a finger tip, mid-sweep
+    post = {"kind": "sphere", "name": "post", "pose": {"position": p_mid.tolist()}, "radius": 0.004}
+    cell_post = cell.model_copy(
+        update={
+            "obstacles": [
+                *cell.obstacles,
+                type(cell).model_validate({**cell.model_dump(), "obstacles": [post]}).obstacles[0],
+            ]
+        }
+    )
+    guard = CommandGuard(
+        arms,
+        CollisionScene(cell_post),
+        comm_period_s=period,
+        safety_distance=cell.method.collision.safety_distance,
+        handover_safety_distance=cell.method.collision.handover_safety_distance,
+        object_size=cell.object.size,
+    )
+    scene = CollisionScene(cell_post)
+    moving = [i for i, c in enumerate(arm.capsules) if c.name != "base_link"]  # the base stands on the floor
+    ends = [
+        scene.link_distances(
+            arm.capsule_segments(q[None])[:, moving], arm.capsule_radii[moving], include_line_of_sight=False
+        ).distance.min()
+        for q in (q0, q1)
+    ]
+    assert min(ends) > cell.method.collision.safety_distance, "both end points keep the margin"
+    v = guard.check("R1", q0, q1, q_others={}, T_world_object=None, holder_ids=set())
+    assert not v.accepted
+    assert "post" in (v.reason or "")
+    np.testing.assert_array_equal(v.q_command, q0)
