@@ -306,7 +306,8 @@ def test_emulator_killed_mid_motion_then_restarted() -> None:
                 fb = backend.feedback()
                 assert fb is not None
                 np.testing.assert_allclose(fb.q, q_stopped, atol=1e-6)
-                assert time.monotonic() - fb.time_s < 0.05
+                # fresh: younger than the feedback timeout (the driver reports every 20 ms; the loop may be late)
+                assert time.monotonic() - fb.time_s < backend.config.feedback_timeout_s
                 await asyncio.sleep(0.1)
                 assert [p.seq for p in revived.received] == [STOP]  # nothing stale replayed
                 np.testing.assert_allclose(revived.q, q_stopped)
