@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("server.serve_command", "run the Virtual Robot service (default: simulated inspection cell)"),
     "emulate-controller": (
-        "server.backends.val3.controller_emulator",
+        "server.backends.val3.controller_emulator_cli",
         "emulate a CS8 controller running staubli_val3_driver (simple_message on TCP)",
     ),
 }
