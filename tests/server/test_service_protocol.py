@@ -172,11 +172,15 @@ def test_backend_link_lost_holds_and_is_reported() -> None:
         async def scenario() -> None:
             ws, _ = await _hello(url, "observer", token=None)
             await _next(ws, "state")
+            svc = app.state.service
             backend.fail_link()
-            t0 = time.monotonic()
-            while "R2" not in app.state.service.faults:
+            ticks0, t0 = svc.command_timer.ticks, time.monotonic()
+            while "R2" not in svc.faults:
+                assert time.monotonic() - t0 < 2.0
                 await asyncio.sleep(0.002)
-            assert time.monotonic() - t0 < 0.05  # within about one 18 ms comm cycle
+            # within one 18 ms comm cycle: counted in the service's own command ticks, not in wall time (this
+            # VM can stall the whole process ~100 ms, and then every tick is late alike)
+            assert svc.command_timer.ticks - ticks0 <= 2
             state = await _next(ws, "state")
             assert state["held"] is True
             r2 = next(r for r in state["robots"] if r["id"] == "R2")
