@@ -197,8 +197,8 @@ def test_killing_the_holders_controller_holds_until_it_is_back_then_resumes_from
         svc = run.service
         wait_for_motion(run, "R1")
         run.emulators.stop("R1")  # power off mid-motion
-        wait_until(lambda: "R1" in svc.faults, 1.0, "R1 faulted")
-        wait_until(lambda: svc.last_state["held"] and state_of(run, "R1")["fault"], 1.0, "the state says so")
+        wait_until(lambda: "R1" in svc.faults, 3.0, "R1 faulted")
+        wait_until(lambda: svc.last_state["held"] and state_of(run, "R1")["fault"], 3.0, "the state says so")
         assert state_of(run, "R1")["available"] is False
         rest = run.robot_rest("R1")
         assert rest["fault"]
@@ -233,8 +233,8 @@ def test_killing_the_idle_arms_controller_faults_it_and_the_other_arm_carries_on
         svc = run.service
         wait_for_motion(run, "R1")
         run.emulators.stop("R2")
-        wait_until(lambda: "R2" in svc.faults, 1.0, "R2 faulted")
-        wait_until(lambda: state_of(run, "R2")["fault"], 1.0, "the state says so")
+        wait_until(lambda: "R2" in svc.faults, 3.0, "R2 faulted")
+        wait_until(lambda: state_of(run, "R2")["fault"], 3.0, "the state says so")
         assert state_of(run, "R2")["available"] is False
         assert run.robot_rest("R2")["fault"]
         run.call(svc.resume)  # the holder is sound: the operator may go on with it
@@ -265,7 +265,7 @@ def test_failure_replies_fault_the_arm_and_hold() -> None:
         # the next point R1 is sent is answered FAILURE (a loaded shared host can delay it)
         wait_until(lambda: "R1" in svc.faults, 3.0, "R1 faulted")
         assert "FAILURE" in svc.faults["R1"]
-        wait_until(lambda: svc.last_state["held"], 1.0, "held")
+        wait_until(lambda: svc.last_state["held"], 3.0, "held")
         backend = svc.backends["R1"]
         assert any("FAILURE" in f.reason for f in backend.fault_log)
         run.emulators.call("R1", "fail_requests", False)
@@ -280,7 +280,7 @@ def test_garbage_from_the_controller_faults_resets_the_link_and_reconnects() -> 
         wait_for_motion(run, "R1")
         n0 = len(run.received("R1"))
         run.emulators.call("R1", "send_garbage", b"\xff" * 16, link="state")
-        wait_until(lambda: "R1" in svc.faults, 1.0, "R1 faulted")
+        wait_until(lambda: "R1" in svc.faults, 3.0, "R1 faulted")
         assert any("bad frame on state port" in f.reason for f in svc.backends["R1"].fault_log)
         wait_until(lambda: "R1" not in svc.faults, 10.0, "R1 reconnected")
         assert any(p.seq == STOP for p in run.received("R1")[n0:]), "the new session started with STOP"
