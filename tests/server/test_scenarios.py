@@ -134,7 +134,8 @@ def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
     centre = np.asarray(next(o for o in cell.obstacles if o.name == "pipe").pose.position)
     with running_service(cell, demo="pipe") as (url, app):
         svc = app.state.service  # type: ignore[attr-defined]
-        asyncio.run(_observe(url, checker, until=lambda s: svc.operator is None, timeout_s=85.0))
+        # the demo pauses its clock while the object is held or lags; a stalling VM can stretch it past 85 s
+        asyncio.run(_observe(url, checker, until=lambda s: svc.operator is None, timeout_s=150.0))
     states = checker.states
     transfers = sum(1 for a, b in itertools.pairwise(states) if a["active"] != b["active"])
     assert transfers >= 2
