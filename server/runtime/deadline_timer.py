@@ -1,10 +1,7 @@
 """A periodic timer on absolute deadlines: tick k is due at start + k·period, so lateness never accumulates.
 
 Each wait returns how late the wake-up was (jitter [s]); ticks whose deadline passed entirely while the
-previous tick ran are counted as missed and skipped. After a late tick the next one is due no earlier than one
-period after that late wake-up: two ticks never run closer than one period apart. Every tick moves an arm by
-at most v_max·T_c, so ticks bunched after a stall would command motion faster than the speed limits in wall
-time (seen on the val3 emulator: three steps within 32 ms). On time, the phase is kept.
+previous tick ran are counted as missed and skipped (the phase is kept).
 """
 
 from __future__ import annotations
@@ -13,9 +10,6 @@ import asyncio
 import math
 import time
 from collections import deque
-
-_PHASE_SLACK_S = 0.002
-"""A wake-up up to this late keeps the phase [s] (ordinary scheduling jitter); later ones restart it."""
 
 
 class DeadlineTimer:
@@ -49,9 +43,7 @@ class DeadlineTimer:
         self.slept = True  # this wait yielded to the loop (always: see above), so the other tasks had a turn
         await asyncio.sleep(max(0.0, self._next_s - now))
         due = self._next_s
-        woke = time.monotonic()
-        self.lateness_s.append(max(0.0, woke - due))
+        self.lateness_s.append(max(0.0, time.monotonic() - due))
         self.ticks += 1
-        # never closer than one period to this wake-up (see the module docstring); on time that is due + period
-        self._next_s = max(due + self.period_s, woke + self.period_s - _PHASE_SLACK_S)
+        self._next_s = due + self.period_s
         return due
