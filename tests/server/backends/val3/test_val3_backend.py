@@ -331,7 +331,8 @@ def test_stop_feedback_faults_within_feedback_timeout() -> None:
             t0 = time.monotonic()
             await until(lambda: backend.status().faulted, 1.0, "fault")
             assert time.monotonic() - t0 < 0.1 + 0.2  # timeout + tick + stalls of a shared host
-            assert "no feedback" in (backend.status().reason or "")
+            # silence faults it; after a reconnect attempt the reason may already read "waiting for feedback"
+            assert any(w in (backend.status().reason or "") for w in ("no feedback", "waiting for feedback"))
             emulator.clear_faults()
             await until(lambda: not backend.status().faulted, 2.0, "recovery")
         finally:
