@@ -76,6 +76,27 @@ CLIENT_QUEUE = 8
 """State messages buffered per client; a slow client loses the oldest, never stalls the loops."""
 
 
+def _log_demo_failure(task: asyncio.Task[None]) -> None:
+    """A demo that stopped on an error says so (it has already released the operator slot: the robot holds)."""
+    if not task.cancelled() and (e := task.exception()) is not None:
+        logger.error("demo stopped by an error: %r", e, exc_info=e)
+
+
+FAULT_LOG_LEN = 256
+"""Fault events kept (all robots)."""
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """An arm faulted (``cleared`` False) or its fault cleared (True)."""
+
+    time_s: float
+    """When the service saw it (monotonic [s])."""
+    robot_id: str
+    reason: str
+    cleared: bool
+
+
 @dataclass
 class ServiceMetrics:
     """What the benchmark and /api/health read."""
@@ -158,6 +179,10 @@ class VirtualRobotService:
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
         self.faults: dict[str, str] = {}
+        """The arms faulted now, with the reason (never selected nor commanded)."""
+        self.fault_log: deque[FaultEvent] = deque(maxlen=FAULT_LOG_LEN)
+        """Every fault and its clearing, latest last: a fault shorter than a client's polling period (a
+        link reset and reconnected within 0.3 s) is still seen here and in ``/api/robots/{id}``."""
         self._prev_check_s: float | None = None
         """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
         self._prev_awake = False
@@ -247,6 +272,7 @@ class VirtualRobotService:
         if self.operator is not None:
             raise ValueError("an operator is connected; the demo would take the operator's place")
         self._demo_task = DemoPlayer.for_cell(self, name).start()
+        self._demo_task.add_done_callback(_log_demo_failure)
 
     def stop_demo(self) -> None:
         """Stop the demo: it gives the operator slot back and the Virtual Robot holds (an operator left)."""
@@ -455,13 +481,16 @@ class VirtualRobotService:
             if reason is not None and rid not in self.faults:
                 self._mark_faulted(rid, reason)
             elif reason is None and rid in self.faults:
-                logger.info("%s: fault cleared (%s)", rid, self.faults.pop(rid))
+                reason_was = self.faults.pop(rid)
+                logger.info("%s: fault cleared (%s)", rid, reason_was)
+                self.fault_log.append(FaultEvent(now, rid, reason_was, cleared=True))
                 cleared.add(rid)
         return cleared
 
     def _mark_faulted(self, rid: str, reason: str) -> None:
         """The arm is never selected nor commanded until its backend reports it sound again; hold."""
         self.faults[rid] = reason
+        self.fault_log.append(FaultEvent(time.monotonic(), rid, reason, cleared=False))
         self._latch_hold(f"{rid} {reason}")
 
     async def _command_loop(self) -> None:
@@ -703,7 +732,12 @@ class VirtualRobotService:
                 "in_motion": st.in_motion,
             },
             "fault": self.faults.get(rid),
+            "fault_log": [
+                {"age_s": time.monotonic() - e.time_s, "reason": e.reason, "cleared": e.cleared}
+                for e in self.fault_log
+                if e.robot_id == rid
+            ],
         }
 
 
-__all__ = ["GripperState", "ServiceMetrics", "VirtualRobotService"]
+__all__ = ["FaultEvent", "GripperState", "ServiceMetrics", "VirtualRobotService"]

@@ -220,7 +220,8 @@ class SelectionWorker:
         fd = conn.fileno()
         loop.add_reader(fd, readable)
         try:
-            reply = await asyncio.wait_for(done, self.timeout_s)
+            async with asyncio.timeout(self.timeout_s):  # not wait_for: see Val3Backend._run_session
+                reply = await done
         except TimeoutError:
             self.kill()
             raise SelectionWorkerError(

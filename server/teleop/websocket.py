@@ -60,7 +60,8 @@ async def teleop(ws: WebSocket) -> None:
     service: VirtualRobotService = ws.app.state.service
     await ws.accept()
     try:
-        text = await asyncio.wait_for(ws.receive_text(), HELLO_TIMEOUT_S)
+        async with asyncio.timeout(HELLO_TIMEOUT_S):
+            text = await ws.receive_text()
         hello = parse_client_message(text)
         if not isinstance(hello, Hello):
             raise ProtocolError(ErrorCode.HELLO_REQUIRED, "the first message must be a hello")

@@ -80,6 +80,13 @@ def wait_until(cond: Callable[[], Any], timeout_s: float, what: str) -> Any:
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
+def service_faulted(run: Val3Run, robot_id: str, reason_part: str) -> bool:
+    """The service saw ``robot_id`` fault for a reason containing ``reason_part`` (now or earlier)."""
+    return any(
+        e.robot_id == robot_id and not e.cleared and reason_part in e.reason for e in list(run.service.fault_log)
+    )
+
+
 def moving_points(run: Val3Run, robot_id: str, *, after: int = 0) -> int:
     """How many accepted points after index ``after`` moved the arm (a step over 1e-4 rad)."""
     pts = [p for p in run.received(robot_id)[after:] if p.seq >= 0 and p.reply == ReplyCode.SUCCESS]
@@ -263,8 +270,7 @@ def test_failure_replies_fault_the_arm_and_hold() -> None:
         wait_for_motion(run, "R1")
         run.emulators.call("R1", "fail_requests", True)
         # the next point R1 is sent is answered FAILURE (a loaded shared host can delay it)
-        wait_until(lambda: "R1" in svc.faults, 3.0, "R1 faulted")
-        assert "FAILURE" in svc.faults["R1"]
+        wait_until(lambda: service_faulted(run, "R1", "FAILURE"), 3.0, "R1 faulted")
         wait_until(lambda: svc.last_state["held"], 3.0, "held")
         backend = svc.backends["R1"]
         assert any("FAILURE" in f.reason for f in backend.fault_log)
@@ -280,9 +286,14 @@ def test_garbage_from_the_controller_faults_resets_the_link_and_reconnects() -> 
         wait_for_motion(run, "R1")
         n0 = len(run.received("R1"))
         run.emulators.call("R1", "send_garbage", b"\xff" * 16, link="state")
-        wait_until(lambda: "R1" in svc.faults, 3.0, "R1 faulted")
+        # the link resets and reconnects within ~0.3 s, shorter than this test may be descheduled on a
+        # loaded host: read the service's fault log, not the momentary fault set
+        wait_until(lambda: service_faulted(run, "R1", "bad frame on state port"), 3.0, "R1 faulted")
         assert any("bad frame on state port" in f.reason for f in svc.backends["R1"].fault_log)
         wait_until(lambda: "R1" not in svc.faults, 10.0, "R1 reconnected")
+        log = run.robot_rest("R1")["fault_log"]
+        assert any(not e["cleared"] for e in log), log
+        assert log[-1]["cleared"], log
         assert any(p.seq == STOP for p in run.received("R1")[n0:]), "the new session started with STOP"
         run.call(svc.resume)
         wait_for_motion(run, "R1")

@@ -212,7 +212,8 @@ class Val3Backend(ArmBackend):
         self._stop_requested = True
         self._wake.set()
         with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(self._stop_done.wait(), 2.0 * self.config.reply_timeout_s)
+            async with asyncio.timeout(2.0 * self.config.reply_timeout_s):
+                await self._stop_done.wait()
 
     def feedback(self) -> JointFeedback | None:
         """The latest measured joints (kept across a reconnection; its ``time_s`` tells its age)."""
@@ -248,13 +249,11 @@ class Val3Backend(ArmBackend):
             writers: list[asyncio.StreamWriter] = []
             try:
                 try:
-                    m_r, m_w = await asyncio.wait_for(
-                        asyncio.open_connection(cfg.host, cfg.motion_port), cfg.connect_timeout_s
-                    )
+                    async with asyncio.timeout(cfg.connect_timeout_s):
+                        m_r, m_w = await asyncio.open_connection(cfg.host, cfg.motion_port)
                     writers.append(m_w)
-                    s_r, s_w = await asyncio.wait_for(
-                        asyncio.open_connection(cfg.host, cfg.state_port), cfg.connect_timeout_s
-                    )
+                    async with asyncio.timeout(cfg.connect_timeout_s):
+                        s_r, s_w = await asyncio.open_connection(cfg.host, cfg.state_port)
                     writers.append(s_w)
                 except (OSError, TimeoutError) as e:
                     reason = f"cannot connect to {cfg.host} ports {cfg.motion_port}/{cfg.state_port}: {e!r}"
@@ -308,13 +307,17 @@ class Val3Backend(ArmBackend):
                 reason, sound = f"internal error: {exc!r}", False
                 logger.error("%s: session ended", self.robot_id, exc_info=exc)
         finally:
+            # Not ready from this instant: the sender sends nothing more and the service sees the fault at its
+            # next tick, however long the tasks take to unwind. (They unwind at once: every timeout here is an
+            # ``asyncio.timeout`` block, because Python 3.11's ``asyncio.wait_for`` swallows a cancellation that
+            # arrives as its awaitable completes, which left a sender streaming points after its state reader
+            # had died.)
+            self._ready = False
+            self._pending = None
             for t in tasks:
                 t.cancel()
-            for t in tasks:
-                with contextlib.suppress(asyncio.CancelledError, Exception):
-                    await t
-        self._ready = False
-        self._pending = None
+            await asyncio.gather(*tasks, return_exceptions=True)
+        self._link_reason = reason
         if sound and not self._outstanding:  # hold the arm before letting go of the link
             with contextlib.suppress(_SessionFaultError, OSError):
                 await self._request(m_r, m_w, self._stop_point())
@@ -340,8 +343,9 @@ class Val3Backend(ArmBackend):
         t0 = time.perf_counter()
         try:
             m_w.write(encode(msg))
-            await asyncio.wait_for(m_w.drain(), timeout)
-            reply = await asyncio.wait_for(read_message(m_r), timeout)
+            async with asyncio.timeout(timeout):
+                await m_w.drain()
+                reply = await read_message(m_r)
         except TimeoutError:
             raise _SessionFaultError(
                 f"no reply to JOINT_TRAJ_PT seq {msg.seq} within {timeout:.3f} s", motion_link_sound=False
@@ -395,7 +399,8 @@ class Val3Backend(ArmBackend):
             if wait_s > 0.0:
                 self._wake.clear()
                 with contextlib.suppress(TimeoutError):
-                    await asyncio.wait_for(self._wake.wait(), wait_s)
+                    async with asyncio.timeout(wait_s):
+                        await self._wake.wait()
                 continue
             self._pending = None
             await self._send_point(m_r, m_w, cmd)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
 from collections.abc import Awaitable, Callable, Coroutine
 from typing import Any
@@ -261,6 +262,50 @@ def test_garbage_from_the_controller_faults_and_resets(garbage: bytes, link: str
             assert "state port" in backend.fault_log[-1].reason
             await until(lambda: not backend.status().faulted, 2.0, "reconnection")
             assert emulator.state_clients == 1
+        finally:
+            await backend.stop()
+            await emulator.stop()
+
+    run(go())
+
+
+def test_a_dead_state_link_stops_the_stream_at_once_even_while_commands_keep_coming() -> None:
+    """The state reader dies on garbage while the service keeps sending a command every T_c (each one wakes
+    the sender): the backend reports the fault within a few periods and sends no point on the dead session.
+    (Python 3.11's ``asyncio.wait_for`` used to swallow the sender's cancellation about one time in four here,
+    and the sender streamed on with no feedback watchdog until shutdown.)"""
+
+    async def go() -> None:
+        emulator, backend = await make()
+        try:
+            for attempt in range(8):
+                await until(lambda: not backend.status().faulted, 2.0, "link ready")
+                q0 = _q(backend)
+                k = 0
+                for k in range(1, 6):  # moving: the sender is pacing on the controller's queue
+                    await backend.send_joint_command(q0 + 0.002 * k)
+                    await asyncio.sleep(T_C)
+                n_faults = len(backend.fault_log)
+                emulator.send_garbage(b"\xff" * 16, link="state")
+                t_garbage = time.monotonic()
+                faulted_at: float | None = None
+                while time.monotonic() - t_garbage < 0.5:
+                    with contextlib.suppress(BackendNotReadyError):
+                        await backend.send_joint_command(q0 + 0.002 * (k + 1))  # the service does not stop
+                    k += 1
+                    if faulted_at is None and backend.status().faulted:
+                        faulted_at = time.monotonic()
+                    await asyncio.sleep(T_C)
+                assert faulted_at is not None, attempt
+                assert faulted_at - t_garbage < 0.2, (attempt, faulted_at - t_garbage)
+                assert len(backend.fault_log) > n_faults
+                assert "state port" in backend.fault_log[n_faults].reason
+                # the session that had the garbage sent nothing once the garbage was in: at most the one point
+                # already in flight, then the new session's STOP
+                late = [p.seq for p in emulator.received if p.time_s >= t_garbage]
+                assert any(seq < 0 for seq in late), late  # a new session started (with STOP)
+                before_stop = late[: next(i for i, seq in enumerate(late) if seq < 0)]
+                assert len(before_stop) <= 1, before_stop
         finally:
             await backend.stop()
             await emulator.stop()
