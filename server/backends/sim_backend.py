@@ -1,8 +1,9 @@
 """The simulated RX60: tracks the latest joint command under the joint speed limits.
 
 An asyncio task wakes every feedback period T_c (absolute deadlines, no drift) and moves each measured
-joint toward the command by at most ``v_max · dt`` [rad] (optionally through a first-order lag), then
-publishes the measured joints. The gripper is a :class:`~server.backends.timed_gripper.TimedGripper`.
+joint toward the command along the straight joint-space line, no joint faster than ``v_max`` (optionally
+through a first-order lag), then publishes the measured joints. The gripper is a
+:class:`~server.backends.timed_gripper.TimedGripper`.
 
 Fault switches for tests: :meth:`SimBackend.fail_link` (link lost: disconnected and faulted),
 :meth:`SimBackend.freeze` (the link stays up but no feedback arrives), :meth:`SimBackend.raise_error`
@@ -165,13 +166,17 @@ class SimBackend(ArmBackend):
             )
 
     def step(self, dt_s: float) -> None:
-        """Advance the servo by ``dt_s`` [s]: each joint moves at most v_max·dt toward the command."""
+        """Advance the servo by ``dt_s`` [s] toward the command along the straight line in joint space, as a
+        controller's joint interpolation does: the joint that needs longest at its v_max sets the pace, every
+        joint arrives together. (Clipping each joint separately would bend the path off the segment the
+        command guard checked.)"""
         error = self._q_command - self._q
         lag = self.config.tracking_lag_s
         if lag > 0.0:
             error = error * (1.0 - math.exp(-dt_s / lag))
         max_step = self.v_max * dt_s
-        self._q = np.clip(self._q + np.clip(error, -max_step, max_step), self.q_lower, self.q_upper)
+        scale = min(1.0, float(np.min(max_step / np.maximum(np.abs(error), 1e-12))))
+        self._q = np.clip(self._q + scale * error, self.q_lower, self.q_upper)
 
     def _publish(self, now_s: float) -> None:
         self._feedback = JointFeedback(q=self._q.copy(), time_s=now_s)

@@ -67,10 +67,13 @@ class Checker:
         self.check_arm_distances(s)
 
     def check_arm_distances(self, s: dict[str, Any]) -> None:
-        """Every capsule pair of two arms at least the safety distance apart; the two grippers on the shared
-        cube while both hold it (a handover) at least the handover margin."""
+        """Every capsule pair of two arms at least the safety distance apart; the two grippers of the arms in
+        a transfer (approach to retreat: both grippers at the shared cube) at least the handover margin, the
+        guard's rule."""
         handover = self.cell.method.collision.handover_safety_distance
         robots = s["robots"]
+        tr = s["transfer"]
+        in_transfer = {tr["from"], tr["to"]} if tr["phase"] != "none" else set()
         for a, b in itertools.combinations(robots, 2):
             arm_a, arm_b = self.arms[a["id"]], self.arms[b["id"]]
             seg_a = arm_a.capsule_segments(
@@ -81,7 +84,7 @@ class Checker:
             )[0]
             D = capsule_pair_distances(seg_a, arm_a.capsule_radii, seg_b, arm_b.capsule_radii)
             margins = np.full(D.shape, self.margin)
-            if a["holding"] and b["holding"]:
+            if {a["id"], b["id"]} <= in_transfer:
                 ga = np.array([c.name.startswith("gripper") for c in arm_a.capsules])
                 gb = np.array([c.name.startswith("gripper") for c in arm_b.capsules])
                 margins[np.ix_(ga, gb)] = handover
