@@ -12,7 +12,11 @@ Phases (the ``transfer.phase`` of the state messages)::
   together for ``both_hold_s``.
 - RELEASE: the outgoing gripper opens (only now: the object is never released before the other arm's gripper
   reports CLOSED); wait for OPEN.
-- RETREAT: the outgoing arm backs off along its face normal by ``standoff``; then the transfer ends.
+- RETREAT: the outgoing arm backs off along its face normal by ``standoff``; then the transfer ends. A
+  retreat that makes no progress for ``stall_timeout_s`` (sliding back along the normal is blocked, e.g. a
+  wrist next to an obstacle while the object moves) ends the transfer where the arm is: its gripper is open
+  and off the object, so it becomes an idle arm and leaves on a planned path (the idle planner's escape rule
+  lets it out of any margin it is in); waiting for the straight line could hold the object forever.
 
 Throughout, the operator keeps driving the object as long as every arm coupled to it can follow; otherwise the
 object is held still and :attr:`HandoverStep.hold_reason` says why.
@@ -385,7 +389,9 @@ class Handover:
         if self.phase is HandoverPhase.APPROACH and self.offset_m <= 0.0:
             self._gripper_closed[t] = True
             self._enter(HandoverPhase.GRASP, time_s)
-        elif self.phase is HandoverPhase.RETREAT and self.offset_m >= self.standoff_m:
+        elif self.phase is HandoverPhase.RETREAT and (
+            self.offset_m >= self.standoff_m or self._retreat_stalled(time_s, blocked or res.reason)
+        ):
             self._enter(HandoverPhase.NONE, time_s)
             return self._finish(time_s, commands, T_obj, self.holders(gripper_states), hold_reason, arms)
         return self.step_result(commands, T_obj, gripper_states, hold_reason)
@@ -411,6 +417,22 @@ class Handover:
             self._approach_waypoints = None  # done: the straight line chases the (moving) pre-grasp from here
             return None
         return np.asarray(self._approach_commands[self._approach_index], dtype=np.float64)
+
+    def _retreat_stalled(self, time_s: float, reason: str | None) -> bool:
+        """A RETREAT without progress for ``stall_timeout_s`` (see module); True when it ends here."""
+        if time_s - max(self._progress_s, self._phase_since_s) <= self.stall_timeout_s:
+            return False
+        logger.warning(
+            "handover %s → %s: %s's retreat blocked for %.1f s at %.0f mm from its grasp (%s); it leaves as an "
+            "idle arm",
+            self.from_id,
+            self.to_id,
+            self.releasing_id,
+            self.stall_timeout_s,
+            1000.0 * self.offset_m,
+            reason,
+        )
+        return True
 
     def _stalled(self, time_s: float, reason: str | None) -> bool:
         """Abort an APPROACH without progress for ``stall_timeout_s``; True when it aborted."""

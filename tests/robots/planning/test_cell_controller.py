@@ -10,6 +10,7 @@ from robots.geometry.se3 import translation
 from robots.kinematics.arm_model import ArmModel
 from robots.planning.cell_controller import CellController, ControllerError
 from robots.planning.handover import HandoverPhase
+from robots.safety.command_guard import GuardVerdict
 from robots.selection.selection_result import PredictedTrajectory, RobotEvaluation, SelectionResult
 from tests.robots.planning.two_arm_cell import OBJECT_X_M, OBJECT_Z_M, object_pose, two_arm_cell
 
@@ -209,3 +210,57 @@ def test_idle_arm_keeps_clear_of_the_active_arm_and_the_line_of_sight() -> None:
     dist = np.linalg.norm(p_tool - outs[-1].T_world_object[:3, 3])
     assert cell.object.pregrasp_standoff < dist < 4 * cell.object.pregrasp_standoff
     assert p_tool[2] > outs[-1].T_world_object[2, 3] + 0.05  # above the cube, by its +z face
+
+
+class _WallBehind:
+    """The real guard, plus a wall the test raises behind ``robot_id``: once ``up``, every command that moves
+    that arm is refused (as a wrist next to an obstacle would be)."""
+
+    def __init__(self, guard, robot_id: str) -> None:
+        self._guard = guard
+        self.robot_id = robot_id
+        self.up = False
+        self.refused = 0
+
+    def check(self, robot_id, q_last_command, q_new, **kw):
+        if self.up and robot_id == self.robot_id and np.any(np.asarray(q_new) != np.asarray(q_last_command)):
+            self.refused += 1
+            return GuardVerdict(False, np.asarray(q_last_command, dtype=np.float64).copy(), "wall behind R1")
+        return self._guard.check(robot_id, q_last_command, q_new, **kw)
+
+    def __getattr__(self, name):
+        return getattr(self._guard, name)
+
+
+def test_a_blocked_retreat_ends_the_transfer_and_the_released_arm_goes_idle(cell_and_arms) -> None:
+    """R1 has released the cube to R2 and cannot back off along its normal: after the stall timeout the
+    transfer ends anyway (R2 active and holding, R1 open and no longer part of a transfer) instead of holding
+    the object still for ever."""
+    c = _controller(cell_and_arms)
+    wall = _WallBehind(c.guard, "R1")
+    c.guard = wall
+    grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
+    T_target = object_pose()
+    c.on_selection(_selection(0.0, "R2", 4))
+    last = dict(c.initial_q)
+    t = 0.0
+    for _ in range(1500):
+        out = c.tick(t, last, {rid: g.state for rid, g in grippers.items()}, T_target)
+        for rid, g in grippers.items():
+            g.update(out.gripper[rid])
+        last = dict(out.commands)
+        t += T_C
+        if out.transfer.phase is HandoverPhase.RETREAT:
+            break
+    assert out.transfer.phase is HandoverPhase.RETREAT
+    wall.up = True
+    outs, last = _run(c, grippers, last, int(3.0 / T_C), t, T_target)
+    assert wall.refused > 0
+    ended = next(i for i, o in enumerate(outs) if o.transfer.phase is HandoverPhase.NONE)
+    stall = c.planning.stall_timeout_s
+    assert stall - 2 * T_C <= ended * T_C <= stall + 3 * T_C, (ended * T_C, stall)
+    assert all(o.transfer.phase is HandoverPhase.RETREAT for o in outs[:ended])
+    assert all(o.holders == frozenset({"R2"}) for o in outs)
+    assert c.active_id == "R2"
+    assert outs[-1].gripper == {"R1": False, "R2": True}
+    assert not outs[-1].held, outs[-1].hold_reason
