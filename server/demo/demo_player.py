@@ -16,8 +16,9 @@ object) lasts at least ~2.5 s: 0.3 rad/s about the pipe, 0.25 rad/s for the insp
 
 Like a human operator watching the state, the player paces itself on the object: while the Virtual Robot
 holds the object still, or the object lags the target by more than ``LAG_M`` / ``LAG_RAD``, it sends a zero
-twist (the target waits for the object instead of running away along the path). The demo's clock is the
-time it actually moved, so "two full turns" are two turns of the object.
+twist (the target waits for the object instead of running away along the path); while the target is stuck at
+the edge of what the free arms reach it keeps pushing the same twist. The demo's clock is the time it
+actually moved, so "two full turns" are two turns of the object; waiting ``MAX_WAIT_S`` in all gives up.
 
 Also like that operator, it presses *resume* after a hold for a feedback silence that is over: when the
 service has been held for ``RESUME_AFTER_S`` because an arm's feedback went silent, and no arm is faulted any
@@ -224,8 +225,13 @@ class DemoPlayer:
                     held_for = 0.0
                 if self._object_follows():
                     linear, angular = self.twist_at(t, self.service.target.position)
-                    t += period
-                    stuck = 0.0
+                    if self.service.target.at_workspace_edge:
+                        # pushing against the edge of what the free arms reach: the target did not move, so
+                        # the demo's clock waits (it would otherwise "finish" without the object going round)
+                        waited += period
+                    else:
+                        t += period
+                        stuck = 0.0
                 else:
                     linear, angular = np.zeros(3), np.zeros(3)
                     waited += period
@@ -243,7 +249,15 @@ class DemoPlayer:
                 await asyncio.sleep(max(0.0, t0 + k * period - time.monotonic()))
             if t < self.duration_s:
                 logger.warning(
-                    "demo %s gave up after waiting %.0f s: %s", self.name, waited, self.service.hold_reason
+                    "demo %s gave up after waiting %.0f s: %s",
+                    self.name,
+                    waited,
+                    self.service.hold_reason
+                    or (
+                        "the target is at the edge of the workspace"
+                        if self.service.target.at_workspace_edge
+                        else None
+                    ),
                 )
             else:
                 logger.info("demo %s finished after %.1f s of motion", self.name, self.duration_s)

@@ -174,9 +174,11 @@ class OperatorTarget:
             p = self._position + self._linear * dt
             # world-frame angular velocity: q(t + dt) = exp(ω dt) ⊗ q(t)
             q = quat_normalize(quat_multiply(quat_exp(self._angular * dt), self._orientation))
+            moving = bool(np.any(self._linear != 0.0) or np.any(self._angular != 0.0))
             if self._reachable(pose_matrix(p, q)):
                 self._position, self._orientation = p, q
-                self.at_workspace_edge = False
+                if moving:  # a zero twist tries nothing: the flag tells about the last move tried
+                    self.at_workspace_edge = False
             else:
                 self.at_workspace_edge = True
         if now_s >= self._twist_time_s + self._timing.twist_timeout_s:
