@@ -123,6 +123,12 @@ def _inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple
     return twist, quarter + sweeps * 2.0 * quarter, turn_back
 
 
+def _moved(T_a: Array, T_b: Array) -> bool:
+    """The two poses differ by more than 1e-12 m or 1e-12 rad."""
+    dp, dr = pose_error(T_a, T_b)
+    return bool(dp > 1e-12 or dr > 1e-12)
+
+
 class DemoPlayer:
     """Plays one trajectory as the operator."""
 
@@ -215,26 +221,32 @@ class DemoPlayer:
                 self.service.resume()
             t0 = time.monotonic()
             k = 0
-            t = 0.0  # demo time: advances only while the object follows
+            t = 0.0  # demo time: advances only for periods in which the twist it sent moved the target
             waited = 0.0
             held_for = 0.0
             stuck = 0.0
+            sent_from: Array | None = None  # the target when the last twist was sent
+            still_part = False
             while t < self.duration_s and waited < MAX_WAIT_S:
                 held_for = held_for + period if self.service.held else 0.0
                 if self._resume_cleared_hold(held_for):
                     held_for = 0.0
+                T_target = np.array(self.service.target.T_world_target, dtype=np.float64)
+                # credit the period only if the twist sent at its start moved the target: one refused, held,
+                # expired or pushing against the workspace edge leaves the target where it was, and a clock
+                # that ran on would "finish" the demo without the object going round
+                if still_part or (sent_from is not None and _moved(sent_from, T_target)):
+                    t += period
+                    stuck = 0.0
+                else:
+                    waited += period
+                sent_from, still_part = None, False
                 if self._object_follows():
                     linear, angular = self.twist_at(t, self.service.target.position)
-                    if self.service.target.at_workspace_edge:
-                        # pushing against the edge of what the free arms reach: the target did not move, so
-                        # the demo's clock waits (it would otherwise "finish" without the object going round)
-                        waited += period
-                    else:
-                        t += period
-                        stuck = 0.0
+                    still_part = not (np.any(linear) or np.any(angular))  # a still part of the trajectory
+                    sent_from = T_target
                 else:
                     linear, angular = np.zeros(3), np.zeros(3)
-                    waited += period
                     stuck += period
                     t_turned = self.step_time(t, stuck)
                     if t_turned != t:

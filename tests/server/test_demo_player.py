@@ -62,3 +62,31 @@ def test_a_resume_the_service_refuses_changes_nothing(
     monkeypatch.setattr(service, "resume", refuse)
     assert not player._resume_cleared_hold(10.0)
     assert service.hold_reason == "R2 no feedback for 70 ms"
+
+
+def _play(svc: VirtualRobotService, *, duration_s: float) -> None:
+    """Play the inspection demo for ``duration_s`` of demo time (no service loops: each twist integrates the
+    previous one into the operator target, as the command loop would)."""
+    import asyncio
+
+    player = _player(svc)
+    player.duration_s = duration_s
+    asyncio.run(player.run())
+
+
+def test_the_demo_clock_runs_only_while_its_twists_move_the_target(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.setattr(demo_module, "MAX_WAIT_S", 0.3)
+    service = VirtualRobotService(load_cell("inspection"), token="t", selection_worker=False)
+    with caplog.at_level("INFO", logger="server.demo.demo_player"):
+        _play(service, duration_s=0.1)
+    assert "finished" in caplog.text
+    caplog.clear()
+    service = VirtualRobotService(load_cell("inspection"), token="t", selection_worker=False)
+    service.target._reachable = lambda _T: False  # every move stops at the edge of the workspace
+    with caplog.at_level("INFO", logger="server.demo.demo_player"):
+        _play(service, duration_s=0.1)
+    assert "gave up" in caplog.text
+    assert "edge of the workspace" in caplog.text
+    assert "finished" not in caplog.text
