@@ -1,7 +1,9 @@
 """Service timing: operator message → joint command latency, 18 ms command-stream jitter, missed deadlines.
 
 Runs the real app (uvicorn, loopback, ephemeral port) on a cell with 20 observer clients and one operator
-streaming twists at 50 Hz, for ``--seconds``. Goals (issue #4): latency p99 ≤ 20 ms, jitter p99 ≤ 2 ms,
+streaming twists at 50 Hz, for ``--seconds``. At the same time a bare 18 ms asyncio timer with no work runs in
+its own process: its lateness is the host's floor for the jitter (what no service design can go below
+here). Goals (issue #4): latency p99 ≤ 20 ms, jitter p99 ≤ 2 ms,
 0 missed selection deadlines.
 
     python -m benchmarks.bench_service [--cell inspection] [--seconds 10] [--observers 20] [--selection both]
@@ -17,11 +19,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import multiprocessing
 import os
 import socket
 import subprocess
 import sys
 import time
+from multiprocessing.connection import Connection
 
 import httpx
 import numpy as np
@@ -62,6 +66,21 @@ async def _clients(url: str, seconds: float, observers: int) -> int:
     return int(sum(counts[:-1]))
 
 
+def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
+    """The host's floor: a bare asyncio loop in its own process ticking the service's DeadlineTimer every
+    ``period_s`` with no work at all; sends its lateness samples [s]."""
+    from server.runtime.deadline_timer import DeadlineTimer
+
+    async def run() -> list[float]:
+        timer = DeadlineTimer(period_s)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            await timer.wait()
+        return list(timer.lateness_s)
+
+    out.send(asyncio.run(run()))
+
+
 def run_once(args: argparse.Namespace, selection: str) -> None:
     # the service runs in its own process, as deployed, so the clients' Python does not share its GIL
     with socket.socket() as s:
@@ -83,8 +102,15 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
                     raise RuntimeError("service did not start") from None
                 time.sleep(0.1)
         before = httpx.get(f"{base}/api/health").json()
+        probe_rx, probe_tx = multiprocessing.Pipe(duplex=False)
+        probe = multiprocessing.get_context("spawn").Process(
+            target=_timer_probe, args=(args.seconds, 0.018, probe_tx), daemon=True
+        )
+        probe.start()
         states = asyncio.run(_clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers))
         h = httpx.get(f"{base}/api/health").json()
+        probe_lateness = probe_rx.recv() if probe_rx.poll(10.0) else []
+        probe.join(5.0)
     finally:
         proc.terminate()
         proc.wait(10.0)
@@ -100,6 +126,8 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
     print(f"{'metric':46s} {'p99':>8s}  goal")
     print(f"{'operator msg -> joint command latency [ms]':46s} {ms(h['latency_p99_ms'])}  <= 20")
     print(f"{'18 ms command tick lateness (jitter) [ms]':46s} {ms(h['command_jitter_p99_ms'])}  <= 2")
+    floor = 1000.0 * float(np.percentile(probe_lateness, 99)) if probe_lateness else None
+    print(f"{'  host floor: idle 18 ms timer, own process [ms]':46s} {ms(floor)}  (same time, no work)")
     print(f"{'selection evaluate() compute [ms]':46s} {ms(h['selection_compute_p99_ms'])}  < 144")
     print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
     print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
