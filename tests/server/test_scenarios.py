@@ -131,12 +131,6 @@ def test_a_single_arm_cannot_orbit_the_pipe() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue #4: passes in most runs (4 transfers, two turns), but in some runs a finger of one arm comes "
-    "18 mm from the other arm's finger outside a handover (margin 20 mm; the guard checks every command) or "
-    "the demo falls short of two turns on this stalling VM; not yet found",
-)
 def test_the_pair_orbits_the_pipe_twice_with_transfers() -> None:
     cell = load_cell("pipe")
     checker = Checker(cell)

@@ -63,10 +63,17 @@ class Val3Run:
         return dict(httpx.get(f"http://{self.url}/api/robots/{robot_id}", timeout=5.0).json())
 
 
+FEEDBACK_TIMEOUT_S = 0.3
+"""The backends' feedback watchdog in these runs [s] (the product's default is 0.1 s, five 50 Hz frames). Here
+the two "controllers" are one Python process sharing this 2-core VM with the service, its selection worker and
+pytest; it is descheduled for 100-150 ms at times, which a real CS8 is not. The watchdog's own behaviour at
+0.1 s is tested against the emulator alone (tests/server/backends/val3/test_val3_backend.py)."""
+
+
 @contextmanager
 def val3_service(*, demo: str | None = "pipe", **emulator_options: Any) -> Iterator[Val3Run]:
     with EmulatedControllers(load_cell("pipe"), **emulator_options) as emulators:
-        cell = emulators.cell()
+        cell = emulators.cell(feedback_timeout_s=FEEDBACK_TIMEOUT_S)
         with running_service(cell, demo=demo) as (url, app):
             yield Val3Run(url, app.state.service, emulators, cell)  # type: ignore[attr-defined]
 
@@ -156,7 +163,7 @@ def pipe_demo() -> PipeDemo:
             states: list[dict[str, Any]] = []
             async with websockets.connect(f"ws://{run.url}/ws/teleop") as ws:
                 await ws.send(json.dumps({"type": "hello", "role": "observer"}))
-                end = time.monotonic() + 85.0
+                end = time.monotonic() + 150.0  # the demo's clock pauses while held
                 while time.monotonic() < end:
                     msg = json.loads(await asyncio.wait_for(ws.recv(), 5.0))
                     if msg["type"] == "state":
@@ -180,11 +187,6 @@ def test_every_point_the_controllers_received_is_within_limits_and_speed(pipe_de
     assert len(followed) >= 20, "the object never followed the operator"
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="the sim scenario passes since the pipe branch (false feedback-silence holds fixed); on val3 it passed "
-    "1 of 2 runs on the loaded shared host, the failing run not yet diagnosed",
-)
 def test_the_pipe_demo_on_val3_completes_with_transfers(pipe_demo: PipeDemo) -> None:
     states = pipe_demo.states
     transfers = sum(1 for a, b in itertools.pairwise(states) if a["active"] != b["active"])
@@ -258,12 +260,6 @@ def test_killing_the_idle_arms_controller_faults_it_and_the_other_arm_carries_on
         check_limits_and_speed(run.cell, "R1", run.received("R1"))
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue #5: on this VM the motion sometimes does not restart within 20 s after the FAILURE fault is "
-    "cleared and the operator resumes (seen once in a fresh-clone run, not diagnosed); the fault and the hold "
-    "themselves are asserted before that point",
-)
 def test_failure_replies_fault_the_arm_and_hold() -> None:
     with val3_service() as run:
         svc = run.service
