@@ -608,9 +608,12 @@ class VirtualRobotService:
 
             self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
             self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.scene)
+        from server.runtime.selection_worker import PLANNING_DEADLINE_FRACTION
+
+        deadline_s = time.perf_counter() + PLANNING_DEADLINE_FRACTION * self.selection_period_s
         result: SelectionResult = self.core.evaluator.evaluate(inp)
-        result = self._approach.with_approach_path(inp, result)
-        return self._idle_planning.with_idle_paths(inp, result)
+        result = self._approach.with_approach_path(inp, result, deadline_s=deadline_s)
+        return self._idle_planning.with_idle_paths(inp, result, deadline_s=deadline_s)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""

@@ -27,6 +27,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, translation
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.arm_ik import approach_branch
+from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
 if TYPE_CHECKING:
@@ -72,6 +73,7 @@ def plan_approach(
     T_object_tool: npt.ArrayLike,
     standoff_m: float,
     others: Mapping[str, tuple[Array, Array]],
+    max_time_s: float | None = None,
 ) -> Array | None:
     """(m, 6) waypoints [rad] from ``q_start`` to the pre-grasp IK, collision-free; None when none is found.
 
@@ -82,12 +84,13 @@ def plan_approach(
         T_object_tool: (4, 4) the chosen grasp.
         standoff_m: pre-grasp standoff [m].
         others: the other arms' capsules (segments (c, 2, 3) [m], radii (c,) [m]) by robot id, as they are now.
+        max_time_s: this call's planning budget [s] (None: the planner's).
     """
     q0 = np.asarray(q_start, dtype=np.float64)
     q_pre = pregrasp_configuration(planner.arm, T_world_object, T_object_tool, standoff_m, q0)
     if q_pre is None:
         return None
-    path = planner.plan(q0, q_pre, others=others, T_world_object=T_world_object)
+    path = planner.plan(q0, q_pre, others=others, T_world_object=T_world_object, max_time_s=max_time_s)
     if path is None:
         logger.info("%s: no collision-free approach to the pre-grasp found", planner.arm.robot_id)
         return None
@@ -116,6 +119,7 @@ class ApproachPlanning:
 
         self._cell = cell
         self._arms = dict(arms)
+        self._max_time_s = float(max_time_s)
         self._T_object_tool = object_grasps(cell.object)
         self._planners = {
             rid: JointPathPlanner(
@@ -124,8 +128,16 @@ class ApproachPlanning:
             for rid, arm in self._arms.items()
         }
 
-    def with_approach_path(self, inp: EvaluationInput, result: SelectionResult) -> SelectionResult:
-        """``result`` with the approach path of ``result.selected`` when it would start a transfer."""
+    def with_approach_path(
+        self, inp: EvaluationInput, result: SelectionResult, *, deadline_s: float | None = None
+    ) -> SelectionResult:
+        """``result`` with the approach path of ``result.selected`` when it would start a transfer.
+
+        ``deadline_s``: ``time.perf_counter()`` by which planning must stop (the selection period's budget);
+        less than ``MIN_PLANNING_TIME_S`` left → no path this cycle (the controller's straight line, guarded)."""
+        budget = remaining_budget(deadline_s, self._max_time_s)
+        if budget is None:
+            return result
         rid = result.selected
         if rid is None or rid == inp.active_id or rid not in self._planners:
             return result
@@ -148,6 +160,7 @@ class ApproachPlanning:
             T_object_tool=self._T_object_tool[ev.grasp],
             standoff_m=self._cell.object.pregrasp_standoff,
             others=others,
+            max_time_s=budget,
         )
         if path is None:
             return result

@@ -26,6 +26,7 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.idle_posture import idle_posture
+from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
 if TYPE_CHECKING:
@@ -65,6 +66,7 @@ class IdlePlanning:
 
         self._cell = cell
         self._arms = dict(arms)
+        self._max_time_s = float(max_time_s)
         self._scene = scene
         self._T_object_tool = object_grasps(cell.object)
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
@@ -118,8 +120,14 @@ class IdlePlanning:
         )
         return np.asarray(target.q, dtype=np.float64)
 
-    def with_idle_paths(self, inp: EvaluationInput, result: SelectionResult) -> SelectionResult:
-        """``result`` with an ``idle_path`` for every idle robot whose straight line to its posture is blocked."""
+    def with_idle_paths(
+        self, inp: EvaluationInput, result: SelectionResult, *, deadline_s: float | None = None
+    ) -> SelectionResult:
+        """``result`` with an ``idle_path`` for every idle robot whose straight line to its posture is blocked.
+
+        ``deadline_s``: ``time.perf_counter()`` by which planning must stop (see
+        :func:`~robots.planning.planning_budget.remaining_budget`); an arm left without budget keeps its
+        straight line this cycle."""
         robots = {r.robot_id: r for r in inp.robots}
         out = dict(result.robots)
         changed = False
@@ -138,7 +146,13 @@ class IdlePlanning:
                 arm = self._arms[oid]
                 jaw = self._cell.object.size if o.holding else None
                 others[oid] = (np.asarray(arm.capsule_segments(o.q[None], jaw_width=jaw))[0], arm.capsule_radii)
-            path = self._planners[rid].plan(me.q, goal, others=others, T_world_object=inp.T_world_object)
+            budget = remaining_budget(deadline_s, self._max_time_s)
+            if budget is None:
+                logger.debug("%s: no planning time left this cycle", rid)
+                continue
+            path = self._planners[rid].plan(
+                me.q, goal, others=others, T_world_object=inp.T_world_object, max_time_s=budget
+            )
             if path is None:
                 logger.info("%s: no collision-free path to its idle posture found", rid)
                 continue

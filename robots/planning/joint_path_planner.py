@@ -233,6 +233,7 @@ class JointPathPlanner:
         jaw_width: float | None = None,
         exclude_links_from_los: Sequence[int] = (),
         start_may_violate: bool = True,
+        max_time_s: float | None = None,
     ) -> JointPath | None:
         """A valid path from ``q_start`` (6,) to ``q_goal`` (6,) [rad], or None (invalid goal, timeout).
 
@@ -246,12 +247,14 @@ class JointPathPlanner:
             exclude_links_from_los: this arm's capsule indices not measured against the line of sight.
             start_may_violate: a start inside a margin may be left along an edge on which no capsule inside
                 its margin gets closer (the guard's rule); False: such a start gives None.
+            max_time_s: this call's budget [s] (None: the planner's ``max_time_s``).
 
         Raises:
             InvalidInputError: a bad shape, a non-finite value, or a start outside the joint limits.
         """
+        budget_s = self.max_time_s if max_time_s is None else float(max_time_s)
         t0 = time.perf_counter()
-        deadline = t0 + self.max_time_s
+        deadline = t0 + budget_s
         qs = self._check_q(q_start, "q_start")
         qg = self._check_q(q_goal, "q_goal")
         check = self.checker(
@@ -283,7 +286,7 @@ class JointPathPlanner:
             logger.info(
                 "%s: no path within %.0f ms (%d configurations checked)",
                 self.arm.robot_id,
-                1e3 * self.max_time_s,
+                1e3 * budget_s,
                 check.n_checked,
             )
             return None

@@ -39,6 +39,9 @@ Array = npt.NDArray[np.float64]
 
 WORKER_NICENESS = 5
 """Added to the worker's nice value: the command loop's process is scheduled first [nice steps]."""
+PLANNING_DEADLINE_FRACTION = 0.7
+"""Evaluation, approach and idle planning of one cycle end within this fraction of T_s from the request [1];
+the rest of the period covers the IPC and the service's own handling of the result."""
 STARTUP_TIMEOUT_S = 60.0
 """The worker must report ready (imports, ψ_ref) within this [s]."""
 
@@ -82,9 +85,11 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
             cell.method.selection = SelectionConfig.model_validate_json(msg[1])
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
+            # evaluation and planning together stay within the selection period (the next one is due)
+            deadline_s = time.perf_counter() + PLANNING_DEADLINE_FRACTION * cell.method.timing.selection_period_s
             try:
-                result = approach.with_approach_path(inp, evaluator.evaluate(inp))
-                conn.send(("result", seq, idle.with_idle_paths(inp, result)))
+                result = approach.with_approach_path(inp, evaluator.evaluate(inp), deadline_s=deadline_s)
+                conn.send(("result", seq, idle.with_idle_paths(inp, result, deadline_s=deadline_s)))
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))

@@ -4,6 +4,7 @@ the controller follows the plan tick by tick, guard-checked."""
 from __future__ import annotations
 
 import itertools
+import time
 
 import numpy as np
 import pytest
@@ -118,6 +119,21 @@ def test_a_blocked_straight_line_to_the_idle_posture_is_planned_around(blocked) 
     fine = np.concatenate([a + np.linspace(0.0, 1.0, 60)[:, None] * (b - a) for a, b in itertools.pairwise(W)])
     assert _min_distance(scene, arms["R2"], fine, T_obj, q1, arms["R1"]) >= SAFETY_M - 1e-4
     assert out.robots["R1"].idle_path is None  # the active arm is never given one
+
+
+def test_no_idle_path_is_searched_once_the_cycles_planning_deadline_has_passed(blocked) -> None:
+    """Evaluation and planning share the selection period: with the deadline spent the arm keeps its guarded
+    straight line this cycle (no path), with time left it is planned around as above."""
+    cell, arms, T_obj, q1, q2, _goal = blocked
+    scene = CollisionScene(cell)
+    planning = IdlePlanning(cell, arms, scene, max_time_s=1.0)
+    inp = _inputs(q1, q2, T_obj)
+    spent = planning.with_idle_paths(inp, _result(T_obj, _evaluation("R2", 2)), deadline_s=time.perf_counter())
+    assert spent.robots["R2"].idle_path is None
+    live = planning.with_idle_paths(
+        inp, _result(T_obj, _evaluation("R2", 2)), deadline_s=time.perf_counter() + 1.0
+    )
+    assert live.robots["R2"].idle_path is not None
 
 
 def test_the_controller_follows_the_idle_path_within_the_speed_limits(blocked) -> None:
