@@ -12,7 +12,13 @@ steady state) and "all grasps" (nobody holds: every robot on all 6 grasps, 12 ca
 The operator's trajectory moves every cycle (a slow circle and a turn about z), so nothing is cached by
 accident. The machine is shared: the load average is printed with the numbers.
 
-Run: ``python -m benchmarks.bench_selection_cycle`` (``--quick`` for fewer cycles).
+Each cycle is timed twice: wall clock (``time.perf_counter``) and the calling thread's CPU time
+(``time.thread_time``: a cycle the hypervisor or another process deschedules does not count its wait). Issue
+#3's goal is judged on the CPU-time p99, shown next to the wall-clock p99 and the "host probe": a fixed numpy
+workload as long as the median cycle, timed the same two ways, i.e. what the host's stalls alone do to a p99.
+
+Run: ``python -m benchmarks.bench_selection_cycle`` (``--quick`` for fewer cycles, ``--cycles=300`` for that
+many cycles of the two main cases).
 """
 
 from __future__ import annotations
@@ -141,17 +147,20 @@ class CycleRig:
         return counted[0]
 
 
-def time_cycles(rig: CycleRig, cycles: int, *, warmup: int = 5) -> list[float]:
-    """Wall time [s] of ``Evaluator.evaluate`` for each of ``cycles`` consecutive cycles."""
+def time_cycles(rig: CycleRig, cycles: int, *, warmup: int = 5) -> tuple[list[float], list[float]]:
+    """(wall time [s], calling thread's CPU time [s]) of ``Evaluator.evaluate`` for each of ``cycles``
+    consecutive cycles."""
     for c in range(warmup):
         rig.ev.evaluate(rig.input(c))
-    out = []
+    wall, cpu = [], []
     for c in range(warmup, warmup + cycles):
         inp = rig.input(c)
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         rig.ev.evaluate(inp)
-        out.append(time.perf_counter() - t0)
-    return out
+        t1, c1 = time.perf_counter(), time.thread_time()
+        wall.append(t1 - t0)
+        cpu.append(c1 - c0)
+    return wall, cpu
 
 
 def floor_time(rig: CycleRig, n_configs: int, repeats: int = 5) -> float:
@@ -172,9 +181,9 @@ def floor_time(rig: CycleRig, n_configs: int, repeats: int = 5) -> float:
     return statistics.median(times)
 
 
-def host_probe(cycles: int, target_s: float) -> tuple[float, float]:
-    """Median and p99 [s] of a fixed numpy workload about ``target_s`` long, timed like the cycle: what the
-    shared host's stalls alone do to a p99."""
+def host_probe(cycles: int, target_s: float) -> tuple[list[float], list[float]]:
+    """(wall time [s], thread CPU time [s]) of each of ``cycles`` runs of a fixed numpy workload about
+    ``target_s`` long, timed like the cycle: what the shared host's stalls alone do to a p99."""
     rng = np.random.default_rng(1)
     A = rng.normal(size=(64, 6, 6))
 
@@ -185,12 +194,14 @@ def host_probe(cycles: int, target_s: float) -> tuple[float, float]:
     t0 = time.perf_counter()
     work(50)
     reps = max(1, round(50 * target_s / max(time.perf_counter() - t0, 1e-9)))
-    ts = []
+    wall, cpu = [], []
     for _ in range(cycles):
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         work(reps)
-        ts.append(time.perf_counter() - t0)
-    return _stats(ts)
+        t1, c1 = time.perf_counter(), time.thread_time()
+        wall.append(t1 - t0)
+        cpu.append(c1 - c0)
+    return wall, cpu
 
 
 def _ms(x: float) -> str:
@@ -210,6 +221,9 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     quick = "--quick" in args
     main_cycles = 100 if quick else 400
+    for a in args:
+        if a.startswith("--cycles="):
+            main_cycles = int(a.split("=", 1)[1])
     scale_cycles = 20 if quick else 60
     print(f"selection cycle benchmark, {_load()}, {os.cpu_count()} cores")
     base = load_cell("inspection")
@@ -218,14 +232,16 @@ def main(argv: list[str] | None = None) -> None:
         f"inspection cell: k = {m.prediction.horizon_steps}, N = {m.dexterity.samples_next}, "
         f"M = {m.dexterity.samples_current}, {main_cycles} cycles\n"
     )
+    print("wall: perf_counter; cpu: the calling thread's CPU time (thread_time), the goal's measure")
     print(
-        f"{'case':<22}{'cand.':>6}{'configs':>8}{'median ms':>11}{'p99 ms':>9}{'loop ms':>10}"
-        f"{'floor ms':>10}{'loop/cycle':>11}{'cycle/floor':>12}"
+        f"{'case':<22}{'cand.':>6}{'configs':>8}{'median ms':>11}{'p99 ms':>9}{'cpu med':>9}{'cpu p99':>9}"
+        f"{'loop ms':>10}{'floor ms':>10}{'loop/cycle':>11}{'cycle/floor':>12}"
     )
     for label, holding in (("holding (1 + 5)", True), ("all grasps (6 + 6)", False)):
         rig = CycleRig(load_cell("inspection"), holding=holding)
-        ts = time_cycles(rig, main_cycles)
+        ts, cs = time_cycles(rig, main_cycles)
         med, p99 = _stats(ts)
+        cmed, cp99 = _stats(cs)
         inp = rig.input(main_cycles + 5)
         n_cfg = rig.configurations_per_cycle(inp)
         cand = sum(len(rig.ev.candidate_grasps(r, inp)) for r in inp.robots)
@@ -239,17 +255,18 @@ def main(argv: list[str] | None = None) -> None:
         loop = statistics.median(loops)
         floor = floor_time(rig, n_cfg)
         print(
-            f"{label:<22}{cand:>6}{n_cfg:>8}{_ms(med):>11}{_ms(p99):>9}{_ms(loop):>10}{_ms(floor):>10}"
-            f"{loop / med:>11.1f}{med / floor:>12.2f}"
+            f"{label:<22}{cand:>6}{n_cfg:>8}{_ms(med):>11}{_ms(p99):>9}{_ms(cmed):>9}{_ms(cp99):>9}"
+            f"{_ms(loop):>10}{_ms(floor):>10}{loop / med:>11.1f}{med / floor:>12.2f}"
         )
-        probe_med, probe_p99 = host_probe(main_cycles, med)
+        probe_wall, probe_cpu = host_probe(main_cycles, med)
+        (probe_med, probe_p99), (probe_cmed, probe_cp99) = _stats(probe_wall), _stats(probe_cpu)
         print(
-            f"{'  host probe':<36}{_ms(probe_med):>11}{_ms(probe_p99):>9}"
-            "   (a fixed numpy workload as long as the median cycle: the host's own p99)"
+            f"{'  host probe':<36}{_ms(probe_med):>11}{_ms(probe_p99):>9}{_ms(probe_cmed):>9}{_ms(probe_cp99):>9}"
+            f"   (a fixed numpy workload as long as the median cycle: the host's own p99), {_load()}"
         )
 
     print(f"\nscaling ({scale_cycles} cycles each, nobody holding: every robot on every allowed grasp)")
-    print(f"{'parameter':<14}{'value':>6}{'cand.':>7}{'median ms':>11}{'p99 ms':>9}")
+    print(f"{'parameter':<14}{'value':>6}{'cand.':>7}{'median ms':>11}{'p99 ms':>9}{'cpu med':>9}{'cpu p99':>9}")
     rows: list[tuple[str, int, Callable[[], CycleRig]]] = []
     for n in (1, 2, 3, 4):
         rows.append(("robots", n, lambda n=n: CycleRig(_extra_robots(load_cell("inspection"), n), holding=False)))  # type: ignore[misc]
@@ -274,10 +291,11 @@ def main(argv: list[str] | None = None) -> None:
         rows.append(("N = M", nm, rig_n))
     for name, value, make in rows:
         rig = make()
-        med, p99 = _stats(time_cycles(rig, scale_cycles, warmup=3))
+        ts, cs = time_cycles(rig, scale_cycles, warmup=3)
+        (med, p99), (cmed, cp99) = _stats(ts), _stats(cs)
         inp = rig.input(0)
         cand = sum(len(rig.ev.candidate_grasps(r, inp)) for r in inp.robots)
-        print(f"{name:<14}{value:>6}{cand:>7}{_ms(med):>11}{_ms(p99):>9}")
+        print(f"{name:<14}{value:>6}{cand:>7}{_ms(med):>11}{_ms(p99):>9}{_ms(cmed):>9}{_ms(cp99):>9}")
     print(f"\n{_load()}")
 
 
