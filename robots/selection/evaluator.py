@@ -487,13 +487,19 @@ class Evaluator:
         # the configurations of §D (distances now and at p_1, for the candidates that reach the object now:
         # an unreachable grasp has t'_imp = 0 and no configuration to measure, distance inf, nearest None)
         # and the robot where it is now (an obstacle of the others) join the FK pass of its Jacobians
+        # A free robot's live pre-grasp configurations (its open-jaw approach check) join the same pass:
+        # extra[i] = [now (L), at p_1 (L), pre-grasp (L, free robots only), measured joints (1)].
         Qn: dict[str, Array] = {}
+        extra: list[Array] = []
         for (r, _), (_, ok, Q_safe, _, _, _, live) in zip(todo, stage, strict=True):
             if live.size:
                 q_act = Q_safe[:, 0]
                 q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
                 Qn[r.robot_id] = np.concatenate([q_act[live], q_next[live]])
-        extra = [np.concatenate([Qn[r.robot_id], r.q[None]]) if r.robot_id in Qn else r.q[None] for r, _ in todo]
+                pre = [Q_safe[live, -1]] if self._open_approach_needed(r, active) else []
+                extra.append(np.concatenate([Qn[r.robot_id], *pre, r.q[None]]))
+            else:
+                extra.append(r.q[None])
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
@@ -504,6 +510,14 @@ class Evaluator:
         # §D, Eqs. (9)–(10)
         frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
         distances = self._distances(Qn, robots, T_means, frames_of) if Qn else {}
+        open_clear = self._open_approach_clear(
+            {
+                r.robot_id: frames_of[r.robot_id]
+                for (r, _), (*_, live) in zip(todo, stage, strict=True)
+                if live.size and self._open_approach_needed(r, active)
+            },
+            T_means[0],
+        )
 
         out: dict[str, _CandidateIndices] = {}
         c = m.collision
@@ -525,12 +539,10 @@ class Evaluator:
                 t_transf = np.zeros(C)
             else:
                 both = ok[:, -1] & ok[:, 0]
-                if r.grasp is None and not r.holding and live.size:
+                if r.robot_id in open_clear:
                     # a free robot must get there with its jaws OPEN: its pre-grasp and its grasp pose before
                     # closing, fingers included against the line of sight, outside every static margin
-                    both[live] &= self._open_approach_clear(
-                        r.robot_id, Q_safe[live, -1], Q_safe[live, 0], T_means[0]
-                    )
+                    both[live] &= open_clear[r.robot_id]
                 t_transf = transfer_times(
                     r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
                 )
@@ -679,22 +691,44 @@ class Evaluator:
             start += n
         return Phis, singulars, J_nows, extra_frames
 
-    def _open_approach_clear(self, robot_id: str, Q_pre: Array, Q_grasp: Array, T_object: Array) -> BoolArray:
-        """(C,) the approach of C candidates can be made with open jaws: the pre-grasp configurations
-        Q_pre (C, 6) and the grasp configurations Q_grasp (C, 6) [rad], gripper open, keep every moving capsule
-        (fingers included against the camera's line of sight) at least the safety distance from the static
-        obstacles and the line of sight to the object at T_object (4, 4). The guard refuses the approach legs
-        otherwise (an open finger entering the line of sight next to the cube), so such a grasp cannot be
-        taken over: t_transf = ∞ (Eq. 9)."""
-        arm = self._arms[robot_id]
-        moving = self._moving_caps[robot_id]
-        Qn = np.concatenate([Q_pre, Q_grasp])
-        S = arm.capsule_segments(Qn, jaw_width=None)[:, moving]
-        ld = self._scene.link_distances(S, arm.capsule_radii[moving], T_world_object=T_object)
-        d = ld.distance.min(axis=1)
-        C = Q_pre.shape[0]
+    @staticmethod
+    def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
+        """Whether robot ``r``'s candidates need the open-jaw approach check (a free robot, not active)."""
+        return r is not active and r.grasp is None and not r.holding
+
+    def _open_approach_clear(self, frames_of: dict[str, ChainFrames], T_object: Array) -> dict[str, BoolArray]:
+        """By robot id, (L,) whether the approach of its L live candidates can be made with open jaws.
+
+        ``frames_of[robot]``: the joint frames of its forward pass, [grasp configurations (L), at p_1 (L),
+        pre-grasp configurations (L), ...] (see :meth:`_evaluate_robots`). Gripper open, the pre-grasp and the
+        grasp configurations must keep every moving capsule (fingers included against the camera's line of
+        sight) at least the safety distance from the static obstacles and the line of sight to the object at
+        T_object (4, 4). The guard refuses the approach legs otherwise (an open finger entering the line of
+        sight next to the cube), so such a grasp cannot be taken over: t_transf = ∞ (Eq. 9). Robots with the
+        same moving capsules share one scene query (the rows are independent).
+        """
         margin = self._cell.method.collision.safety_distance
-        return np.asarray((d[:C] >= margin) & (d[C:] >= margin), dtype=bool)
+        out: dict[str, BoolArray] = {}
+        rids = list(frames_of)
+        radii = [self._arms[rid].capsule_radii[self._moving_caps[rid]] for rid in rids]
+        for members in _groups(len(rids), lambda i, j: bool(np.array_equal(radii[i], radii[j]))):
+            segs, sizes = [], []
+            for i in members:
+                rid = rids[i]
+                f = frames_of[rid]
+                L = (f.n - 1) // 3  # now, at p_1, pre-grasp, then the measured joints
+                S = self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 3 * L), jaw_width=None)
+                S = S[:, self._moving_caps[rid]]
+                segs.append(np.concatenate([S[2 * L :], S[:L]]))  # pre-grasp, then grasp
+                sizes.append(L)
+            ld = self._scene.link_distances(np.concatenate(segs), radii[members[0]], T_world_object=T_object)
+            d = ld.distance.min(axis=1)
+            start = 0
+            for i, L in zip(members, sizes, strict=True):
+                d_pre, d_grasp = d[start : start + L], d[start + L : start + 2 * L]
+                out[rids[i]] = np.asarray((d_pre >= margin) & (d_grasp >= margin), dtype=bool)
+                start += 2 * L
+        return out
 
     def _distances(
         self,

@@ -55,7 +55,10 @@ def test_a_grasp_whose_open_fingers_enter_the_line_of_sight_cannot_be_taken_over
 def test_without_the_open_jaw_check_that_grasp_would_have_been_offered() -> None:
     """The same cycle with the check switched off: R1 would be available on face −x (and its approach stall)."""
     ev = make_evaluator("inspection")
-    ev._open_approach_clear = lambda robot_id, Q_pre, Q_grasp, T: np.ones(Q_pre.shape[0], dtype=bool)  # type: ignore[method-assign]
+    # every free robot's live candidates (frames: now, at p_1, pre-grasp, each L, then the measured joints) clear
+    ev._open_approach_clear = lambda frames_of, T_object: {  # type: ignore[method-assign]
+        rid: np.ones((f.n - 1) // 3, dtype=bool) for rid, f in frames_of.items()
+    }
     r1 = ev.evaluate(holder_input(ev, _turned_cube(60.0), holder="R2", grasp=2)).robots["R1"]
     assert r1.grasp == 1
     assert r1.available
