@@ -374,19 +374,30 @@ class CollisionScene:
         for j in range(c):
             caps[j].radius = float(r[j])
         req, res, tf = self._request, self._result, self._link_tf
+        # the bounds of every coal obstacle at once (K obstacles; the update below stays in obstacle order)
+        T_all = np.stack([o.T_world_obstacle for o in self._coal])  # (K, 4, 4)
+        box_min_all = np.stack([b[0] for b in self._local_bounds])[:, None, None, None]  # (K, 1, 1, 1, 3)
+        box_max_all = np.stack([b[1] for b in self._local_bounds])[:, None, None, None]
+        # (K, n, c, 2, 3) end points in each obstacle's frame
+        P_all = (S[None] - T_all[:, None, None, None, :3, 3]) @ T_all[:, None, None, :3, :3]
+        plane = np.concatenate([P_all - box_max_all, box_min_all - P_all], axis=-1)  # (K, n, c, 2, 6) 6 faces
+        lb_all = plane.min(axis=-2).max(axis=-1)  # (K, n, c) lower bound of the axis distance [m]
+        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        if boxes:
+            P_box = P_all[boxes]
+            clamped_all = np.clip(P_box, box_min_all[boxes], box_max_all[boxes])  # nearest box point, each end
+            ub_end_all = np.sqrt(((P_box - clamped_all) ** 2).sum(axis=-1))  # (B, n, c, 2) end point distances
+            e_all = np.argmin(ub_end_all, axis=-1)  # (B, n, c) the nearer end point
+            ub_all = np.minimum(ub_end_all[..., 0], ub_end_all[..., 1])
+            exact_all = (lb_all[boxes] > 0.0) & (ub_all - lb_all[boxes] <= 1e-12)
         for k, obstacle in enumerate(self._coal):
             source = self._static_names.index(obstacle.name)
-            T = obstacle.T_world_obstacle
-            box_min, box_max = self._local_bounds[k]
-            P = (S - T[:3, 3]) @ T[:3, :3]  # (n, c, 2, 3) end points in the obstacle frame
-            plane = np.concatenate([P - box_max, box_min - P], axis=-1)  # (n, c, 2, 6) to the 6 face planes
-            lb = plane.min(axis=2).max(axis=-1)  # (n, c) lower bound of the axis distance [m]
+            T = T_all[k]
+            P = P_all[k]
+            lb = lb_all[k]
             if obstacle.kind == "box":
-                clamped = np.clip(P, box_min, box_max)  # nearest box point to each end point
-                ub_end = np.linalg.norm(P - clamped, axis=-1)  # (n, c, 2) end point distances [m]
-                e = np.argmin(ub_end, axis=2)  # (n, c) the nearer end point
-                ub = np.take_along_axis(ub_end, e[..., None], axis=2)[..., 0]
-                exact = (lb > 0.0) & (ub - lb <= 1e-12)
+                b = boxes.index(k)
+                clamped, e, ub, exact = clamped_all[b], e_all[b], ub_all[b], exact_all[b]
                 win = exact & (ub - r < best_d)
                 if np.any(win):
                     ii, jj = np.nonzero(win)
