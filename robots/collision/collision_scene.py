@@ -185,6 +185,7 @@ class CollisionScene:
         others: Mapping[str, OtherArm] | Sequence[OtherArm] = (),
         include_line_of_sight: bool = True,
         exclude_links_from_los: Sequence[int] = (),
+        exclude_links_from_los_rows: npt.ArrayLike | None = None,
         exclude_others: Mapping[str, npt.ArrayLike] | None = None,
     ) -> LinkDistances:
         """Distance from every link capsule of every configuration to the nearest obstacle.
@@ -194,9 +195,11 @@ class CollisionScene:
         sight when the cell has a camera (pass ``include_line_of_sight=False`` to leave it out). others: the
         other arms' capsules, by robot id (a sequence is named ``other_0``, ``other_1``...).
         exclude_links_from_los: link indices (the holding gripper's fingers) not measured against the line of
-        sight. exclude_others: by other arm's key, a (n,) bool mask of the configurations NOT measured against
-        that arm (several arms' configurations in one call, each arm's own masked: the same numbers as one call
-        per arm with the others only). Bad shapes raise :class:`ShapeMismatchError`.
+        sight; exclude_links_from_los_rows: (n,) bool, the configurations that exclusion applies to (None: all;
+        closed-jaw and open-jaw configurations in one call). exclude_others: by other arm's key, a (n,) bool
+        mask of the configurations NOT measured against that arm (several arms' configurations in one call,
+        each arm's own masked: the same numbers as one call per arm with the others only). Bad shapes raise
+        :class:`ShapeMismatchError`.
         """
         S, r = self._check_links(segments, radii)
         n, c = S.shape[:2]
@@ -249,7 +252,13 @@ class CollisionScene:
             if los_column >= 0 and len(exclude_links_from_los):
                 excl = self._check_link_indices(exclude_links_from_los, c)
                 d = d.copy()
-                d[:, excl, los_column] = np.inf
+                if exclude_links_from_los_rows is None:
+                    d[:, excl, los_column] = np.inf
+                else:
+                    los_rows = np.asarray(exclude_links_from_los_rows, dtype=bool)
+                    if los_rows.shape != (n,):
+                        raise ShapeMismatchError("exclude_links_from_los_rows", f"({n},)", los_rows.shape)
+                    d[np.flatnonzero(los_rows)[:, None], excl[None, :], los_column] = np.inf
             if exclude_others:
                 d = d.copy() if d is cp.distance else d
                 for name, mask in exclude_others.items():

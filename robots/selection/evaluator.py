@@ -507,18 +507,10 @@ class Evaluator:
             todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra
         )
 
-        # §D, Eqs. (9)–(10)
+        # §D, Eqs. (9)–(10); the free robots' open-jaw approach check in the same scene query
         frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
-        distances = self._distances(Qn, robots, T_means, frames_of) if Qn else {}
-        open_clear = self._open_approach_clear(
-            {
-                r.robot_id: frames_of[r.robot_id]
-                for (r, _), (*_, live) in zip(todo, stage, strict=True)
-                if live.size and self._open_approach_needed(r, active)
-            },
-            T_means[0],
-        )
-
+        open_ids = {r.robot_id for r, _ in todo if r.robot_id in Qn and self._open_approach_needed(r, active)}
+        distances, open_d = self._distances(Qn, robots, T_means, frames_of, open_ids) if Qn else ({}, {})
         out: dict[str, _CandidateIndices] = {}
         c = m.collision
         for (r, grasps), arm, (Q, ok, Q_safe, theta, J_bar, RJ, live), Phi, singular, J_now in zip(
@@ -539,10 +531,10 @@ class Evaluator:
                 t_transf = np.zeros(C)
             else:
                 both = ok[:, -1] & ok[:, 0]
-                if r.robot_id in open_clear:
+                if r.robot_id in open_d:
                     # a free robot must get there with its jaws OPEN: its pre-grasp and its grasp pose before
                     # closing, fingers included against the line of sight, outside every static margin
-                    both[live] &= open_clear[r.robot_id]
+                    both[live] &= self._open_approach_clear(open_d[r.robot_id])
                 t_transf = transfer_times(
                     r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
                 )
@@ -696,39 +688,19 @@ class Evaluator:
         """Whether robot ``r``'s candidates need the open-jaw approach check (a free robot, not active)."""
         return r is not active and r.grasp is None and not r.holding
 
-    def _open_approach_clear(self, frames_of: dict[str, ChainFrames], T_object: Array) -> dict[str, BoolArray]:
-        """By robot id, (L,) whether the approach of its L live candidates can be made with open jaws.
+    def _open_approach_clear(self, d_open: Array) -> BoolArray:
+        """(L,) whether the approach of L candidates can be made with open jaws, from ``d_open`` (2L,) [m]:
+        the smallest distance of any moving capsule, gripper open, to the static obstacles and the camera's
+        line of sight (fingers included) at the pre-grasp configurations (L), then at the grasp
+        configurations (L) (see :meth:`_distances`).
 
-        ``frames_of[robot]``: the joint frames of its forward pass, [grasp configurations (L), at p_1 (L),
-        pre-grasp configurations (L), ...] (see :meth:`_evaluate_robots`). Gripper open, the pre-grasp and the
-        grasp configurations must keep every moving capsule (fingers included against the camera's line of
-        sight) at least the safety distance from the static obstacles and the line of sight to the object at
-        T_object (4, 4). The guard refuses the approach legs otherwise (an open finger entering the line of
-        sight next to the cube), so such a grasp cannot be taken over: t_transf = ∞ (Eq. 9). Robots with the
-        same moving capsules share one scene query (the rows are independent).
+        Both must be at least the safety distance: the guard refuses the approach legs otherwise (an open
+        finger entering the line of sight next to the cube), so such a grasp cannot be taken over:
+        t_transf = ∞ (Eq. 9).
         """
+        L = d_open.shape[0] // 2
         margin = self._cell.method.collision.safety_distance
-        out: dict[str, BoolArray] = {}
-        rids = list(frames_of)
-        radii = [self._arms[rid].capsule_radii[self._moving_caps[rid]] for rid in rids]
-        for members in _groups(len(rids), lambda i, j: bool(np.array_equal(radii[i], radii[j]))):
-            segs, sizes = [], []
-            for i in members:
-                rid = rids[i]
-                f = frames_of[rid]
-                L = (f.n - 1) // 3  # now, at p_1, pre-grasp, then the measured joints
-                S = self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 3 * L), jaw_width=None)
-                S = S[:, self._moving_caps[rid]]
-                segs.append(np.concatenate([S[2 * L :], S[:L]]))  # pre-grasp, then grasp
-                sizes.append(L)
-            ld = self._scene.link_distances(np.concatenate(segs), radii[members[0]], T_world_object=T_object)
-            d = ld.distance.min(axis=1)
-            start = 0
-            for i, L in zip(members, sizes, strict=True):
-                d_pre, d_grasp = d[start : start + L], d[start + L : start + 2 * L]
-                out[rids[i]] = np.asarray((d_pre >= margin) & (d_grasp >= margin), dtype=bool)
-                start += 2 * L
-        return out
+        return np.asarray((d_open[:L] >= margin) & (d_open[L:] >= margin), dtype=bool)
 
     def _distances(
         self,
@@ -736,13 +708,19 @@ class Evaluator:
         robots: dict[str, RobotInput],
         T_means: Array,
         frames_of: dict[str, ChainFrames],
-    ) -> dict[str, tuple[Array, Array, Array, tuple[str, ...]]]:
+        open_ids: set[str],
+    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str, ...]]], dict[str, Array]]:
         """Link distances minus the margins, per robot id for its 2C configurations ``Qn`` (C now, then C at p_1).
 
-        Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``.
-        Robots with the same link capsules share one scene query and one gripper query (each robot's own
-        capsules masked out), the other arms' capsules computed once per cycle. ``frames_of[robot]``: the joint
-        frames of ``Qn[robot]`` (when it has some) followed by its measured joints, from the Jacobians' pass.
+        Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``,
+        and for the robots of ``open_ids`` (free robots, see :meth:`_open_approach_clear`) ``d_open`` (2C,) [m]:
+        gripper open, the smallest distance to the static obstacles and the line of sight (fingers included)
+        at their pre-grasp configurations, then at their grasp configurations (Qn's first C).
+        Robots with the same link capsules share one scene query (their open-jaw rows included, every other
+        arm masked out of those) and one gripper query (each robot's own capsules masked out), the other arms'
+        capsules computed once per cycle. ``frames_of[robot]``: the joint frames of ``Qn[robot]`` (when it has
+        some), its pre-grasp configurations when in ``open_ids``, then its measured joints, from the
+        Jacobians' pass.
         """
         size = self._cell.object.size
         body: dict[str, tuple[Array, Array]] = {}
@@ -772,9 +750,12 @@ class Evaluator:
             else:
                 groups.append([rid])
         out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        open_d: dict[str, Array] = {}
         for members in groups:
-            out.update(self._distances_of(members, Qn, robots, T_means, body, grip, frames_of))
-        return out
+            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, frames_of, open_ids)
+            out.update(d_m)
+            open_d.update(open_m)
+        return out, open_d
 
     def _distances_of(
         self,
@@ -785,47 +766,78 @@ class Evaluator:
         body: dict[str, tuple[Array, Array]],
         grip: dict[str, tuple[Array, Array]],
         frames_of: dict[str, ChainFrames],
-    ) -> dict[str, tuple[Array, Array, Array, tuple[str, ...]]]:
+        open_ids: set[str],
+    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str, ...]]], dict[str, Array]]:
         """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query."""
         m = self._cell.method.collision
         lead = members[0]
         radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
-        S = np.concatenate(
-            [
-                self._arms[rid].capsule_segments_at(
-                    _frames_slice(frames_of[rid], 0, Qn[rid].shape[0]), jaw_width=self._cell.object.size
-                )[:, self._moving_caps[rid]]
-                for rid in members
-            ]
-        )
+        segs, open_segs, open_members = [], [], []
+        for rid in members:
+            f, C = frames_of[rid], Qn[rid].shape[0] // 2
+            mv = self._moving_caps[rid]
+            segs.append(
+                self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 2 * C), jaw_width=self._cell.object.size)[
+                    :, mv
+                ]
+            )
+            if rid in open_ids:  # gripper open: the pre-grasp configurations, then the grasp ones (Qn's first C)
+                S_o = self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 3 * C), jaw_width=None)[:, mv]
+                open_segs.append(np.concatenate([S_o[2 * C :], S_o[:C]]))
+                open_members.append(rid)
+        n_open = sum(s.shape[0] for s in open_segs)
+        S = np.concatenate(segs + open_segs)
         sizes = [Qn[rid].shape[0] for rid in members]
+        n_closed = sum(sizes)
         owner = np.repeat(np.arange(len(members)), sizes)  # (n,) index into members of each configuration
         T_object = np.concatenate(
             [np.stack([T_means[0]] * (n // 2) + [T_means[1]] * (n // 2)) for n in sizes]
-        )  # (n, 4, 4): now, then at p_1
+            + [np.broadcast_to(T_means[0], (n_open, 4, 4))]
+        )  # (n + n_open, 4, 4): now, then at p_1; the open-jaw rows now
+        # the open-jaw rows see the static obstacles and the line of sight only (fingers included)
+        open_rows = np.concatenate([np.zeros(n_closed, dtype=bool), np.ones(n_open, dtype=bool)])
         ld = self._scene.link_distances(
             S,
             radii,
             T_world_object=T_object,
             others=body,
             exclude_links_from_los=self._finger_caps[lead],
-            exclude_others={rid: owner == members.index(rid) for rid in members},
+            exclude_links_from_los_rows=~open_rows,
+            exclude_others={
+                oid: np.concatenate(
+                    [
+                        owner == members.index(oid) if oid in members else np.zeros(n_closed, dtype=bool),
+                        open_rows[n_closed:],
+                    ]
+                )
+                for oid in body
+            },
         )
-        dist = ld.distance - m.safety_distance
+        open_min = ld.distance[n_closed:].min(axis=1)
+        open_d: dict[str, Array] = {}
+        start = 0
+        for rid, S_o in zip(open_members, open_segs, strict=True):
+            open_d[rid] = open_min[start : start + S_o.shape[0]]
+            start += S_o.shape[0]
+        ld_distance = ld.distance[:n_closed]
+        names = ld.nearest[:n_closed]
+        dist = ld_distance - m.safety_distance
         # the other arms' grippers (handover margin), each robot's own left out
         others_of = [[oid for oid in robots if oid != rid] for rid in members]
         if any(others_of):
             gs = np.concatenate([grip[oid][0] for oid in robots])  # (g, 2, 3)
             gr = np.concatenate([grip[oid][1] for oid in robots])
             gown = np.repeat(list(robots), [grip[oid][1].shape[0] for oid in robots])  # (g,) arm of each
-            cd = capsule_distances(S[:, :, None], radii[None, :, None], gs[None, None], gr[None, None, :]).distance
+            S_c = S[:n_closed]
+            cd = capsule_distances(
+                S_c[:, :, None], radii[None, :, None], gs[None, None], gr[None, None, :]
+            ).distance
             own = np.array(members)[owner][:, None] == gown[None, :]  # (n, g)
             cd = np.where(own[:, None, :], np.inf, cd).min(axis=2)  # (n, c)
             dist = np.minimum(dist, cd - m.handover_safety_distance)
-            raw_min = np.minimum(ld.distance, cd)
+            raw_min = np.minimum(ld_distance, cd)
         else:
-            raw_min = ld.distance
-        names = ld.nearest
+            raw_min = ld_distance
         out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
         start = 0
         for rid, n in zip(members, sizes, strict=True):
@@ -835,7 +847,7 @@ class Evaluator:
             nearest = tuple(str(names[start + i, j[i]]) or "other arm's gripper" for i in range(C))
             out[rid] = (dist[now], dist[nxt], raw_min[now].min(axis=1), nearest)
             start += n
-        return out
+        return out, open_d
 
     def _robot_evaluation(
         self,

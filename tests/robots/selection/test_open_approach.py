@@ -55,10 +55,7 @@ def test_a_grasp_whose_open_fingers_enter_the_line_of_sight_cannot_be_taken_over
 def test_without_the_open_jaw_check_that_grasp_would_have_been_offered() -> None:
     """The same cycle with the check switched off: R1 would be available on face −x (and its approach stall)."""
     ev = make_evaluator("inspection")
-    # every free robot's live candidates (frames: now, at p_1, pre-grasp, each L, then the measured joints) clear
-    ev._open_approach_clear = lambda frames_of, T_object: {  # type: ignore[method-assign]
-        rid: np.ones((f.n - 1) // 3, dtype=bool) for rid, f in frames_of.items()
-    }
+    ev._open_approach_clear = lambda d_open: np.ones(d_open.shape[0] // 2, dtype=bool)  # type: ignore[method-assign]
     r1 = ev.evaluate(holder_input(ev, _turned_cube(60.0), holder="R2", grasp=2)).robots["R1"]
     assert r1.grasp == 1
     assert r1.available
