@@ -43,6 +43,7 @@ from robots.kinematics.opw_inverse_kinematics import (
     forward_kinematics_opw,
     nearest_solution,
     opw_inverse_kinematics,
+    opw_inverse_kinematics_within_limits,
     solutions_within_limits,
 )
 from robots.kinematics.opw_parameters import RX60_OPW, OpwParameters
@@ -482,7 +483,8 @@ def ik_arms(
     the same OPW parameters and joint limits (the cell's RX60s; their base poses differ) are solved in ONE
     closed-form call, each pose in its own arm's base frame
     (``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``), then the
-    limits and the nearest branch in one pass each. The same numbers as the per-arm calls, pose by pose.
+    limits and the nearest branch in one pass each (the branches' FK check only on those within the limits:
+    ``opw_inverse_kinematics_within_limits``). The same numbers as the per-arm calls, pose by pose.
 
     ``T_world_object[i]``, ``T_tool_object[i]``: (n_i, 4, 4); ``q_ref[i]``: (6,) [rad]. Returns one
     :class:`IkSolution` (n_i rows) per arm; an arm whose OPW parameters do not match its URDF raises
@@ -511,10 +513,8 @@ def ik_arms(
             for i in members
         ]
         sizes = [t.shape[0] for t in T_bf]
-        sol = solutions_within_limits(
-            opw_inverse_kinematics(np.concatenate(T_bf), lead.opw_params, validate=False),
-            lead.q_lower,
-            lead.q_upper,
+        sol = opw_inverse_kinematics_within_limits(
+            np.concatenate(T_bf), lead.opw_params, lead.q_lower, lead.q_upper
         )
         refs = np.concatenate(
             [

@@ -45,6 +45,7 @@ __all__ = [
     "forward_kinematics_opw",
     "nearest_solution",
     "opw_inverse_kinematics",
+    "opw_inverse_kinematics_within_limits",
     "solutions_within_limits",
 ]
 
@@ -223,8 +224,47 @@ def opw_inverse_kinematics(
     return OpwSolutions(q=q, valid=valid)
 
 
-def _solve_block(T: Array, p: OpwParameters) -> tuple[Array, npt.NDArray[np.bool_]]:
-    """q (m, 8, 6) [rad] and valid (m, 8) of the validated poses T (m, 4, 4): the derivation above."""
+def opw_inverse_kinematics_within_limits(
+    T_base_flange: Array,
+    params: OpwParameters,
+    q_lower: Array,
+    q_upper: Array,
+    *,
+    slack: float = 1e-12,
+) -> OpwSolutions:
+    """``solutions_within_limits(opw_inverse_kinematics(T_base_flange, params, validate=False), q_lower,
+    q_upper, slack=slack)``, the same numbers, with each branch's FK check done only where the branch is
+    real and within the limits (the others are invalid either way; in the selection cycle most are).
+
+    For a caller that built (n, 4, 4) rigid poses itself (nothing is validated: the per-cycle evaluator's
+    batched IK); q_lower, q_upper (6,) [rad] finite, lower ≤ upper.
+    """
+    T = np.asarray(T_base_flange, dtype=np.float64).reshape(-1, 4, 4)
+    n = T.shape[0]
+    q = np.empty((n, 8, 6))
+    real = np.empty((n, 8), dtype=bool)
+    for start in range(0, n, _BLOCK):
+        stop = min(start + _BLOCK, n)
+        q[start:stop], real[start:stop] = _solve_block(T[start:stop], params, check_residual=False)
+    # q is NaN where a branch is not real; the limits as in solutions_within_limits, on the same values
+    lim = solutions_within_limits(OpwSolutions(q=q, valid=real), q_lower, q_upper, slack=slack)
+    rows, branches = np.nonzero(lim.valid)
+    if rows.size:  # the FK check of the branches left, on their joints before the limits' ±2π shifts
+        q_chk = q[rows, branches]  # (m, 6)
+        ok = _residual_ok([q_chk[:, j].copy()[:, None] for j in range(6)], T[rows], params)[:, 0]
+        bad = np.zeros_like(lim.valid)
+        bad[rows[~ok], branches[~ok]] = True
+        lim.valid[bad] = False
+        lim.q[bad] = np.nan
+    return lim
+
+
+def _solve_block(
+    T: Array, p: OpwParameters, *, check_residual: bool = True
+) -> tuple[Array, npt.NDArray[np.bool_]]:
+    """q (m, 8, 6) [rad] and valid (m, 8) of the validated poses T (m, 4, 4): the derivation above.
+
+    ``check_residual=False``: valid only says the branch is real (no FK check)."""
     k = math.hypot(p.a2, p.c3)
     psi3 = math.atan2(p.a2, p.c3)
 
@@ -297,7 +337,9 @@ def _solve_block(T: Array, p: OpwParameters) -> tuple[Array, npt.NDArray[np.bool
     ]
     # robot joints q = (θ + offset)·sign, wrapped into [−π, π]
     q = [_wrap_pi((theta[j] + p.offsets[j]) * p.sign_corrections[j]) for j in range(6)]
-    ok = np.concatenate([arm_ok, arm_ok], axis=1) & _residual_ok(q, T, p)
+    ok = np.concatenate([arm_ok, arm_ok], axis=1)
+    if check_residual:
+        ok &= _residual_ok(q, T, p)
     q_all = np.stack(q, axis=-1)
     q_all[~ok] = np.nan
     return q_all, ok
