@@ -29,7 +29,9 @@ robots of one arm model share each call, each pose solved in its own arm's base 
 (:func:`robots.kinematics.arm_model.ik_arms`: one OPW call for every robot's stage-A poses, one for every
 stage-B pose), one eigen/SVD pass and one Eqs. (5)–(8) pass over every robot's candidates (ψ_ref per
 candidate), one scene query and one gripper query over every robot's configurations (each robot's own
-capsules masked out). The numbers are those of one robot at a time (tests/robots/selection).
+capsules masked out; the free robots' open-jaw approach rows in the same scene query, the other arms masked
+out of them), one forward pass per robot for its Jacobians, distances, pre-grasps and measured joints. The
+numbers are those of one robot at a time (tests/robots/selection).
 
 Decisions of this module (beyond EQUATIONS.md):
 
