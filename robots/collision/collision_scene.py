@@ -185,6 +185,7 @@ class CollisionScene:
         others: Mapping[str, OtherArm] | Sequence[OtherArm] = (),
         include_line_of_sight: bool = True,
         exclude_links_from_los: Sequence[int] = (),
+        exclude_links_from_los_rows: npt.ArrayLike | None = None,
         exclude_others: Mapping[str, npt.ArrayLike] | None = None,
     ) -> LinkDistances:
         """Distance from every link capsule of every configuration to the nearest obstacle.
@@ -194,9 +195,11 @@ class CollisionScene:
         sight when the cell has a camera (pass ``include_line_of_sight=False`` to leave it out). others: the
         other arms' capsules, by robot id (a sequence is named ``other_0``, ``other_1``...).
         exclude_links_from_los: link indices (the holding gripper's fingers) not measured against the line of
-        sight. exclude_others: by other arm's key, a (n,) bool mask of the configurations NOT measured against
-        that arm (several arms' configurations in one call, each arm's own masked: the same numbers as one call
-        per arm with the others only). Bad shapes raise :class:`ShapeMismatchError`.
+        sight; exclude_links_from_los_rows: (n,) bool, the configurations that exclusion applies to (None: all;
+        closed-jaw and open-jaw configurations in one call). exclude_others: by other arm's key, a (n,) bool
+        mask of the configurations NOT measured against that arm (several arms' configurations in one call,
+        each arm's own masked: the same numbers as one call per arm with the others only). Bad shapes raise
+        :class:`ShapeMismatchError`.
         """
         S, r = self._check_links(segments, radii)
         n, c = S.shape[:2]
@@ -249,7 +252,13 @@ class CollisionScene:
             if los_column >= 0 and len(exclude_links_from_los):
                 excl = self._check_link_indices(exclude_links_from_los, c)
                 d = d.copy()
-                d[:, excl, los_column] = np.inf
+                if exclude_links_from_los_rows is None:
+                    d[:, excl, los_column] = np.inf
+                else:
+                    los_rows = np.asarray(exclude_links_from_los_rows, dtype=bool)
+                    if los_rows.shape != (n,):
+                        raise ShapeMismatchError("exclude_links_from_los_rows", f"({n},)", los_rows.shape)
+                    d[np.flatnonzero(los_rows)[:, None], excl[None, :], los_column] = np.inf
             if exclude_others:
                 d = d.copy() if d is cp.distance else d
                 for name, mask in exclude_others.items():
@@ -374,19 +383,30 @@ class CollisionScene:
         for j in range(c):
             caps[j].radius = float(r[j])
         req, res, tf = self._request, self._result, self._link_tf
+        # the bounds of every coal obstacle at once (K obstacles; the update below stays in obstacle order)
+        T_all = np.stack([o.T_world_obstacle for o in self._coal])  # (K, 4, 4)
+        box_min_all = np.stack([b[0] for b in self._local_bounds])[:, None, None, None]  # (K, 1, 1, 1, 3)
+        box_max_all = np.stack([b[1] for b in self._local_bounds])[:, None, None, None]
+        # (K, n, c, 2, 3) end points in each obstacle's frame
+        P_all = (S[None] - T_all[:, None, None, None, :3, 3]) @ T_all[:, None, None, :3, :3]
+        plane = np.concatenate([P_all - box_max_all, box_min_all - P_all], axis=-1)  # (K, n, c, 2, 6) 6 faces
+        lb_all = plane.min(axis=-2).max(axis=-1)  # (K, n, c) lower bound of the axis distance [m]
+        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        if boxes:
+            P_box = P_all[boxes]
+            clamped_all = np.clip(P_box, box_min_all[boxes], box_max_all[boxes])  # nearest box point, each end
+            ub_end_all = np.sqrt(((P_box - clamped_all) ** 2).sum(axis=-1))  # (B, n, c, 2) end point distances
+            e_all = np.argmin(ub_end_all, axis=-1)  # (B, n, c) the nearer end point
+            ub_all = np.minimum(ub_end_all[..., 0], ub_end_all[..., 1])
+            exact_all = (lb_all[boxes] > 0.0) & (ub_all - lb_all[boxes] <= 1e-12)
         for k, obstacle in enumerate(self._coal):
             source = self._static_names.index(obstacle.name)
-            T = obstacle.T_world_obstacle
-            box_min, box_max = self._local_bounds[k]
-            P = (S - T[:3, 3]) @ T[:3, :3]  # (n, c, 2, 3) end points in the obstacle frame
-            plane = np.concatenate([P - box_max, box_min - P], axis=-1)  # (n, c, 2, 6) to the 6 face planes
-            lb = plane.min(axis=2).max(axis=-1)  # (n, c) lower bound of the axis distance [m]
+            T = T_all[k]
+            P = P_all[k]
+            lb = lb_all[k]
             if obstacle.kind == "box":
-                clamped = np.clip(P, box_min, box_max)  # nearest box point to each end point
-                ub_end = np.linalg.norm(P - clamped, axis=-1)  # (n, c, 2) end point distances [m]
-                e = np.argmin(ub_end, axis=2)  # (n, c) the nearer end point
-                ub = np.take_along_axis(ub_end, e[..., None], axis=2)[..., 0]
-                exact = (lb > 0.0) & (ub - lb <= 1e-12)
+                b = boxes.index(k)
+                clamped, e, ub, exact = clamped_all[b], e_all[b], ub_all[b], exact_all[b]
                 win = exact & (ub - r < best_d)
                 if np.any(win):
                     ii, jj = np.nonzero(win)
