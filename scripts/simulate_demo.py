@@ -66,7 +66,33 @@ def arm_arm_distance(arms: dict[str, ArmModel], state: dict[str, Any], size: flo
     return float(D.min())
 
 
-def run(name: str, seconds: float, *, verbose: bool) -> dict[str, Any]:
+async def _delayed_selection_tick(
+    svc: VirtualRobotService, now: float, pending: list[Any], delay_ticks: int
+) -> None:
+    """The service's selection tick, with its result reaching the controller ``delay_ticks`` command ticks
+    later (the worker's compute and planning time in the live service); see ``_deliver``."""
+    svc.cycle += 1
+    svc._trajectory.append((now, svc.target.position, svc.target.orientation_wxyz))
+    assert svc.core is not None
+    result = await svc._evaluate(now)
+    if result is not None:
+        pending.append([delay_ticks, result, now])
+
+
+def _deliver(svc: VirtualRobotService, pending: list[Any]) -> None:
+    """Count the pending results down one command tick; apply those that are due."""
+    assert svc.core is not None
+    for item in list(pending):
+        item[0] -= 1
+        if item[0] <= 0:
+            pending.remove(item)
+            svc.core.controller.on_selection(item[1], time_s=item[2])
+            svc.last_result = item[1]
+
+
+def run(
+    name: str, seconds: float, *, verbose: bool, selection_offset: int = 0, result_delay_ticks: int = 0
+) -> dict[str, Any]:
     clock = FakeClock()
     _install_clock(clock)
     cell = load_cell(name)
@@ -89,6 +115,7 @@ def run(name: str, seconds: float, *, verbose: bool) -> dict[str, Any]:
     min_obst = math.inf
     min_arms = math.inf
     last_key: tuple[Any, ...] | None = None
+    pending: list[Any] = []
 
     async def main() -> None:
         nonlocal t_demo, worst_track, min_obst, min_arms, last_key
@@ -113,9 +140,14 @@ def run(name: str, seconds: float, *, verbose: bool) -> dict[str, Any]:
                         t_demo, stuck = t_turned, 0.0
                 with contextlib.suppress(ProtocolError):
                     svc.handle_command(TwistCommand(type="twist", linear=tuple(lin), angular=tuple(ang)))
+            _deliver(svc, pending)
             await svc._command_tick()
-            if k % per == per - 1:
-                await svc._selection_tick(clock.now)
+            if k % per == (per - 1 + selection_offset) % per:
+                if result_delay_ticks > 0:
+                    await _delayed_selection_tick(svc, clock.now, pending, result_delay_ticks)
+                    svc.last_state = svc.state_message(clock.now)
+                else:
+                    await svc._selection_tick(clock.now)
                 s = svc.last_state
                 assert s is not None
                 states.append(s)
@@ -190,10 +222,28 @@ def main() -> None:
     parser.add_argument("demo", choices=("pipe", "inspection"))
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--verbose", action="store_true")
+    parser.add_argument(
+        "--selection-offset",
+        type=int,
+        default=0,
+        help="shift the selection ticks by this many command ticks (the live service's phase varies)",
+    )
+    parser.add_argument(
+        "--result-delay-ticks",
+        type=int,
+        default=0,
+        help="apply each selection result this many command ticks late (the worker's compute time)",
+    )
     parser.add_argument("--log", default="WARNING")
     args = parser.parse_args()
     logging.basicConfig(level=args.log, format="%(relativeCreated)8.0f %(name)s %(levelname)s %(message)s")
-    run(args.demo, args.seconds, verbose=args.verbose)
+    run(
+        args.demo,
+        args.seconds,
+        verbose=args.verbose,
+        selection_offset=args.selection_offset,
+        result_delay_ticks=args.result_delay_ticks,
+    )
 
 
 if __name__ == "__main__":

@@ -608,9 +608,10 @@ class VirtualRobotService:
 
             self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
             self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.scene)
+        from robots.planning.planning_budget import deadline_in
         from server.runtime.selection_worker import PLANNING_DEADLINE_FRACTION
 
-        deadline_s = time.perf_counter() + PLANNING_DEADLINE_FRACTION * self.selection_period_s
+        deadline_s = deadline_in(PLANNING_DEADLINE_FRACTION * self.selection_period_s)
         result: SelectionResult = self.core.evaluator.evaluate(inp)
         result = self._approach.with_approach_path(inp, result, deadline_s=deadline_s)
         return self._idle_planning.with_idle_paths(inp, result, deadline_s=deadline_s)

@@ -15,6 +15,11 @@ MIN_PLANNING_TIME_S = 0.005
 """Less time than this left before the deadline: do not start a search [s]."""
 
 
+def deadline_in(seconds: float) -> float:
+    """The deadline ``seconds`` [s] from now, on the clock :func:`remaining_budget` reads."""
+    return time.perf_counter() + seconds
+
+
 def remaining_budget(deadline_s: float | None, max_time_s: float) -> float | None:
     """This call's planning budget [s]: ``max_time_s`` capped by ``deadline_s`` (a ``time.perf_counter()``
     value; None: no deadline), or None when less than ``MIN_PLANNING_TIME_S`` is left."""
@@ -26,4 +31,4 @@ def remaining_budget(deadline_s: float | None, max_time_s: float) -> float | Non
     return min(max_time_s, left)
 
 
-__all__ = ["MIN_PLANNING_TIME_S", "remaining_budget"]
+__all__ = ["MIN_PLANNING_TIME_S", "deadline_in", "remaining_budget"]

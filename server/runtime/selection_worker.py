@@ -62,6 +62,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     from robots.kinematics.arm_model import ArmModel
     from robots.planning.approach_path import ApproachPlanning
     from robots.planning.idle_path import IdlePlanning
+    from robots.planning.planning_budget import deadline_in
     from robots.selection.evaluator import Evaluator
 
     cell = CellConfig.model_validate_json(cell_json)
@@ -86,7 +87,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
             # evaluation and planning together stay within the selection period (the next one is due)
-            deadline_s = time.perf_counter() + PLANNING_DEADLINE_FRACTION * cell.method.timing.selection_period_s
+            deadline_s = deadline_in(PLANNING_DEADLINE_FRACTION * cell.method.timing.selection_period_s)
             try:
                 result = approach.with_approach_path(inp, evaluator.evaluate(inp), deadline_s=deadline_s)
                 conn.send(("result", seq, idle.with_idle_paths(inp, result, deadline_s=deadline_s)))
