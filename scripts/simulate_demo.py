@@ -91,7 +91,14 @@ def _deliver(svc: VirtualRobotService, pending: list[Any]) -> None:
 
 
 def run(
-    name: str, seconds: float, *, verbose: bool, selection_offset: int = 0, result_delay_ticks: int = 0
+    name: str,
+    seconds: float,
+    *,
+    verbose: bool,
+    selection_offset: int = 0,
+    result_delay_ticks: int = 0,
+    stall_probability: float = 0.0,
+    seed: int = 0,
 ) -> dict[str, Any]:
     clock = FakeClock()
     _install_clock(clock)
@@ -121,8 +128,15 @@ def run(
         nonlocal t_demo, worst_track, min_obst, min_arms, last_key
         n_ticks = int(seconds / tc)
         stuck = 0.0
+        rng = np.random.default_rng(seed)
         for k in range(n_ticks):
             clock.now += tc
+            if rng.random() < stall_probability:  # the whole process stalls 50-150 ms, as this VM does
+                stall = float(rng.uniform(0.05, 0.15))
+                clock.now += stall
+                for b in svc.backends.values():
+                    assert isinstance(b, SimBackend)
+                    b.step(stall)
             for b in svc.backends.values():
                 assert isinstance(b, SimBackend)
                 b.step(tc)
@@ -234,6 +248,8 @@ def main() -> None:
         default=0,
         help="apply each selection result this many command ticks late (the worker's compute time)",
     )
+    parser.add_argument("--stall-probability", type=float, default=0.0, help="per command tick: stall 50-150 ms")
+    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--log", default="WARNING")
     args = parser.parse_args()
     logging.basicConfig(level=args.log, format="%(relativeCreated)8.0f %(name)s %(levelname)s %(message)s")
@@ -243,6 +259,8 @@ def main() -> None:
         verbose=args.verbose,
         selection_offset=args.selection_offset,
         result_delay_ticks=args.result_delay_ticks,
+        stall_probability=args.stall_probability,
+        seed=args.seed,
     )
 
 
