@@ -27,6 +27,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, translation
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.arm_ik import approach_branch
+from robots.planning.other_arms import other_arm_capsules
 from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
@@ -146,13 +147,7 @@ class ApproachPlanning:
         ev = result.robots.get(rid)
         if me is None or ev is None or ev.grasp is None or me.grasp is not None or me.holding:
             return result  # already committed to a transfer, or nothing to approach
-        others: dict[str, tuple[Array, Array]] = {}
-        for oid, o in robots.items():
-            if oid == rid:
-                continue
-            arm = self._arms[oid]
-            jaw = self._cell.object.size if o.holding else None
-            others[oid] = (np.asarray(arm.capsule_segments(o.q[None], jaw_width=jaw))[0], arm.capsule_radii)
+        others = other_arm_capsules(rid, inp.robots, self._arms, object_size_m=self._cell.object.size)
         path = plan_approach(
             self._planners[rid],
             q_start=me.q,

@@ -26,6 +26,7 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.idle_posture import idle_posture
+from robots.planning.other_arms import other_arm_capsules
 from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
@@ -139,13 +140,7 @@ class IdlePlanning:
             goal = self.idle_goal(inp, result, rid)
             if float(np.max(np.abs(goal - me.q))) <= _AT_GOAL_RAD:
                 continue
-            others: dict[str, tuple[Array, Array]] = {}
-            for oid, o in robots.items():
-                if oid == rid:
-                    continue
-                arm = self._arms[oid]
-                jaw = self._cell.object.size if o.holding else None
-                others[oid] = (np.asarray(arm.capsule_segments(o.q[None], jaw_width=jaw))[0], arm.capsule_radii)
+            others = other_arm_capsules(rid, inp.robots, self._arms, object_size_m=self._cell.object.size)
             budget = remaining_budget(deadline_s, self._max_time_s)
             if budget is None:
                 logger.debug("%s: no planning time left this cycle", rid)
