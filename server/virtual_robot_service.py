@@ -207,6 +207,8 @@ class VirtualRobotService:
         self._subscribers: set[asyncio.Queue[str]] = set()
         self.operator: object | None = None
         self._tasks: list[asyncio.Task[None]] = []
+        self._command_tick_done = asyncio.Event()
+        """Set (and replaced) after every command tick: the selection loop applies its result then."""
         self.started_at_s = time.monotonic()
         if self.core_error is not None:
             self._latch_hold(self.core_error)
@@ -501,6 +503,9 @@ class VirtualRobotService:
             except Exception:  # a bug must not silently stop the arms' stream: hold and log
                 logger.exception("command tick failed")
                 self._latch_hold("internal error in the command loop")
+            # the selection loop applies its result now, in this period's slack, not at the next deadline
+            self._command_tick_done.set()
+            self._command_tick_done = asyncio.Event()
 
     async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
         now = time.monotonic()
@@ -553,11 +558,18 @@ class VirtualRobotService:
                 logger.exception("selection tick failed")
                 self._latch_hold("internal error in the selection loop")
 
+    def _command_loop_running(self) -> bool:
+        return bool(self._tasks) and not self._tasks[0].done()
+
     async def _selection_tick(self, now: float) -> None:
         self.cycle += 1
         self._trajectory.append((now, self.target.position, self.target.orientation_wxyz))
         if self.core is not None:
             result = await self._evaluate(now)
+            if result is not None and self._command_loop_running():
+                # the result came at an arbitrary moment: apply it right after the next command tick, so
+                # that this work (idle postures, ~2-4 ms) never delays a command tick's wake-up
+                await self._command_tick_done.wait()
             if result is not None:
                 self.core.controller.on_selection(result, time_s=now)
                 self.last_result = result
