@@ -18,6 +18,7 @@ The object pose reported is the FK of the holding arm's last command with its gr
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -60,8 +61,11 @@ def _hard_abort_reason(reason: str | None) -> bool:
     return reason is not None and reason.startswith(HARD_ABORT_REASONS)
 
 
-_IDLE_PATH_START_TOLERANCE_RAD = 0.3
-"""A planned idle path is followed only if it starts this close to the arm's last command, per joint [rad]."""
+_IDLE_PATH_START_TOLERANCE_RAD = 1.0
+"""A planned idle path is followed only if it starts this close to the arm's last command, per joint [rad].
+The plan starts at the joints measured for the selection; by the time it arrives an idle arm moving at its
+speed limits is up to ~0.8 rad further (one period plus the worker's time). The join back to the plan's start
+retraces about that motion, which the guard checked as the arm made it (and checks again)."""
 
 
 class ControllerError(ValueError):
@@ -288,8 +292,19 @@ class CellController:
         q = self._last[robot_id]
         if waypoints.ndim != 2 or waypoints.shape[1] != 6 or waypoints.shape[0] < 2:
             return
-        if float(np.max(np.abs(waypoints[0] - q))) > _IDLE_PATH_START_TOLERANCE_RAD:
-            logger.info("%s: planned idle path does not start where the arm is; ignored", robot_id)
+        gap = np.abs(waypoints[0] - q)
+        if float(np.max(gap)) > _IDLE_PATH_START_TOLERANCE_RAD:
+            # the straight line is what the planner found blocked: stop here, so that the next cycle's plan
+            # starts where the arm is
+            logger.info(
+                "%s: planned idle path starts %.3f rad (J%d) from the arm's last command; the arm waits for "
+                "the next plan",
+                robot_id,
+                float(np.max(gap)),
+                int(np.argmax(gap)) + 1,
+            )
+            wait_ticks = math.ceil(self.cell.method.timing.selection_period_s / self.comm_period_s) + 1
+            self._idle_paths[robot_id] = (np.repeat(q[None], wait_ticks, axis=0), 0)
             return
         W = np.vstack([q, waypoints])
         commands = time_parameterize(

@@ -57,8 +57,10 @@ GRIPPER_OPEN = "open"
 GRIPPER_CLOSED = "closed"
 """Gripper states are strings (``server.backends.arm_backend.GripperState`` members compare equal to them)."""
 
-_PATH_START_TOLERANCE_RAD = 0.3
-"""A planned approach is followed only if it starts this close to the arm's last command, per joint [rad]."""
+_PATH_START_TOLERANCE_RAD = 1.0
+"""A planned approach is followed only if it starts this close to the arm's last command, per joint [rad] (the
+plan starts at the joints measured for the selection, an idle arm in motion is up to ~0.8 rad further when it
+arrives; the join retraces about that guard-checked motion)."""
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""

@@ -4,7 +4,8 @@ The player takes the operator slot (a human operator then gets ``operator_taken`
 T_c with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket operator would, so every check
 (speed caps, reach, hold) applies. Trajectories:
 
-- ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns), over the top first,
+- ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns of the target, counted by
+  its angle about the axis, not by a clock), over the top first,
   keeping its orientation (like a tape roll carried around the pipe): v = ω × (p − c), ω = −rate·a (a the
   pipe axis, c its centre), no angular velocity. The cell is laid out so that each arm covers its own side
   and the arcs above and below the pipe (tests/cells/test_cells_need_both_arms.py);
@@ -97,6 +98,36 @@ def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[Twi
     return twist, turns * 2.0 * math.pi / rate
 
 
+ORBIT_OVERSHOOT_RAD = 0.1
+"""The pipe demo's target goes this much past the full turns, so that the object, which follows it within
+``LAG_M``, has made them too [rad]."""
+
+
+class OrbitAngle:
+    """How far the operator's target has gone round the pipe's axis [rad], accumulated (unwrapped) at each call;
+    the pipe demo is done after ``turns`` full turns of it, whatever its clock says."""
+
+    def __init__(self, service: VirtualRobotService, *, turns: float = 2.0) -> None:
+        pipe = next(o for o in service.cell.obstacles if o.name == "pipe")
+        self._service = service
+        self._centre = np.asarray(pipe.pose.position, dtype=np.float64)
+        R = quat_to_matrix(pipe.pose.orientation)
+        self._u, self._v = R[:, 0], R[:, 1]  # the plane normal to the pipe's axis (its local z)
+        self.goal_rad = turns * 2.0 * math.pi + ORBIT_OVERSHOOT_RAD
+        self.angle_rad = 0.0
+        self._last = self._angle()
+
+    def _angle(self) -> float:
+        r = self._service.target.position - self._centre
+        return math.atan2(float(r @ self._v), float(r @ self._u))
+
+    def __call__(self) -> bool:
+        a = self._angle()
+        self.angle_rad += math.remainder(a - self._last, 2.0 * math.pi)  # signed: a step back undoes progress
+        self._last = a
+        return abs(self.angle_rad) >= self.goal_rad
+
+
 def inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[TwistAt, float]:
     """Turn the cube about world z: 0 → +π/2 → −π/2 → … (twist function, duration [s])."""
     twist, duration, _turn = _inspection_sweep(service, sweeps=sweeps)
@@ -140,8 +171,11 @@ class DemoPlayer:
         name: str,
         *,
         turn_back: TurnBack | None = None,
+        done: Callable[[], bool] | None = None,
     ) -> None:
         self.service = service
+        self.done = done
+        """Called once per period; True ends the demo (None: it ends after ``duration_s`` of its clock)."""
         self.twist_at = twist_at
         self.duration_s = duration_s
         self.name = name
@@ -152,6 +186,7 @@ class DemoPlayer:
     def for_cell(cls, service: VirtualRobotService, name: str) -> DemoPlayer:
         if name == "pipe":
             twist, duration = pipe_orbit(service)
+            return cls(service, twist, duration, name, done=OrbitAngle(service))
         elif name == "inspection":
             twist, duration, turn = _inspection_sweep(service)
             return cls(service, twist, duration, name, turn_back=turn)
@@ -227,7 +262,8 @@ class DemoPlayer:
             stuck = 0.0
             sent_from: Array | None = None  # the target when the last twist was sent
             still_part = False
-            while t < self.duration_s and waited < MAX_WAIT_S:
+            finished = self.done if self.done is not None else (lambda: t >= self.duration_s)
+            while not finished() and waited < MAX_WAIT_S:
                 held_for = held_for + period if self.service.held else 0.0
                 if self._resume_cleared_hold(held_for):
                     held_for = 0.0
@@ -259,7 +295,7 @@ class DemoPlayer:
                     logger.debug("demo twist refused: %s", e.message)
                 k += 1
                 await asyncio.sleep(max(0.0, t0 + k * period - time.monotonic()))
-            if t < self.duration_s:
+            if waited >= MAX_WAIT_S:
                 logger.warning(
                     "demo %s gave up after waiting %.0f s: %s",
                     self.name,
@@ -272,6 +308,6 @@ class DemoPlayer:
                     ),
                 )
             else:
-                logger.info("demo %s finished after %.1f s of motion", self.name, self.duration_s)
+                logger.info("demo %s finished after %.1f s of motion", self.name, t)
         finally:
             self.service.release_operator(self, reason=f"demo {self.name} ended")

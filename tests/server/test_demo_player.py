@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 import server.demo.demo_player as demo_module
@@ -90,3 +93,23 @@ def test_the_demo_clock_runs_only_while_its_twists_move_the_target(
     assert "gave up" in caplog.text
     assert "edge of the workspace" in caplog.text
     assert "finished" not in caplog.text
+
+
+def test_the_pipe_demo_ends_after_two_turns_of_the_target_about_the_pipe() -> None:
+    """Not after a clock: a turn is counted from the target's angle about the pipe's axis (x here)."""
+    svc = VirtualRobotService(load_cell("pipe"), token="t", selection_worker=False)
+    centre = np.asarray(next(o for o in svc.cell.obstacles if o.name == "pipe").pose.position)
+    p0 = svc.target.position - centre
+    radius = float(np.hypot(p0[1], p0[2]))
+    a0 = math.atan2(p0[2], p0[1])
+    done = demo_module.OrbitAngle(svc, turns=2.0)
+
+    def go_to(angle: float) -> bool:
+        svc.target._position = centre + np.array([p0[0], radius * math.cos(angle), radius * math.sin(angle)])
+        return done()
+
+    steps = np.linspace(0.0, -4.0 * math.pi, 145)[1:]  # over the top first: decreasing angle about +x
+    ended = [go_to(a0 + a) for a in steps]
+    assert not any(ended), "two turns are not done before the overshoot"
+    assert not go_to(a0 - 4.0 * math.pi + 0.3)  # a step back is not progress
+    assert go_to(a0 - 4.0 * math.pi - 1.1 * demo_module.ORBIT_OVERSHOOT_RAD)
