@@ -74,9 +74,10 @@ async def _delayed_selection_tick(
     svc.cycle += 1
     svc._trajectory.append((now, svc.target.position, svc.target.orientation_wxyz))
     assert svc.core is not None
+    active = getattr(svc.last_output, "active_id", None)
     result = await svc._evaluate(now)
     if result is not None:
-        pending.append([delay_ticks, result, now])
+        pending.append([delay_ticks, result, now, active])
 
 
 def _deliver(svc: VirtualRobotService, pending: list[Any]) -> None:
@@ -86,7 +87,7 @@ def _deliver(svc: VirtualRobotService, pending: list[Any]) -> None:
         item[0] -= 1
         if item[0] <= 0:
             pending.remove(item)
-            svc.core.controller.on_selection(item[1], time_s=item[2])
+            svc.core.controller.on_selection(item[1], time_s=item[2], computed_for_active=item[3])
             svc.last_result = item[1]
 
 

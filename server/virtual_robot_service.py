@@ -565,13 +565,15 @@ class VirtualRobotService:
         self.cycle += 1
         self._trajectory.append((now, self.target.position, self.target.orientation_wxyz))
         if self.core is not None:
+            # the active arm the evaluation's input is built with (see _evaluation_input)
+            active_at_request = getattr(self.last_output, "active_id", None)
             result = await self._evaluate(now)
             if result is not None and self._command_loop_running():
                 # the result came at an arbitrary moment: apply it right after the next command tick, so
                 # that this work (idle postures, ~2-4 ms) never delays a command tick's wake-up
                 await self._command_tick_done.wait()
             if result is not None:
-                self.core.controller.on_selection(result, time_s=now)
+                self.core.controller.on_selection(result, time_s=now, computed_for_active=active_at_request)
                 self.last_result = result
                 for rid, ev in result.robots.items():
                     if rid in self.history:

@@ -223,8 +223,22 @@ class CellController:
 
     # ------------------------------------------------------------------------------------------------------
 
-    def on_selection(self, result: SelectionResult, *, time_s: float | None = None) -> None:
-        """Take a selection result (every T_s): start a handover, abort one, update idle targets."""
+    def on_selection(
+        self, result: SelectionResult, *, time_s: float | None = None, computed_for_active: str | None = None
+    ) -> None:
+        """Take a selection result (every T_s): start a handover, abort one, update idle targets.
+
+        ``computed_for_active``: the active arm of the evaluation's input. A result computed while another arm
+        was active (a transfer ended while the worker was evaluating) is ignored: its ``selected`` is a
+        decision about a situation that no longer holds (it would hand the object straight back), and the
+        next cycle's result comes one T_s later."""
+        if computed_for_active is not None and computed_for_active != self.active_id:
+            logger.info(
+                "selection computed with %s active ignored: %s took over meanwhile",
+                computed_for_active,
+                self.active_id,
+            )
+            return
         self._last_selection = result
         now = result.time_s if time_s is None else time_s
         self._selection_hold = None

@@ -264,3 +264,27 @@ def test_a_blocked_retreat_ends_the_transfer_and_the_released_arm_goes_idle(cell
     assert c.active_id == "R2"
     assert outs[-1].gripper == {"R1": False, "R2": True}
     assert not outs[-1].held, outs[-1].hold_reason
+
+
+def test_a_result_computed_for_the_previous_holder_does_not_hand_the_object_back(cell_and_arms) -> None:
+    """R1 → R2 finished while the worker was evaluating with R1 active: that result's "selected R1" keeps
+    the old holder in its own frame, and taken now it would start R2 → R1 at once. It is ignored; a result
+    computed with R2 active is not."""
+    c = _controller(cell_and_arms)
+    grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
+    T_target = object_pose()
+    c.on_selection(_selection(0.0, "R2", 4), computed_for_active="R1")
+    assert c.transfer_running
+    last = dict(c.initial_q)
+    t = 0.0
+    while c.transfer_running:
+        _, last = _run(c, grippers, last, 1, t, T_target)
+        t += T_C
+        assert t < 30.0
+    assert c.active_id == "R2"
+    c.on_selection(_selection(t, "R1", None), computed_for_active="R1")  # stale
+    assert not c.transfer_running
+    fresh = _selection(t, "R1", None)
+    fresh.robots["R1"] = _evaluation("R1", 1)
+    c.on_selection(fresh, computed_for_active="R2")
+    assert c.transfer_running
