@@ -154,15 +154,6 @@ def test_the_pipe_orbit_hands_over_and_the_object_follows_except_while_held(pipe
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue #4: about one live run in two to four stops after one turn (none on simulated time, "
-    "scripts/simulate_demo.py with --selection-offset / --result-delay-ticks / --stall-probability): the "
-    "holder's wrist reaches the pipe's margin before the other arm can take over (the guard holds the object "
-    "still, state 'R2: into collision: link_5 … from pipe'), the transfer then happens at that spot, and there "
-    "the new holder soon reaches the edge of its workspace while the released arm reaches no free grasp; the "
-    "demo gives up after 30 s saying so. Next: hand over earlier on the collision-risk index near the pipe",
-)
 def test_the_pair_orbits_the_pipe_twice(pipe_orbit: Checker) -> None:
     centre = np.asarray(next(o for o in pipe_orbit.cell.obstacles if o.name == "pipe").pose.position)
     assert _orbit_angle(pipe_orbit.states, centre) >= 4 * math.pi - 0.1

@@ -193,12 +193,6 @@ def test_the_pipe_demo_on_val3_hands_over(pipe_demo: PipeDemo) -> None:
     assert transfers >= 2
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue #4: the planning dead end of tests/server/test_scenarios.py::"
-    "test_the_pair_orbits_the_pipe_twice (a live run sometimes stops after one turn), not a val3 matter: on "
-    "val3 it completed in 4 of 5 runs of this session, with the tracking of sim",
-)
 def test_the_pipe_demo_on_val3_goes_round_twice(pipe_demo: PipeDemo) -> None:
     states = pipe_demo.states
     centre = np.array([0.0, 0.0, 0.5])
