@@ -482,6 +482,16 @@ class VirtualRobotService:
                 continue  # still silent: keep the fault
             if reason is not None and rid not in self.faults:
                 self._mark_faulted(rid, reason)
+            elif (
+                reason is not None
+                and reason != self.faults[rid]
+                and not (reason.startswith("no feedback") and self.faults[rid].startswith("no feedback"))
+            ):
+                # still faulted, for a new reason (a link that died, then reconnects and waits for feedback):
+                # the log keeps each one
+                logger.warning("%s: %s", rid, reason)
+                self.faults[rid] = reason
+                self.fault_log.append(FaultEvent(now, rid, reason, cleared=False))
             elif reason is None and rid in self.faults:
                 reason_was = self.faults.pop(rid)
                 logger.info("%s: fault cleared (%s)", rid, reason_was)

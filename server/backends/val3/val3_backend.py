@@ -306,18 +306,20 @@ class Val3Backend(ArmBackend):
             else:
                 reason, sound = f"internal error: {exc!r}", False
                 logger.error("%s: session ended", self.robot_id, exc_info=exc)
+            self._link_reason = reason  # what status() reports from now on (not "waiting for feedback")
         finally:
             # Not ready from this instant: the sender sends nothing more and the service sees the fault at its
             # next tick, however long the tasks take to unwind. (They unwind at once: every timeout here is an
             # ``asyncio.timeout`` block, because Python 3.11's ``asyncio.wait_for`` swallows a cancellation that
             # arrives as its awaitable completes, which left a sender streaming points after its state reader
             # had died.)
+            if self._link_reason is None:
+                self._link_reason = "session ended"
             self._ready = False
             self._pending = None
             for t in tasks:
                 t.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
-        self._link_reason = reason
         if sound and not self._outstanding:  # hold the arm before letting go of the link
             with contextlib.suppress(_SessionFaultError, OSError):
                 await self._request(m_r, m_w, self._stop_point())

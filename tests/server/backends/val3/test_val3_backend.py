@@ -295,6 +295,8 @@ def test_a_dead_state_link_stops_the_stream_at_once_even_while_commands_keep_com
                     k += 1
                     if faulted_at is None and backend.status().faulted:
                         faulted_at = time.monotonic()
+                        # the cause, from the first moment (not "waiting for feedback" while it unwinds)
+                        assert "bad frame on state port" in (backend.status().reason or ""), backend.status()
                     await asyncio.sleep(T_C)
                 assert faulted_at is not None, attempt
                 assert faulted_at - t_garbage < 0.2, (attempt, faulted_at - t_garbage)
