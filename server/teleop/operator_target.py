@@ -35,6 +35,9 @@ from server.teleop.messages import ErrorCode, ProtocolError
 
 logger = logging.getLogger(__name__)
 
+MAX_STEP_PERIODS = 2.0
+"""A twist step integrates at most this many comm periods T_c [1] (see :meth:`OperatorTarget.step`)."""
+
 Array = npt.NDArray[np.float64]
 
 ReachCheck = Callable[[Array], bool]
@@ -169,7 +172,9 @@ class OperatorTarget:
         if self._twist_time_s is None or last is None or self.held:
             return
         end_s = min(now_s, self._twist_time_s + self._timing.twist_timeout_s)
-        dt = end_s - max(last, self._twist_time_s)
+        # at most MAX_STEP_PERIODS of motion per step: after a stall of this process (the arms were not
+        # commanded either) the target resumes from where it was instead of jumping ahead of the object
+        dt = min(end_s - max(last, self._twist_time_s), MAX_STEP_PERIODS * self._timing.comm_period_s)
         if dt > 0.0:
             p = self._position + self._linear * dt
             # world-frame angular velocity: q(t + dt) = exp(ω dt) ⊗ q(t)

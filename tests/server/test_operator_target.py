@@ -69,6 +69,22 @@ def test_twist_integrates_until_the_deadman_expires(v: list[float], w: list[floa
     assert not t.twist_active
 
 
+def test_a_stall_of_the_service_does_not_carry_the_target_ahead_of_the_arms() -> None:
+    """Steps 100 ms apart (the process was descheduled; the arms were not commanded either): each integrates
+    at most MAX_STEP_PERIODS comm periods of the twist, so the target resumes from where it was."""
+    from server.teleop.operator_target import MAX_STEP_PERIODS
+
+    t = make_target()
+    t.step(0.0)
+    t.set_twist([0.1, 0.0, 0.0], [0.0, 0.0, 0.0], now_s=0.0)
+    t.step(0.1)
+    np.testing.assert_allclose(t.position, START[:3, 3] + [0.1 * MAX_STEP_PERIODS * 0.018, 0.0, 0.0], atol=1e-12)
+    t.step(0.118)  # back on time: a whole period again
+    np.testing.assert_allclose(
+        t.position, START[:3, 3] + [0.1 * (MAX_STEP_PERIODS + 1) * 0.018, 0.0, 0.0], atol=1e-12
+    )
+
+
 def test_twist_stops_at_the_workspace_edge() -> None:
     t = make_target()
     t.step(0.0)

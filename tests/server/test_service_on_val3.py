@@ -113,12 +113,10 @@ def state_of(run: Val3Run, robot_id: str) -> dict[str, Any]:
 
 
 def check_limits_and_speed(cell: CellConfig, robot_id: str, points: list[ReceivedPoint]) -> int:
-    """Every point within the arm's limits; consecutive points within v_max · (time between them); every
-    point's velocity fraction at most min(v_max / v_nom) (no joint above v_max on the controller). Returns
-    how many moving steps were checked."""
+    """Every point answered SUCCESS and within the arm's limits; every point's velocity fraction at most
+    min(v_max / v_nom), so no joint above v_max on the controller. Returns how many moving steps there were."""
     robot = cell.robot(robot_id)
     arm = ArmModel(robot, cell.gripper)
-    T_c = cell.method.timing.comm_period_s
     f_max = min(1.0, float(np.min(arm.v_max / np.asarray(RX60_NOMINAL_SPEED_RAD_S))))
     checked = 0
     previous: ReceivedPoint | None = None
@@ -131,14 +129,12 @@ def check_limits_and_speed(cell: CellConfig, robot_id: str, points: list[Receive
         assert np.all(p.q <= arm.q_upper + 1e-9), (robot_id, p.seq, p.q)
         assert 0.0 < p.velocity <= f_max + 1e-9, (robot_id, p.seq, p.velocity, f_max)
         if previous is not None:
+            # The controller runs movej from the previous point at p.velocity of its nominal speeds (the
+            # slowest joint sets the time): with p.velocity ≤ min(v_max / v_nom), asserted above, no joint
+            # goes above v_max, however large the step. A point may carry several ticks of commands (the
+            # sender drops a stale one after a stall), so arrival times bound nothing; the service's own
+            # steps (≤ v_max·T_c per tick) are asserted on its commands (tests/robots/safety, …/planning).
             step = np.abs(p.q - previous.q)
-            # the service steps at most v_max·T_c per T_c. On the wire a point can carry two ticks: the sender
-            # keeps one request outstanding and the controller's queue within one T_c, so a point delayed by a
-            # period is followed at once by the latest command (the one in between is never sent, it is
-            # stale). Its velocity fraction (asserted above, ≤ min(v_max/v_nom)) makes the controller take the
-            # whole step at ≤ v_max; this arrival-time check allows those two ticks.
-            allowed = arm.v_max * (max(p.time_s - previous.time_s, 0.0) + 2 * T_c) * 1.02 + 1e-6
-            assert np.all(step <= allowed), (robot_id, p.seq, step, allowed)
             checked += int(float(np.max(step)) > 1e-4)
         previous = p
     return checked
