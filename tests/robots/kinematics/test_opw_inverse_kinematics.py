@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -214,6 +214,7 @@ def test_stretched_elbow_has_8_valid_but_only_4_distinct_solutions(q: np.ndarray
 
 
 @given(joint_vectors(), st.floats(-1e-13, 1e-13))
+@example(np.array([0.0, 1.0, -1.0, 0.0, 0.0, 0.0]), 0.0)  # another arm branch is singular too (CI found it)
 def test_wrist_singularity_puts_the_rotation_in_q6_with_q4_zero(q: np.ndarray, q5: float) -> None:
     q = q.copy()
     q[4] = q5
@@ -228,8 +229,12 @@ def test_wrist_singularity_puts_the_rotation_in_q6_with_q4_zero(q: np.ndarray, q
         assert qb[3] == 0.0
         dp, dr = pose_error(pin_fk(qb), T)
         assert max(dp, dr) <= TOL
-        # q4 + q6 is what the pose defines
-        assert abs(angle_difference(qb[5], q[3] + q[5])) <= 1e-9
+        # on the pose's own arm branch, q4 + q6 is what the pose defines (another arm branch that is singular
+        # too, e.g. q1 − 2.75 rad for q = (0, 1, −1, 0, 0, 0), turns the wrist by another angle)
+        if np.all(np.abs(angle_difference(qb[:3], q[:3])) <= 1e-6):
+            assert abs(angle_difference(qb[5], q[3] + q[5])) <= 1e-9
+    own = [b for b in singular if np.all(np.abs(angle_difference(sol.q[0, b, :3], q[:3])) <= 1e-6)]
+    assert len(own) >= 2  # both wrist branches of the pose's own arm branch
 
 
 @given(st.lists(joint_vectors(), min_size=1, max_size=12))
