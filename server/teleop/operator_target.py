@@ -175,15 +175,15 @@ class OperatorTarget:
         # at most MAX_STEP_PERIODS of motion per step: after a stall of this process (the arms were not
         # commanded either) the target resumes from where it was instead of jumping ahead of the object
         dt = min(end_s - max(last, self._twist_time_s), MAX_STEP_PERIODS * self._timing.comm_period_s)
-        if dt > 0.0:
+        # a zero twist tries no move (no reach check, and the edge flag keeps telling about the last move tried)
+        moving = bool(np.any(self._linear != 0.0) or np.any(self._angular != 0.0))
+        if dt > 0.0 and moving:
             p = self._position + self._linear * dt
             # world-frame angular velocity: q(t + dt) = exp(ω dt) ⊗ q(t)
             q = quat_normalize(quat_multiply(quat_exp(self._angular * dt), self._orientation))
-            moving = bool(np.any(self._linear != 0.0) or np.any(self._angular != 0.0))
             if self._reachable(pose_matrix(p, q)):
                 self._position, self._orientation = p, q
-                if moving:  # a zero twist tries nothing: the flag tells about the last move tried
-                    self.at_workspace_edge = False
+                self.at_workspace_edge = False
             else:
                 self.at_workspace_edge = True
         if now_s >= self._twist_time_s + self._timing.twist_timeout_s:
