@@ -25,8 +25,8 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.kinematics.cube_grasps import object_grasps
+from robots.planning.frozen_arms import frozen_arm_capsules
 from robots.planning.idle_posture import idle_posture
-from robots.planning.other_arms import other_arm_capsules
 from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
@@ -140,7 +140,13 @@ class IdlePlanning:
             goal = self.idle_goal(inp, result, rid)
             if float(np.max(np.abs(goal - me.q))) <= _AT_GOAL_RAD:
                 continue
-            others = other_arm_capsules(rid, inp.robots, self._arms, object_size_m=self._cell.object.size)
+            others = frozen_arm_capsules(
+                self._arms,
+                {r.robot_id: r.q for r in inp.robots},
+                planned_id=rid,
+                holder_ids={r.robot_id for r in inp.robots if r.holding},
+                object_size=self._cell.object.size,
+            )
             budget = remaining_budget(deadline_s, self._max_time_s)
             if budget is None:
                 logger.debug("%s: no planning time left this cycle", rid)
