@@ -34,8 +34,7 @@ from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
 from robots.planning.joint_motion import joint_step
-from robots.planning.joint_path import JointPath, path_length_rad
-from robots.planning.path_timing import time_parameterize
+from robots.planning.path_timing import commands_joining_plan
 from robots.safety.command_guard import CommandGuard
 from robots.selection.selection_result import SelectionResult
 
@@ -59,13 +58,6 @@ def _hard_abort_reason(reason: str | None) -> bool:
     margin, so finishing the transfer is the safe way out; the gripper timeout and a blocked approach abort
     inside :class:`Handover`."""
     return reason is not None and reason.startswith(HARD_ABORT_REASONS)
-
-
-_IDLE_PATH_START_TOLERANCE_RAD = 1.0
-"""A planned idle path is followed only if it starts this close to the arm's last command, per joint [rad].
-The plan starts at the joints measured for the selection; by the time it arrives an idle arm moving at its
-speed limits is up to ~0.8 rad further (one period plus the worker's time). The join back to the plan's start
-retraces about that motion, which the guard checked as the arm made it (and checks again)."""
 
 
 class ControllerError(ValueError):
@@ -300,16 +292,16 @@ class CellController:
     def _follow_idle_path(self, robot_id: str, waypoints: Array) -> None:
         """Follow ``waypoints`` (m, 6) [rad] (the worker's idle path) from the next tick, within v_max·T_c.
 
-        The plan starts at the joints measured for the selection; the arm's last command may be a tick or two
-        further: a short straight (guard-checked) segment joins them. A plan that does not start near the
-        arm is ignored (the straight line toward the idle posture goes on)."""
+        The plan starts at the joints measured for the selection, the arm's last command is further on: a
+        straight (guard-checked) segment joins them (:func:`~robots.planning.path_timing.commands_joining_plan`).
+        A plan that starts too far from the arm stops it until the next plan (the straight line toward the
+        idle posture is what the planner found blocked)."""
         q = self._last[robot_id]
         if waypoints.ndim != 2 or waypoints.shape[1] != 6 or waypoints.shape[0] < 2:
             return
-        gap = np.abs(waypoints[0] - q)
-        if float(np.max(gap)) > _IDLE_PATH_START_TOLERANCE_RAD:
-            # the straight line is what the planner found blocked: stop here, so that the next cycle's plan
-            # starts where the arm is
+        commands = commands_joining_plan(q, waypoints, self.arms[robot_id].v_max, self.comm_period_s)
+        if commands is None:
+            gap = np.abs(waypoints[0] - q)
             logger.info(
                 "%s: planned idle path starts %.3f rad (J%d) from the arm's last command; the arm waits for "
                 "the next plan",
@@ -320,11 +312,7 @@ class CellController:
             wait_ticks = math.ceil(self.cell.method.timing.selection_period_s / self.comm_period_s) + 1
             self._idle_paths[robot_id] = (np.repeat(q[None], wait_ticks, axis=0), 0)
             return
-        W = np.vstack([q, waypoints])
-        commands = time_parameterize(
-            JointPath(W, path_length_rad(W), 0.0), self.arms[robot_id].v_max, self.comm_period_s
-        )
-        self._idle_paths[robot_id] = (np.asarray(commands, dtype=np.float64), 0)
+        self._idle_paths[robot_id] = (commands, 0)
 
     def _idle_command(self, robot_id: str, goal: Array) -> tuple[Array, bool]:
         """The idle arm's next command [rad]: along its planned path while it has one, else one step of the

@@ -42,8 +42,7 @@ from robots.geometry.se3 import pose_error, pose_inverse, translation
 from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
 from robots.planning.joint_motion import joint_step
-from robots.planning.joint_path import JointPath, path_length_rad
-from robots.planning.path_timing import time_parameterize
+from robots.planning.path_timing import commands_joining_plan
 
 if TYPE_CHECKING:
     from robots.kinematics.arm_model import ArmModel
@@ -56,11 +55,6 @@ logger = logging.getLogger(__name__)
 GRIPPER_OPEN = "open"
 GRIPPER_CLOSED = "closed"
 """Gripper states are strings (``server.backends.arm_backend.GripperState`` members compare equal to them)."""
-
-_PATH_START_TOLERANCE_RAD = 1.0
-"""A planned approach is followed only if it starts this close to the arm's last command, per joint [rad] (the
-plan starts at the joints measured for the selection, an idle arm in motion is up to ~0.8 rad further when it
-arrives; the join retraces about that guard-checked motion)."""
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
@@ -404,16 +398,12 @@ class Handover:
         if W is None:
             return None
         if self._approach_commands is None:
-            if float(np.max(np.abs(W[0] - q_to))) > _PATH_START_TOLERANCE_RAD:
+            commands = commands_joining_plan(q_to, W, v_max, comm_period_s)
+            if commands is None:
                 logger.info("%s: planned approach does not start where the arm is; straight line", self.to_id)
                 self._approach_waypoints = None
                 return None
-            # the plan starts at the joints measured for the selection; the arm's last command may be a tick
-            # or two further: join them with a short straight (guard-checked) segment
-            W = np.vstack([q_to, W])
-            self._approach_commands = time_parameterize(
-                JointPath(W, path_length_rad(W), 0.0), v_max, comm_period_s
-            )
+            self._approach_commands = commands
             self._approach_index = 0
         if self._approach_index >= self._approach_commands.shape[0]:
             self._approach_waypoints = None  # done: the straight line chases the (moving) pre-grasp from here

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.errors import InvalidInputError
-from robots.planning.joint_path import JointPath
+from robots.planning.joint_path import JointPath, path_length_rad
 
 Array = npt.NDArray[np.float64]
 
@@ -61,3 +61,24 @@ def time_parameterize(path: JointPath, v_max: npt.ArrayLike, dt_s: float) -> Arr
     out = np.concatenate(pieces, axis=0)
     out[-1] = W[-1]
     return out
+
+
+PLAN_START_TOLERANCE_RAD = 1.0
+"""A worker's plan is followed only if it starts this close to the arm's last command, per joint [rad]. The plan
+starts at the joints measured for the selection; by the time it arrives an arm moving at its speed limits is up
+to ~0.8 rad further (one period plus the worker's time). The join back to the plan's start retraces about that
+motion, which the guard checked as the arm made it (and checks again)."""
+
+
+def commands_joining_plan(
+    q_last: npt.ArrayLike, waypoints: npt.ArrayLike, v_max: npt.ArrayLike, dt_s: float
+) -> Array | None:
+    """(n, 6) per-tick commands [rad] from the arm's last command ``q_last`` (6,) along a worker's plan
+    ``waypoints`` (m, 6) (a straight joined segment first, see :data:`PLAN_START_TOLERANCE_RAD`), or None when
+    the plan starts farther than that from ``q_last``."""
+    q = np.asarray(q_last, dtype=np.float64)
+    W = np.asarray(waypoints, dtype=np.float64)
+    if float(np.max(np.abs(W[0] - q))) > PLAN_START_TOLERANCE_RAD:
+        return None
+    joined = np.vstack([q, W])
+    return time_parameterize(JointPath(joined, path_length_rad(joined), 0.0), v_max, dt_s)

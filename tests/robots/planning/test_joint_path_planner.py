@@ -349,3 +349,19 @@ def test_a_start_inside_another_arms_margin_moves_no_capsule_pair_closer(pipe: P
     P = pair_distances(_densify(path.waypoints, FINE_RAD))
     assert not np.any((P[1:] < pipe.safety) & (P[1:] < P[:-1] - 1e-6))
     assert P[-1].min() >= pipe.safety
+
+
+def test_a_plan_is_joined_from_the_arms_last_command_or_refused_when_it_starts_too_far() -> None:
+    from robots.planning.path_timing import PLAN_START_TOLERANCE_RAD, commands_joining_plan
+
+    v_max = np.full(6, 2.0)
+    W = np.array([np.zeros(6), np.full(6, 0.5)])
+    q_last = np.full(6, -0.3)  # the arm went on past where the plan was measured from
+    commands = commands_joining_plan(q_last, W, v_max, T_C)
+    assert commands is not None
+    steps = np.abs(np.diff(np.vstack([q_last, commands]), axis=0))
+    assert np.all(steps <= v_max * T_C + 1e-12)
+    np.testing.assert_array_equal(commands[-1], W[-1])
+    assert np.any(np.all(np.abs(commands - W[0]) <= 1e-12, axis=1)), "the join goes through the plan's start"
+    far = np.full(6, -(PLAN_START_TOLERANCE_RAD + 0.01))
+    assert commands_joining_plan(far, W, v_max, T_C) is None
