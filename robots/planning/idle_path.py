@@ -136,6 +136,10 @@ class IdlePlanning:
             ev = result.robots.get(rid)
             if ev is None:
                 continue
+            budget = remaining_budget(deadline_s, self._max_time_s)
+            if budget is None:  # before the idle posture's IK and the capsules: nothing would use them
+                logger.debug("%s: no planning time left this cycle", rid)
+                continue
             me = robots[rid]
             goal = self.idle_goal(inp, result, rid)
             if float(np.max(np.abs(goal - me.q))) <= _AT_GOAL_RAD:
@@ -147,10 +151,6 @@ class IdlePlanning:
                 holder_ids={r.robot_id for r in inp.robots if r.holding},
                 object_size=self._cell.object.size,
             )
-            budget = remaining_budget(deadline_s, self._max_time_s)
-            if budget is None:
-                logger.debug("%s: no planning time left this cycle", rid)
-                continue
             path = self._planners[rid].plan(
                 me.q, goal, others=others, T_world_object=inp.T_world_object, max_time_s=budget
             )
