@@ -48,7 +48,7 @@ from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import DeadlineTimer
-from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
+from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
 from server.teleop.messages import (
     ErrorCode,
     HoldCommand,
@@ -624,7 +624,7 @@ class VirtualRobotService:
         return result
 
     def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
-        """The worker's job in this process: evaluate, then plan the selected robot's approach."""
+        """The worker's job (:func:`~server.runtime.selection_worker.evaluate_and_plan`) in this process."""
         assert self.core is not None
         if self._approach is None:
             from robots.planning.approach_path import ApproachPlanning
@@ -632,13 +632,13 @@ class VirtualRobotService:
 
             self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
             self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.scene)
-        from robots.planning.planning_budget import deadline_in
-        from server.runtime.selection_worker import PLANNING_DEADLINE_FRACTION
-
-        deadline_s = deadline_in(PLANNING_DEADLINE_FRACTION * self.selection_period_s)
-        result: SelectionResult = self.core.evaluator.evaluate(inp)
-        result = self._approach.with_approach_path(inp, result, deadline_s=deadline_s)
-        return self._idle_planning.with_idle_paths(inp, result, deadline_s=deadline_s)
+        return evaluate_and_plan(
+            self.core.evaluator,
+            self._approach,
+            self._idle_planning,
+            inp,
+            selection_period_s=self.selection_period_s,
+        )
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""

@@ -25,13 +25,18 @@ import os
 import time
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig, SelectionConfig
 from robots.selection.selection_result import EvaluationInput, SelectionResult
+
+if TYPE_CHECKING:
+    from robots.planning.approach_path import ApproachPlanning
+    from robots.planning.idle_path import IdlePlanning
+    from robots.selection.evaluator import Evaluator
 
 logger = logging.getLogger(__name__)
 
@@ -54,6 +59,24 @@ class SelectionWorkerError(RuntimeError):
         self.reason = reason
 
 
+def evaluate_and_plan(
+    evaluator: Evaluator,
+    approach: ApproachPlanning,
+    idle: IdlePlanning,
+    inp: EvaluationInput,
+    *,
+    selection_period_s: float,
+) -> SelectionResult:
+    """One selection cycle's job: the evaluation (Eqs. 1–13), then the selected robot's approach path and the
+    idle robots' paths, all within ``PLANNING_DEADLINE_FRACTION`` of the period (the worker's and, with the
+    selection in a thread, the service's)."""
+    from robots.planning.planning_budget import deadline_in
+
+    deadline_s = deadline_in(PLANNING_DEADLINE_FRACTION * selection_period_s)
+    result = approach.with_approach_path(inp, evaluator.evaluate(inp), deadline_s=deadline_s)
+    return idle.with_idle_paths(inp, result, deadline_s=deadline_s)
+
+
 def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pragma: no cover - child process
     """Child process: build the evaluator from the cell, then answer ``evaluate`` / ``obstacle`` requests."""
     with contextlib.suppress(OSError):
@@ -62,7 +85,6 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     from robots.kinematics.arm_model import ArmModel
     from robots.planning.approach_path import ApproachPlanning
     from robots.planning.idle_path import IdlePlanning
-    from robots.planning.planning_budget import deadline_in
     from robots.selection.evaluator import Evaluator
 
     cell = CellConfig.model_validate_json(cell_json)
@@ -86,11 +108,10 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
             cell.method.selection = SelectionConfig.model_validate_json(msg[1])
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
-            # evaluation and planning together stay within the selection period (the next one is due)
-            deadline_s = deadline_in(PLANNING_DEADLINE_FRACTION * cell.method.timing.selection_period_s)
             try:
-                result = approach.with_approach_path(inp, evaluator.evaluate(inp), deadline_s=deadline_s)
-                conn.send(("result", seq, idle.with_idle_paths(inp, result, deadline_s=deadline_s)))
+                period_s = cell.method.timing.selection_period_s
+                result = evaluate_and_plan(evaluator, approach, idle, inp, selection_period_s=period_s)
+                conn.send(("result", seq, result))
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))
