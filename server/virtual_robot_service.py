@@ -490,8 +490,7 @@ class VirtualRobotService:
                 # still faulted, for a new reason (a link that died, then reconnects and waits for feedback):
                 # the log keeps each one
                 logger.warning("%s: %s", rid, reason)
-                self.faults[rid] = reason
-                self.fault_log.append(FaultEvent(now, rid, reason, cleared=False))
+                self._set_fault(rid, reason)
             elif reason is None and rid in self.faults:
                 reason_was = self.faults.pop(rid)
                 logger.info("%s: fault cleared (%s)", rid, reason_was)
@@ -501,9 +500,12 @@ class VirtualRobotService:
 
     def _mark_faulted(self, rid: str, reason: str) -> None:
         """The arm is never selected nor commanded until its backend reports it sound again; hold."""
+        self._set_fault(rid, reason)
+        self._latch_hold(f"{rid} {reason}")
+
+    def _set_fault(self, rid: str, reason: str) -> None:
         self.faults[rid] = reason
         self.fault_log.append(FaultEvent(time.monotonic(), rid, reason, cleared=False))
-        self._latch_hold(f"{rid} {reason}")
 
     async def _command_loop(self) -> None:
         while True:
