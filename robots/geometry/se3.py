@@ -173,3 +173,9 @@ def pose_error(T_a: npt.ArrayLike, T_b: npt.ArrayLike) -> tuple[Array, Array]:
     R = np.einsum("...ji,...jk->...ik", A[..., :3, :3], B[..., :3, :3])
     c = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
     return dp, np.arccos(c)
+
+
+def poses_differ(T_a: npt.ArrayLike, T_b: npt.ArrayLike, *, tol: float) -> bool:
+    """The two poses (4, 4) differ by more than ``tol`` in position [m] or in rotation angle [rad]."""
+    dp, dr = pose_error(T_a, T_b)
+    return bool(dp > tol or dr > tol)

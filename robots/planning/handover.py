@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from robots.geometry.se3 import pose_error, pose_inverse, translation
+from robots.geometry.se3 import pose_inverse, poses_differ, translation
 from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
 from robots.planning.joint_motion import joint_step
@@ -58,12 +58,6 @@ GRIPPER_CLOSED = "closed"
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
-
-
-def _moved(T_a: Array, T_b: Array) -> bool:
-    """The two poses differ by more than 1e-9 m or 1e-9 rad."""
-    dp, dr = pose_error(T_a, T_b)
-    return bool(dp > 1e-9 or dr > 1e-9)
 
 
 class HandoverPhase(enum.StrEnum):
@@ -374,7 +368,7 @@ class Handover:
         assert res is not None
         if res.reason is not None:
             hold_reason = hold_reason or res.reason
-        elif res.fraction == 0.0 and target_hold_reason is None and _moved(T_obj, target):
+        elif res.fraction == 0.0 and target_hold_reason is None and poses_differ(T_obj, target, tol=1e-9):
             hold_reason = res.limited_by or "the arms on the object cannot follow the target"
         T_obj = res.T_world_object
         commands.update(res.commands)

@@ -41,7 +41,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CylinderObstacle
-from robots.geometry.se3 import matrix_to_quat, pose_error, quat_to_matrix
+from robots.geometry.se3 import matrix_to_quat, pose_error, poses_differ, quat_to_matrix
 from server.teleop.messages import PoseCommand, ProtocolError, TwistCommand
 from server.virtual_robot_service import VirtualRobotService
 
@@ -152,12 +152,6 @@ def _inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple
         return np.zeros(3), np.array([0.0, 0.0, sign * rate])
 
     return twist, quarter + sweeps * 2.0 * quarter, turn_back
-
-
-def _moved(T_a: Array, T_b: Array) -> bool:
-    """The two poses differ by more than 1e-12 m or 1e-12 rad."""
-    dp, dr = pose_error(T_a, T_b)
-    return bool(dp > 1e-12 or dr > 1e-12)
 
 
 class DemoPlayer:
@@ -271,7 +265,7 @@ class DemoPlayer:
                 # credit the period only if the twist sent at its start moved the target: one refused, held,
                 # expired or pushing against the workspace edge leaves the target where it was, and a clock
                 # that ran on would "finish" the demo without the object going round
-                if still_part or (sent_from is not None and _moved(sent_from, T_target)):
+                if still_part or (sent_from is not None and poses_differ(sent_from, T_target, tol=1e-12)):
                     t += period
                     stuck = 0.0
                 else:
