@@ -32,12 +32,17 @@ def _publish_all(svc: VirtualRobotService, now: float) -> None:
         b._publish(now)
 
 
-def test_a_late_tick_and_its_catch_up_ticks_do_not_fault(service: VirtualRobotService) -> None:
-    t = 100.0
-    for _ in range(5):  # steady ticks, fresh feedback
+def _steady_ticks(svc: VirtualRobotService, t: float = 100.0, n: int = 5) -> float:
+    """``n`` on-time checks with fresh feedback from every arm; returns the time of the last [s]."""
+    for _ in range(n):
         t += T_C
-        _publish_all(service, t)
-        service._check_backends(t)
+        _publish_all(svc, t)
+        svc._check_backends(t)
+    return t
+
+
+def test_a_late_tick_and_its_catch_up_ticks_do_not_fault(service: VirtualRobotService) -> None:
+    t = _steady_ticks(service)
     # the loop stalls 80 ms; the late tick and three catch-up ticks run back to back, before any reader runs
     t += 0.080
     service._check_backends(t, readers_had_turn=False)
@@ -71,11 +76,7 @@ def test_the_timer_yields_before_every_tick_even_after_an_overrun() -> None:
 
 
 def test_a_silence_on_time_faults_the_arm_and_holds(service: VirtualRobotService) -> None:
-    t = 100.0
-    for _ in range(5):
-        t += T_C
-        _publish_all(service, t)
-        service._check_backends(t)
+    t = _steady_ticks(service)
     r2 = service.backends["R2"]
     assert isinstance(r2, SimBackend)
     # R1 keeps reporting, R2 goes silent; the service ticks on time
@@ -94,11 +95,7 @@ def test_a_silence_on_time_faults_the_arm_and_holds(service: VirtualRobotService
 
 def test_a_silence_is_faulted_within_about_five_ticks(service: VirtualRobotService) -> None:
     """The rule is not loosened: a silence on on-time ticks is faulted ~2 ticks after the staleness limit."""
-    t = 100.0
-    for _ in range(5):
-        t += T_C
-        _publish_all(service, t)
-        service._check_backends(t)
+    t = _steady_ticks(service)
     last = t
     n = 0
     while "R1" not in service.faults:
