@@ -67,12 +67,12 @@ async def _clients(url: str, seconds: float, observers: int) -> int:
 
 
 def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
-    """The host's floor: a bare asyncio loop in its own process ticking the service's DeadlineTimer every
-    ``period_s`` with no work at all; sends its lateness samples [s]."""
-    from server.runtime.deadline_timer import DeadlineTimer
+    """The host's floor: a bare asyncio loop in its own process ticking the service's command timer (a
+    DeadlineTimer with the precise tail) every ``period_s`` with no work at all; sends its lateness samples [s]."""
+    from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 
     async def run() -> list[float]:
-        timer = DeadlineTimer(period_s)
+        timer = DeadlineTimer(period_s, precise_tail_s=PRECISE_TAIL_S)
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             await timer.wait()

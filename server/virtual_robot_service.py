@@ -47,7 +47,7 @@ from server.backends import make_backend
 from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
-from server.runtime.deadline_timer import DeadlineTimer
+from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
 from server.teleop.messages import (
     ErrorCode,
@@ -200,7 +200,7 @@ class VirtualRobotService:
         }
         window = cell.method.prediction.window_max
         self._trajectory: deque[tuple[float, Array, Array]] = deque(maxlen=window)
-        self.command_timer = DeadlineTimer(self.comm_period_s)
+        self.command_timer = DeadlineTimer(self.comm_period_s, precise_tail_s=PRECISE_TAIL_S)
         self.selection_timer = DeadlineTimer(self.selection_period_s)
         self.metrics = ServiceMetrics()
         self._sent_version = self.target.version

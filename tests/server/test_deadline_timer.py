@@ -54,3 +54,26 @@ def test_a_late_tick_still_lets_the_other_tasks_run_first() -> None:
     after = events[events.index("stall") :]
     ticks = [i for i, e in enumerate(after) if e == "tick"]
     assert all(after[i - 1] == "feedback" for i in ticks), after
+
+
+def test_a_precise_timer_never_starts_a_tick_before_its_deadline() -> None:
+    """The blocking tail wakes the command loop on its deadline; asyncio alone may not wake it early either,
+    but the tail must not overshoot the other way (a tick before its deadline would send a point early)."""
+
+    async def run() -> list[tuple[float, float]]:
+        timer = DeadlineTimer(0.01, precise_tail_s=0.0015)
+        out = []
+        for _ in range(15):
+            due = await timer.wait()
+            out.append((due, time.monotonic()))
+        return out
+
+    ticks = asyncio.run(run())
+    assert all(woke >= due for due, woke in ticks), ticks
+    steps = [(b[0] - a[0]) / 0.01 for a, b in itertools.pairwise(ticks)]
+    assert all(s == pytest.approx(round(s), abs=1e-6) for s in steps), steps
+
+
+def test_a_tail_as_long_as_the_period_is_refused() -> None:
+    with pytest.raises(ValueError, match="precise_tail_s"):
+        DeadlineTimer(0.018, precise_tail_s=0.018)
