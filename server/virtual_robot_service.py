@@ -203,7 +203,6 @@ class VirtualRobotService:
         self.command_timer = DeadlineTimer(self.comm_period_s, precise_tail_s=PRECISE_TAIL_S)
         self.selection_timer = DeadlineTimer(self.selection_period_s)
         self.metrics = ServiceMetrics()
-        self._sent_version = self.target.version
         self._subscribers: set[asyncio.Queue[str]] = set()
         self.operator: object | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -523,6 +522,7 @@ class VirtualRobotService:
         now = time.monotonic()
         cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
         self.target.step(now)
+        unsent_since = self.target.take_unsent_since()  # the operator commands this tick's target carries
         if self.core is None:
             return
         measured = {}
@@ -554,10 +554,9 @@ class VirtualRobotService:
         for rid, closed in out.gripper.items():
             if rid not in self.faults:
                 await self.backends[rid].gripper.set_closed(bool(closed))
-        if self.target.version != self._sent_version:
-            self._sent_version = self.target.version
-            if self.target.changed_at_s is not None and out.commands:
-                self.metrics.latency_s.append(time.monotonic() - self.target.changed_at_s)
+        if unsent_since is not None and out.commands:
+            # message in → joint command out, from the oldest operator command this tick carries
+            self.metrics.latency_s.append(time.monotonic() - unsent_since)
 
     # ------------------------------------------------------------------ selection loop (T_s)
 

@@ -76,6 +76,7 @@ class OperatorTarget:
         """Increments on every accepted change of the target (the service times command latency by it)."""
         self.changed_at_s: float | None = None
         """Time the last accepted operator command arrived [s]."""
+        self._unsent_since_s: float | None = None
 
     # ------------------------------------------------------------------ state
 
@@ -198,6 +199,16 @@ class OperatorTarget:
         if self._hold_reason is not None:
             raise ProtocolError(ErrorCode.HELD, f"held ({self._hold_reason}); send resume first")
 
+    def take_unsent_since(self) -> float | None:
+        """Arrival time [s] of the oldest accepted command since the previous call (None: nothing new).
+
+        The command loop calls it once per tick, right after :meth:`step`: every command counted here is in
+        that tick's target, so its latency is measured from the OLDEST of them, not only the latest."""
+        since, self._unsent_since_s = self._unsent_since_s, None
+        return since
+
     def _changed(self, now_s: float) -> None:
         self.version += 1
         self.changed_at_s = now_s
+        if self._unsent_since_s is None:
+            self._unsent_since_s = now_s

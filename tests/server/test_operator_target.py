@@ -105,3 +105,17 @@ def test_hold_refuses_motion_and_resume_restarts_from_the_object() -> None:
     t.resume(T_object, now_s=1.0)
     assert not t.held
     np.testing.assert_allclose(t.T_world_target, T_object, atol=1e-12)
+
+
+def test_latency_is_timed_from_the_oldest_command_a_tick_carries() -> None:
+    """Two twists between ticks: the first waited longer, and the service's latency must count that wait."""
+    t = make_target()
+    assert t.take_unsent_since() is None
+    t.set_twist([0.01, 0, 0], [0, 0, 0], now_s=1.000)
+    t.set_twist([0.02, 0, 0], [0, 0, 0], now_s=1.010)
+    t.step(1.018)
+    assert t.take_unsent_since() == 1.000
+    assert t.take_unsent_since() is None  # the next tick carries nothing new
+    with pytest.raises(ProtocolError):
+        t.set_twist([0.3, 0, 0], [0, 0, 0], now_s=1.020)  # refused: not a change, nothing to time
+    assert t.take_unsent_since() is None
