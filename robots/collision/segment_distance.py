@@ -56,77 +56,113 @@ def _safe_div(num: Array, den: Array, ok: npt.NDArray[np.bool_]) -> Array:
     return np.where(ok, num / np.where(ok, den, 1.0), 0.0)
 
 
+def _dot3(u: tuple[Array, Array, Array], v: tuple[Array, Array, Array]) -> Array:
+    """u·v of vectors given by their components, summed as numpy's einsum sums 3 terms: (x + z) + y."""
+    return (u[0] * v[0] + u[2] * v[2]) + u[1] * v[1]
+
+
+def _parameters_and_points(A: Array, B: Array) -> tuple[Array, Array, Array, Array]:
+    """``(s, t, point_a (…, 3), point_b (…, 3))`` of segments A, B (…, 2, 3) (checked, float64, broadcast).
+
+    The arithmetic of Ericson's routine (module docstring) on per-coordinate arrays: contiguous operands, the
+    degenerate/parallel masks applied only when some pair needs them (issue #3: the cost is the call count).
+    """
+    if A.ndim == 2 and B.ndim == 2:  # one pair: computed as a batch of one (the in-place steps need arrays)
+        s, t, point_a, point_b = _parameters_and_points(A[None], B[None])
+        return s[0], t[0], point_a[0], point_b[0]
+    p1 = (A[..., 0, 0], A[..., 0, 1], A[..., 0, 2])
+    p2 = (B[..., 0, 0], B[..., 0, 1], B[..., 0, 2])
+    d1 = (A[..., 1, 0] - p1[0], A[..., 1, 1] - p1[1], A[..., 1, 2] - p1[2])  # direction of segment a
+    d2 = (B[..., 1, 0] - p2[0], B[..., 1, 1] - p2[1], B[..., 1, 2] - p2[2])  # direction of segment b
+    r = (p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2])
+    a = _dot3(d1, d1)  # ‖d1‖²
+    e = _dot3(d2, d2)  # ‖d2‖²
+    f = _dot3(d2, r)
+    c = _dot3(d1, r)
+    b = _dot3(d1, d2)
+    a_pt = a <= _DEGENERATE_SQ  # segment a is a point
+    e_pt = e <= _DEGENERATE_SQ  # segment b is a point
+    any_a_pt, any_e_pt = bool(np.any(a_pt)), bool(np.any(e_pt))
+    a_safe = np.where(a_pt, 1.0, a) if any_a_pt else a
+    e_safe = np.where(e_pt, 1.0, e) if any_e_pt else e
+
+    def over_a(num: Array) -> Array:  # num / a, 0 where segment a is a point
+        return np.where(a_pt, 0.0, num / a_safe) if any_a_pt else num / a
+
+    def over_e(num: Array) -> Array:  # num / e, 0 where segment b is a point
+        return np.where(e_pt, 0.0, num / e_safe) if any_e_pt else num / e
+
+    def clamp01(x: Array) -> Array:  # np.clip(x, 0, 1) in place (x is a fresh temporary)
+        return np.minimum(np.maximum(x, 0.0, out=x), 1.0, out=x)
+
+    # a·e − b² = ‖d1 × d2‖² = ‖d1‖²‖d2‖² sin²θ, taken from the cross product: no cancellation near parallel
+    cx = d1[1] * d2[2] - d1[2] * d2[1]
+    cy = d1[2] * d2[0] - d1[0] * d2[2]
+    cz = d1[0] * d2[1] - d1[1] * d2[0]
+    denom = _dot3((cx, cy, cz), (cx, cy, cz))
+    skew = denom > _PARALLEL_REL * a * e
+    ok = skew & ~a_pt & ~e_pt if (any_a_pt or any_e_pt) else skew
+    # General case: s minimises the line–line distance (clamped); parallel lines take s = 0.
+    num = b * f - c * e
+    s = clamp01(num / denom if bool(np.all(ok)) else np.where(ok, num / np.where(ok, denom, 1.0), 0.0))
+    # t of the closest point on line b to a(s): t = (b·s + f) / e, then clamp t and recompute s for it.
+    t_raw = over_e(b * s + f)
+    t = clamp01(t_raw.copy())
+    s_for_t = clamp01(over_a(b * t - c))  # s = (b·t − c) / a
+    s = np.where((t_raw < 0.0) | (t_raw > 1.0), s_for_t, s)
+    # Near-parallel segments make s ill-conditioned; a minimum not inside both segments lies at an end point
+    # of one of them, so also try the four end point–segment pairs and keep the closest of the five pairs
+    # (all are feasible, so the minimum is never below the true distance; ties keep the earlier pair).
+    # Compare ‖r + s·d1 − t·d2‖² from the points themselves: the expanded form s²a + t²e − 2st·b + 2s·c − 2t·f
+    # (relative to ‖r‖²) cancels catastrophically for near-collinear pairs far from the origin and could pick a
+    # candidate 1e-8 m worse than the best (hypothesis found one sharing an end point). s or t of exactly 0 or
+    # 1 adds 0·d or 1·d: the same sums without those products.
+    r_d1 = (r[0] + d1[0], r[1] + d1[1], r[2] + d1[2])  # r + 1·d1
+    t0 = clamp01(over_e(f.copy()))
+    t1 = clamp01(over_e(b + f))
+    s0 = clamp01(over_a(-c))
+    s1 = clamp01(over_a(b - c))
+
+    def sq_of(x: Array, y: Array, z: Array) -> Array:
+        return x * x + y * y + z * z
+
+    best_sq = sq_of(*(r[i] + s * d1[i] - t * d2[i] for i in range(3)))
+    s = s.copy() if s.base is not None else s
+    for s_k, t_k, sq in (
+        (0.0, t0, sq_of(*(r[i] - t0 * d2[i] for i in range(3)))),
+        (1.0, t1, sq_of(*(r_d1[i] - t1 * d2[i] for i in range(3)))),
+        (s0, 0.0, sq_of(*(r[i] + s0 * d1[i] for i in range(3)))),
+        (s1, 1.0, sq_of(*((r[i] + s1 * d1[i]) - d2[i] for i in range(3)))),
+    ):
+        better = sq < best_sq
+        np.copyto(best_sq, sq, where=better)
+        np.copyto(s, s_k, where=better)
+        np.copyto(t, t_k, where=better)
+    point_a = np.stack([p1[i] + s * d1[i] for i in range(3)], axis=-1)
+    point_b = np.stack([p2[i] + t * d2[i] for i in range(3)], axis=-1)
+    return s, t, point_a, point_b
+
+
+def _as_segments(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> tuple[Array, Array]:
+    A = np.asarray(segments_a, dtype=np.float64)
+    B = np.asarray(segments_b, dtype=np.float64)
+    if A.shape[-2:] != (2, 3) or B.shape[-2:] != (2, 3):
+        raise ValueError(f"segments must be (..., 2, 3), got {A.shape} and {B.shape}")
+    return A, B
+
+
 def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> tuple[Array, Array]:
     """Parameters ``(s, t)`` in [0, 1] of the closest points ``a0 + s·(a1 − a0)`` and ``b0 + t·(b1 − b0)``.
 
     segments_a, segments_b: (..., 2, 3) broadcastable batches [m]. Returns s, t of the broadcast shape (...).
     """
-    A = np.asarray(segments_a, dtype=np.float64)
-    B = np.asarray(segments_b, dtype=np.float64)
-    if A.shape[-2:] != (2, 3) or B.shape[-2:] != (2, 3):
-        raise ValueError(f"segments must be (..., 2, 3), got {A.shape} and {B.shape}")
-    p1, q1 = A[..., 0, :], A[..., 1, :]
-    p2, q2 = B[..., 0, :], B[..., 1, :]
-    d1 = q1 - p1  # direction of segment a
-    d2 = q2 - p2  # direction of segment b
-    r = p1 - p2
-    a = _dot(d1, d1)  # ‖d1‖²
-    e = _dot(d2, d2)  # ‖d2‖²
-    f = _dot(d2, r)
-    c = _dot(d1, r)
-    b = _dot(d1, d2)
-    a_pt = a <= _DEGENERATE_SQ  # segment a is a point
-    e_pt = e <= _DEGENERATE_SQ  # segment b is a point
-    # a·e − b² = ‖d1 × d2‖² = ‖d1‖²‖d2‖² sin²θ, taken from the cross product: no cancellation near parallel
-    cx = d1[..., 1] * d2[..., 2] - d1[..., 2] * d2[..., 1]
-    cy = d1[..., 2] * d2[..., 0] - d1[..., 0] * d2[..., 2]
-    cz = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
-    cross = np.stack([cx, cy, cz], axis=-1)
-    denom = _dot(cross, cross)
-    skew = denom > _PARALLEL_REL * a * e
-    # General case: s minimises the line–line distance (clamped); parallel lines take s = 0.
-    s = _clamp01(_safe_div(b * f - c * e, denom, skew & ~a_pt & ~e_pt))
-    # t of the closest point on line b to a(s): t = (b·s + f) / e, then clamp t and recompute s for it.
-    t_raw = _safe_div(b * s + f, e, ~e_pt)
-    t = _clamp01(t_raw)
-    s_for_t = _clamp01(_safe_div(b * t - c, a, ~a_pt))  # s = (b·t − c) / a
-    s = np.where((t_raw < 0.0) | (t_raw > 1.0), s_for_t, s)
-    # Near-parallel segments make s ill-conditioned; a minimum not inside both segments lies at an end point
-    # of one of them, so also try the four end point–segment pairs and keep the closest of the five pairs
-    # (all are feasible, so the minimum is never below the true distance; ties keep the earlier pair).
-    candidates = (
-        (s, t),
-        (0.0, _clamp01(_safe_div(f, e, ~e_pt))),
-        (1.0, _clamp01(_safe_div(b + f, e, ~e_pt))),
-        (_clamp01(_safe_div(-c, a, ~a_pt)), 0.0),
-        (_clamp01(_safe_div(b - c, a, ~a_pt)), 1.0),
-    )
-    # compare ‖r + s·d1 − t·d2‖² from the points themselves: the expanded form s²a + t²e − 2st·b + 2s·c − 2t·f
-    # (relative to ‖r‖²) cancels catastrophically for near-collinear pairs far from the origin and could pick a
-    # candidate 1e-8 m worse than the best (hypothesis found one sharing an end point)
-    best_sq = None
-    for s_k, t_k in candidates:
-        dx = r[..., 0] + s_k * d1[..., 0] - t_k * d2[..., 0]
-        dy = r[..., 1] + s_k * d1[..., 1] - t_k * d2[..., 1]
-        dz = r[..., 2] + s_k * d1[..., 2] - t_k * d2[..., 2]
-        sq = dx * dx + dy * dy + dz * dz
-        if best_sq is None:
-            best_sq, s, t = sq, np.broadcast_to(s_k, sq.shape), np.broadcast_to(t_k, sq.shape)
-        else:
-            better = sq < best_sq
-            best_sq = np.where(better, sq, best_sq)
-            s = np.where(better, s_k, s)
-            t = np.where(better, t_k, t)
+    s, t, _, _ = _parameters_and_points(*_as_segments(segments_a, segments_b))
     return s, t
 
 
 def segment_distances(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> ClosestPoints:
     """Exact distance [m] and closest points between segments (..., 2, 3) × (..., 2, 3) (broadcast)."""
-    A = np.asarray(segments_a, dtype=np.float64)
-    B = np.asarray(segments_b, dtype=np.float64)
-    s, t = segment_parameters(A, B)
-    point_a = A[..., 0, :] + s[..., None] * (A[..., 1, :] - A[..., 0, :])
-    point_b = B[..., 0, :] + t[..., None] * (B[..., 1, :] - B[..., 0, :])
+    _, _, point_a, point_b = _parameters_and_points(*_as_segments(segments_a, segments_b))
     distance = np.linalg.norm(point_a - point_b, axis=-1)
     return ClosestPoints(distance=distance, point_a=point_a, point_b=point_b)
 

@@ -247,7 +247,12 @@ def opw_inverse_kinematics_within_limits(
         stop = min(start + _BLOCK, n)
         q[start:stop], real[start:stop] = _solve_block(T[start:stop], params, check_residual=False)
     # q is NaN where a branch is not real; the limits as in solutions_within_limits, on the same values
-    lim = solutions_within_limits(OpwSolutions(q=q, valid=real), q_lower, q_upper, slack=slack)
+    lim = _within_limits(
+        OpwSolutions(q=q, valid=real),
+        np.asarray(q_lower, dtype=np.float64),
+        np.asarray(q_upper, dtype=np.float64),
+        slack,
+    )
     rows, branches = np.nonzero(lim.valid)
     if rows.size:  # the FK check of the branches left, on their joints before the limits' ±2π shifts
         q_chk = q[rows, branches]  # (m, 6)
@@ -324,23 +329,28 @@ def _solve_block(
     # flipped wrist (θ4 + π, −θ5, θ6 + π); at the singularity both wrist branches keep θ4 = 0 and θ6
     flip = np.where(regular, math.pi, 0.0)
 
-    def both(plain: Array, flipped: Array) -> Array:
-        return np.concatenate([plain, flipped], axis=1)
-
-    theta = [
-        both(theta1, theta1),
-        both(theta2, theta2),
-        both(theta3, theta3),
-        both(theta4, theta4 + flip),
-        both(theta5, -theta5),
-        both(theta6, theta6 + flip),
-    ]
-    # robot joints q = (θ + offset)·sign, wrapped into [−π, π]
-    q = [_wrap_pi((theta[j] + p.offsets[j]) * p.sign_corrections[j]) for j in range(6)]
+    # robot joints q = (θ + offset)·sign, wrapped into [−π, π], (n, 8) = (plain wrist, flipped wrist) × the
+    # 4 arm branches; joints 1–3 are the same on both wrist halves (computed once: the wrap is elementwise)
+    n = T.shape[0]
+    q_all = np.empty((n, 8, 6))
+    for j, (plain, flipped) in enumerate(
+        (
+            (theta1, None),
+            (theta2, None),
+            (theta3, None),
+            (theta4, theta4 + flip),
+            (theta5, -theta5),
+            (theta6, theta6 + flip),
+        )
+    ):
+        q_plain = _wrap_pi((plain + p.offsets[j]) * p.sign_corrections[j])
+        q_all[:, :4, j] = q_plain
+        q_all[:, 4:, j] = (
+            q_plain if flipped is None else _wrap_pi((flipped + p.offsets[j]) * p.sign_corrections[j])
+        )
     ok = np.concatenate([arm_ok, arm_ok], axis=1)
     if check_residual:
-        ok &= _residual_ok(q, T, p)
-    q_all = np.stack(q, axis=-1)
+        ok &= _residual_ok([q_all[:, :, j].copy() for j in range(6)], T, p)
     q_all[~ok] = np.nan
     return q_all, ok
 
@@ -361,6 +371,11 @@ def solutions_within_limits(
         raise InvalidJointInputError(f"limits must have shape (6,), got {lower.shape} and {upper.shape}")
     if not (np.isfinite(lower).all() and np.isfinite(upper).all()) or (lower > upper).any():
         raise InvalidJointInputError(f"limits must be finite with lower ≤ upper, got {lower} and {upper}")
+    return _within_limits(sol, lower, upper, slack)
+
+
+def _within_limits(sol: OpwSolutions, lower: Array, upper: Array, slack: float) -> OpwSolutions:
+    """:func:`solutions_within_limits` of checked limits (6,) [rad] (the batched IK's internal path)."""
     lo = lower - slack
     hi = upper + slack
     q = sol.q.copy()
@@ -370,7 +385,8 @@ def solutions_within_limits(
         use = ~inside & (shifted >= lo) & (shifted <= hi)
         np.copyto(q, shifted, where=use)
         inside |= use
-    np.clip(q, lower, upper, out=q)
+    # = np.clip(q, lower, upper) (NaN stays NaN), without clip's slow path for (6,) bounds
+    np.minimum(np.maximum(q, lower, out=q), upper, out=q)
     valid = sol.valid & inside.all(axis=2)
     np.copyto(q, np.nan, where=~valid[:, :, None])
     return OpwSolutions(q=q, valid=valid)

@@ -30,6 +30,7 @@ Step i = 0 is the current point: its error is zero by construction; its deviatio
 
 from __future__ import annotations
 
+import bisect
 import logging
 from collections import deque
 from dataclasses import dataclass
@@ -193,24 +194,30 @@ class PredictionDeviation:
         added = 0
         tol = 1e-9
         hits: list[tuple[int, Array, Array]] = []  # (step, predicted, actual), scored in one batch below
+        # plain Python floats and bisect for the few (≤ k+1 per prediction) scalar look-ups: the same numbers
+        # as numpy scalars and searchsorted, without a numpy call per point (issue #3, the cycle's cost)
+        tl = t.tolist()
+        t_first, t_last, last = tl[0], tl[-1], len(tl) - 1
         for pred in self._pending:
-            for i in np.flatnonzero(~pred.scored):
-                tp = pred.time_s + i * self.step_s
-                if tp < t[0] - tol or tp > t[-1] + tol:
+            scored = pred.scored
+            for i, done in enumerate(scored.tolist()):
+                if done:
                     continue
-                j = int(np.searchsorted(t, tp - tol))  # first sample at or after tp
-                j = min(j, t.size - 1)
-                if abs(t[j] - tp) <= tol:
+                tp = pred.time_s + i * self.step_s
+                if tp < t_first - tol or tp > t_last + tol:
+                    continue
+                j = min(bisect.bisect_left(tl, tp - tol), last)  # first sample at or after tp
+                if abs(tl[j] - tp) <= tol:
                     value = a[j]
                 else:
-                    if t[j] - t[j - 1] > self.max_gap_s:
-                        logger.debug("gap of %.3f s in the observed samples at %.3f s", t[j] - t[j - 1], tp)
-                        pred.scored[i] = True  # a gap in the data: this point cannot be scored
+                    if tl[j] - tl[j - 1] > self.max_gap_s:
+                        logger.debug("gap of %.3f s in the observed samples at %.3f s", tl[j] - tl[j - 1], tp)
+                        scored[i] = True  # a gap in the data: this point cannot be scored
                         continue
-                    s = (tp - t[j - 1]) / (t[j] - t[j - 1])
+                    s = (tp - tl[j - 1]) / (tl[j] - tl[j - 1])
                     value = self._interpolate(a[j - 1], a[j], s)
-                hits.append((int(i), pred.values[i], value))
-                pred.scored[i] = True
+                hits.append((i, pred.values[i], value))
+                scored[i] = True
                 added += 1
         if hits:
             errors = self._errors_of(np.stack([h[1] for h in hits]), np.stack([h[2] for h in hits]))
@@ -219,8 +226,8 @@ class PredictionDeviation:
         # drop predictions that are fully scored or whose unscored points are older than the window
         while self._pending:
             p = self._pending[0]
-            last_unscored = np.flatnonzero(~p.scored)
-            if last_unscored.size == 0 or p.time_s + last_unscored[-1] * self.step_s < t[0] - tol:
+            unscored = [i for i, done in enumerate(p.scored.tolist()) if not done]
+            if not unscored or p.time_s + unscored[-1] * self.step_s < t_first - tol:
                 self._pending.popleft()
             else:
                 break
