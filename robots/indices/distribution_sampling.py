@@ -96,6 +96,7 @@ def sample_distribution(
     n: int,
     *,
     coverage_sigmas: float,
+    validate: bool = True,
 ) -> DistributionSamples:
     """N deterministic samples covering Ω(p, d) within ±c·d per dimension, with their densities.
 
@@ -108,10 +109,27 @@ def sample_distribution(
 
     Returns:
         :class:`DistributionSamples` with shapes (…, N, ·).
+
+    ``validate=False`` skips the input checks, for a caller that built the arrays itself (the per-cycle
+    evaluator: the predictor's means and learnt deviations); the numbers are the same.
     """
     p = np.asarray(position, dtype=np.float64)
     q = np.asarray(quaternion_wxyz, dtype=np.float64)
     d = np.asarray(std, dtype=np.float64)
+    if validate:
+        _check_inputs(p, q, d, coverage_sigmas)
+    design = unit_design(n)  # (N, 6) in (0, 1)
+    # ±c·d: offset = (2·h − 1)·c·d, broadcast (…, 1, 6) × (N, 6)
+    offsets = (2.0 * design - 1.0) * coverage_sigmas * d[..., None, :]
+    positions = p[..., None, :] + offsets[..., :3]
+    # world-frame perturbation: q_k = exp(r_k) ⊗ q
+    quaternions = quat_normalize(quat_multiply(quat_exp(offsets[..., 3:]), quat_normalize(q)[..., None, :]))
+    densities = gaussian_density(offsets, d[..., None, :])
+    return DistributionSamples(positions=positions, quaternions=quaternions, densities=densities, offsets=offsets)
+
+
+def _check_inputs(p: Array, q: Array, d: Array, coverage_sigmas: float) -> None:
+    """The input checks of :func:`sample_distribution` (IndexInputError)."""
     if p.shape[-1:] != (3,) or q.shape[-1:] != (4,) or d.shape[-1:] != (6,):
         raise IndexInputError(
             "position/quaternion_wxyz/std",
@@ -126,11 +144,3 @@ def sample_distribution(
         raise IndexInputError("quaternion_wxyz", "zero quaternion")
     if not (math.isfinite(coverage_sigmas) and coverage_sigmas > 0.0):
         raise IndexInputError("coverage_sigmas", f"must be > 0, got {coverage_sigmas}")
-    design = unit_design(n)  # (N, 6) in (0, 1)
-    # ±c·d: offset = (2·h − 1)·c·d, broadcast (…, 1, 6) × (N, 6)
-    offsets = (2.0 * design - 1.0) * coverage_sigmas * d[..., None, :]
-    positions = p[..., None, :] + offsets[..., :3]
-    # world-frame perturbation: q_k = exp(r_k) ⊗ q
-    quaternions = quat_normalize(quat_multiply(quat_exp(offsets[..., 3:]), quat_normalize(q)[..., None, :]))
-    densities = gaussian_density(offsets, d[..., None, :])
-    return DistributionSamples(positions=positions, quaternions=quaternions, densities=densities, offsets=offsets)

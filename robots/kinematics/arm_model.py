@@ -241,6 +241,8 @@ class ArmModel:
         self._cap_local = np.stack(local_ends)  # (n_caps, 2, 3)
         self._cap_moving = np.flatnonzero(self._cap_joint > 0)
         self._cap_fixed = np.flatnonzero(self._cap_joint == 0)
+        self._cap_local_at: dict[float, Array] = {}
+        """Capsule end points (n_caps, 2, 3) by jaw width [m] other than the open one (a few: the cube's size)."""
 
     def _flange_to_joint(self, points_flange: Array) -> Array:
         """Points (..., 3) from the flange frame to the last joint's frame."""
@@ -364,13 +366,19 @@ class ArmModel:
     def capsule_segments_at(self, frames: ChainFrames, *, jaw_width: float | None = None) -> Array:
         """:meth:`capsule_segments` of the configurations of ``frames`` (:meth:`chain_frames`)."""
         local = self._cap_local
-        if jaw_width is not None and check_jaw_width(self.gripper, jaw_width) != self.gripper.jaw_opening:
-            local = local.copy()
-            fingers = gripper_capsules(self.gripper, jaw_width=jaw_width)
-            for k, cap in enumerate(fingers):
-                local[self._first_gripper_capsule + k] = self._flange_to_joint(
-                    np.array([cap.a_flange, cap.b_flange])
-                )
+        if jaw_width is not None and (w := check_jaw_width(self.gripper, jaw_width)) != self.gripper.jaw_opening:
+            cached = self._cap_local_at.get(w)
+            if cached is None:  # the same end points every call at this width: built once
+                cached = local.copy()
+                fingers = gripper_capsules(self.gripper, jaw_width=w)
+                for k, cap in enumerate(fingers):
+                    cached[self._first_gripper_capsule + k] = self._flange_to_joint(
+                        np.array([cap.a_flange, cap.b_flange])
+                    )
+                cached.flags.writeable = False
+                if len(self._cap_local_at) < 16:
+                    self._cap_local_at[w] = cached
+            local = cached
         out = np.empty((frames.n, len(self.capsules), 2, 3))
         mv = self._cap_moving
         out[:, mv] = self._chain.points_on_joints(frames, self._cap_joint[mv] - 1, local[mv])

@@ -191,6 +191,10 @@ class Evaluator:
             rid: np.array([i for i, c in enumerate(arm.capsules) if c.name.startswith("gripper")], dtype=np.int64)
             for rid, arm in arms.items()
         }
+        self._body_caps = {
+            rid: np.setdiff1d(np.arange(len(arm.capsules)), self._gripper_caps[rid]) for rid, arm in arms.items()
+        }
+        """The arm's capsules other than the gripper's (as an obstacle of the other arms)."""
         self._finger_caps = {
             rid: [
                 int(np.flatnonzero(self._moving_caps[rid] == i)[0])
@@ -370,7 +374,9 @@ class Evaluator:
         """N samples of each Ω(p_i), i = 1..k (M more when M ≠ N), and the source → target directions."""
         d = self._cell.method.dexterity
         k, N, M = self._k, self._N, self._M
-        tgt = sample_distribution(positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas)
+        tgt = sample_distribution(
+            positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas, validate=False
+        )
         core = self._guard_mode == "core"
         tgt_guard = guard_core(tgt.offsets, std[1:]) if core else None
         if M == N:
@@ -378,7 +384,9 @@ class Evaluator:
             src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
             src_core = None if tgt_guard is None else tgt_guard[:-1]
         else:
-            src = sample_distribution(positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas)
+            src = sample_distribution(
+                positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas, validate=False
+            )
             src_T = pose_matrix(src.positions, src.quaternions)
             src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
             src_core = guard_core(src.offsets, std[1:k]) if core else None
@@ -736,7 +744,7 @@ class Evaluator:
             else:
                 seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
             g = self._gripper_caps[oid]
-            b = np.setdiff1d(np.arange(seg.shape[0]), g)
+            b = self._body_caps[oid]
             body[oid] = (seg[b], oarm.capsule_radii[b])
             grip[oid] = (seg[g], oarm.capsule_radii[g])
         groups: list[list[str]] = []  # robots whose moving capsules have the same radii and fingers
