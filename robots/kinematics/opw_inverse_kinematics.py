@@ -174,6 +174,11 @@ def forward_kinematics_opw(q: npt.ArrayLike, params: OpwParameters = RX60_OPW) -
     return T
 
 
+_ENTRY_ROWS = np.array([0, 0, 0, 1, 1, 1, 2, 2, 2, 0, 1, 2], dtype=np.intp)
+_ENTRY_COLS = np.array([0, 1, 2, 0, 1, 2, 0, 1, 2, 3, 3, 3], dtype=np.intp)
+"""Row and column in T (4, 4) of each of :func:`_flange_pose_entries`' 12 entries."""
+
+
 def _residual_ok(q: list[Array], T: Array, params: OpwParameters) -> npt.NDArray[np.bool_]:
     """(n, 8) whether the FK of joints q (six (n, 8) arrays) is within RESIDUAL_TOLERANCE of T (n, 4, 4).
 
@@ -181,16 +186,13 @@ def _residual_ok(q: list[Array], T: Array, params: OpwParameters) -> npt.NDArray
     for small errors, monotone up to π). NaN joints → False.
     """
     entries = _flange_pose_entries(_internal_angles(q, params), params)
-    rot_sq = np.zeros_like(entries[0])
-    pos_sq = np.zeros_like(entries[0])
-    for idx, value in enumerate(entries):
-        i, j = (idx // 3, idx % 3) if idx < 9 else (idx - 9, 3)
-        d = value - T[:, i, j][:, None]
-        d *= d
-        if idx < 9:
-            rot_sq += d
-        else:
-            pos_sq += d
+    # the 12 squared differences at once, (12, n, B); summed along the first axis in entry order, which is
+    # the sequential sum ((d0 + d1) + d2) + … of a loop over the entries
+    d = np.stack(entries)
+    d -= T[:, _ENTRY_ROWS, _ENTRY_COLS].T[:, :, None]
+    d *= d
+    rot_sq = np.sum(d[:9], axis=0)
+    pos_sq = np.sum(d[9:], axis=0)
     tol_sq = RESIDUAL_TOLERANCE**2
     return (pos_sq <= tol_sq) & (0.5 * rot_sq <= tol_sq)
 
@@ -318,41 +320,59 @@ def _solve_block(
     m00, m10, m20 = m_column(entry(0, 0), entry(1, 0), entry(2, 0))
     m02, m12, m22 = m_column(r02, r12, r22)
     s5 = np.sqrt(m02 * m02 + m12 * m12)
-    theta5 = np.arctan2(s5, m22)
     regular = s5 >= WRIST_SINGULAR_SIN
-    safe_s5 = np.where(regular, s5, 1.0)
-    c4 = np.where(regular, m02 / safe_s5, 1.0)
-    s4 = np.where(regular, m12 / safe_s5, 0.0)
-    theta4 = np.where(regular, np.arctan2(m12, m02), 0.0)
-    # Rz(θ6) = Ry(θ5)ᵀ·Rz(θ4)ᵀ·M: N00 = c5·(c4·M00 + s4·M10) − s5·M20, N10 = c4·M10 − s4·M00 (c5 = M22)
-    theta6 = np.arctan2(c4 * m10 - s4 * m00, m22 * (c4 * m00 + s4 * m10) - s5 * m20)
-    # flipped wrist (θ4 + π, −θ5, θ6 + π); at the singularity both wrist branches keep θ4 = 0 and θ6
-    flip = np.where(regular, math.pi, 0.0)
-
-    # robot joints q = (θ + offset)·sign, wrapped into [−π, π], (n, 8) = (plain wrist, flipped wrist) × the
-    # 4 arm branches; joints 1–3 are the same on both wrist halves (computed once: the wrap is elementwise)
     n = T.shape[0]
-    q_all = np.empty((n, 8, 6))
-    for j, (plain, flipped) in enumerate(
-        (
-            (theta1, None),
-            (theta2, None),
-            (theta3, None),
-            (theta4, theta4 + flip),
-            (theta5, -theta5),
-            (theta6, theta6 + flip),
-        )
-    ):
-        q_plain = _wrap_pi((plain + p.offsets[j]) * p.sign_corrections[j])
-        q_all[:, :4, j] = q_plain
-        q_all[:, 4:, j] = (
-            q_plain if flipped is None else _wrap_pi((flipped + p.offsets[j]) * p.sign_corrections[j])
-        )
+    # the 9 distinct (n, 4) joint arrays: θ1, θ2, θ3, θ4, θ4 + flip, θ5, −θ5, θ6, θ6 + flip (slot order)
+    theta = np.empty((9, n, 4))
+    if bool(np.all(regular)):  # no pose at the wrist singularity (the common case): the where()s are no-ops
+        c4, s4 = m02 / s5, m12 / s5
+        np.arctan2(m12, m02, out=theta[3])
+        flip: Array | float = math.pi
+    else:
+        safe_s5 = np.where(regular, s5, 1.0)
+        c4 = np.where(regular, m02 / safe_s5, 1.0)
+        s4 = np.where(regular, m12 / safe_s5, 0.0)
+        theta[3] = np.where(regular, np.arctan2(m12, m02), 0.0)
+        flip = np.where(regular, math.pi, 0.0)
+    # Rz(θ6) = Ry(θ5)ᵀ·Rz(θ4)ᵀ·M: N00 = c5·(c4·M00 + s4·M10) − s5·M20, N10 = c4·M10 − s4·M00 (c5 = M22)
+    np.arctan2(c4 * m10 - s4 * m00, m22 * (c4 * m00 + s4 * m10) - s5 * m20, out=theta[7])
+    # flipped wrist (θ4 + π, −θ5, θ6 + π); at the singularity both wrist branches keep θ4 = 0 and θ6
+    theta[0], theta[1], theta[2] = theta1, theta2, theta3
+    np.add(theta[3], flip, out=theta[4])
+    np.arctan2(s5, m22, out=theta[5])
+    np.negative(theta[5], out=theta[6])
+    np.add(theta[7], flip, out=theta[8])
+    # robot joints q = (θ + offset)·sign, wrapped into [−π, π] (elementwise, so all slots in one pass), laid
+    # out (n, 8, 6): branches (plain wrist, flipped wrist) × the 4 arm branches; joints 1–3 on both halves
+    theta += _SLOT_OFFSETS[p.offsets]
+    theta *= _SLOT_SIGNS[p.sign_corrections]
+    _wrap_pi(theta)
+    q_all = theta[_BRANCH_SLOTS].transpose(2, 0, 3, 1).reshape(n, 8, 6)
     ok = np.concatenate([arm_ok, arm_ok], axis=1)
     if check_residual:
         ok &= _residual_ok([q_all[:, :, j].copy() for j in range(6)], T, p)
     q_all[~ok] = np.nan
     return q_all, ok
+
+
+_SLOT_JOINT = (0, 1, 2, 3, 3, 4, 4, 5, 5)
+"""The joint of each of _solve_block's 9 joint arrays."""
+_BRANCH_SLOTS = np.array([[0, 1, 2, 3, 5, 7], [0, 1, 2, 4, 6, 8]], dtype=np.intp)
+"""(wrist half, joint) → slot: plain wrist (θ4, θ5, θ6), flipped wrist (θ4 + flip, −θ5, θ6 + flip)."""
+
+
+class _PerSlot(dict[tuple[float, ...], Array]):
+    """(9, 1, 1) per-slot values of a per-joint 6-tuple (offsets or signs), built once per tuple."""
+
+    def __missing__(self, per_joint: tuple[float, ...]) -> Array:
+        value = np.array([float(per_joint[j]) for j in _SLOT_JOINT])[:, None, None]
+        value.flags.writeable = False
+        self[per_joint] = value
+        return value
+
+
+_SLOT_OFFSETS = _PerSlot()
+_SLOT_SIGNS = _PerSlot()
 
 
 def solutions_within_limits(
