@@ -188,13 +188,16 @@ class SerialChain:
 
         ``joints`` (k,) chain indices; ``local`` (k, e, 3) [m], row ``k`` in joint ``joints[k]``'s frame.
         """
-        out = np.empty((frames.n, len(joints), local.shape[1], 3))
-        for k, j in enumerate(joints):
+        n, e = frames.n, local.shape[1]
+        out = np.empty((n, len(joints), e, 3))
+        joints_l = [int(j) for j in joints]
+        for j in dict.fromkeys(joints_l):  # one product per joint for all the points it carries
+            rows = [k for k, jk in enumerate(joints_l) if jk == j]
             G = frames.G[j]
             # p_world = p_j + R_j · x = p_j + G_j · (P_jᵀ · x)
-            v = local[k] @ self.P[j]  # (e, 3)
-            pts = frames.p[j][None] + (v @ G.reshape(3, -1)).reshape(-1, 3, frames.n)  # (e, 3, n)
-            out[:, k] = pts.transpose(2, 0, 1)
+            v = local[rows].reshape(-1, 3) @ self.P[j]  # (r·e, 3)
+            pts = frames.p[j][None] + (v @ G.reshape(3, -1)).reshape(-1, 3, n)  # (r·e, 3, n)
+            out[:, rows] = pts.reshape(len(rows), e, 3, n).transpose(3, 0, 1, 2)
         return out
 
     def point_jacobians(self, frames: ChainFrames, point: Array) -> Array:

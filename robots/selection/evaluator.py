@@ -733,14 +733,24 @@ class Evaluator:
         Jacobians' pass.
         """
         size = self._cell.object.size
+        # every configuration of a robot's forward pass in one capsule pass per jaw width: closed on the cube
+        # (its rows of Qn; its measured joints when it holds) and open (pre-grasps and grasps of a free robot;
+        # its measured joints when it does not hold)
+        closed: dict[str, Array] = {}
+        opened: dict[str, Array] = {}
+        for rid, f in frames_of.items():
+            holding = robots[rid].holding
+            if rid in Qn or holding:
+                closed[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=size)
+            if rid in open_ids or not holding:
+                opened[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=None)
         body: dict[str, tuple[Array, Array]] = {}
         grip: dict[str, tuple[Array, Array]] = {}
         for oid, o in robots.items():  # every arm where it is now, as an obstacle of the others
             oarm = self._arms[oid]
             jaw = size if o.holding else None
             if oid in frames_of:
-                f = frames_of[oid]
-                seg = oarm.capsule_segments_at(_frames_slice(f, f.n - 1, f.n), jaw_width=jaw)[0]
+                seg = (closed if o.holding else opened)[oid][-1]  # the measured joints: the pass's last row
             else:
                 seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
             g = self._gripper_caps[oid]
@@ -762,7 +772,7 @@ class Evaluator:
         out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
         open_d: dict[str, Array] = {}
         for members in groups:
-            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, frames_of, open_ids)
+            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, closed, opened, open_ids)
             out.update(d_m)
             open_d.update(open_m)
         return out, open_d
@@ -775,24 +785,24 @@ class Evaluator:
         T_means: Array,
         body: dict[str, tuple[Array, Array]],
         grip: dict[str, tuple[Array, Array]],
-        frames_of: dict[str, ChainFrames],
+        closed: dict[str, Array],
+        opened: dict[str, Array],
         open_ids: set[str],
     ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str, ...]]], dict[str, Array]]:
-        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query."""
+        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query.
+
+        ``closed[robot]``, ``opened[robot]``: the capsules (rows of its forward pass, see :meth:`_distances`)
+        with the jaws closed on the cube and open."""
         m = self._cell.method.collision
         lead = members[0]
         radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
         segs, open_segs, open_members = [], [], []
         for rid in members:
-            f, C = frames_of[rid], Qn[rid].shape[0] // 2
+            C = Qn[rid].shape[0] // 2
             mv = self._moving_caps[rid]
-            segs.append(
-                self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 2 * C), jaw_width=self._cell.object.size)[
-                    :, mv
-                ]
-            )
+            segs.append(closed[rid][: 2 * C, mv])
             if rid in open_ids:  # gripper open: the pre-grasp configurations, then the grasp ones (Qn's first C)
-                S_o = self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 3 * C), jaw_width=None)[:, mv]
+                S_o = opened[rid][: 3 * C, mv]
                 open_segs.append(np.concatenate([S_o[2 * C :], S_o[:C]]))
                 open_members.append(rid)
         n_open = sum(s.shape[0] for s in open_segs)
