@@ -39,9 +39,11 @@ from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
+from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.opw_inverse_kinematics import (
     forward_kinematics_opw,
     nearest_solution,
+    nearest_solution_unchecked,
     opw_inverse_kinematics,
     opw_inverse_kinematics_within_limits,
     solutions_within_limits,
@@ -530,7 +532,9 @@ def ik_arms(
                 for i, n in zip(members, sizes, strict=True)
             ]
         )
-        ik = nearest_solution(sol, refs)
+        if not np.isfinite(refs).all():  # the robots' measured joints: a clear error, as nearest_solution gives
+            raise InvalidJointInputError("q_ref has non-finite entries")
+        ik = nearest_solution_unchecked(sol, refs)
         start = 0
         for i, n in zip(members, sizes, strict=True):
             out[i] = IkSolution(

@@ -44,6 +44,7 @@ __all__ = [
     "OpwSolutions",
     "forward_kinematics_opw",
     "nearest_solution",
+    "nearest_solution_unchecked",
     "opw_inverse_kinematics",
     "opw_inverse_kinematics_within_limits",
     "solutions_within_limits",
@@ -426,9 +427,22 @@ def nearest_solution(
         raise InvalidJointInputError(f"q_ref must have shape (6,) or ({n}, 6), got {np.shape(q_ref)}")
     if not np.isfinite(ref).all():
         raise InvalidJointInputError("q_ref has non-finite entries")
-    w = np.ones(6) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = _UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64)
     if w.shape != (6,) or not np.isfinite(w).all() or (w < 0.0).any():
         raise InvalidJointInputError(f"weights must be 6 finite values ≥ 0, got {weights!r}")
+    return nearest_solution_unchecked(sol, ref, w)
+
+
+_UNIT_WEIGHTS = np.ones(6)
+_UNIT_WEIGHTS.flags.writeable = False
+
+
+def nearest_solution_unchecked(sol: OpwSolutions, ref: Array, w: Array = _UNIT_WEIGHTS) -> IkSolution:
+    """:func:`nearest_solution` of checked inputs: ``ref`` (1, 6) or (n, 6) finite [rad], ``w`` (6,) ≥ 0.
+
+    The batched IK's internal path (:func:`robots.kinematics.arm_model.ik_arms`), the same numbers.
+    """
+    n = sol.q.shape[0]
     delta = sol.q - ref[:, None, :]
     np.square(delta, out=delta)
     distance = delta @ w  # (n, 8), NaN on invalid branches

@@ -250,21 +250,21 @@ class PredictionDeviation:
 
         Row 0 (the current point) is ``floor_std``; every value is at least ``floor_std``.
         """
-        out = np.empty((self.horizon_steps + 1, self.dims))
+        counts = np.array([len(e) for e in self._errors], dtype=np.float64)  # (k+1,)
+        # d_i = sqrt(mean(e²)) per dimension, every step at once: the rows past a step's count are zero (never
+        # written, cleared by reset), so summing all of them adds exact zeros to the same sequential sum
+        R = self._error_rows
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(np.sum(R * R, axis=1) / counts[:, None])
+        out = np.where((counts >= self.min_error_samples)[:, None], rms, self._prior)
         out[0] = self.floor_std
-        for i in range(1, self.horizon_steps + 1):
-            count = len(self._errors[i])
-            if count >= self.min_error_samples:
-                E = self._error_rows[i, :count]
-                out[i] = np.sqrt(np.mean(E * E, axis=0))  # d_i = sqrt(mean(e²)) per dimension
-            else:
-                out[i] = self._prior
         return np.maximum(out, self.floor_std)
 
     def reset(self) -> None:
         """Forget every error and pending prediction (the prior applies again)."""
         for e in self._errors:
             e.clear()
+        self._error_rows[:] = 0.0  # std() sums every row: the unused ones must stay zero
         self._pending.clear()
 
 

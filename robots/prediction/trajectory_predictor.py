@@ -121,7 +121,9 @@ class TrajectoryPredictor:
             raise TrajectoryInputError("window_size needs times (m,) and positions (m, 3) with m ≥ 3")
         m = min(self.accel_samples, t_all.size)
         t, p = t_all[-m:], p_all[-m:]
-        dt = float(np.median(np.diff(t)))
+        gaps = sorted((t[1:] - t[:-1]).tolist())  # the median sample spacing (np.median's value, no numpy call)
+        half = len(gaps) // 2
+        dt = gaps[half] if len(gaps) % 2 else (gaps[half - 1] + gaps[half]) / 2.0
         a = (p[2:] - 2.0 * p[1:-1] + p[:-2]) / dt**2  # (m−2, 3) second differences [m/s²]
         mean_a = float(np.mean(np.linalg.norm(a, axis=1)))
         n = round(self.config.window_gain / (mean_a + self.epsilon))
