@@ -814,24 +814,15 @@ class Evaluator:
             [np.stack([T_means[0]] * (n // 2) + [T_means[1]] * (n // 2)) for n in sizes]
             + [np.broadcast_to(T_means[0], (n_open, 4, 4))]
         )  # (n + n_open, 4, 4): now, then at p_1; the open-jaw rows now
-        # the open-jaw rows see the static obstacles and the line of sight only (fingers included)
+        # the scene query: static obstacles and the line of sight, every row (the open-jaw rows see only those,
+        # fingers included); the other arms are measured below, with their grippers, in one capsule pass
         open_rows = np.concatenate([np.zeros(n_closed, dtype=bool), np.ones(n_open, dtype=bool)])
         ld = self._scene.link_distances(
             S,
             radii,
             T_world_object=T_object,
-            others=body,
             exclude_links_from_los=self._finger_caps[lead],
             exclude_links_from_los_rows=~open_rows,
-            exclude_others={
-                oid: np.concatenate(
-                    [
-                        owner == members.index(oid) if oid in members else np.zeros(n_closed, dtype=bool),
-                        open_rows[n_closed:],
-                    ]
-                )
-                for oid in body
-            },
         )
         open_min = ld.distance[n_closed:].min(axis=1)
         open_d: dict[str, Array] = {}
@@ -839,21 +830,33 @@ class Evaluator:
         for rid, S_o in zip(open_members, open_segs, strict=True):
             open_d[rid] = open_min[start : start + S_o.shape[0]]
             start += S_o.shape[0]
-        ld_distance = ld.distance[:n_closed]
-        names = ld.nearest[:n_closed]
+        scene_d = ld.distance[:n_closed]
+        scene_names = ld.nearest[:n_closed]
+        # every arm's body (safety margin) and gripper (handover margin) capsules against the closed-jaw rows,
+        # each robot's own left out: one pass (the per-pair numbers of segment_distance do not depend on the
+        # batch); the nearest is the scene's unless an arm's body is strictly closer (as in one scene query with
+        # the arms as "others", up to exact ties between an arm and a coal obstacle)
+        oids = list(robots)
+        n_b = sum(body[oid][1].shape[0] for oid in oids)
+        o_seg = np.concatenate([body[oid][0] for oid in oids] + [grip[oid][0] for oid in oids])
+        o_rad = np.concatenate([body[oid][1] for oid in oids] + [grip[oid][1] for oid in oids])
+        col_robot = np.concatenate(
+            [np.full(body[oid][1].shape[0], i) for i, oid in enumerate(oids)]
+            + [np.full(grip[oid][1].shape[0], i) for i, oid in enumerate(oids)]
+        )
+        row_robot = np.array([oids.index(rid) for rid in members])[owner]  # (n,) index into oids
+        X = capsule_distances(
+            S[:n_closed, :, None], radii[None, :, None], o_seg[None, None], o_rad[None, None, :]
+        ).distance
+        X = np.where((row_robot[:, None] == col_robot[None, :])[:, None, :], np.inf, X)  # (n, c, b + g)
+        k_body = np.argmin(X[..., :n_b], axis=2)  # (n, c)
+        body_d = np.take_along_axis(X[..., :n_b], k_body[..., None], axis=2)[..., 0]
+        use_body = body_d < scene_d
+        ld_distance = np.where(use_body, body_d, scene_d)
+        names = np.where(use_body, np.array(oids)[col_robot[k_body]], scene_names)
         dist = ld_distance - m.safety_distance
-        # the other arms' grippers (handover margin), each robot's own left out
-        others_of = [[oid for oid in robots if oid != rid] for rid in members]
-        if any(others_of):
-            gs = np.concatenate([grip[oid][0] for oid in robots])  # (g, 2, 3)
-            gr = np.concatenate([grip[oid][1] for oid in robots])
-            gown = np.repeat(list(robots), [grip[oid][1].shape[0] for oid in robots])  # (g,) arm of each
-            S_c = S[:n_closed]
-            cd = capsule_distances(
-                S_c[:, :, None], radii[None, :, None], gs[None, None], gr[None, None, :]
-            ).distance
-            own = np.array(members)[owner][:, None] == gown[None, :]  # (n, g)
-            cd = np.where(own[:, None, :], np.inf, cd).min(axis=2)  # (n, c)
+        if len(oids) > 1:  # the other arms' grippers (handover margin)
+            cd = X[..., n_b:].min(axis=2)  # (n, c)
             dist = np.minimum(dist, cd - m.handover_safety_distance)
             raw_min = np.minimum(ld_distance, cd)
         else:
