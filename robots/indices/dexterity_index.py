@@ -451,17 +451,33 @@ def step_directions(
         ``(u (k, M, N, m), moving (k, M, N))``: ``u`` the normalised ``(Δp, L·Δθ)`` (0 where not moving),
         ``moving`` False where the motion is shorter than ``_ZERO_MOTION`` (no direction).
     """
-    v = _motion(
-        positions[:, :, None, :],
-        quaternions[:, :, None, :],
-        next_positions[:, None, :, :],
-        next_quaternions[:, None, :, :],
-        L,
-        translation_only,
-    )  # (k, M, N, m)
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
-    moving = norm[..., 0] > _ZERO_MOTION
-    u = np.where(moving[..., None], v / np.maximum(norm, _ZERO_MOTION), 0.0)
+    # dp and Δθ = log(q_t ⊗ q_s⁻¹) (world frame) of :func:`_motion`, per coordinate on (k, M, N) arrays: the
+    # same arithmetic as se3's quat_multiply / quat_log and numpy's norm (sequential sums of 3, 4 and 6 terms)
+    dp = [next_positions[:, None, :, i] - positions[:, :, None, i] for i in range(3)]
+    if translation_only:
+        v = dp
+    else:
+        aw, ax, ay, az = (next_quaternions[:, None, :, i] for i in range(4))  # q_t, (k, 1, N)
+        bw = quaternions[:, :, None, 0]  # q_s⁻¹ = conj(q_s), (k, M, 1)
+        bx, by, bz = (-quaternions[:, :, None, i] for i in range(1, 4))
+        w = aw * bw - ax * bx - ay * by - az * bz
+        x = aw * bx + ax * bw + ay * bz - az * by
+        y = aw * by - ax * bz + ay * bw + az * bx
+        z = aw * bz + ax * by - ay * bx + az * bw
+        n = np.sqrt(w * w + x * x + y * y + z * z)  # unit quaternion, w ≥ 0 (quat_normalize)
+        flip = np.where(w / n < 0.0, -1.0, 1.0)
+        w, x, y, z = (flip * (c / n) for c in (w, x, y, z))
+        s = np.sqrt(x * x + y * y + z * z)
+        angle = 2.0 * np.arctan2(s, np.minimum(np.maximum(w, -1.0), 1.0))
+        scale = np.where(s > 1e-9, angle / np.maximum(s, 1e-12), 2.0)  # angle / s → 2 as s → 0
+        v = [*dp, L * (x * scale), L * (y * scale), L * (z * scale)]
+    sq = v[0] * v[0]
+    for c in v[1:]:
+        sq = sq + c * c
+    norm = np.sqrt(sq)  # (k, M, N)
+    moving = norm > _ZERO_MOTION
+    safe = np.maximum(norm, _ZERO_MOTION)
+    u = np.stack([np.where(moving, c / safe, 0.0) for c in v], axis=-1)
     return u, moving
 
 
