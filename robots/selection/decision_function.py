@@ -29,6 +29,7 @@ the last moment at which a transfer can still finish before the predicted impact
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -133,7 +134,12 @@ class RevalHistory:
 
     def slope(self, *, cycles: int) -> float:
         """dReval/dt [1/s] over the last ``cycles`` evaluations (0 with fewer than 2)."""
-        return reval_slope(self.times_s, self.values, cycles=cycles)
+        if cycles < 2:
+            raise SelectionInputError(f"a slope needs at least 2 cycles, got {cycles}")
+        first = max(len(self._times) - cycles, 0)  # only the fitted ones become arrays (append checked them)
+        t = np.array(list(itertools.islice(self._times, first, None)), dtype=np.float64)
+        r = np.array(list(itertools.islice(self._values, first, None)), dtype=np.float64)
+        return reval_slope(t, r, cycles=cycles)
 
     def clear(self) -> None:
         self._times.clear()
