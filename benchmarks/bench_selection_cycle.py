@@ -18,11 +18,15 @@ Each cycle is timed twice: wall clock (``time.perf_counter``) and the calling th
 workload as long as the median cycle, timed the same two ways, i.e. what the host's stalls alone do to a p99.
 
 Run: ``python -m benchmarks.bench_selection_cycle`` (``--quick`` for fewer cycles, ``--cycles=300`` for that
-many cycles of the two main cases).
+many cycles of the two main cases). ``--sections`` prints instead where one cycle's time goes: the median
+per cycle of each section's inclusive wall time (perf_counter wrappers around the evaluator's steps and the
+functions they call, ~1 µs each, not cProfile), for both main cases.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib
 import os
 import statistics
 import sys
@@ -204,6 +208,71 @@ def host_probe(cycles: int, target_s: float) -> tuple[list[float], list[float]]:
     return wall, cpu
 
 
+SECTIONS: tuple[tuple[str, str, str], ...] = (
+    # (label, module, attribute path): the evaluator's steps, then what they call, in cycle order
+    ("Evaluator.evaluate", "robots.selection.evaluator", "Evaluator.evaluate"),
+    ("  predict (§A + deviations)", "robots.prediction.trajectory_predictor", "TrajectoryPredictor.predict"),
+    ("  _cycle_samples", "robots.selection.evaluator", "Evaluator._cycle_samples"),
+    ("    sample_distribution", "robots.selection.evaluator", "sample_distribution"),
+    ("    step_directions", "robots.selection.evaluator", "step_directions"),
+    ("  _evaluate_robots", "robots.selection.evaluator", "Evaluator._evaluate_robots"),
+    ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms"),
+    ("    _dexterity", "robots.selection.evaluator", "Evaluator._dexterity"),
+    ("      chain_frames (FK)", "robots.kinematics.arm_model", "ArmModel.chain_frames"),
+    ("      object_jacobians_at", "robots.kinematics.arm_model", "ArmModel.object_jacobians_at"),
+    ("      _scaled_svd (eigh)", "robots.selection.evaluator", "_scaled_svd"),
+    ("      dexterity_index_stacked", "robots.selection.evaluator", "dexterity_index_stacked"),
+    ("    _distances", "robots.selection.evaluator", "Evaluator._distances"),
+    ("      capsule_segments_at", "robots.kinematics.arm_model", "ArmModel.capsule_segments_at"),
+    ("      scene.link_distances", "robots.collision.collision_scene", "CollisionScene.link_distances"),
+    ("      capsule_distances (evaluator)", "robots.selection.evaluator", "capsule_distances"),
+    ("  _robot_evaluation", "robots.selection.evaluator", "Evaluator._robot_evaluation"),
+    ("  deviations' observe (p and q)", "robots.prediction.prediction_deviation", "PredictionDeviation.observe"),
+)
+
+
+def section_table(rig: CycleRig, cycles: int) -> list[tuple[str, float, float]]:
+    """(label, median per cycle [s], calls per cycle) of each of :data:`SECTIONS` over ``cycles`` cycles.
+
+    Inclusive wall time: a section's time contains the sections it calls. The wrappers are removed after.
+    """
+    totals: dict[str, float] = dict.fromkeys((label for label, _, _ in SECTIONS), 0.0)
+    calls: dict[str, int] = dict.fromkeys(totals, 0)
+    restore: list[tuple[object, str, object]] = []
+    for label, module, path in SECTIONS:
+        owner: object = importlib.import_module(module)
+        *parents, name = path.split(".")
+        for p in parents:
+            owner = getattr(owner, p)
+        original = getattr(owner, name)
+
+        def timed(*a: object, _f: Callable[..., object] = original, _l: str = label, **k: object) -> object:
+            t0 = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                totals[_l] += time.perf_counter() - t0
+                calls[_l] += 1
+
+        restore.append((owner, name, original))
+        setattr(owner, name, functools.wraps(original)(timed))
+    per_cycle: dict[str, list[float]] = {label: [] for label in totals}
+    try:
+        for c in range(5):
+            rig.ev.evaluate(rig.input(c))
+        for c in range(5, 5 + cycles):
+            inp = rig.input(c)
+            before = dict(totals)
+            rig.ev.evaluate(inp)
+            for label in totals:
+                per_cycle[label].append(totals[label] - before[label])
+    finally:
+        for owner, name, original in reversed(restore):
+            setattr(owner, name, original)
+    n_calls = 5 + cycles
+    return [(label, statistics.median(per_cycle[label]), calls[label] / n_calls) for label in totals]
+
+
 def _ms(x: float) -> str:
     return f"{1e3 * x:8.2f}"
 
@@ -226,6 +295,18 @@ def main(argv: list[str] | None = None) -> None:
             main_cycles = int(a.split("=", 1)[1])
     scale_cycles = 20 if quick else 60
     print(f"selection cycle benchmark, {_load()}, {os.cpu_count()} cores")
+    if "--sections" in args:
+        tables = {
+            label: section_table(CycleRig(load_cell("inspection"), holding=holding), main_cycles)
+            for label, holding in (("holding", True), ("all grasps", False))
+        }
+        print(f"median wall time per cycle of each section [ms] (inclusive), {main_cycles} cycles; calls/cycle")
+        print(f"{'section':<34}" + "".join(f"{label:>12}{'calls':>7}" for label in tables))
+        for row in range(len(SECTIONS)):
+            name = SECTIONS[row][0]
+            print(f"{name:<34}" + "".join(f"{_ms(t[row][1]):>12}{t[row][2]:>7.1f}" for t in tables.values()))
+        print(f"\n{_load()}")
+        return
     base = load_cell("inspection")
     m = base.method
     print(
