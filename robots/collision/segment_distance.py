@@ -61,15 +61,16 @@ def _dot3(u: tuple[Array, Array, Array], v: tuple[Array, Array, Array]) -> Array
     return (u[0] * v[0] + u[2] * v[2]) + u[1] * v[1]
 
 
-def _parameters_and_points(A: Array, B: Array) -> tuple[Array, Array, Array, Array]:
-    """``(s, t, point_a (…, 3), point_b (…, 3))`` of segments A, B (…, 2, 3) (checked, float64, broadcast).
+def _parameters_and_points(A: Array, B: Array) -> tuple[Array, Array, list[Array], list[Array]]:
+    """``(s, t, point_a, point_b)`` of segments A, B (…, 2, 3) (checked, float64, broadcast); the closest
+    points as their 3 coordinate arrays (…).
 
     The arithmetic of Ericson's routine (module docstring) on per-coordinate arrays: contiguous operands, the
     degenerate/parallel masks applied only when some pair needs them (issue #3: the cost is the call count).
     """
     if A.ndim == 2 and B.ndim == 2:  # one pair: computed as a batch of one (the in-place steps need arrays)
         s, t, point_a, point_b = _parameters_and_points(A[None], B[None])
-        return s[0], t[0], point_a[0], point_b[0]
+        return s[0], t[0], [x[0] for x in point_a], [x[0] for x in point_b]
     p1 = (A[..., 0, 0], A[..., 0, 1], A[..., 0, 2])
     p2 = (B[..., 0, 0], B[..., 0, 1], B[..., 0, 2])
     d1 = (A[..., 1, 0] - p1[0], A[..., 1, 1] - p1[1], A[..., 1, 2] - p1[2])  # direction of segment a
@@ -138,8 +139,8 @@ def _parameters_and_points(A: Array, B: Array) -> tuple[Array, Array, Array, Arr
         np.copyto(best_sq, sq, where=better)
         np.copyto(s, s_k, where=better)
         np.copyto(t, t_k, where=better)
-    point_a = np.stack([p1[i] + s * d1[i] for i in range(3)], axis=-1)
-    point_b = np.stack([p2[i] + t * d2[i] for i in range(3)], axis=-1)
+    point_a = [p1[i] + s * d1[i] for i in range(3)]
+    point_b = [p2[i] + t * d2[i] for i in range(3)]
     return s, t, point_a, point_b
 
 
@@ -163,8 +164,17 @@ def segment_parameters(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> 
 def segment_distances(segments_a: npt.ArrayLike, segments_b: npt.ArrayLike) -> ClosestPoints:
     """Exact distance [m] and closest points between segments (..., 2, 3) × (..., 2, 3) (broadcast)."""
     _, _, point_a, point_b = _parameters_and_points(*_as_segments(segments_a, segments_b))
-    distance = np.linalg.norm(point_a - point_b, axis=-1)
-    return ClosestPoints(distance=distance, point_a=point_a, point_b=point_b)
+    return ClosestPoints(
+        distance=_distance_between(point_a, point_b),
+        point_a=np.stack(point_a, axis=-1),
+        point_b=np.stack(point_b, axis=-1),
+    )
+
+
+def _distance_between(point_a: list[Array], point_b: list[Array]) -> Array:
+    """‖a − b‖ of points given by their coordinates (numpy's norm: the sequential sum of 3 squares)."""
+    dx, dy, dz = (point_a[i] - point_b[i] for i in range(3))
+    return np.asarray(np.sqrt(dx * dx + dy * dy + dz * dz))
 
 
 def _to_surfaces(axis: ClosestPoints, radius_a: npt.ArrayLike, radius_b: npt.ArrayLike) -> ClosestPoints:
@@ -194,6 +204,20 @@ def capsule_distances(
     segments_*: (..., 2, 3) capsule axes [m]; radius_*: (...) radii [m], broadcast with the segments' batch.
     """
     return _to_surfaces(segment_distances(segments_a, segments_b), radius_a, radius_b)
+
+
+def capsule_surface_distances(
+    segments_a: npt.ArrayLike,
+    radius_a: npt.ArrayLike,
+    segments_b: npt.ArrayLike,
+    radius_b: npt.ArrayLike,
+) -> Array:
+    """``capsule_distances(...).distance`` without the witness points: (…) [m], for a caller that needs only
+    the distances (the per-cycle evaluator's arm–arm query); the same numbers."""
+    _, _, point_a, point_b = _parameters_and_points(*_as_segments(segments_a, segments_b))
+    ra = np.asarray(radius_a, dtype=np.float64)
+    rb = np.asarray(radius_b, dtype=np.float64)
+    return np.asarray(_distance_between(point_a, point_b) - ra - rb)
 
 
 def point_segment_distances(points: npt.ArrayLike, segments: npt.ArrayLike) -> ClosestPoints:

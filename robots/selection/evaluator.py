@@ -57,7 +57,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
-from robots.collision.segment_distance import capsule_distances
+from robots.collision.segment_distance import capsule_surface_distances
 from robots.geometry.se3 import matrix_to_quat, pose_inverse, pose_matrix
 from robots.indices.collision_risk import (
     availability,
@@ -845,9 +845,9 @@ class Evaluator:
             + [np.full(grip[oid][1].shape[0], i) for i, oid in enumerate(oids)]
         )
         row_robot = np.array([oids.index(rid) for rid in members])[owner]  # (n,) index into oids
-        X = capsule_distances(
+        X = capsule_surface_distances(
             S[:n_closed, :, None], radii[None, :, None], o_seg[None, None], o_rad[None, None, :]
-        ).distance
+        )
         X = np.where((row_robot[:, None] == col_robot[None, :])[:, None, :], np.inf, X)  # (n, c, b + g)
         k_body = np.argmin(X[..., :n_b], axis=2)  # (n, c)
         body_d = np.take_along_axis(X[..., :n_b], k_body[..., None], axis=2)[..., 0]
