@@ -13,7 +13,9 @@ Per cycle (EQUATIONS.md §A–F):
    the pre-grasp. The candidates that reach the object now get a second batched IK of the N samples of each
    Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
    step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
-   t'_imp = 0, so their samples are not solved.
+   t'_imp = 0, so their samples are not solved. The candidates that reached the object last cycle have their
+   samples solved in the first call already (one OPW call per cycle in the steady state); a candidate that
+   became reachable gets them in a second call, one that no longer is wastes its rows: the same numbers.
 3. §B Eqs. (1)–(2): RJ from the joints along the means, limits tightened by the learnt joint deviations d'.
 4. §C Eqs. (3)–(8): one decomposition of every sampled Jacobian (reused across steps when M = N), then every
    step at once (robots.indices.dexterity_index.dexterity_index_stacked), normalised by the arm's ψ_ref.
@@ -76,6 +78,7 @@ from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
+from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
@@ -182,6 +185,8 @@ class Evaluator:
         self._history = {rid: RevalHistory(max_len=max(50, 2 * m.selection.slope_cycles)) for rid in arms}
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
         self._last_selected: str | None = None
+        self._live_last: dict[str, frozenset[int]] = {}
+        """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
         self._psi_ref = {rid: self._psi_reference(arm) for rid, arm in arms.items()}
         self._moving_caps = {
             rid: np.array([i for i, c in enumerate(arm.capsules) if c.name != "base_link"], dtype=np.int64)
@@ -448,18 +453,35 @@ class Evaluator:
         k = self._k
         arms = [self._arms[r.robot_id] for r, _ in todo]
         T_to_all = [self.T_tool_object[list(g)] for _, g in todo]  # (C, 4, 4) each
-        # stage A, every candidate: the object now, the k means and the pre-grasp
-        T_a_all, T_to_a_all = [], []
-        for (_, grasps), T_to in zip(todo, T_to_all, strict=True):
+        # stage A, every candidate: the object now, the k means and the pre-grasp; in the same IK call the
+        # stage-B samples of the candidates that reached the object last cycle (they usually still do: one OPW
+        # call instead of two; a guess that turns out wrong only costs its rows, a missed one gets its own call)
+        T_b = _sample_poses(samples)  # (P, 4, 4)
+        P = T_b.shape[0]
+        T_a_all, T_to_a_all, guessed = [], [], []
+        for (r, grasps), T_to in zip(todo, T_to_all, strict=True):
             C = len(grasps)
             T_ot = self.T_object_tool[list(grasps)]
             T_pre = (
                 pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to
             )  # object at pre-grasp
             T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
-            T_a_all.append(T_a.reshape(-1, 4, 4))
-            T_to_a_all.append(np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4))
-        iks = ik_arms(arms, T_a_all, T_to_a_all, [r.q for r, _ in todo])  # rigid by construction
+            last = self._live_last.get(r.robot_id, frozenset())
+            g = [c for c, grasp in enumerate(grasps) if grasp in last]
+            guessed.append(g)
+            T_a_all.append(
+                np.concatenate([T_a.reshape(-1, 4, 4), np.broadcast_to(T_b, (len(g), P, 4, 4)).reshape(-1, 4, 4)])
+            )
+            T_to_a_all.append(
+                np.concatenate(
+                    [
+                        np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4),
+                        np.broadcast_to(T_to[g, None], (len(g), P, 4, 4)).reshape(-1, 4, 4),
+                    ]
+                )
+            )
+        iks_ab = ik_arms(arms, T_a_all, T_to_a_all, [r.q for r, _ in todo])  # rigid by construction
+        iks = [_ik_rows(ik, 0, len(grasps) * (k + 2)) for ik, (_, grasps) in zip(iks_ab, todo, strict=True)]
 
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
@@ -511,10 +533,14 @@ class Evaluator:
             else:
                 extra.append(r.q[None])
 
+        # stage B: the P sample poses of every live candidate (those that reach the object now), from the
+        # speculative rows of the first call, the missed ones in a second call
+        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, iks_ab, T_b)
+
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
         Phis, singulars, J_nows, extra_frames = self._dexterity(
-            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra
+            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra, stage_b
         )
 
         # §D, Eqs. (9)–(10); the free robots' open-jaw approach check in the same scene query
@@ -574,34 +600,25 @@ class Evaluator:
         now: list[tuple[Array, IntArray]],
         samples: _CycleSamples,
         extra: list[Array],
+        stage_b: list[IkSolution | None],
     ) -> tuple[list[Array], list[BoolArray], list[Array], list[ChainFrames]]:
         """Φ, the singularity flag (C,) and J_now (C, 6, 6) of every robot's C candidates.
 
         ``now[i]``: robot i's stage-A joints (C, k+2, 6) (0 where unreachable) and its live candidates (those
         that reach the object now; the others keep Φ = 0). ``extra[i]`` (e, 6): more configurations of robot i
         put through the same forward pass; their joint frames are returned last, one per robot.
+        ``stage_b[i]``: the IK of the P sample poses of robot i's live candidates (live-major), None without any.
         """
         d = self._cell.method.dexterity
         k, N = self._k, self._N
         reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
         Mn = samples.src_densities.shape[1]
-        blocks = [samples.tgt_T.reshape(-1, 4, 4)]
-        if not reuse:
-            assert samples.src_T is not None
-            blocks.append(samples.src_T.reshape(-1, 4, 4))
-        T_b = np.concatenate(blocks)  # (P, 4, 4): the object's sample poses, the same for every candidate
-        P = T_b.shape[0]
+        P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of _sample_poses (stage_b's rows each)
         idx = [i for i, (_, live) in enumerate(now) if live.size]
         T_to_b = {
             i: np.broadcast_to(T_to_all[i][now[i][1], None], (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4)
             for i in idx
         }
-        iks = ik_arms(
-            [arms[i] for i in idx],
-            [np.broadcast_to(T_b, (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4) for i in idx],
-            [T_to_b[i] for i in idx],
-            [todo[i][0].q for i in idx],
-        )
         J_nows: list[Array] = []
         extra_frames: list[ChainFrames] = []
         Js: dict[int, Array] = {}
@@ -613,7 +630,8 @@ class Evaluator:
                 J_nows.append(np.asarray(arms[i].object_jacobians_at(_frames_slice(frames, 0, C), T_to_all[i])))
                 extra_frames.append(_frames_slice(frames, C, frames.n))
                 continue
-            ik = iks[idx.index(i)]
+            ik = stage_b[i]
+            assert ik is not None
             Cl = live.size
             ok = ik.reachable.reshape(Cl, P)
             Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
@@ -692,6 +710,63 @@ class Evaluator:
             singulars[i][live] = dex.singular[start : start + n]
             start += n
         return Phis, singulars, J_nows, extra_frames
+
+    def _stage_b(
+        self,
+        todo: list[tuple[RobotInput, tuple[int, ...]]],
+        arms: list[ArmModel],
+        T_to_all: list[Array],
+        live: list[IntArray],
+        guessed: list[list[int]],
+        iks_ab: list[IkSolution],
+        T_b: Array,
+    ) -> list[IkSolution | None]:
+        """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
+        live-major (None without live candidates): the rows the first call solved for the ``guessed``
+        candidates (after their (C, k+2) stage-A rows), the others solved now in one call. Remembers who is
+        live for the next cycle's guess. The same numbers as one call per robot (IK is per pose)."""
+        k, P = self._k, T_b.shape[0]
+        missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
+        todo_m = [i for i, mi in enumerate(missing) if mi]
+        extra_iks = (
+            ik_arms(
+                [arms[i] for i in todo_m],
+                [np.broadcast_to(T_b, (len(missing[i]), P, 4, 4)).reshape(-1, 4, 4) for i in todo_m],
+                [
+                    np.broadcast_to(T_to_all[i][missing[i], None], (len(missing[i]), P, 4, 4)).reshape(-1, 4, 4)
+                    for i in todo_m
+                ],
+                [todo[i][0].q for i in todo_m],
+            )
+            if todo_m
+            else []
+        )
+        out: list[IkSolution | None] = []
+        for i, ((r, grasps), lv, g) in enumerate(zip(todo, live, guessed, strict=True)):
+            self._live_last[r.robot_id] = frozenset(grasps[c] for c in lv.tolist())
+            if not lv.size:
+                out.append(None)
+                continue
+            base = len(grasps) * (k + 2)
+            if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
+                out.append(_ik_rows(iks_ab[i], base, base + len(g) * P))
+                continue
+            parts = []
+            for c in lv.tolist():
+                if c in g:
+                    start = base + g.index(c) * P
+                    parts.append(_ik_rows(iks_ab[i], start, start + P))
+                else:
+                    start = missing[i].index(c) * P
+                    parts.append(_ik_rows(extra_iks[todo_m.index(i)], start, start + P))
+            out.append(
+                IkSolution(
+                    q=np.concatenate([s.q for s in parts]),
+                    reachable=np.concatenate([s.reachable for s in parts]),
+                    branch=np.concatenate([s.branch for s in parts]),
+                )
+            )
+        return out
 
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
@@ -980,6 +1055,20 @@ def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
         else:
             groups.append([i])
     return groups
+
+
+def _sample_poses(samples: _CycleSamples) -> Array:
+    """(P, 4, 4) the object's sample poses of a cycle (the targets, then the sources when M ≠ N): the stage-B
+    IK targets, the same for every candidate."""
+    blocks = [samples.tgt_T.reshape(-1, 4, 4)]
+    if samples.src_T is not None:
+        blocks.append(samples.src_T.reshape(-1, 4, 4))
+    return np.concatenate(blocks)
+
+
+def _ik_rows(ik: IkSolution, start: int, stop: int) -> IkSolution:
+    """Rows ``start:stop`` of an IK solution."""
+    return IkSolution(q=ik.q[start:stop], reachable=ik.reachable[start:stop], branch=ik.branch[start:stop])
 
 
 def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
