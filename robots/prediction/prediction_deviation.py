@@ -30,6 +30,7 @@ Step i = 0 is the current point: its error is zero by construction; its deviatio
 
 from __future__ import annotations
 
+import bisect
 import logging
 from collections import deque
 from dataclasses import dataclass
@@ -193,24 +194,30 @@ class PredictionDeviation:
         added = 0
         tol = 1e-9
         hits: list[tuple[int, Array, Array]] = []  # (step, predicted, actual), scored in one batch below
+        # plain Python floats and bisect for the few (≤ k+1 per prediction) scalar look-ups: the same numbers
+        # as numpy scalars and searchsorted, without a numpy call per point (issue #3, the cycle's cost)
+        tl = t.tolist()
+        t_first, t_last, last = tl[0], tl[-1], len(tl) - 1
         for pred in self._pending:
-            for i in np.flatnonzero(~pred.scored):
-                tp = pred.time_s + i * self.step_s
-                if tp < t[0] - tol or tp > t[-1] + tol:
+            scored = pred.scored
+            for i, done in enumerate(scored.tolist()):
+                if done:
                     continue
-                j = int(np.searchsorted(t, tp - tol))  # first sample at or after tp
-                j = min(j, t.size - 1)
-                if abs(t[j] - tp) <= tol:
+                tp = pred.time_s + i * self.step_s
+                if tp < t_first - tol or tp > t_last + tol:
+                    continue
+                j = min(bisect.bisect_left(tl, tp - tol), last)  # first sample at or after tp
+                if abs(tl[j] - tp) <= tol:
                     value = a[j]
                 else:
-                    if t[j] - t[j - 1] > self.max_gap_s:
-                        logger.debug("gap of %.3f s in the observed samples at %.3f s", t[j] - t[j - 1], tp)
-                        pred.scored[i] = True  # a gap in the data: this point cannot be scored
+                    if tl[j] - tl[j - 1] > self.max_gap_s:
+                        logger.debug("gap of %.3f s in the observed samples at %.3f s", tl[j] - tl[j - 1], tp)
+                        scored[i] = True  # a gap in the data: this point cannot be scored
                         continue
-                    s = (tp - t[j - 1]) / (t[j] - t[j - 1])
+                    s = (tp - tl[j - 1]) / (tl[j] - tl[j - 1])
                     value = self._interpolate(a[j - 1], a[j], s)
-                hits.append((int(i), pred.values[i], value))
-                pred.scored[i] = True
+                hits.append((i, pred.values[i], value))
+                scored[i] = True
                 added += 1
         if hits:
             errors = self._errors_of(np.stack([h[1] for h in hits]), np.stack([h[2] for h in hits]))
@@ -219,8 +226,8 @@ class PredictionDeviation:
         # drop predictions that are fully scored or whose unscored points are older than the window
         while self._pending:
             p = self._pending[0]
-            last_unscored = np.flatnonzero(~p.scored)
-            if last_unscored.size == 0 or p.time_s + last_unscored[-1] * self.step_s < t[0] - tol:
+            unscored = [i for i, done in enumerate(p.scored.tolist()) if not done]
+            if not unscored or p.time_s + unscored[-1] * self.step_s < t_first - tol:
                 self._pending.popleft()
             else:
                 break
@@ -243,21 +250,21 @@ class PredictionDeviation:
 
         Row 0 (the current point) is ``floor_std``; every value is at least ``floor_std``.
         """
-        out = np.empty((self.horizon_steps + 1, self.dims))
+        counts = np.array([len(e) for e in self._errors], dtype=np.float64)  # (k+1,)
+        # d_i = sqrt(mean(e²)) per dimension, every step at once: the rows past a step's count are zero (never
+        # written, cleared by reset), so summing all of them adds exact zeros to the same sequential sum
+        R = self._error_rows
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(np.sum(R * R, axis=1) / counts[:, None])
+        out = np.where((counts >= self.min_error_samples)[:, None], rms, self._prior)
         out[0] = self.floor_std
-        for i in range(1, self.horizon_steps + 1):
-            count = len(self._errors[i])
-            if count >= self.min_error_samples:
-                E = self._error_rows[i, :count]
-                out[i] = np.sqrt(np.mean(E * E, axis=0))  # d_i = sqrt(mean(e²)) per dimension
-            else:
-                out[i] = self._prior
         return np.maximum(out, self.floor_std)
 
     def reset(self) -> None:
         """Forget every error and pending prediction (the prior applies again)."""
         for e in self._errors:
             e.clear()
+        self._error_rows[:] = 0.0  # std() sums every row: the unused ones must stay zero
         self._pending.clear()
 
 

@@ -13,7 +13,9 @@ Per cycle (EQUATIONS.md §A–F):
    the pre-grasp. The candidates that reach the object now get a second batched IK of the N samples of each
    Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
    step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
-   t'_imp = 0, so their samples are not solved.
+   t'_imp = 0, so their samples are not solved. The candidates that reached the object last cycle have their
+   samples solved in the first call already (one OPW call per cycle in the steady state); a candidate that
+   became reachable gets them in a second call, one that no longer is wastes its rows: the same numbers.
 3. §B Eqs. (1)–(2): RJ from the joints along the means, limits tightened by the learnt joint deviations d'.
 4. §C Eqs. (3)–(8): one decomposition of every sampled Jacobian (reused across steps when M = N), then every
    step at once (robots.indices.dexterity_index.dexterity_index_stacked), normalised by the arm's ψ_ref.
@@ -57,7 +59,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
-from robots.collision.segment_distance import capsule_distances
+from robots.collision.segment_distance import capsule_surface_distances
 from robots.geometry.se3 import matrix_to_quat, pose_inverse, pose_matrix
 from robots.indices.collision_risk import (
     availability,
@@ -76,6 +78,7 @@ from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
+from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
@@ -182,6 +185,8 @@ class Evaluator:
         self._history = {rid: RevalHistory(max_len=max(50, 2 * m.selection.slope_cycles)) for rid in arms}
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
         self._last_selected: str | None = None
+        self._live_last: dict[str, frozenset[int]] = {}
+        """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
         self._psi_ref = {rid: self._psi_reference(arm) for rid, arm in arms.items()}
         self._moving_caps = {
             rid: np.array([i for i, c in enumerate(arm.capsules) if c.name != "base_link"], dtype=np.int64)
@@ -191,6 +196,10 @@ class Evaluator:
             rid: np.array([i for i, c in enumerate(arm.capsules) if c.name.startswith("gripper")], dtype=np.int64)
             for rid, arm in arms.items()
         }
+        self._body_caps = {
+            rid: np.setdiff1d(np.arange(len(arm.capsules)), self._gripper_caps[rid]) for rid, arm in arms.items()
+        }
+        """The arm's capsules other than the gripper's (as an obstacle of the other arms)."""
         self._finger_caps = {
             rid: [
                 int(np.flatnonzero(self._moving_caps[rid] == i)[0])
@@ -370,7 +379,9 @@ class Evaluator:
         """N samples of each Ω(p_i), i = 1..k (M more when M ≠ N), and the source → target directions."""
         d = self._cell.method.dexterity
         k, N, M = self._k, self._N, self._M
-        tgt = sample_distribution(positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas)
+        tgt = sample_distribution(
+            positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas, validate=False
+        )
         core = self._guard_mode == "core"
         tgt_guard = guard_core(tgt.offsets, std[1:]) if core else None
         if M == N:
@@ -378,7 +389,9 @@ class Evaluator:
             src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
             src_core = None if tgt_guard is None else tgt_guard[:-1]
         else:
-            src = sample_distribution(positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas)
+            src = sample_distribution(
+                positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas, validate=False
+            )
             src_T = pose_matrix(src.positions, src.quaternions)
             src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
             src_core = guard_core(src.offsets, std[1:k]) if core else None
@@ -440,18 +453,35 @@ class Evaluator:
         k = self._k
         arms = [self._arms[r.robot_id] for r, _ in todo]
         T_to_all = [self.T_tool_object[list(g)] for _, g in todo]  # (C, 4, 4) each
-        # stage A, every candidate: the object now, the k means and the pre-grasp
-        T_a_all, T_to_a_all = [], []
-        for (_, grasps), T_to in zip(todo, T_to_all, strict=True):
+        # stage A, every candidate: the object now, the k means and the pre-grasp; in the same IK call the
+        # stage-B samples of the candidates that reached the object last cycle (they usually still do: one OPW
+        # call instead of two; a guess that turns out wrong only costs its rows, a missed one gets its own call)
+        T_b = _sample_poses(samples)  # (P, 4, 4)
+        P = T_b.shape[0]
+        T_a_all, T_to_a_all, guessed = [], [], []
+        for (r, grasps), T_to in zip(todo, T_to_all, strict=True):
             C = len(grasps)
             T_ot = self.T_object_tool[list(grasps)]
             T_pre = (
                 pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to
             )  # object at pre-grasp
             T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
-            T_a_all.append(T_a.reshape(-1, 4, 4))
-            T_to_a_all.append(np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4))
-        iks = ik_arms(arms, T_a_all, T_to_a_all, [r.q for r, _ in todo])  # rigid by construction
+            last = self._live_last.get(r.robot_id, frozenset())
+            g = [c for c, grasp in enumerate(grasps) if grasp in last]
+            guessed.append(g)
+            T_a_all.append(
+                np.concatenate([T_a.reshape(-1, 4, 4), np.broadcast_to(T_b, (len(g), P, 4, 4)).reshape(-1, 4, 4)])
+            )
+            T_to_a_all.append(
+                np.concatenate(
+                    [
+                        np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4),
+                        np.broadcast_to(T_to[g, None], (len(g), P, 4, 4)).reshape(-1, 4, 4),
+                    ]
+                )
+            )
+        iks_ab = ik_arms(arms, T_a_all, T_to_a_all, [r.q for r, _ in todo])  # rigid by construction
+        iks = [_ik_rows(ik, 0, len(grasps) * (k + 2)) for ik, (_, grasps) in zip(iks_ab, todo, strict=True)]
 
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
@@ -503,10 +533,14 @@ class Evaluator:
             else:
                 extra.append(r.q[None])
 
+        # stage B: the P sample poses of every live candidate (those that reach the object now), from the
+        # speculative rows of the first call, the missed ones in a second call
+        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, iks_ab, T_b)
+
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
         Phis, singulars, J_nows, extra_frames = self._dexterity(
-            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra
+            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra, stage_b
         )
 
         # §D, Eqs. (9)–(10); the free robots' open-jaw approach check in the same scene query
@@ -566,34 +600,25 @@ class Evaluator:
         now: list[tuple[Array, IntArray]],
         samples: _CycleSamples,
         extra: list[Array],
+        stage_b: list[IkSolution | None],
     ) -> tuple[list[Array], list[BoolArray], list[Array], list[ChainFrames]]:
         """Φ, the singularity flag (C,) and J_now (C, 6, 6) of every robot's C candidates.
 
         ``now[i]``: robot i's stage-A joints (C, k+2, 6) (0 where unreachable) and its live candidates (those
         that reach the object now; the others keep Φ = 0). ``extra[i]`` (e, 6): more configurations of robot i
         put through the same forward pass; their joint frames are returned last, one per robot.
+        ``stage_b[i]``: the IK of the P sample poses of robot i's live candidates (live-major), None without any.
         """
         d = self._cell.method.dexterity
         k, N = self._k, self._N
         reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
         Mn = samples.src_densities.shape[1]
-        blocks = [samples.tgt_T.reshape(-1, 4, 4)]
-        if not reuse:
-            assert samples.src_T is not None
-            blocks.append(samples.src_T.reshape(-1, 4, 4))
-        T_b = np.concatenate(blocks)  # (P, 4, 4): the object's sample poses, the same for every candidate
-        P = T_b.shape[0]
+        P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of _sample_poses (stage_b's rows each)
         idx = [i for i, (_, live) in enumerate(now) if live.size]
         T_to_b = {
             i: np.broadcast_to(T_to_all[i][now[i][1], None], (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4)
             for i in idx
         }
-        iks = ik_arms(
-            [arms[i] for i in idx],
-            [np.broadcast_to(T_b, (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4) for i in idx],
-            [T_to_b[i] for i in idx],
-            [todo[i][0].q for i in idx],
-        )
         J_nows: list[Array] = []
         extra_frames: list[ChainFrames] = []
         Js: dict[int, Array] = {}
@@ -605,7 +630,8 @@ class Evaluator:
                 J_nows.append(np.asarray(arms[i].object_jacobians_at(_frames_slice(frames, 0, C), T_to_all[i])))
                 extra_frames.append(_frames_slice(frames, C, frames.n))
                 continue
-            ik = iks[idx.index(i)]
+            ik = stage_b[i]
+            assert ik is not None
             Cl = live.size
             ok = ik.reachable.reshape(Cl, P)
             Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
@@ -685,6 +711,63 @@ class Evaluator:
             start += n
         return Phis, singulars, J_nows, extra_frames
 
+    def _stage_b(
+        self,
+        todo: list[tuple[RobotInput, tuple[int, ...]]],
+        arms: list[ArmModel],
+        T_to_all: list[Array],
+        live: list[IntArray],
+        guessed: list[list[int]],
+        iks_ab: list[IkSolution],
+        T_b: Array,
+    ) -> list[IkSolution | None]:
+        """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
+        live-major (None without live candidates): the rows the first call solved for the ``guessed``
+        candidates (after their (C, k+2) stage-A rows), the others solved now in one call. Remembers who is
+        live for the next cycle's guess. The same numbers as one call per robot (IK is per pose)."""
+        k, P = self._k, T_b.shape[0]
+        missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
+        todo_m = [i for i, mi in enumerate(missing) if mi]
+        extra_iks = (
+            ik_arms(
+                [arms[i] for i in todo_m],
+                [np.broadcast_to(T_b, (len(missing[i]), P, 4, 4)).reshape(-1, 4, 4) for i in todo_m],
+                [
+                    np.broadcast_to(T_to_all[i][missing[i], None], (len(missing[i]), P, 4, 4)).reshape(-1, 4, 4)
+                    for i in todo_m
+                ],
+                [todo[i][0].q for i in todo_m],
+            )
+            if todo_m
+            else []
+        )
+        out: list[IkSolution | None] = []
+        for i, ((r, grasps), lv, g) in enumerate(zip(todo, live, guessed, strict=True)):
+            self._live_last[r.robot_id] = frozenset(grasps[c] for c in lv.tolist())
+            if not lv.size:
+                out.append(None)
+                continue
+            base = len(grasps) * (k + 2)
+            if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
+                out.append(_ik_rows(iks_ab[i], base, base + len(g) * P))
+                continue
+            parts = []
+            for c in lv.tolist():
+                if c in g:
+                    start = base + g.index(c) * P
+                    parts.append(_ik_rows(iks_ab[i], start, start + P))
+                else:
+                    start = missing[i].index(c) * P
+                    parts.append(_ik_rows(extra_iks[todo_m.index(i)], start, start + P))
+            out.append(
+                IkSolution(
+                    q=np.concatenate([s.q for s in parts]),
+                    reachable=np.concatenate([s.reachable for s in parts]),
+                    branch=np.concatenate([s.branch for s in parts]),
+                )
+            )
+        return out
+
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
         """Whether robot ``r``'s candidates need the open-jaw approach check (a free robot, not active)."""
@@ -725,18 +808,28 @@ class Evaluator:
         Jacobians' pass.
         """
         size = self._cell.object.size
+        # every configuration of a robot's forward pass in one capsule pass per jaw width: closed on the cube
+        # (its rows of Qn; its measured joints when it holds) and open (pre-grasps and grasps of a free robot;
+        # its measured joints when it does not hold)
+        closed: dict[str, Array] = {}
+        opened: dict[str, Array] = {}
+        for rid, f in frames_of.items():
+            holding = robots[rid].holding
+            if rid in Qn or holding:
+                closed[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=size)
+            if rid in open_ids or not holding:
+                opened[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=None)
         body: dict[str, tuple[Array, Array]] = {}
         grip: dict[str, tuple[Array, Array]] = {}
         for oid, o in robots.items():  # every arm where it is now, as an obstacle of the others
             oarm = self._arms[oid]
             jaw = size if o.holding else None
             if oid in frames_of:
-                f = frames_of[oid]
-                seg = oarm.capsule_segments_at(_frames_slice(f, f.n - 1, f.n), jaw_width=jaw)[0]
+                seg = (closed if o.holding else opened)[oid][-1]  # the measured joints: the pass's last row
             else:
                 seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
             g = self._gripper_caps[oid]
-            b = np.setdiff1d(np.arange(seg.shape[0]), g)
+            b = self._body_caps[oid]
             body[oid] = (seg[b], oarm.capsule_radii[b])
             grip[oid] = (seg[g], oarm.capsule_radii[g])
         groups: list[list[str]] = []  # robots whose moving capsules have the same radii and fingers
@@ -754,7 +847,7 @@ class Evaluator:
         out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
         open_d: dict[str, Array] = {}
         for members in groups:
-            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, frames_of, open_ids)
+            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, closed, opened, open_ids)
             out.update(d_m)
             open_d.update(open_m)
         return out, open_d
@@ -767,24 +860,24 @@ class Evaluator:
         T_means: Array,
         body: dict[str, tuple[Array, Array]],
         grip: dict[str, tuple[Array, Array]],
-        frames_of: dict[str, ChainFrames],
+        closed: dict[str, Array],
+        opened: dict[str, Array],
         open_ids: set[str],
     ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str, ...]]], dict[str, Array]]:
-        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query."""
+        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query.
+
+        ``closed[robot]``, ``opened[robot]``: the capsules (rows of its forward pass, see :meth:`_distances`)
+        with the jaws closed on the cube and open."""
         m = self._cell.method.collision
         lead = members[0]
         radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
         segs, open_segs, open_members = [], [], []
         for rid in members:
-            f, C = frames_of[rid], Qn[rid].shape[0] // 2
+            C = Qn[rid].shape[0] // 2
             mv = self._moving_caps[rid]
-            segs.append(
-                self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 2 * C), jaw_width=self._cell.object.size)[
-                    :, mv
-                ]
-            )
+            segs.append(closed[rid][: 2 * C, mv])
             if rid in open_ids:  # gripper open: the pre-grasp configurations, then the grasp ones (Qn's first C)
-                S_o = self._arms[rid].capsule_segments_at(_frames_slice(f, 0, 3 * C), jaw_width=None)[:, mv]
+                S_o = opened[rid][: 3 * C, mv]
                 open_segs.append(np.concatenate([S_o[2 * C :], S_o[:C]]))
                 open_members.append(rid)
         n_open = sum(s.shape[0] for s in open_segs)
@@ -796,24 +889,15 @@ class Evaluator:
             [np.stack([T_means[0]] * (n // 2) + [T_means[1]] * (n // 2)) for n in sizes]
             + [np.broadcast_to(T_means[0], (n_open, 4, 4))]
         )  # (n + n_open, 4, 4): now, then at p_1; the open-jaw rows now
-        # the open-jaw rows see the static obstacles and the line of sight only (fingers included)
+        # the scene query: static obstacles and the line of sight, every row (the open-jaw rows see only those,
+        # fingers included); the other arms are measured below, with their grippers, in one capsule pass
         open_rows = np.concatenate([np.zeros(n_closed, dtype=bool), np.ones(n_open, dtype=bool)])
         ld = self._scene.link_distances(
             S,
             radii,
             T_world_object=T_object,
-            others=body,
             exclude_links_from_los=self._finger_caps[lead],
             exclude_links_from_los_rows=~open_rows,
-            exclude_others={
-                oid: np.concatenate(
-                    [
-                        owner == members.index(oid) if oid in members else np.zeros(n_closed, dtype=bool),
-                        open_rows[n_closed:],
-                    ]
-                )
-                for oid in body
-            },
         )
         open_min = ld.distance[n_closed:].min(axis=1)
         open_d: dict[str, Array] = {}
@@ -821,21 +905,33 @@ class Evaluator:
         for rid, S_o in zip(open_members, open_segs, strict=True):
             open_d[rid] = open_min[start : start + S_o.shape[0]]
             start += S_o.shape[0]
-        ld_distance = ld.distance[:n_closed]
-        names = ld.nearest[:n_closed]
+        scene_d = ld.distance[:n_closed]
+        scene_names = ld.nearest[:n_closed]
+        # every arm's body (safety margin) and gripper (handover margin) capsules against the closed-jaw rows,
+        # each robot's own left out: one pass (the per-pair numbers of segment_distance do not depend on the
+        # batch); the nearest is the scene's unless an arm's body is strictly closer (as in one scene query with
+        # the arms as "others", up to exact ties between an arm and a coal obstacle)
+        oids = list(robots)
+        n_b = sum(body[oid][1].shape[0] for oid in oids)
+        o_seg = np.concatenate([body[oid][0] for oid in oids] + [grip[oid][0] for oid in oids])
+        o_rad = np.concatenate([body[oid][1] for oid in oids] + [grip[oid][1] for oid in oids])
+        col_robot = np.concatenate(
+            [np.full(body[oid][1].shape[0], i) for i, oid in enumerate(oids)]
+            + [np.full(grip[oid][1].shape[0], i) for i, oid in enumerate(oids)]
+        )
+        row_robot = np.array([oids.index(rid) for rid in members])[owner]  # (n,) index into oids
+        X = capsule_surface_distances(
+            S[:n_closed, :, None], radii[None, :, None], o_seg[None, None], o_rad[None, None, :]
+        )
+        X = np.where((row_robot[:, None] == col_robot[None, :])[:, None, :], np.inf, X)  # (n, c, b + g)
+        k_body = np.argmin(X[..., :n_b], axis=2)  # (n, c)
+        body_d = np.take_along_axis(X[..., :n_b], k_body[..., None], axis=2)[..., 0]
+        use_body = body_d < scene_d
+        ld_distance = np.where(use_body, body_d, scene_d)
+        names = np.where(use_body, np.array(oids)[col_robot[k_body]], scene_names)
         dist = ld_distance - m.safety_distance
-        # the other arms' grippers (handover margin), each robot's own left out
-        others_of = [[oid for oid in robots if oid != rid] for rid in members]
-        if any(others_of):
-            gs = np.concatenate([grip[oid][0] for oid in robots])  # (g, 2, 3)
-            gr = np.concatenate([grip[oid][1] for oid in robots])
-            gown = np.repeat(list(robots), [grip[oid][1].shape[0] for oid in robots])  # (g,) arm of each
-            S_c = S[:n_closed]
-            cd = capsule_distances(
-                S_c[:, :, None], radii[None, :, None], gs[None, None], gr[None, None, :]
-            ).distance
-            own = np.array(members)[owner][:, None] == gown[None, :]  # (n, g)
-            cd = np.where(own[:, None, :], np.inf, cd).min(axis=2)  # (n, c)
+        if len(oids) > 1:  # the other arms' grippers (handover margin)
+            cd = X[..., n_b:].min(axis=2)  # (n, c)
             dist = np.minimum(dist, cd - m.handover_safety_distance)
             raw_min = np.minimum(ld_distance, cd)
         else:
@@ -959,6 +1055,20 @@ def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
         else:
             groups.append([i])
     return groups
+
+
+def _sample_poses(samples: _CycleSamples) -> Array:
+    """(P, 4, 4) the object's sample poses of a cycle (the targets, then the sources when M ≠ N): the stage-B
+    IK targets, the same for every candidate."""
+    blocks = [samples.tgt_T.reshape(-1, 4, 4)]
+    if samples.src_T is not None:
+        blocks.append(samples.src_T.reshape(-1, 4, 4))
+    return np.concatenate(blocks)
+
+
+def _ik_rows(ik: IkSolution, start: int, stop: int) -> IkSolution:
+    """Rows ``start:stop`` of an IK solution."""
+    return IkSolution(q=ik.q[start:stop], reachable=ik.reachable[start:stop], branch=ik.branch[start:stop])
 
 
 def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
