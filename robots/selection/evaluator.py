@@ -59,6 +59,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
+from robots.collision.obstacle import validated_pose
 from robots.collision.segment_distance import capsule_surface_distances
 from robots.geometry.se3 import matrix_to_quat, pose_inverse, pose_matrix
 from robots.indices.collision_risk import (
@@ -79,6 +80,7 @@ from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
 from robots.kinematics.ik_solution import IkSolution
+from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
@@ -277,6 +279,7 @@ class Evaluator:
         """One selection cycle (§III–IV)."""
         t0 = time.perf_counter()
         m = self._cell.method
+        self._check_input(inp)  # before any learnt state (predictor, deviations, histories) is updated
         pred = self.predictor.predict(inp.trajectory)
         std = pred.std.copy()
         std[0] = 0.0  # point 0 is the object where it is now
@@ -372,6 +375,18 @@ class Evaluator:
             A=A,
             compute_time_s=time.perf_counter() - t0,
         )
+
+    def _check_input(self, inp: EvaluationInput) -> None:
+        """Bad input raises before anything is learnt from it: every robot known, its measured joints (6,)
+        finite [rad], the object pose a rigid transform (the trajectory is the predictor's own check, which
+        also comes before its update). :class:`InvalidJointInputError`, :class:`InvalidPoseError`."""
+        for r in inp.robots:
+            if r.robot_id not in self._arms:
+                raise InvalidJointInputError(f"unknown robot {r.robot_id!r} (the cell has {sorted(self._arms)})")
+            q = np.asarray(r.q)
+            if q.shape != (6,) or not np.all(np.isfinite(q)):
+                raise InvalidJointInputError(f"{r.robot_id}: measured joints must be 6 finite values, got {q!r}")
+        validated_pose(inp.T_world_object, what="T_world_object")
 
     # ------------------------------------------------------------------------------------------------------
 

@@ -267,3 +267,55 @@ def test_a_still_object_in_a_symmetric_cell_stays_with_its_holder(held: bool) ->
         inp = dataclasses.replace(holder_input(ev, traj), object_held=held)
         res = ev.evaluate(inp)
         assert res.selected == holder, f"cycle {cycle}: handed to {res.selected} with nothing approaching"
+
+
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        ("nan_joint", "6 finite values"),
+        ("short_joints", "6 finite values"),
+        ("unknown_robot", "unknown robot"),
+        ("bad_pose", "orthonormal"),
+    ],
+)
+def test_a_bad_input_raises_and_changes_nothing(bad: str, message: str) -> None:
+    """The rejected cycle leaves no trace: the next cycles equal those of an evaluator that never saw it
+    (nothing learnt by the predictor, the deviations or the Reval histories; a prediction it recorded would
+    be scored k cycles later, so the comparison runs past the horizon)."""
+    p0, ev = _initial("inspection")
+    _, fresh = _initial("inspection")
+    step = np.array([0.0, 0.002, 0.0])  # 2 mm per cycle along y: 0.014 m/s
+    trajs = [line_trajectory(p0 + c * step, [0.0, 0.014, 0.0], t_end=0.144 * (11 + c)) for c in range(10)]
+    good = [holder_input(ev, t) for t in trajs]
+    for inp in good[:2]:
+        ev.evaluate(inp)
+        fresh.evaluate(inp)
+    g = good[2]  # rejected: the next cycles must not have learnt from its trajectory either
+    r0 = g.robots[0]
+    if bad == "nan_joint":
+        robots = (dataclasses.replace(r0, q=np.where(np.arange(6) == 2, np.nan, r0.q)), *g.robots[1:])
+        inp_bad = dataclasses.replace(g, robots=robots)
+    elif bad == "short_joints":
+        inp_bad = dataclasses.replace(g, robots=(dataclasses.replace(r0, q=r0.q[:5]), *g.robots[1:]))
+    elif bad == "unknown_robot":
+        inp_bad = dataclasses.replace(g, robots=(*g.robots, dataclasses.replace(r0, robot_id="R9", holding=False)))
+    else:
+        T = np.array(g.T_world_object)
+        T[0, 0] = 2.0
+        inp_bad = dataclasses.replace(g, T_world_object=T)
+    with pytest.raises(ValueError, match=message):
+        ev.evaluate(inp_bad)
+    for inp in good[3:]:
+        a, b = ev.evaluate(inp), fresh.evaluate(inp)
+        assert a.selected == b.selected
+        for rid in a.robots:
+            ea, eb = a.robots[rid], b.robots[rid]
+            assert (ea.Reval, ea.Q, ea.dReval_dt, ea.Phi, ea.RJ, ea.CR) == (
+                eb.Reval,
+                eb.Q,
+                eb.dReval_dt,
+                eb.Phi,
+                eb.RJ,
+                eb.CR,
+            )
+        np.testing.assert_array_equal(a.prediction.std, b.prediction.std)
