@@ -809,7 +809,7 @@ class Evaluator:
         T_means: Array,
         frames_of: dict[str, ChainFrames],
         open_ids: set[str],
-    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str, ...]]], dict[str, Array]]:
+    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]], dict[str, Array]]:
         """Link distances minus the margins, per robot id for its 2C configurations ``Qn`` (C now, then C at p_1).
 
         Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``,
@@ -859,7 +859,7 @@ class Evaluator:
                     break
             else:
                 groups.append([rid])
-        out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
         open_d: dict[str, Array] = {}
         for members in groups:
             d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, closed, opened, open_ids)
@@ -878,7 +878,7 @@ class Evaluator:
         closed: dict[str, Array],
         opened: dict[str, Array],
         open_ids: set[str],
-    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str, ...]]], dict[str, Array]]:
+    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]], dict[str, Array]]:
         """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query.
 
         ``closed[robot]``, ``opened[robot]``: the capsules (rows of its forward pass, see :meth:`_distances`)
@@ -946,18 +946,21 @@ class Evaluator:
         names = np.where(use_body, np.array(oids)[col_robot[k_body]], scene_names)
         dist = ld_distance - m.safety_distance
         if len(oids) > 1:  # the other arms' grippers (handover margin)
-            cd = X[..., n_b:].min(axis=2)  # (n, c)
+            k_grip = np.argmin(X[..., n_b:], axis=2)  # (n, c)
+            cd = np.take_along_axis(X[..., n_b:], k_grip[..., None], axis=2)[..., 0]
             dist = np.minimum(dist, cd - m.handover_safety_distance)
             raw_min = np.minimum(ld_distance, cd)
+            # a link whose nearest thing is another arm's gripper names that arm, not the farther obstacle
+            names = np.where(cd < ld_distance, np.array(oids)[col_robot[n_b + k_grip]], names)
         else:
             raw_min = ld_distance
-        out: dict[str, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
         start = 0
         for rid, n in zip(members, sizes, strict=True):
             C = n // 2
             now, nxt = slice(start, start + C), slice(start + C, start + n)
             j = np.argmin(raw_min[now], axis=1)
-            nearest = tuple(str(names[start + i, j[i]]) or "other arm's gripper" for i in range(C))
+            nearest = tuple(str(names[start + i, j[i]]) or None for i in range(C))  # None: nothing in the cell
             out[rid] = (dist[now], dist[nxt], raw_min[now].min(axis=1), nearest)
             start += n
         return out, open_d
