@@ -441,6 +441,7 @@ class CellController:
                 q_others={k: q for k, q in commands.items() if k != rid},
                 T_world_object=self.T_world_object,
                 holder_ids=holders,
+                report_distance=False,
             )
             commands[rid] = v.q_command
             if not v.accepted:

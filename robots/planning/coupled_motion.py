@@ -152,6 +152,7 @@ def coupled_step(
                     holder_ids=holder_ids,
                     transfer_ids=transfer_ids,
                     log=False,
+                    report_distance=False,
                 )
                 if not verdict.accepted:
                     failed = verdict.reason or f"{m.robot_id}: refused by the guard"

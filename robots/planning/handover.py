@@ -319,6 +319,7 @@ class Handover:
                 T_world_object=T_obj,
                 holder_ids=holders,
                 transfer_ids=transfer_ids,
+                report_distance=False,
             )
             commands[t] = verdict.q_command
             if verdict.accepted:

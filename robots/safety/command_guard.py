@@ -53,6 +53,9 @@ FINGER_CAPSULE_PREFIX = "gripper_finger"
 SWEEP_STEP_RAD = 0.03
 """Largest joint step between two configurations the guard checks along one command step [rad]."""
 
+_SEGMENT_CACHE_SIZE = 64
+"""Capsule axes memoised per (robot, jaw width, exact q): a few ticks' worth of configurations."""
+
 _APPROACH_EPS_M = 1e-7
 """A pair inside its margin may keep its distance or grow it; shrinking by more than this is refused [m]."""
 
@@ -116,6 +119,7 @@ class CommandGuard:
         self.object_size = object_size
         self._names = {rid: _capsule_names(a) for rid, a in self._arms.items()}
         self._last_logged: dict[str, str | None] = {}
+        self._segment_cache: dict[tuple[str, float | None, bytes], Array] = {}
         self._gripper_mask = {
             rid: np.array([n.startswith(GRIPPER_CAPSULE_PREFIX) for n in names], dtype=bool)
             for rid, names in self._names.items()
@@ -138,6 +142,7 @@ class CommandGuard:
         holder_ids: Set[str],
         transfer_ids: Set[str] = frozenset(),
         log: bool = True,
+        report_distance: bool = True,
     ) -> GuardVerdict:
         """Accept ``q_new`` for ``robot_id`` or refuse it (then ``q_command`` is ``q_last_command``).
 
@@ -152,8 +157,16 @@ class CommandGuard:
             transfer_ids: the two arms of a running handover: their grippers use the handover margin.
             log: log a refusal (once per robot until its reason changes); False for trial checks of a caller
                 that searches for a feasible step and reports the outcome itself.
+            report_distance: measure :attr:`GuardVerdict.min_distance_m` / ``nearest`` for every command.
+                False (the controller's own calls, which only use the decision): a command equal to
+                ``q_last_command`` (an arm standing still) skips checks 4–5, which cannot refuse it: they
+                refuse only a pair that the step brings closer, and a zero step moves no capsule (the other
+                arms are measured at their commands of this tick on both ends). Its verdict reports no
+                distance (inf).
         """
-        verdict = self._check(robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids)
+        verdict = self._check(
+            robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids, report_distance
+        )
         if log:
             if not verdict.accepted and verdict.reason != self._last_logged.get(robot_id):
                 logger.warning("guard refused a command: %s", verdict.reason)
@@ -169,6 +182,7 @@ class CommandGuard:
         T_world_object: npt.ArrayLike | None,
         holder_ids: Set[str],
         transfer_ids: Set[str],
+        report_distance: bool = True,
     ) -> GuardVerdict:
         arm = self._arms.get(robot_id)
         if arm is None:
@@ -209,6 +223,9 @@ class CommandGuard:
                 f"{self.comm_period_s * 1e3:.0f} ms ({arm.v_max[j]:.3f} rad/s)",
                 details={"joint": j + 1, "step": float(step[j]), "reach": float(reach[j])},
             )
+
+        if not report_distance and q.tobytes() == q_last.tobytes():
+            return GuardVerdict(True, q.copy(), None)  # a zero step: checks 4–5 cannot refuse it (see check)
 
         # 4–5. collisions along the step, not only at its end: the arm moves on the straight joint line from
         # q_last to q during the period, and a fast step (J1 at full speed: 0.09 rad, 5 cm at the flange) could
@@ -262,11 +279,26 @@ class CommandGuard:
         return self.object_size if robot_id in holder_ids and self.object_size is not None else None
 
     def _segments(self, robot_id: str, q: Array, holder_ids: Set[str]) -> Array:
-        arm = self._arms[robot_id]
+        """(n_caps, 2, 3) world capsule axes of ``robot_id`` at ``q`` (6,) [rad] (read-only).
+
+        Memoised on the exact joint values (and jaw width): a tick asks for the same configurations again
+        and again (an arm's last command, the other arms' commands, one arm's new command that is the next
+        tick's last one), and each forward pass costs ~0.1 ms of numpy overhead."""
         jaw = self._jaw_width(robot_id, holder_ids)
+        key = (robot_id, jaw, q.tobytes())
+        cached = self._segment_cache.get(key)
+        if cached is not None:
+            return cached
+        arm = self._arms[robot_id]
         if jaw is None:
-            return np.asarray(arm.capsule_segments(q[None]))[0]
-        return np.asarray(arm.capsule_segments(q[None], jaw_width=jaw))[0]
+            seg = np.asarray(arm.capsule_segments(q[None]))[0]
+        else:
+            seg = np.asarray(arm.capsule_segments(q[None], jaw_width=jaw))[0]
+        seg.flags.writeable = False
+        if len(self._segment_cache) >= _SEGMENT_CACHE_SIZE:
+            del self._segment_cache[next(iter(self._segment_cache))]  # the oldest entry
+        self._segment_cache[key] = seg
+        return seg
 
     def _obstacle_distances(
         self, robot_id: str, segments: Array, T_world_object: Array | None, holder_ids: Set[str]
