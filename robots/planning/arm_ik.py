@@ -21,12 +21,24 @@ if TYPE_CHECKING:
 
 
 def arm_ik(
-    arm: ArmModel, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike, q_ref: npt.ArrayLike
+    arm: ArmModel,
+    T_world_object: npt.ArrayLike,
+    T_tool_object: npt.ArrayLike,
+    q_ref: npt.ArrayLike,
+    *,
+    validate: bool = True,
 ) -> IkSolution:
-    """IkSolution(q (n, 6) [rad], reachable (n,)) for object poses (n, 4, 4), nearest ``q_ref`` (6,)."""
+    """IkSolution(q (n, 6) [rad], reachable (n,)) for object poses (n, 4, 4), nearest ``q_ref`` (6,).
+
+    ``validate=False``: the poses are rigid by construction (built by the caller: an interpolated pose, a
+    grasp backed off along its normal), so ``ArmModel.ik`` skips its rigid-pose checks (same numbers)."""
     ik = getattr(arm, "ik", None)
     if ik is not None:
-        result: IkSolution = ik(T_world_object, T_tool_object, q_ref)
+        result: IkSolution = (
+            ik(T_world_object, T_tool_object, q_ref)
+            if validate
+            else ik(T_world_object, T_tool_object, q_ref, validate=False)
+        )
         return result
     T = np.asarray(T_world_object, dtype=np.float64)
     T = T[None] if T.ndim == 2 else T

@@ -161,6 +161,7 @@ class CellController:
         self._idle_paths: dict[str, tuple[Array, int]] = {}
         """Per idle robot: (per-tick commands (n, 6) [rad] along its planned idle path, next index)."""
         self._last_selection: SelectionResult | None = None
+        self._pose_memo: tuple[tuple[str, bytes, bytes], Array] | None = None
         self.T_world_object = self._object_pose()
 
     # ------------------------------------------------------------------------------------------------------
@@ -173,8 +174,18 @@ class CellController:
 
     def _object_pose(self) -> Array:
         rid = self.active_id
-        T = self.arms[rid].object_pose(self._last[rid], self._T_tool_object(rid))
-        return np.asarray(T, dtype=np.float64)
+        return self._object_pose_at(rid, self._last[rid], self._T_tool_object(rid)).copy()
+
+    def _object_pose_at(self, robot_id: str, q: Array, T_tool_object: Array) -> Array:
+        """(4, 4) FK of ``robot_id``'s object frame at ``q`` (6,) [rad] (read-only). The last one is kept: the
+        next tick's coupled step starts from the pose this tick's command put the object at."""
+        key = (robot_id, q.tobytes(), T_tool_object.tobytes())
+        if self._pose_memo is not None and self._pose_memo[0] == key:
+            return self._pose_memo[1]
+        T = np.asarray(self.arms[robot_id].object_pose(q, T_tool_object), dtype=np.float64)
+        T.flags.writeable = False
+        self._pose_memo = (key, T)
+        return T
 
     @property
     def committed_grasps(self) -> dict[str, int]:
@@ -407,8 +418,17 @@ class CellController:
                     # the object moves along the SE(3) path to the target, as far as the arm follows this tick
                     # (IK per tick, within the speed limits, guard-checked): never a joint-space swing to a
                     # distant IK branch that would carry the object away from the target
+                    T_tool_object = self._T_tool_object(rid)
                     res = coupled_step(
-                        [CoupledArm(rid, self._T_tool_object(rid), self._last[rid])],
+                        [
+                            CoupledArm(
+                                rid,
+                                T_tool_object,
+                                self._last[rid],
+                                T_world_object_now=self._object_pose_at(rid, self._last[rid], T_tool_object),
+                                q_target=np.asarray(sol.q, dtype=np.float64)[0],
+                            )
+                        ],
                         self.T_world_object,
                         T_target,
                         arms=self.arms,

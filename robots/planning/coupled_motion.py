@@ -71,6 +71,12 @@ class CoupledArm:
     normal during an approach or retreat)."""
     q_last: Array
     """(6,) the arm's last accepted command [rad]."""
+    T_world_object_now: Array | None = None
+    """(4, 4) the object's pose at ``q_last`` with ``T_tool_object`` (its FK), when the caller has it already;
+    None: computed here."""
+    q_target: Array | None = None
+    """(6,) the IK of the whole step (the target itself) nearest ``q_last``, when the caller solved it already
+    (reachable); None: solved here."""
 
 
 @dataclass(frozen=True)
@@ -125,17 +131,25 @@ def coupled_step(
         failed: str | None = None
         for m in members:
             arm = arms[m.robot_id]
-            T_here = np.asarray(arm.object_pose(m.q_last, m.T_tool_object), dtype=np.float64)
+            T_here = (
+                np.asarray(arm.object_pose(m.q_last, m.T_tool_object), dtype=np.float64)
+                if m.T_world_object_now is None
+                else m.T_world_object_now
+            )
             if float(np.max(np.abs(T_here - T))) <= _SAME_POSE_TOL:
                 # the arm already holds the object there: stay put (at a wrist singularity the IK may return
                 # another J4/J6 split of the same pose, which would look like a jump)
                 commands[m.robot_id] = m.q_last.copy()
                 continue
-            sol = arm_ik(arm, T[None], m.T_tool_object, m.q_last)
-            if not bool(np.asarray(sol.reachable)[0]):
-                failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"
-                break
-            q = np.asarray(sol.q, dtype=np.float64)[0]
+            if s == 1.0 and m.q_target is not None:
+                q = m.q_target
+            else:
+                # the target is the caller's (validated by the IK); the other poses are built here, rigid
+                sol = arm_ik(arm, T[None], m.T_tool_object, m.q_last, validate=s == 1.0)
+                if not bool(np.asarray(sol.reachable)[0]):
+                    failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"
+                    break
+                q = np.asarray(sol.q, dtype=np.float64)[0]
             if not within_speed_limits(m.q_last, q, arm.v_max, comm_period_s):
                 failed = f"{m.robot_id} cannot follow within its joint speed limits"
                 break
