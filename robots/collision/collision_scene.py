@@ -36,7 +36,7 @@ from robots.collision.line_of_sight import (
     line_of_sight_segments,
 )
 from robots.collision.obstacle import SceneObstacle, obstacle_from_config, validated_pose, validated_poses
-from robots.collision.segment_distance import capsule_distances
+from robots.collision.segment_distance import ClosestPoints, capsule_distances
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -45,6 +45,9 @@ logger = logging.getLogger(__name__)
 
 OtherArm = tuple[npt.ArrayLike, npt.ArrayLike]
 """Another arm's capsules: (segments (c2, 2, 3) or (n, c2, 2, 3) world axes [m], radii (c2,) [m])."""
+
+_CUTOFF_SLACK_M = 1e-6
+"""Pairs whose lower bound is within this of a query's cutoff are still measured (rounding, coal's tolerance)."""
 
 LINE_OF_SIGHT_SUFFIX = ":line_of_sight"
 """The line of sight's name in :attr:`LinkDistances.nearest` is the camera's name plus this suffix."""
@@ -86,6 +89,30 @@ class LinkDistances:
         return self.distance.min(axis=1) if self.distance.shape[1] else np.full(self.distance.shape[0], np.inf)
 
 
+@dataclass(frozen=True)
+class _StaticConstants:
+    """What every query computes from the static obstacles' poses (rebuilt when one moves)."""
+
+    versions: tuple[int, ...]
+    """``pose_version`` of every obstacle these were computed at."""
+    analytic_segments: Array
+    """(A, 2, 3) world axes of the capsule/sphere obstacles [m]."""
+    analytic_radii: Array
+    """(A,) their radii [m]."""
+    analytic_sources: IntArray
+    """(A,) their indices into the static names."""
+    T_all: Array
+    """(K, 4, 4) poses of the coal obstacles."""
+    box_min_all: Array | None
+    """(K, 1, 1, 1, 3) local bounding box minimum corners of the coal obstacles [m] (None without)."""
+    box_max_all: Array | None
+    """(K, 1, 1, 1, 3) maximum corners [m]."""
+    boxes: list[int]
+    """Indices (into the coal obstacles) of the boxes."""
+    coal_sources: list[int]
+    """Index into the static names of each coal obstacle."""
+
+
 def _frames_along(axes: Array) -> tuple[Array, Array]:
     """Rotations (..., 3, 3) with z along ``axes`` (..., 3), and the axes' lengths (...) [m]."""
     length = np.linalg.norm(axes, axis=-1)
@@ -125,6 +152,8 @@ class CollisionScene:
         self._link_tf = coal.Transform3s()
         self._link_capsules: list[coal.Capsule] = []
         self._functors: list[list[coal.ComputeDistance]] = []
+        self._static_cache: _StaticConstants | None = None
+        self._los_cache: tuple[bytes, Array] | None = None
         logger.info(
             "collision scene: %d analytic and %d coal obstacles, camera %s",
             len(self._analytic),
@@ -187,6 +216,7 @@ class CollisionScene:
         exclude_links_from_los: Sequence[int] = (),
         exclude_links_from_los_rows: npt.ArrayLike | None = None,
         exclude_others: Mapping[str, npt.ArrayLike] | None = None,
+        cutoff: float = np.inf,
     ) -> LinkDistances:
         """Distance from every link capsule of every configuration to the nearest obstacle.
 
@@ -200,6 +230,12 @@ class CollisionScene:
         mask of the configurations NOT measured against that arm (several arms' configurations in one call,
         each arm's own masked: the same numbers as one call per arm with the others only). Bad shapes raise
         :class:`ShapeMismatchError`.
+
+        cutoff [m]: only distances below it are wanted (a guard asks "is anything inside my margin?"). Every
+        entry below ``cutoff`` is exact, with the same nearest obstacle and witness points as without it;
+        an entry at or above it only says so (its value is ≥ ``cutoff``, possibly inf with no nearest):
+        pairs whose cheap lower bound (bounding spheres of capsule axes, the coal obstacles' boxes) is at
+        least ``cutoff`` are not measured.
         """
         S, r = self._check_links(segments, radii)
         n, c = S.shape[:2]
@@ -207,12 +243,13 @@ class CollisionScene:
         groups_rad: list[Array] = []  # each (m,)
         groups_src: list[IntArray] = []  # each (m,) index into sources
         sources: list[str] = list(self._static_names)
+        static = self._static_constants()
 
         if self._analytic:
-            seg = np.stack([o.segment_world for o in self._analytic if o.segment_world is not None])
+            seg = static.analytic_segments
             groups_seg.append(np.broadcast_to(seg, (n, *seg.shape)))
-            groups_rad.append(np.array([o.radius for o in self._analytic], dtype=np.float64))
-            groups_src.append(np.array([sources.index(o.name) for o in self._analytic], dtype=np.int64))
+            groups_rad.append(static.analytic_radii)
+            groups_src.append(static.analytic_sources)
 
         los_column = -1
         if include_line_of_sight and self._camera is not None:
@@ -247,7 +284,7 @@ class CollisionScene:
             G = np.concatenate(groups_seg, axis=1)  # (n, M, 2, 3)
             R = np.concatenate(groups_rad)  # (M,)
             src = np.concatenate(groups_src)  # (M,)
-            cp = capsule_distances(S[:, :, None], r[None, :, None], G[:, None], R[None, None, :])  # (n, c, M)
+            cp = self._capsule_pass(S, r, G, R, cutoff)  # (n, c, M)
             d = cp.distance
             if los_column >= 0 and len(exclude_links_from_los):
                 excl = self._check_link_indices(exclude_links_from_los, c)
@@ -277,7 +314,7 @@ class CollisionScene:
             best_idx = np.where(np.isfinite(best_d), src[k], -1)
 
         if self._coal:
-            self._coal_pass(S, r, best_d, best_link, best_obst, best_idx)
+            self._coal_pass(S, r, best_d, best_link, best_obst, best_idx, static, cutoff)
 
         return LinkDistances(
             distance=best_d,
@@ -345,12 +382,63 @@ class CollisionScene:
             return [(str(k), v) for k, v in others.items()]
         return [(f"other_{i}", v) for i, v in enumerate(others)]
 
+    def _static_constants(self) -> _StaticConstants:
+        """The per-obstacle arrays every query uses, rebuilt only after an obstacle moved."""
+        versions = tuple(o.pose_version for o in self._obstacles.values())
+        cached = self._static_cache
+        if cached is not None and cached.versions == versions:
+            return cached
+        names = self._static_names
+        analytic = [o.segment_world for o in self._analytic]
+        T_all = np.stack([o.T_world_obstacle for o in self._coal]) if self._coal else np.zeros((0, 4, 4))
+        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        cached = _StaticConstants(
+            versions=versions,
+            analytic_segments=np.stack([a for a in analytic if a is not None])
+            if analytic
+            else np.zeros((0, 2, 3)),
+            analytic_radii=np.array([o.radius for o in self._analytic], dtype=np.float64),
+            analytic_sources=np.array([names.index(o.name) for o in self._analytic], dtype=np.int64),
+            T_all=T_all,
+            box_min_all=np.stack([b[0] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
+            box_max_all=np.stack([b[1] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
+            boxes=boxes,
+            coal_sources=[names.index(o.name) for o in self._coal],
+        )
+        self._static_cache = cached
+        return cached
+
+    def _capsule_pass(self, S: Array, r: Array, G: Array, R: Array, cutoff: float) -> ClosestPoints:
+        """:func:`capsule_distances` of every (configuration, link, capsule obstacle) pair, (n, c, M). With a
+        finite ``cutoff``, when no pair's bounding spheres come closer than it, none is measured (all inf);
+        otherwise all are (a subset's batch would differ in the last bit from the full one)."""
+        full = np.isfinite(cutoff)
+        if full:
+            # the axes lie in spheres about their midpoints: dist ≥ ‖m_a − m_b‖ − h_a − h_b (h: half lengths)
+            m_s, h_s = 0.5 * (S[:, :, 0] + S[:, :, 1]), 0.5 * np.linalg.norm(S[:, :, 1] - S[:, :, 0], axis=-1)
+            m_g, h_g = 0.5 * (G[:, :, 0] + G[:, :, 1]), 0.5 * np.linalg.norm(G[:, :, 1] - G[:, :, 0], axis=-1)
+            gap = np.linalg.norm(m_s[:, :, None] - m_g[:, None], axis=-1) - h_s[:, :, None] - h_g[:, None]
+            full = bool(np.any(gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M))
+            if not full:
+                n, c, M = gap.shape
+                return ClosestPoints(
+                    distance=np.full((n, c, M), np.inf),
+                    point_a=np.zeros((n, c, M, 3)),
+                    point_b=np.zeros((n, c, M, 3)),
+                )
+        return capsule_distances(S[:, :, None], r[None, :, None], G[:, None], R[None, None, :])
+
     def _los_for(self, T_world_object: npt.ArrayLike, n: int) -> Array:
         """(n, 2, 3) line-of-sight axes for one object pose (4, 4) or one per configuration (n, 4, 4)."""
         T = np.asarray(T_world_object, dtype=np.float64)
         if T.shape == (4, 4):
-            validated_pose(T, what="T_world_object")
-            return np.broadcast_to(self.line_of_sight_segments(T), (n, 2, 3))
+            key = T.tobytes()
+            if self._los_cache is None or self._los_cache[0] != key:  # a tick asks for one pose many times
+                validated_pose(T, what="T_world_object")
+                segment = self.line_of_sight_segments(T)
+                segment.flags.writeable = False
+                self._los_cache = (key, segment)
+            return np.broadcast_to(self._los_cache[1], (n, 2, 3))
         if T.shape != (n, 4, 4):
             raise ShapeMismatchError("T_world_object", f"(4, 4) or ({n}, 4, 4)", T.shape)
         validated_poses(T, what="T_world_object")
@@ -365,7 +453,15 @@ class CollisionScene:
         return self._functors
 
     def _coal_pass(
-        self, S: Array, r: Array, best_d: Array, best_link: Array, best_obst: Array, best_idx: IntArray
+        self,
+        S: Array,
+        r: Array,
+        best_d: Array,
+        best_link: Array,
+        best_obst: Array,
+        best_idx: IntArray,
+        static: _StaticConstants,
+        cutoff: float = np.inf,
     ) -> None:
         """Measure the coal obstacles and update the nearest (in place) where one is closer.
 
@@ -374,7 +470,8 @@ class CollisionScene:
         ``lb = max over the 6 face planes of min(plane(p0), plane(p1))`` (a plane's signed distance is linear
         along the segment). Pairs whose ``lb − r`` cannot beat the current nearest are skipped. For a box the
         distance from an end point (clamped to the box) is an upper bound; when it equals ``lb > 0`` it is the
-        exact distance (the nearest point is an end point in a face region), and coal is not called.
+        exact distance (the nearest point is an end point in a face region), and coal is not called. Pairs
+        whose bound reaches ``cutoff`` are not measured by coal either (see :meth:`link_distances`).
         """
         n, c = S.shape[:2]
         functors = self._functors_for(c)
@@ -384,14 +481,17 @@ class CollisionScene:
             caps[j].radius = float(r[j])
         req, res, tf = self._request, self._result, self._link_tf
         # the bounds of every coal obstacle at once (K obstacles; the update below stays in obstacle order)
-        T_all = np.stack([o.T_world_obstacle for o in self._coal])  # (K, 4, 4)
-        box_min_all = np.stack([b[0] for b in self._local_bounds])[:, None, None, None]  # (K, 1, 1, 1, 3)
-        box_max_all = np.stack([b[1] for b in self._local_bounds])[:, None, None, None]
+        T_all = static.T_all  # (K, 4, 4)
+        box_min_all = static.box_min_all  # (K, 1, 1, 1, 3)
+        box_max_all = static.box_max_all
+        assert box_min_all is not None
+        assert box_max_all is not None
         # (K, n, c, 2, 3) end points in each obstacle's frame
         P_all = (S[None] - T_all[:, None, None, None, :3, 3]) @ T_all[:, None, None, :3, :3]
         plane = np.concatenate([P_all - box_max_all, box_min_all - P_all], axis=-1)  # (K, n, c, 2, 6) 6 faces
         lb_all = plane.min(axis=-2).max(axis=-1)  # (K, n, c) lower bound of the axis distance [m]
-        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        boxes = static.boxes
+        bounded = np.isfinite(cutoff)
         if boxes:
             P_box = P_all[boxes]
             clamped_all = np.clip(P_box, box_min_all[boxes], box_max_all[boxes])  # nearest box point, each end
@@ -400,7 +500,7 @@ class CollisionScene:
             ub_all = np.minimum(ub_end_all[..., 0], ub_end_all[..., 1])
             exact_all = (lb_all[boxes] > 0.0) & (ub_all - lb_all[boxes] <= 1e-12)
         for k, obstacle in enumerate(self._coal):
-            source = self._static_names.index(obstacle.name)
+            source = static.coal_sources[k]
             T = T_all[k]
             P = P_all[k]
             lb = lb_all[k]
@@ -421,6 +521,8 @@ class CollisionScene:
                 need = ~exact & (lb - r < best_d)
             else:
                 need = lb - r < best_d
+            if bounded:
+                need &= lb - r < cutoff + _CUTOFF_SLACK_M
             tf_o = obstacle.transform
             ii, jj = np.nonzero(need)
             if ii.size and frames is None:

@@ -112,6 +112,8 @@ class SceneObstacle:
         self._T_world_obstacle = np.eye(4)
         self.transform = coal.Transform3s()
         self._segment_world: Array | None = None
+        self.pose_version = 0
+        """Counts :meth:`set_pose` calls: a cache of anything computed from the pose compares it."""
         self.set_pose(T_world_obstacle)
 
     @property
@@ -136,6 +138,7 @@ class SceneObstacle:
         self.transform = _coal_transform(T)
         if self._axis_local is not None:
             self._segment_world = self._axis_local @ T[:3, :3].T + T[:3, 3]
+        self.pose_version += 1
 
 
 def _resolve(path: str) -> Path:

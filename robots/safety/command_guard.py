@@ -162,7 +162,7 @@ class CommandGuard:
                 ``q_last_command`` (an arm standing still) skips checks 4–5, which cannot refuse it: they
                 refuse only a pair that the step brings closer, and a zero step moves no capsule (the other
                 arms are measured at their commands of this tick on both ends). Its verdict reports no
-                distance (inf).
+                distance (inf), and any other verdict's distance is exact only below the safety distance.
         """
         verdict = self._check(
             robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids, report_distance
@@ -243,6 +243,7 @@ class CommandGuard:
                 T_world_object=T_world_object,
                 holder_ids=holder_ids,
                 transfer_ids=transfer_ids,
+                report_distance=report_distance,
             )
             if not verdict.accepted:
                 return dataclasses.replace(verdict, q_command=q_last.copy())
@@ -301,9 +302,16 @@ class CommandGuard:
         return seg
 
     def _obstacle_distances(
-        self, robot_id: str, segments: Array, T_world_object: Array | None, holder_ids: Set[str]
+        self,
+        robot_id: str,
+        segments: Array,
+        T_world_object: Array | None,
+        holder_ids: Set[str],
+        *,
+        cutoff: float = np.inf,
     ) -> tuple[Array, list[str]]:
-        """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to."""
+        """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to (exact below
+        ``cutoff``, only known to be ≥ it above: ``CollisionScene.link_distances``)."""
         arm = self._arms[robot_id]
         n_caps = segments.shape[0]
         if self._scene is None:
@@ -316,6 +324,7 @@ class CommandGuard:
             others=[],
             include_line_of_sight=T_world_object is not None,
             exclude_links_from_los=exclude,
+            cutoff=cutoff,
         )
         distance = np.asarray(result.distance, dtype=np.float64)[0]
         nearest = [str(n) for n in np.asarray(result.nearest, dtype=object)[0]]
@@ -340,6 +349,7 @@ class CommandGuard:
         T_world_object: npt.ArrayLike | None,
         holder_ids: Set[str],
         transfer_ids: Set[str],
+        report_distance: bool = True,
     ) -> GuardVerdict:
         arm = self._arms[robot_id]
         T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
@@ -348,15 +358,20 @@ class CommandGuard:
         names = self._names[robot_id]
         min_d = float("inf")
         nearest: str | None = None
+        # Without a distance to report only the capsules inside the margin matter: the scene measures exactly
+        # what is closer than the safety distance at q, and at q_last closer than safety + 2ε (a capsule
+        # inside at q whose q_last distance is beyond that moved closer by more than ε either way).
+        cutoff_new = np.inf if report_distance else self.safety_distance
+        cutoff_last = np.inf if report_distance else self.safety_distance + 2.0 * _APPROACH_EPS_M
 
-        d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids)
+        d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids, cutoff=cutoff_new)
         if d_obs.size:
             k = int(np.argmin(d_obs))
             min_d, nearest = float(d_obs[k]), what[k]
         inside = d_obs < self.safety_distance
         if inside.any():
             seg_last = self._segments(robot_id, q_last, holder_ids)
-            d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids)
+            d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids, cutoff=cutoff_last)
             closer = inside & (d_obs < d_obs_last - _APPROACH_EPS_M)
             if closer.any():
                 k = int(np.flatnonzero(closer)[np.argmin(d_obs[closer])])
