@@ -29,11 +29,11 @@ from robots.geometry.se3 import (
     quat_multiply,
     quat_to_matrix,
 )
+from robots.kinematics.arm_model import ArmModel, ik_arms
 from robots.planning.arm_ik import arm_ik
 from robots.planning.joint_motion import within_speed_limits
 
 if TYPE_CHECKING:
-    from robots.kinematics.arm_model import ArmModel
     from robots.safety.command_guard import CommandGuard
 
 Array = npt.NDArray[np.float64]
@@ -95,6 +95,49 @@ class CoupledStep:
     """Why the larger fractions were not feasible (None when the whole step was)."""
 
 
+def _already_there(m: CoupledArm, T: Array, arms: Mapping[str, ArmModel]) -> bool:
+    """The member's object frame at its last command is ``T`` (4, 4) to within ``_SAME_POSE_TOL``."""
+    T_here = (
+        np.asarray(arms[m.robot_id].object_pose(m.q_last, m.T_tool_object), dtype=np.float64)
+        if m.T_world_object_now is None
+        else m.T_world_object_now
+    )
+    return float(np.max(np.abs(T_here - T))) <= _SAME_POSE_TOL
+
+
+def _solve(
+    members: Sequence[CoupledArm], T: Array, arms: Mapping[str, ArmModel], *, validate_target: bool
+) -> dict[str, Array | None]:
+    """(6,) IK of the object at ``T`` (4, 4) nearest each member's last command [rad], None if unreachable.
+
+    ``validate_target``: ``T`` is the caller's (the target): checked as ``ArmModel.ik`` checks it; the other
+    poses are built in this module (rigid). The members' ``T_tool_object`` are built by the callers from the
+    grasps (rigid). A member's ``q_target`` (the caller's own IK of the target) is used as it is."""
+    out: dict[str, Array | None] = {}
+    todo: list[CoupledArm] = []
+    for m in members:
+        if validate_target and m.q_target is not None:
+            out[m.robot_id] = m.q_target
+        else:
+            todo.append(m)
+    if not todo:
+        return out
+    models = [arms[m.robot_id] for m in todo]
+    if len(todo) == 1 or not all(isinstance(a, ArmModel) for a in models):
+        for m, arm in zip(todo, models, strict=True):
+            sol = arm_ik(arm, T[None], m.T_tool_object, m.q_last, validate=validate_target)
+            out[m.robot_id] = (
+                np.asarray(sol.q, dtype=np.float64)[0] if bool(np.asarray(sol.reachable)[0]) else None
+            )
+        return out
+    if validate_target:  # the checks ArmModel.ik makes of the target (raises as it does)
+        models[0].flange_targets(T, todo[0].T_tool_object)
+    sols = ik_arms(models, [T[None]] * len(todo), [m.T_tool_object[None] for m in todo], [m.q_last for m in todo])
+    for m, sol in zip(todo, sols, strict=True):
+        out[m.robot_id] = np.asarray(sol.q, dtype=np.float64)[0] if bool(np.asarray(sol.reachable)[0]) else None
+    return out
+
+
 def coupled_step(
     members: Sequence[CoupledArm],
     T_world_object: npt.ArrayLike,
@@ -129,27 +172,22 @@ def coupled_step(
         T = T_goal if s == 1.0 else (T_now if s == 0.0 else interpolate_pose(T_now, T_goal, s))
         commands: dict[str, Array] = {}
         failed: str | None = None
+        # the IK of every member that must move, in one closed-form call (the poses of one step are solved
+        # together; each member's result is the same as its own call)
+        moving = [m for m in members if not _already_there(m, T, arms)]
+        solved = _solve(moving, T, arms, validate_target=s == 1.0)
         for m in members:
             arm = arms[m.robot_id]
-            T_here = (
-                np.asarray(arm.object_pose(m.q_last, m.T_tool_object), dtype=np.float64)
-                if m.T_world_object_now is None
-                else m.T_world_object_now
-            )
-            if float(np.max(np.abs(T_here - T))) <= _SAME_POSE_TOL:
+            if m.robot_id not in solved:
                 # the arm already holds the object there: stay put (at a wrist singularity the IK may return
                 # another J4/J6 split of the same pose, which would look like a jump)
                 commands[m.robot_id] = m.q_last.copy()
                 continue
-            if s == 1.0 and m.q_target is not None:
-                q = m.q_target
-            else:
-                # the target is the caller's (validated by the IK); the other poses are built here, rigid
-                sol = arm_ik(arm, T[None], m.T_tool_object, m.q_last, validate=s == 1.0)
-                if not bool(np.asarray(sol.reachable)[0]):
-                    failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"
-                    break
-                q = np.asarray(sol.q, dtype=np.float64)[0]
+            q_sol = solved[m.robot_id]
+            if q_sol is None:
+                failed = f"{m.robot_id} cannot reach the object pose (no IK solution)"
+                break
+            q = q_sol
             if not within_speed_limits(m.q_last, q, arm.v_max, comm_period_s):
                 failed = f"{m.robot_id} cannot follow within its joint speed limits"
                 break
