@@ -113,6 +113,18 @@ class _StaticConstants:
     """Index into the static names of each coal obstacle."""
 
 
+def _midpoint_bound(A: Array, B: Array) -> Array:
+    """(...) distance from the midpoint of each axis A (..., 2, 3) to the segment B (..., 2, 3), minus half
+    A's length [m]: a lower bound of the A–B axis distance (broadcast)."""
+    m = 0.5 * (A[..., 0, :] + A[..., 1, :])
+    h = 0.5 * np.sqrt(((A[..., 1, :] - A[..., 0, :]) ** 2).sum(axis=-1))
+    d = B[..., 1, :] - B[..., 0, :]
+    dd = (d * d).sum(axis=-1)
+    t = np.clip(((m - B[..., 0, :]) * d).sum(axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    foot = B[..., 0, :] + t[..., None] * d
+    return np.asarray(np.sqrt(((m - foot) ** 2).sum(axis=-1)) - h, dtype=np.float64)
+
+
 def _frames_along(axes: Array) -> tuple[Array, Array]:
     """Rotations (..., 3, 3) with z along ``axes`` (..., 3), and the axes' lengths (...) [m]."""
     length = np.linalg.norm(axes, axis=-1)
@@ -284,7 +296,17 @@ class CollisionScene:
             G = np.concatenate(groups_seg, axis=1)  # (n, M, 2, 3)
             R = np.concatenate(groups_rad)  # (M,)
             src = np.concatenate(groups_src)  # (M,)
-            cp = self._capsule_pass(S, r, G, R, cutoff)  # (n, c, M)
+            ignored: npt.NDArray[np.bool_] | None = None  # pairs excluded below anyway: no reason to measure
+            if np.isfinite(cutoff) and los_column >= 0 and len(exclude_links_from_los):
+                ignored = np.zeros((n, c, G.shape[1]), dtype=bool)
+                excl_links = self._check_link_indices(exclude_links_from_los, c)
+                if exclude_links_from_los_rows is None:
+                    ignored[:, excl_links, los_column] = True
+                else:
+                    rows_ex = np.asarray(exclude_links_from_los_rows, dtype=bool)
+                    if rows_ex.shape == (n,):  # a bad shape raises below
+                        ignored[np.flatnonzero(rows_ex)[:, None], excl_links[None, :], los_column] = True
+            cp = self._capsule_pass(S, r, G, R, cutoff, ignored)  # (n, c, M)
             d = cp.distance
             if los_column >= 0 and len(exclude_links_from_los):
                 excl = self._check_link_indices(exclude_links_from_los, c)
@@ -408,19 +430,24 @@ class CollisionScene:
         self._static_cache = cached
         return cached
 
-    def _capsule_pass(self, S: Array, r: Array, G: Array, R: Array, cutoff: float) -> ClosestPoints:
+    def _capsule_pass(
+        self, S: Array, r: Array, G: Array, R: Array, cutoff: float, ignored: npt.NDArray[np.bool_] | None = None
+    ) -> ClosestPoints:
         """:func:`capsule_distances` of every (configuration, link, capsule obstacle) pair, (n, c, M). With a
-        finite ``cutoff``, when no pair's bounding spheres come closer than it, none is measured (all inf);
-        otherwise all are (a subset's batch would differ in the last bit from the full one)."""
-        full = np.isfinite(cutoff)
-        if full:
-            # the axes lie in spheres about their midpoints: dist ≥ ‖m_a − m_b‖ − h_a − h_b (h: half lengths)
-            m_s, h_s = 0.5 * (S[:, :, 0] + S[:, :, 1]), 0.5 * np.linalg.norm(S[:, :, 1] - S[:, :, 0], axis=-1)
-            m_g, h_g = 0.5 * (G[:, :, 0] + G[:, :, 1]), 0.5 * np.linalg.norm(G[:, :, 1] - G[:, :, 0], axis=-1)
-            gap = np.linalg.norm(m_s[:, :, None] - m_g[:, None], axis=-1) - h_s[:, :, None] - h_g[:, None]
-            full = bool(np.any(gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M))
-            if not full:
-                n, c, M = gap.shape
+        finite ``cutoff``, when no pair (but the ``ignored`` ones, (n, c, M) bool) can come closer than it,
+        none is measured (all inf); otherwise all are (a subset's batch would differ in the last bit from the
+        full one)."""
+        if np.isfinite(cutoff):
+            # a lower bound of each axis–axis distance: every point of an axis lies within its half length h of
+            # its midpoint m, so dist(A, B) ≥ dist(m_a, B) − h_a (and the same the other way round)
+            gap = np.maximum(
+                _midpoint_bound(S[:, :, None], G[:, None]), _midpoint_bound(G[:, None], S[:, :, None])
+            )
+            near = gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M
+            if ignored is not None:
+                near &= ~ignored
+            if not near.any():
+                n, c, M = near.shape
                 return ClosestPoints(
                     distance=np.full((n, c, M), np.inf),
                     point_a=np.zeros((n, c, M, 3)),
