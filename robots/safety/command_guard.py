@@ -60,6 +60,21 @@ _APPROACH_EPS_M = 1e-7
 """A pair inside its margin may keep its distance or grow it; shrinking by more than this is refused [m]."""
 
 
+_BOX_GAP_SLACK_M = 1e-6
+"""Two arms whose bounding boxes are this much farther apart than the margin are not measured pair by pair."""
+
+
+def _box_gap(segments_a: Array, radii_a: Array, segments_b: Array, radii_b: Array) -> float:
+    """A lower bound [m] of every capsule-pair distance of two arms: the gap between the axis-aligned boxes
+    around their capsules (segments (c, 2, 3) [m], radii (c,) [m]), 0 when the boxes overlap."""
+    lo_a = (segments_a.min(axis=1) - radii_a[:, None]).min(axis=0)
+    hi_a = (segments_a.max(axis=1) + radii_a[:, None]).max(axis=0)
+    lo_b = (segments_b.min(axis=1) - radii_b[:, None]).min(axis=0)
+    hi_b = (segments_b.max(axis=1) + radii_b[:, None]).max(axis=0)
+    gap = np.maximum(lo_b - hi_a, lo_a - hi_b)  # (3,) per axis, positive where the boxes are apart
+    return float(np.sqrt(np.sum(np.maximum(gap, 0.0) ** 2)))
+
+
 @dataclass(frozen=True)
 class GuardVerdict:
     """What the guard decided about one joint command."""
@@ -390,8 +405,12 @@ class CommandGuard:
             q_other = np.asarray(q_other_like, dtype=np.float64)
             seg_other = self._segments(other_id, q_other, holder_ids)
             radii_other = self._arms[other_id].capsule_radii
-            D = capsule_pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other)
             margins = self._arm_margins(robot_id, other_id, transfer_ids)
+            if not report_distance and _box_gap(seg_new, arm.capsule_radii, seg_other, radii_other) >= (
+                float(margins.max(initial=0.0)) + _BOX_GAP_SLACK_M
+            ):
+                continue  # the two arms' bounding boxes are farther apart than any margin: no pair is inside
+            D = capsule_pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other)
             i, j = np.unravel_index(int(np.argmin(D)), D.shape)
             if D[i, j] < min_d:
                 min_d, nearest = float(D[i, j]), f"{other_id}:{self._names[other_id][j]}"
