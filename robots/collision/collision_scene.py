@@ -111,6 +111,29 @@ class _StaticConstants:
     """Indices (into the coal obstacles) of the boxes."""
     coal_sources: list[int]
     """Index into the static names of each coal obstacle."""
+    coal_world_boxes: Array
+    """(K, 2, 3) world axis-aligned boxes (min, max corners) around the coal obstacles [m]."""
+
+
+def _world_box(T_world_local: Array, local_min: Array, local_max: Array) -> Array:
+    """(2, 3) world axis-aligned box (min, max corners) around a local box (min (3,), max (3,)) at a pose."""
+    corners = np.array(
+        [[(local_min, local_max)[(k >> a) & 1][a] for a in range(3)] for k in range(8)], dtype=np.float64
+    )
+    world = corners @ T_world_local[:3, :3].T + T_world_local[:3, 3]
+    return np.stack([world.min(axis=0), world.max(axis=0)])
+
+
+def _capsule_boxes(S: Array, r: Array) -> tuple[Array, Array]:
+    """(min, max) corners (..., 3) of the axis-aligned boxes around capsules S (..., 2, 3), radii r (...)."""
+    return S.min(axis=-2) - r[..., None], S.max(axis=-2) + r[..., None]
+
+
+def _box_gaps(lo_a: Array, hi_a: Array, lo_b: Array, hi_b: Array) -> Array:
+    """(...) distance between axis-aligned boxes (min/max corners (..., 3), broadcast), 0 where they overlap:
+    a lower bound of the distance between anything inside them [m]."""
+    gap = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)
+    return np.asarray(np.sqrt((gap * gap).sum(axis=-1)), dtype=np.float64)
 
 
 def _midpoint_bound(A: Array, B: Array) -> Array:
@@ -426,6 +449,9 @@ class CollisionScene:
             box_max_all=np.stack([b[1] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
             boxes=boxes,
             coal_sources=[names.index(o.name) for o in self._coal],
+            coal_world_boxes=np.stack([_world_box(T, *b) for T, b in zip(T_all, self._local_bounds, strict=True)])
+            if self._coal
+            else np.zeros((0, 2, 3)),
         )
         self._static_cache = cached
         return cached
@@ -438,14 +464,20 @@ class CollisionScene:
         none is measured (all inf); otherwise all are (a subset's batch would differ in the last bit from the
         full one)."""
         if np.isfinite(cutoff):
-            # a lower bound of each axis–axis distance: every point of an axis lies within its half length h of
-            # its midpoint m, so dist(A, B) ≥ dist(m_a, B) − h_a (and the same the other way round)
-            gap = np.maximum(
-                _midpoint_bound(S[:, :, None], G[:, None]), _midpoint_bound(G[:, None], S[:, :, None])
+            lo_s, hi_s = _capsule_boxes(S, r)  # (n, c, 3)
+            lo_g, hi_g = _capsule_boxes(G, R)  # (n, M, 3)
+            near = _box_gaps(lo_s[:, :, None], hi_s[:, :, None], lo_g[:, None], hi_g[:, None]) < (
+                cutoff + _CUTOFF_SLACK_M
             )
-            near = gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M
             if ignored is not None:
                 near &= ~ignored
+            if near.any():
+                # a tighter lower bound of each axis–axis distance: every point of an axis lies within its half
+                # length h of its midpoint m, so dist(A, B) ≥ dist(m_a, B) − h_a (and the other way round)
+                gap = np.maximum(
+                    _midpoint_bound(S[:, :, None], G[:, None]), _midpoint_bound(G[:, None], S[:, :, None])
+                )
+                near &= gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M
             if not near.any():
                 n, c, M = near.shape
                 return ClosestPoints(
@@ -501,6 +533,14 @@ class CollisionScene:
         whose bound reaches ``cutoff`` are not measured by coal either (see :meth:`link_distances`).
         """
         n, c = S.shape[:2]
+        bounded = np.isfinite(cutoff)
+        if bounded:
+            # nothing of a capsule's box closer than the cutoff to any obstacle's box: nothing to measure
+            lo, hi = _capsule_boxes(S, r)  # (n, c, 3)
+            W = static.coal_world_boxes  # (K, 2, 3)
+            gaps = _box_gaps(lo[None], hi[None], W[:, None, None, 0], W[:, None, None, 1])  # (K, n, c)
+            if not np.any(gaps < cutoff + _CUTOFF_SLACK_M):
+                return
         functors = self._functors_for(c)
         frames: tuple[Array, Array, list[float]] | None = None  # built when a pair first needs coal
         caps = self._link_capsules
@@ -518,7 +558,6 @@ class CollisionScene:
         plane = np.concatenate([P_all - box_max_all, box_min_all - P_all], axis=-1)  # (K, n, c, 2, 6) 6 faces
         lb_all = plane.min(axis=-2).max(axis=-1)  # (K, n, c) lower bound of the axis distance [m]
         boxes = static.boxes
-        bounded = np.isfinite(cutoff)
         if boxes:
             P_box = P_all[boxes]
             clamped_all = np.clip(P_box, box_min_all[boxes], box_max_all[boxes])  # nearest box point, each end

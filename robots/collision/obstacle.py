@@ -39,6 +39,9 @@ _ROTATION_TOL = 1e-6
 """Largest ‖RᵀR − I‖ and |det R − 1| accepted for a pose's rotation."""
 
 
+_BOTTOM_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+
+
 def validated_pose(T: npt.ArrayLike, *, what: str) -> Array:
     """``T`` copied as a (4, 4) float array; :class:`InvalidPoseError` if it is not a rigid transform."""
     M = np.array(T, dtype=np.float64)
@@ -46,7 +49,8 @@ def validated_pose(T: npt.ArrayLike, *, what: str) -> Array:
         raise InvalidPoseError(what, f"expected shape (4, 4), got {M.shape}")
     if not np.all(np.isfinite(M)):
         raise InvalidPoseError(what, "contains NaN or inf")
-    if not np.allclose(M[3], (0.0, 0.0, 0.0, 1.0), atol=1e-9):
+    # np.allclose(M[3], (0, 0, 0, 1), atol=1e-9) written out (the same test, without its overhead)
+    if not np.all(np.abs(M[3] - _BOTTOM_ROW) <= 1e-9 + 1e-5 * _BOTTOM_ROW):
         raise InvalidPoseError(what, f"last row must be [0, 0, 0, 1], got {M[3].tolist()}")
     R = M[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > _ROTATION_TOL or abs(np.linalg.det(R) - 1.0) > _ROTATION_TOL:

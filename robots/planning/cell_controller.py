@@ -129,6 +129,10 @@ class CellController:
         )
         # the same grasps as the evaluator and the collision checks: the TCP grasp_depth inside each face
         self.T_object_tool = object_grasps(cell.object)
+        self._T_tool_object_of = [pose_inverse(T) for T in self.T_object_tool]
+        """(4, 4) ``T_tool_object`` per grasp (read-only), the inverses the ticks use."""
+        for T in self._T_tool_object_of:
+            T.flags.writeable = False
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
 
         # initial holder and grasp, placed at object.initial_pose by IK
@@ -170,7 +174,7 @@ class CellController:
         g = self.grasp[robot_id]
         if g is None:
             raise ControllerError(f"{robot_id} holds no grasp")
-        return pose_inverse(self.T_object_tool[g])
+        return self._T_tool_object_of[g]
 
     def _object_pose(self) -> Array:
         rid = self.active_id

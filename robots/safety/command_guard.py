@@ -135,6 +135,7 @@ class CommandGuard:
         self._names = {rid: _capsule_names(a) for rid, a in self._arms.items()}
         self._last_logged: dict[str, str | None] = {}
         self._segment_cache: dict[tuple[str, float | None, bytes], Array] = {}
+        self._margins: dict[tuple[str, str, bool], Array] = {}
         self._gripper_mask = {
             rid: np.array([n.startswith(GRIPPER_CAPSULE_PREFIX) for n in names], dtype=bool)
             for rid, names in self._names.items()
@@ -346,12 +347,17 @@ class CommandGuard:
         return distance, nearest
 
     def _arm_margins(self, robot_id: str, other_id: str, transfer_ids: Set[str]) -> Array:
-        """(n_caps, n_caps_other) margin per capsule pair [m]."""
-        own = self._gripper_mask[robot_id]
-        other = self._gripper_mask[other_id]
-        margins = np.full((own.size, other.size), self.safety_distance)
-        if robot_id in transfer_ids and other_id in transfer_ids:
-            margins[np.ix_(own, other)] = self.handover_safety_distance
+        """(n_caps, n_caps_other) margin per capsule pair [m] (read-only, built once per case)."""
+        key = (robot_id, other_id, robot_id in transfer_ids and other_id in transfer_ids)
+        margins = self._margins.get(key)
+        if margins is None:
+            own = self._gripper_mask[robot_id]
+            other = self._gripper_mask[other_id]
+            margins = np.full((own.size, other.size), self.safety_distance)
+            if key[2]:
+                margins[np.ix_(own, other)] = self.handover_safety_distance
+            margins.flags.writeable = False
+            self._margins[key] = margins
         return margins
 
     def _check_collisions(
