@@ -35,13 +35,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from robots.safety.capsule_distance import capsule_pair_distances
+from robots.safety.capsule_distance import capsule_pair_distances, segment_distances
 
 if TYPE_CHECKING:
     from robots.collision.collision_scene import CollisionScene
     from robots.kinematics.arm_model import ArmModel
 
 Array = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
 
@@ -64,15 +65,32 @@ _BOX_GAP_SLACK_M = 1e-6
 """Two arms whose bounding boxes are this much farther apart than the margin are not measured pair by pair."""
 
 
-def _box_gap(segments_a: Array, radii_a: Array, segments_b: Array, radii_b: Array) -> float:
-    """A lower bound [m] of every capsule-pair distance of two arms: the gap between the axis-aligned boxes
-    around their capsules (segments (c, 2, 3) [m], radii (c,) [m]), 0 when the boxes overlap."""
-    lo_a = (segments_a.min(axis=1) - radii_a[:, None]).min(axis=0)
-    hi_a = (segments_a.max(axis=1) + radii_a[:, None]).max(axis=0)
-    lo_b = (segments_b.min(axis=1) - radii_b[:, None]).min(axis=0)
-    hi_b = (segments_b.max(axis=1) + radii_b[:, None]).max(axis=0)
-    gap = np.maximum(lo_b - hi_a, lo_a - hi_b)  # (3,) per axis, positive where the boxes are apart
-    return float(np.sqrt(np.sum(np.maximum(gap, 0.0) ** 2)))
+def _pair_box_gaps(segments_a: Array, radii_a: Array, segments_b: Array, radii_b: Array) -> Array:
+    """(ca, cb) lower bounds [m] of the capsule-pair distances of two arms: the gaps between the axis-aligned
+    boxes around each capsule (segments (c, 2, 3) [m], radii (c,) [m]), 0 where two boxes overlap."""
+    lo_a = (segments_a.min(axis=1) - radii_a[:, None])[:, None]
+    hi_a = (segments_a.max(axis=1) + radii_a[:, None])[:, None]
+    lo_b = (segments_b.min(axis=1) - radii_b[:, None])[None]
+    hi_b = (segments_b.max(axis=1) + radii_b[:, None])[None]
+    gap = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)  # (ca, cb, 3) per axis
+    return np.asarray(np.sqrt((gap * gap).sum(axis=-1)), dtype=np.float64)
+
+
+def _pair_distances(
+    segments_a: Array,
+    radii_a: Array,
+    segments_b: Array,
+    radii_b: Array,
+    pairs: tuple[IntArray, ...] | None,
+) -> Array:
+    """(ca, cb) :func:`capsule_pair_distances`, only at ``pairs`` (rows, columns) (inf elsewhere; None: all).
+    The formula is element-wise, so a pair's distance is the same bits measured alone or with all."""
+    if pairs is None:
+        return capsule_pair_distances(segments_a, radii_a, segments_b, radii_b)
+    i, j = pairs
+    D = np.full((segments_a.shape[0], segments_b.shape[0]), np.inf)
+    D[i, j] = segment_distances(segments_a[i], segments_b[j]) - radii_a[i] - radii_b[j]
+    return D
 
 
 @dataclass(frozen=True)
@@ -247,10 +265,16 @@ class CommandGuard:
         # q_last to q during the period, and a fast step (J1 at full speed: 0.09 rad, 5 cm at the flange) could
         # cut through a margin that both end points respect. Checked at sub-steps of ≤ SWEEP_STEP_RAD.
         n_sub = max(1, math.ceil(float(np.max(step)) / SWEEP_STEP_RAD - 1e-9))
+        sweep = [q_last] + [q if k == n_sub else q_last + (k / n_sub) * (q - q_last) for k in range(1, n_sub + 1)]
+        # several sub-steps: their capsules in one forward pass, their obstacle distances in one scene query
+        memo = None
+        if n_sub > 1:  # exact where check 4 looks (see _check_collisions' cutoffs)
+            cutoff = np.inf if report_distance else self.safety_distance + 2.0 * _APPROACH_EPS_M
+            memo = self._sweep_obstacle_distances(robot_id, sweep, T_world_object, holder_ids, cutoff=cutoff)
         q_prev = q_last
         verdict: GuardVerdict | None = None
         for k in range(1, n_sub + 1):
-            q_k = q if k == n_sub else q_last + (k / n_sub) * (q - q_last)
+            q_k = sweep[k]
             verdict = self._check_collisions(
                 robot_id,
                 q_prev,
@@ -260,6 +284,7 @@ class CommandGuard:
                 holder_ids=holder_ids,
                 transfer_ids=transfer_ids,
                 report_distance=report_distance,
+                obstacle_memo=memo,
             )
             if not verdict.accepted:
                 return dataclasses.replace(verdict, q_command=q_last.copy())
@@ -311,11 +336,14 @@ class CommandGuard:
             seg = np.asarray(arm.capsule_segments(q[None]))[0]
         else:
             seg = np.asarray(arm.capsule_segments(q[None], jaw_width=jaw))[0]
+        self._remember_segments(key, seg)
+        return seg
+
+    def _remember_segments(self, key: tuple[str, float | None, bytes], seg: Array) -> None:
         seg.flags.writeable = False
         if len(self._segment_cache) >= _SEGMENT_CACHE_SIZE:
             del self._segment_cache[next(iter(self._segment_cache))]  # the oldest entry
         self._segment_cache[key] = seg
-        return seg
 
     def _obstacle_distances(
         self,
@@ -328,13 +356,29 @@ class CommandGuard:
     ) -> tuple[Array, list[str]]:
         """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to (exact below
         ``cutoff``, only known to be ≥ it above: ``CollisionScene.link_distances``)."""
+        d, what = self._obstacle_distances_rows(
+            robot_id, segments[None], T_world_object, holder_ids, cutoff=cutoff
+        )
+        return d[0], what[0]
+
+    def _obstacle_distances_rows(
+        self,
+        robot_id: str,
+        segments: Array,
+        T_world_object: Array | None,
+        holder_ids: Set[str],
+        *,
+        cutoff: float = np.inf,
+    ) -> tuple[Array, list[list[str]]]:
+        """:meth:`_obstacle_distances` of several configurations' capsules (n, n_caps, 2, 3) in one query:
+        (n, n_caps) distances [m] and names."""
         arm = self._arms[robot_id]
-        n_caps = segments.shape[0]
+        n, n_caps = segments.shape[:2]
         if self._scene is None:
-            return np.full(n_caps, np.inf), [""] * n_caps
+            return np.full((n, n_caps), np.inf), [[""] * n_caps for _ in range(n)]
         exclude = self._finger_indices[robot_id] if robot_id in holder_ids else []
         result = self._scene.link_distances(
-            segments[None],
+            segments,
             arm.capsule_radii,
             T_world_object=T_world_object,
             others=[],
@@ -342,9 +386,8 @@ class CommandGuard:
             exclude_links_from_los=exclude,
             cutoff=cutoff,
         )
-        distance = np.asarray(result.distance, dtype=np.float64)[0]
-        nearest = [str(n) for n in np.asarray(result.nearest, dtype=object)[0]]
-        return distance, nearest
+        names = np.asarray(result.nearest, dtype=object)
+        return np.asarray(result.distance, dtype=np.float64), [[str(x) for x in row] for row in names]
 
     def _arm_margins(self, robot_id: str, other_id: str, transfer_ids: Set[str]) -> Array:
         """(n_caps, n_caps_other) margin per capsule pair [m] (read-only, built once per case)."""
@@ -360,6 +403,31 @@ class CommandGuard:
             self._margins[key] = margins
         return margins
 
+    def _sweep_obstacle_distances(
+        self,
+        robot_id: str,
+        sweep: list[Array],
+        T_world_object: npt.ArrayLike | None,
+        holder_ids: Set[str],
+        *,
+        cutoff: float,
+    ) -> dict[bytes, tuple[Array, list[str]]]:
+        """Obstacle distances (exact below ``cutoff``) of every configuration (6,) [rad] of a swept step, by
+        its bytes, from one forward pass (the capsules go to the memo of :meth:`_segments`) and one scene
+        query."""
+        arm = self._arms[robot_id]
+        jaw = self._jaw_width(robot_id, holder_ids)
+        todo = [k for k, q_k in enumerate(sweep) if (robot_id, jaw, q_k.tobytes()) not in self._segment_cache]
+        if todo:
+            Q = np.stack([sweep[k] for k in todo])
+            S = np.asarray(arm.capsule_segments(Q) if jaw is None else arm.capsule_segments(Q, jaw_width=jaw))
+            for row, k in enumerate(todo):
+                self._remember_segments((robot_id, jaw, sweep[k].tobytes()), S[row].copy())
+        segments = np.stack([self._segments(robot_id, q_k, holder_ids) for q_k in sweep])
+        T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
+        d, what = self._obstacle_distances_rows(robot_id, segments, T_obj, holder_ids, cutoff=cutoff)
+        return {q_k.tobytes(): (d[k], what[k]) for k, q_k in enumerate(sweep)}
+
     def _check_collisions(
         self,
         robot_id: str,
@@ -371,6 +439,7 @@ class CommandGuard:
         holder_ids: Set[str],
         transfer_ids: Set[str],
         report_distance: bool = True,
+        obstacle_memo: Mapping[bytes, tuple[Array, list[str]]] | None = None,
     ) -> GuardVerdict:
         arm = self._arms[robot_id]
         T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
@@ -385,14 +454,20 @@ class CommandGuard:
         cutoff_new = np.inf if report_distance else self.safety_distance
         cutoff_last = np.inf if report_distance else self.safety_distance + 2.0 * _APPROACH_EPS_M
 
-        d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids, cutoff=cutoff_new)
+        if obstacle_memo is not None:
+            d_obs, what = obstacle_memo[q.tobytes()]
+        else:
+            d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids, cutoff=cutoff_new)
         if d_obs.size:
             k = int(np.argmin(d_obs))
             min_d, nearest = float(d_obs[k]), what[k]
         inside = d_obs < self.safety_distance
         if inside.any():
             seg_last = self._segments(robot_id, q_last, holder_ids)
-            d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids, cutoff=cutoff_last)
+            if obstacle_memo is not None:
+                d_obs_last = obstacle_memo[q_last.tobytes()][0]
+            else:
+                d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids, cutoff=cutoff_last)
             closer = inside & (d_obs < d_obs_last - _APPROACH_EPS_M)
             if closer.any():
                 k = int(np.flatnonzero(closer)[np.argmin(d_obs[closer])])
@@ -412,11 +487,15 @@ class CommandGuard:
             seg_other = self._segments(other_id, q_other, holder_ids)
             radii_other = self._arms[other_id].capsule_radii
             margins = self._arm_margins(robot_id, other_id, transfer_ids)
-            if not report_distance and _box_gap(seg_new, arm.capsule_radii, seg_other, radii_other) >= (
-                float(margins.max(initial=0.0)) + _BOX_GAP_SLACK_M
-            ):
-                continue  # the two arms' bounding boxes are farther apart than any margin: no pair is inside
-            D = capsule_pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other)
+            pairs: tuple[IntArray, ...] | None = None  # the pairs measured (None: all)
+            if not report_distance:
+                near = (
+                    _pair_box_gaps(seg_new, arm.capsule_radii, seg_other, radii_other) < margins + _BOX_GAP_SLACK_M
+                )
+                if not near.any():
+                    continue  # every pair's bounding boxes are farther apart than its margin: none is inside
+                pairs = np.nonzero(near)
+            D = _pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other, pairs)
             i, j = np.unravel_index(int(np.argmin(D)), D.shape)
             if D[i, j] < min_d:
                 min_d, nearest = float(D[i, j]), f"{other_id}:{self._names[other_id][j]}"
@@ -425,7 +504,7 @@ class CommandGuard:
                 continue
             if seg_last is None:
                 seg_last = self._segments(robot_id, q_last, holder_ids)
-            D_last = capsule_pair_distances(seg_last, arm.capsule_radii, seg_other, radii_other)
+            D_last = _pair_distances(seg_last, arm.capsule_radii, seg_other, radii_other, np.nonzero(inside_pairs))
             closer = inside_pairs & (D_last - _APPROACH_EPS_M > D)
             if closer.any():
                 flat = np.flatnonzero(closer)
