@@ -6,7 +6,7 @@ them held by R1 (−x face), a table below it and a camera on the table looking 
 wait forever). The operator's target drifts along +y at 5 mm/s throughout. The selection (every T_s = 8 ticks)
 first keeps R1 (R2 moves to its idle posture and then stands still: the steady "none" state), then picks R2,
 which takes the object over with simulated grippers (closed/open 5 ticks after the command); then R1 moves
-away to its idle posture and stands still.
+away to its idle posture and stands still; at the end the target stops ("none: target still").
 
 Rows: every handover phase, and the "none" ticks split into those where the idle arm moves and those where it
 stands still (the steady state: the active arm tracking a moving target, the idle arm still). The VM is noisy:
@@ -39,6 +39,8 @@ TICKS_BEFORE = 150
 """Ticks with R1 selected before the selection picks R2."""
 TICKS_AFTER = 300
 """Ticks after the handover ended."""
+TICKS_STILL = 100
+"""Then ticks with the target held still (the operator lets go of the SpaceMouse)."""
 GRIPPER_TICKS = 5
 """A simulated gripper reports closed/open this many ticks after the command."""
 
@@ -92,8 +94,11 @@ def scenario() -> Iterator[TickRecord]:
     selected = "R1"
     after = 0
     k = 0
-    while after < TICKS_AFTER:
+    t_still: float | None = None
+    while after < TICKS_AFTER + TICKS_STILL:
         t = k * T_C
+        if after >= TICKS_AFTER and t_still is None:
+            t_still = t
         if k == TICKS_BEFORE:
             selected = "R2"
         if k % SELECTION_EVERY == 0:
@@ -104,7 +109,7 @@ def scenario() -> Iterator[TickRecord]:
             else ("closing" if commanded[r] else "opening")
             for r in commanded
         }
-        target = translation(0.1, 0.005 * t, 0.3)
+        target = translation(0.1, 0.005 * (t if t_still is None else t_still), 0.3)
         t0 = time.perf_counter()
         out = ctl.tick(t, last, states, target)
         elapsed = time.perf_counter() - t0
@@ -113,6 +118,8 @@ def scenario() -> Iterator[TickRecord]:
             idle = [r for r in out.commands if r != out.active_id]
             moved = any(float(np.max(np.abs(out.commands[r] - last[r]))) > 0.0 for r in idle)
             label = "none: idle moving" if moved else "none: idle still"
+            if t_still is not None:
+                label = "none: target still"
             if k > TICKS_BEFORE:
                 after += 1
         for r in commanded:

@@ -29,6 +29,7 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics.cube_grasps import object_grasps
+from robots.kinematics.ik_solution import IkSolution
 from robots.planning.arm_ik import arm_ik
 from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
@@ -166,6 +167,7 @@ class CellController:
         """Per idle robot: (per-tick commands (n, 6) [rad] along its planned idle path, next index)."""
         self._last_selection: SelectionResult | None = None
         self._pose_memo: tuple[tuple[str, bytes, bytes], Array] | None = None
+        self._ik_memo: tuple[tuple[str, bytes, bytes, bytes], IkSolution] | None = None
         self.T_world_object = self._object_pose()
 
     # ------------------------------------------------------------------------------------------------------
@@ -179,6 +181,17 @@ class CellController:
     def _object_pose(self) -> Array:
         rid = self.active_id
         return self._object_pose_at(rid, self._last[rid], self._T_tool_object(rid)).copy()
+
+    def _target_ik(self, robot_id: str, T_target: Array) -> IkSolution:
+        """The IK of the target nearest the arm's last command. The last one is kept: an operator holding the
+        object still sends the same target tick after tick, and the arm, once there, the same command."""
+        T_tool_object = self._T_tool_object(robot_id)
+        key = (robot_id, T_target.tobytes(), T_tool_object.tobytes(), self._last[robot_id].tobytes())
+        if self._ik_memo is not None and self._ik_memo[0] == key:
+            return self._ik_memo[1]
+        sol = arm_ik(self.arms[robot_id], T_target[None], T_tool_object, self._last[robot_id])
+        self._ik_memo = (key, sol)
+        return sol
 
     def _object_pose_at(self, robot_id: str, q: Array, T_tool_object: Array) -> Array:
         """(4, 4) FK of ``robot_id``'s object frame at ``q`` (6,) [rad] (read-only). The last one is kept: the
@@ -414,8 +427,7 @@ class CellController:
             holders = frozenset({self.active_id})
             rid = self.active_id
             if hold_reason is None:
-                arm = self.arms[rid]
-                sol = arm_ik(arm, T_target[None], self._T_tool_object(rid), self._last[rid])
+                sol = self._target_ik(rid, T_target)
                 if not bool(sol.reachable[0]):
                     hold_reason = f"target unreachable for {rid}"
                 else:
@@ -430,7 +442,7 @@ class CellController:
                                 T_tool_object,
                                 self._last[rid],
                                 T_world_object_now=self._object_pose_at(rid, self._last[rid], T_tool_object),
-                                q_target=np.asarray(sol.q, dtype=np.float64)[0],
+                                q_target=np.array(sol.q[0], dtype=np.float64),
                             )
                         ],
                         self.T_world_object,
