@@ -351,7 +351,10 @@ class CellController:
             if i < commands.shape[0]:
                 return np.asarray(commands[i], dtype=np.float64), True
             del self._idle_paths[robot_id]
-        return joint_step(self._last[robot_id], goal, self.arms[robot_id].v_max, self.comm_period_s), False
+        q_last = self._last[robot_id]
+        if np.array_equal(q_last, goal):  # arrived (the step toward it would be the goal itself)
+            return np.array(goal, dtype=np.float64), False
+        return joint_step(q_last, goal, self.arms[robot_id].v_max, self.comm_period_s), False
 
     # ------------------------------------------------------------------------------------------------------
 

@@ -28,9 +28,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Mapping, Set
+from collections.abc import Mapping, Sequence, Set
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -109,6 +109,27 @@ class GuardVerdict:
     """What that distance is to (obstacle name, ``line_of_sight``, ``R2:link_3``)."""
     details: dict[str, float] = field(default_factory=dict)
     """Numbers behind a refusal (joint value, limit, step), for logs and tests."""
+
+
+class _NearestNames(Sequence[str]):
+    """The names of what each capsule is nearest to (a scene query's row), resolved when one is read."""
+
+    def __init__(self, index: npt.NDArray[np.int64], sources: tuple[str, ...]) -> None:
+        self._index = index
+        self._sources = sources
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    @overload
+    def __getitem__(self, k: int) -> str: ...
+    @overload
+    def __getitem__(self, k: slice) -> list[str]: ...
+    def __getitem__(self, k: int | slice) -> str | list[str]:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        i = int(self._index[k])
+        return "" if i < 0 else self._sources[i]
 
 
 def _capsule_names(arm: ArmModel) -> list[str]:
@@ -353,7 +374,7 @@ class CommandGuard:
         holder_ids: Set[str],
         *,
         cutoff: float = np.inf,
-    ) -> tuple[Array, list[str]]:
+    ) -> tuple[Array, Sequence[str]]:
         """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to (exact below
         ``cutoff``, only known to be ≥ it above: ``CollisionScene.link_distances``)."""
         d, what = self._obstacle_distances_rows(
@@ -369,7 +390,7 @@ class CommandGuard:
         holder_ids: Set[str],
         *,
         cutoff: float = np.inf,
-    ) -> tuple[Array, list[list[str]]]:
+    ) -> tuple[Array, list[Sequence[str]]]:
         """:meth:`_obstacle_distances` of several configurations' capsules (n, n_caps, 2, 3) in one query:
         (n, n_caps) distances [m] and names."""
         arm = self._arms[robot_id]
@@ -386,8 +407,9 @@ class CommandGuard:
             exclude_links_from_los=exclude,
             cutoff=cutoff,
         )
-        names = np.asarray(result.nearest, dtype=object)
-        return np.asarray(result.distance, dtype=np.float64), [[str(x) for x in row] for row in names]
+        sources = result.sources
+        names: list[Sequence[str]] = [_NearestNames(row, sources) for row in np.asarray(result.nearest_index)]
+        return np.asarray(result.distance, dtype=np.float64), names
 
     def _arm_margins(self, robot_id: str, other_id: str, transfer_ids: Set[str]) -> Array:
         """(n_caps, n_caps_other) margin per capsule pair [m] (read-only, built once per case)."""
@@ -411,7 +433,7 @@ class CommandGuard:
         holder_ids: Set[str],
         *,
         cutoff: float,
-    ) -> dict[bytes, tuple[Array, list[str]]]:
+    ) -> dict[bytes, tuple[Array, Sequence[str]]]:
         """Obstacle distances (exact below ``cutoff``) of every configuration (6,) [rad] of a swept step, by
         its bytes, from one forward pass (the capsules go to the memo of :meth:`_segments`) and one scene
         query."""
@@ -439,7 +461,7 @@ class CommandGuard:
         holder_ids: Set[str],
         transfer_ids: Set[str],
         report_distance: bool = True,
-        obstacle_memo: Mapping[bytes, tuple[Array, list[str]]] | None = None,
+        obstacle_memo: Mapping[bytes, tuple[Array, Sequence[str]]] | None = None,
     ) -> GuardVerdict:
         arm = self._arms[robot_id]
         T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
