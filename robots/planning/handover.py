@@ -172,6 +172,7 @@ class Handover:
         """(m, 6) planned joint leg to the pre-grasp [rad] (robots.planning.approach_path), or None."""
         self._approach_commands: Array | None = None
         self._approach_index = 0
+        self._tool_object_memo: dict[tuple[str, float], Array] = {}
         logger.info(
             "handover %s → %s (grasp %d) started%s",
             from_id,
@@ -236,9 +237,18 @@ class Handover:
         return frozenset(held)
 
     def _T_tool_object(self, robot_id: str, offset_m: float) -> Array:
-        """The object in ``robot_id``'s tool frame, the tool backed off ``offset_m`` along −z_tool."""
-        T_object_tool = self._T_object_tool_to if robot_id == self.to_id else self._T_object_tool_from
-        return pose_inverse(T_object_tool @ translation(0.0, 0.0, -offset_m))
+        """The object in ``robot_id``'s tool frame, the tool backed off ``offset_m`` along −z_tool (read-only;
+        the last few are kept: a tick asks for the same offsets several times)."""
+        key = (robot_id, float(offset_m))
+        T = self._tool_object_memo.get(key)
+        if T is None:
+            T_object_tool = self._T_object_tool_to if robot_id == self.to_id else self._T_object_tool_from
+            T = pose_inverse(T_object_tool @ translation(0.0, 0.0, -offset_m))
+            T.flags.writeable = False
+            if len(self._tool_object_memo) >= 16:
+                del self._tool_object_memo[next(iter(self._tool_object_memo))]
+            self._tool_object_memo[key] = T
+        return T
 
     # ------------------------------------------------------------------------------------------------------
 
