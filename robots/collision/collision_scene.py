@@ -492,12 +492,14 @@ class CollisionScene:
         T = np.asarray(T_world_object, dtype=np.float64)
         if T.shape == (4, 4):
             key = T.tobytes()
-            if self._los_cache is None or self._los_cache[0] != key:  # a tick asks for one pose many times
+            cached = self._los_cache  # read once: the in-thread selection may query the scene meanwhile
+            if cached is None or cached[0] != key:  # a tick asks for one pose many times
                 validated_pose(T, what="T_world_object")
                 segment = self.line_of_sight_segments(T)
                 segment.flags.writeable = False
-                self._los_cache = (key, segment)
-            return np.broadcast_to(self._los_cache[1], (n, 2, 3))
+                cached = (key, segment)
+                self._los_cache = cached
+            return np.broadcast_to(cached[1], (n, 2, 3))
         if T.shape != (n, 4, 4):
             raise ShapeMismatchError("T_world_object", f"(4, 4) or ({n}, 4, 4)", T.shape)
         validated_poses(T, what="T_world_object")
