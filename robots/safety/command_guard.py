@@ -325,7 +325,8 @@ class CommandGuard:
         the two grippers on the cube keep the handover margin, checked on the joint commands)."""
         segments = self._segments(robot_id, np.asarray(q, dtype=np.float64), frozenset())
         T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
-        d, what = self._obstacle_distances(robot_id, segments, T_obj, frozenset())
+        # only what is inside the safety distance decides (and is named): measured exactly, the rest bounded
+        d, what = self._obstacle_distances(robot_id, segments, T_obj, frozenset(), cutoff=self.safety_distance)
         # the base stands on what it is mounted on: it does not move when the gripper opens
         d = np.where([n == "base_link" for n in self._names[robot_id]], np.inf, d)
         if d.size == 0:
