@@ -329,8 +329,8 @@ class CollisionScene:
                     rows_ex = np.asarray(exclude_links_from_los_rows, dtype=bool)
                     if rows_ex.shape == (n,):  # a bad shape raises below
                         ignored[np.flatnonzero(rows_ex)[:, None], excl_links[None, :], los_column] = True
-            cp = self._capsule_pass(S, r, G, R, cutoff, ignored)  # (n, c, M)
-            d = cp.distance
+            cp = self._capsule_pass(S, r, G, R, cutoff, ignored)  # (n, c, M); None: nothing near enough
+            d = np.full((n, c, G.shape[1]), np.inf) if cp is None else cp.distance
             if los_column >= 0 and len(exclude_links_from_los):
                 excl = self._check_link_indices(exclude_links_from_los, c)
                 d = d.copy()
@@ -342,7 +342,7 @@ class CollisionScene:
                         raise ShapeMismatchError("exclude_links_from_los_rows", f"({n},)", los_rows.shape)
                     d[np.flatnonzero(los_rows)[:, None], excl[None, :], los_column] = np.inf
             if exclude_others:
-                d = d.copy() if d is cp.distance else d
+                d = d.copy() if cp is not None and d is cp.distance else d
                 for name, mask in exclude_others.items():
                     if name not in other_columns:
                         raise ValueError(f"exclude_others names {name!r}, not one of the others")
@@ -351,12 +351,13 @@ class CollisionScene:
                         raise ShapeMismatchError(f"exclude_others[{name!r}]", f"({n},)", rows.shape)
                     lo, hi = other_columns[name]
                     d[rows, :, lo:hi] = np.inf
-            k = np.argmin(d, axis=2)  # (n, c)
-            ii, jj = np.indices((n, c))
-            best_d = d[ii, jj, k]
-            best_link = cp.point_a[ii, jj, k]
-            best_obst = cp.point_b[ii, jj, k]
-            best_idx = np.where(np.isfinite(best_d), src[k], -1)
+            if cp is not None:  # (else every entry stays inf with no nearest, as the all-inf argmin gives)
+                k = np.argmin(d, axis=2)  # (n, c)
+                ii, jj = np.indices((n, c))
+                best_d = d[ii, jj, k]
+                best_link = cp.point_a[ii, jj, k]
+                best_obst = cp.point_b[ii, jj, k]
+                best_idx = np.where(np.isfinite(best_d), src[k], -1)
 
         if self._coal:
             self._coal_pass(S, r, best_d, best_link, best_obst, best_idx, static, cutoff)
@@ -458,11 +459,11 @@ class CollisionScene:
 
     def _capsule_pass(
         self, S: Array, r: Array, G: Array, R: Array, cutoff: float, ignored: npt.NDArray[np.bool_] | None = None
-    ) -> ClosestPoints:
+    ) -> ClosestPoints | None:
         """:func:`capsule_distances` of every (configuration, link, capsule obstacle) pair, (n, c, M). With a
         finite ``cutoff``, when no pair (but the ``ignored`` ones, (n, c, M) bool) can come closer than it,
-        none is measured (all inf); otherwise all are (a subset's batch would differ in the last bit from the
-        full one)."""
+        none is measured (None: all inf); otherwise all are (a subset's batch would differ in the last bit
+        from the full one)."""
         if np.isfinite(cutoff):
             lo_s, hi_s = _capsule_boxes(S, r)  # (n, c, 3)
             lo_g, hi_g = _capsule_boxes(G, R)  # (n, M, 3)
@@ -479,12 +480,7 @@ class CollisionScene:
                 )
                 near &= gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M
             if not near.any():
-                n, c, M = near.shape
-                return ClosestPoints(
-                    distance=np.full((n, c, M), np.inf),
-                    point_a=np.zeros((n, c, M, 3)),
-                    point_b=np.zeros((n, c, M, 3)),
-                )
+                return None
         return capsule_distances(S[:, :, None], r[None, :, None], G[:, None], R[None, None, :])
 
     def _los_for(self, T_world_object: npt.ArrayLike, n: int) -> Array:
