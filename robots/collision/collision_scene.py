@@ -36,7 +36,7 @@ from robots.collision.line_of_sight import (
     line_of_sight_segments,
 )
 from robots.collision.obstacle import SceneObstacle, obstacle_from_config, validated_pose, validated_poses
-from robots.collision.segment_distance import capsule_distances
+from robots.collision.segment_distance import ClosestPoints, capsule_distances
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -45,6 +45,9 @@ logger = logging.getLogger(__name__)
 
 OtherArm = tuple[npt.ArrayLike, npt.ArrayLike]
 """Another arm's capsules: (segments (c2, 2, 3) or (n, c2, 2, 3) world axes [m], radii (c2,) [m])."""
+
+_CUTOFF_SLACK_M = 1e-6
+"""Pairs whose lower bound is within this of a query's cutoff are still measured (rounding, coal's tolerance)."""
 
 LINE_OF_SIGHT_SUFFIX = ":line_of_sight"
 """The line of sight's name in :attr:`LinkDistances.nearest` is the camera's name plus this suffix."""
@@ -86,6 +89,65 @@ class LinkDistances:
         return self.distance.min(axis=1) if self.distance.shape[1] else np.full(self.distance.shape[0], np.inf)
 
 
+@dataclass(frozen=True)
+class _StaticConstants:
+    """What every query computes from the static obstacles' poses (rebuilt when one moves)."""
+
+    versions: tuple[int, ...]
+    """``pose_version`` of every obstacle these were computed at."""
+    analytic_segments: Array
+    """(A, 2, 3) world axes of the capsule/sphere obstacles [m]."""
+    analytic_radii: Array
+    """(A,) their radii [m]."""
+    analytic_sources: IntArray
+    """(A,) their indices into the static names."""
+    T_all: Array
+    """(K, 4, 4) poses of the coal obstacles."""
+    box_min_all: Array | None
+    """(K, 1, 1, 1, 3) local bounding box minimum corners of the coal obstacles [m] (None without)."""
+    box_max_all: Array | None
+    """(K, 1, 1, 1, 3) maximum corners [m]."""
+    boxes: list[int]
+    """Indices (into the coal obstacles) of the boxes."""
+    coal_sources: list[int]
+    """Index into the static names of each coal obstacle."""
+    coal_world_boxes: Array
+    """(K, 2, 3) world axis-aligned boxes (min, max corners) around the coal obstacles [m]."""
+
+
+def _world_box(T_world_local: Array, local_min: Array, local_max: Array) -> Array:
+    """(2, 3) world axis-aligned box (min, max corners) around a local box (min (3,), max (3,)) at a pose."""
+    corners = np.array(
+        [[(local_min, local_max)[(k >> a) & 1][a] for a in range(3)] for k in range(8)], dtype=np.float64
+    )
+    world = corners @ T_world_local[:3, :3].T + T_world_local[:3, 3]
+    return np.stack([world.min(axis=0), world.max(axis=0)])
+
+
+def _capsule_boxes(S: Array, r: Array) -> tuple[Array, Array]:
+    """(min, max) corners (..., 3) of the axis-aligned boxes around capsules S (..., 2, 3), radii r (...)."""
+    return S.min(axis=-2) - r[..., None], S.max(axis=-2) + r[..., None]
+
+
+def _box_gaps(lo_a: Array, hi_a: Array, lo_b: Array, hi_b: Array) -> Array:
+    """(...) distance between axis-aligned boxes (min/max corners (..., 3), broadcast), 0 where they overlap:
+    a lower bound of the distance between anything inside them [m]."""
+    gap = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)
+    return np.asarray(np.sqrt((gap * gap).sum(axis=-1)), dtype=np.float64)
+
+
+def _midpoint_bound(A: Array, B: Array) -> Array:
+    """(...) distance from the midpoint of each axis A (..., 2, 3) to the segment B (..., 2, 3), minus half
+    A's length [m]: a lower bound of the A–B axis distance (broadcast)."""
+    m = 0.5 * (A[..., 0, :] + A[..., 1, :])
+    h = 0.5 * np.sqrt(((A[..., 1, :] - A[..., 0, :]) ** 2).sum(axis=-1))
+    d = B[..., 1, :] - B[..., 0, :]
+    dd = (d * d).sum(axis=-1)
+    t = np.clip(((m - B[..., 0, :]) * d).sum(axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+    foot = B[..., 0, :] + t[..., None] * d
+    return np.asarray(np.sqrt(((m - foot) ** 2).sum(axis=-1)) - h, dtype=np.float64)
+
+
 def _frames_along(axes: Array) -> tuple[Array, Array]:
     """Rotations (..., 3, 3) with z along ``axes`` (..., 3), and the axes' lengths (...) [m]."""
     length = np.linalg.norm(axes, axis=-1)
@@ -125,6 +187,8 @@ class CollisionScene:
         self._link_tf = coal.Transform3s()
         self._link_capsules: list[coal.Capsule] = []
         self._functors: list[list[coal.ComputeDistance]] = []
+        self._static_cache: _StaticConstants | None = None
+        self._los_cache: tuple[bytes, Array] | None = None
         logger.info(
             "collision scene: %d analytic and %d coal obstacles, camera %s",
             len(self._analytic),
@@ -187,6 +251,7 @@ class CollisionScene:
         exclude_links_from_los: Sequence[int] = (),
         exclude_links_from_los_rows: npt.ArrayLike | None = None,
         exclude_others: Mapping[str, npt.ArrayLike] | None = None,
+        cutoff: float = np.inf,
     ) -> LinkDistances:
         """Distance from every link capsule of every configuration to the nearest obstacle.
 
@@ -200,6 +265,12 @@ class CollisionScene:
         mask of the configurations NOT measured against that arm (several arms' configurations in one call,
         each arm's own masked: the same numbers as one call per arm with the others only). Bad shapes raise
         :class:`ShapeMismatchError`.
+
+        cutoff [m]: only distances below it are wanted (a guard asks "is anything inside my margin?"). Every
+        entry below ``cutoff`` is exact, with the same nearest obstacle and witness points as without it;
+        an entry at or above it only says so (its value is ≥ ``cutoff``, possibly inf with no nearest):
+        pairs whose cheap lower bound (bounding spheres of capsule axes, the coal obstacles' boxes) is at
+        least ``cutoff`` are not measured.
         """
         S, r = self._check_links(segments, radii)
         n, c = S.shape[:2]
@@ -207,12 +278,13 @@ class CollisionScene:
         groups_rad: list[Array] = []  # each (m,)
         groups_src: list[IntArray] = []  # each (m,) index into sources
         sources: list[str] = list(self._static_names)
+        static = self._static_constants()
 
         if self._analytic:
-            seg = np.stack([o.segment_world for o in self._analytic if o.segment_world is not None])
+            seg = static.analytic_segments
             groups_seg.append(np.broadcast_to(seg, (n, *seg.shape)))
-            groups_rad.append(np.array([o.radius for o in self._analytic], dtype=np.float64))
-            groups_src.append(np.array([sources.index(o.name) for o in self._analytic], dtype=np.int64))
+            groups_rad.append(static.analytic_radii)
+            groups_src.append(static.analytic_sources)
 
         los_column = -1
         if include_line_of_sight and self._camera is not None:
@@ -247,8 +319,18 @@ class CollisionScene:
             G = np.concatenate(groups_seg, axis=1)  # (n, M, 2, 3)
             R = np.concatenate(groups_rad)  # (M,)
             src = np.concatenate(groups_src)  # (M,)
-            cp = capsule_distances(S[:, :, None], r[None, :, None], G[:, None], R[None, None, :])  # (n, c, M)
-            d = cp.distance
+            ignored: npt.NDArray[np.bool_] | None = None  # pairs excluded below anyway: no reason to measure
+            if np.isfinite(cutoff) and los_column >= 0 and len(exclude_links_from_los):
+                ignored = np.zeros((n, c, G.shape[1]), dtype=bool)
+                excl_links = self._check_link_indices(exclude_links_from_los, c)
+                if exclude_links_from_los_rows is None:
+                    ignored[:, excl_links, los_column] = True
+                else:
+                    rows_ex = np.asarray(exclude_links_from_los_rows, dtype=bool)
+                    if rows_ex.shape == (n,):  # a bad shape raises below
+                        ignored[np.flatnonzero(rows_ex)[:, None], excl_links[None, :], los_column] = True
+            cp = self._capsule_pass(S, r, G, R, cutoff, ignored)  # (n, c, M); None: nothing near enough
+            d = np.full((n, c, G.shape[1]), np.inf) if cp is None else cp.distance
             if los_column >= 0 and len(exclude_links_from_los):
                 excl = self._check_link_indices(exclude_links_from_los, c)
                 d = d.copy()
@@ -260,7 +342,7 @@ class CollisionScene:
                         raise ShapeMismatchError("exclude_links_from_los_rows", f"({n},)", los_rows.shape)
                     d[np.flatnonzero(los_rows)[:, None], excl[None, :], los_column] = np.inf
             if exclude_others:
-                d = d.copy() if d is cp.distance else d
+                d = d.copy() if cp is not None and d is cp.distance else d
                 for name, mask in exclude_others.items():
                     if name not in other_columns:
                         raise ValueError(f"exclude_others names {name!r}, not one of the others")
@@ -269,15 +351,16 @@ class CollisionScene:
                         raise ShapeMismatchError(f"exclude_others[{name!r}]", f"({n},)", rows.shape)
                     lo, hi = other_columns[name]
                     d[rows, :, lo:hi] = np.inf
-            k = np.argmin(d, axis=2)  # (n, c)
-            ii, jj = np.indices((n, c))
-            best_d = d[ii, jj, k]
-            best_link = cp.point_a[ii, jj, k]
-            best_obst = cp.point_b[ii, jj, k]
-            best_idx = np.where(np.isfinite(best_d), src[k], -1)
+            if cp is not None:  # (else every entry stays inf with no nearest, as the all-inf argmin gives)
+                k = np.argmin(d, axis=2)  # (n, c)
+                ii, jj = np.indices((n, c))
+                best_d = d[ii, jj, k]
+                best_link = cp.point_a[ii, jj, k]
+                best_obst = cp.point_b[ii, jj, k]
+                best_idx = np.where(np.isfinite(best_d), src[k], -1)
 
         if self._coal:
-            self._coal_pass(S, r, best_d, best_link, best_obst, best_idx)
+            self._coal_pass(S, r, best_d, best_link, best_obst, best_idx, static, cutoff)
 
         return LinkDistances(
             distance=best_d,
@@ -345,12 +428,74 @@ class CollisionScene:
             return [(str(k), v) for k, v in others.items()]
         return [(f"other_{i}", v) for i, v in enumerate(others)]
 
+    def _static_constants(self) -> _StaticConstants:
+        """The per-obstacle arrays every query uses, rebuilt only after an obstacle moved."""
+        versions = tuple(o.pose_version for o in self._obstacles.values())
+        cached = self._static_cache
+        if cached is not None and cached.versions == versions:
+            return cached
+        names = self._static_names
+        analytic = [o.segment_world for o in self._analytic]
+        T_all = np.stack([o.T_world_obstacle for o in self._coal]) if self._coal else np.zeros((0, 4, 4))
+        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        cached = _StaticConstants(
+            versions=versions,
+            analytic_segments=np.stack([a for a in analytic if a is not None])
+            if analytic
+            else np.zeros((0, 2, 3)),
+            analytic_radii=np.array([o.radius for o in self._analytic], dtype=np.float64),
+            analytic_sources=np.array([names.index(o.name) for o in self._analytic], dtype=np.int64),
+            T_all=T_all,
+            box_min_all=np.stack([b[0] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
+            box_max_all=np.stack([b[1] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
+            boxes=boxes,
+            coal_sources=[names.index(o.name) for o in self._coal],
+            coal_world_boxes=np.stack([_world_box(T, *b) for T, b in zip(T_all, self._local_bounds, strict=True)])
+            if self._coal
+            else np.zeros((0, 2, 3)),
+        )
+        self._static_cache = cached
+        return cached
+
+    def _capsule_pass(
+        self, S: Array, r: Array, G: Array, R: Array, cutoff: float, ignored: npt.NDArray[np.bool_] | None = None
+    ) -> ClosestPoints | None:
+        """:func:`capsule_distances` of every (configuration, link, capsule obstacle) pair, (n, c, M). With a
+        finite ``cutoff``, when no pair (but the ``ignored`` ones, (n, c, M) bool) can come closer than it,
+        none is measured (None: all inf); otherwise all are (a subset's batch would differ in the last bit
+        from the full one)."""
+        if np.isfinite(cutoff):
+            lo_s, hi_s = _capsule_boxes(S, r)  # (n, c, 3)
+            lo_g, hi_g = _capsule_boxes(G, R)  # (n, M, 3)
+            near = _box_gaps(lo_s[:, :, None], hi_s[:, :, None], lo_g[:, None], hi_g[:, None]) < (
+                cutoff + _CUTOFF_SLACK_M
+            )
+            if ignored is not None:
+                near &= ~ignored
+            if near.any():
+                # a tighter lower bound of each axis–axis distance: every point of an axis lies within its half
+                # length h of its midpoint m, so dist(A, B) ≥ dist(m_a, B) − h_a (and the other way round)
+                gap = np.maximum(
+                    _midpoint_bound(S[:, :, None], G[:, None]), _midpoint_bound(G[:, None], S[:, :, None])
+                )
+                near &= gap - r[None, :, None] - R[None, None, :] < cutoff + _CUTOFF_SLACK_M
+            if not near.any():
+                return None
+        return capsule_distances(S[:, :, None], r[None, :, None], G[:, None], R[None, None, :])
+
     def _los_for(self, T_world_object: npt.ArrayLike, n: int) -> Array:
         """(n, 2, 3) line-of-sight axes for one object pose (4, 4) or one per configuration (n, 4, 4)."""
         T = np.asarray(T_world_object, dtype=np.float64)
         if T.shape == (4, 4):
-            validated_pose(T, what="T_world_object")
-            return np.broadcast_to(self.line_of_sight_segments(T), (n, 2, 3))
+            key = T.tobytes()
+            cached = self._los_cache  # read once: the in-thread selection may query the scene meanwhile
+            if cached is None or cached[0] != key:  # a tick asks for one pose many times
+                validated_pose(T, what="T_world_object")
+                segment = self.line_of_sight_segments(T)
+                segment.flags.writeable = False
+                cached = (key, segment)
+                self._los_cache = cached
+            return np.broadcast_to(cached[1], (n, 2, 3))
         if T.shape != (n, 4, 4):
             raise ShapeMismatchError("T_world_object", f"(4, 4) or ({n}, 4, 4)", T.shape)
         validated_poses(T, what="T_world_object")
@@ -365,7 +510,15 @@ class CollisionScene:
         return self._functors
 
     def _coal_pass(
-        self, S: Array, r: Array, best_d: Array, best_link: Array, best_obst: Array, best_idx: IntArray
+        self,
+        S: Array,
+        r: Array,
+        best_d: Array,
+        best_link: Array,
+        best_obst: Array,
+        best_idx: IntArray,
+        static: _StaticConstants,
+        cutoff: float = np.inf,
     ) -> None:
         """Measure the coal obstacles and update the nearest (in place) where one is closer.
 
@@ -374,9 +527,18 @@ class CollisionScene:
         ``lb = max over the 6 face planes of min(plane(p0), plane(p1))`` (a plane's signed distance is linear
         along the segment). Pairs whose ``lb − r`` cannot beat the current nearest are skipped. For a box the
         distance from an end point (clamped to the box) is an upper bound; when it equals ``lb > 0`` it is the
-        exact distance (the nearest point is an end point in a face region), and coal is not called.
+        exact distance (the nearest point is an end point in a face region), and coal is not called. Pairs
+        whose bound reaches ``cutoff`` are not measured by coal either (see :meth:`link_distances`).
         """
         n, c = S.shape[:2]
+        bounded = np.isfinite(cutoff)
+        if bounded:
+            # nothing of a capsule's box closer than the cutoff to any obstacle's box: nothing to measure
+            lo, hi = _capsule_boxes(S, r)  # (n, c, 3)
+            W = static.coal_world_boxes  # (K, 2, 3)
+            gaps = _box_gaps(lo[None], hi[None], W[:, None, None, 0], W[:, None, None, 1])  # (K, n, c)
+            if not np.any(gaps < cutoff + _CUTOFF_SLACK_M):
+                return
         functors = self._functors_for(c)
         frames: tuple[Array, Array, list[float]] | None = None  # built when a pair first needs coal
         caps = self._link_capsules
@@ -384,14 +546,16 @@ class CollisionScene:
             caps[j].radius = float(r[j])
         req, res, tf = self._request, self._result, self._link_tf
         # the bounds of every coal obstacle at once (K obstacles; the update below stays in obstacle order)
-        T_all = np.stack([o.T_world_obstacle for o in self._coal])  # (K, 4, 4)
-        box_min_all = np.stack([b[0] for b in self._local_bounds])[:, None, None, None]  # (K, 1, 1, 1, 3)
-        box_max_all = np.stack([b[1] for b in self._local_bounds])[:, None, None, None]
+        T_all = static.T_all  # (K, 4, 4)
+        box_min_all = static.box_min_all  # (K, 1, 1, 1, 3)
+        box_max_all = static.box_max_all
+        assert box_min_all is not None
+        assert box_max_all is not None
         # (K, n, c, 2, 3) end points in each obstacle's frame
         P_all = (S[None] - T_all[:, None, None, None, :3, 3]) @ T_all[:, None, None, :3, :3]
         plane = np.concatenate([P_all - box_max_all, box_min_all - P_all], axis=-1)  # (K, n, c, 2, 6) 6 faces
         lb_all = plane.min(axis=-2).max(axis=-1)  # (K, n, c) lower bound of the axis distance [m]
-        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        boxes = static.boxes
         if boxes:
             P_box = P_all[boxes]
             clamped_all = np.clip(P_box, box_min_all[boxes], box_max_all[boxes])  # nearest box point, each end
@@ -400,7 +564,7 @@ class CollisionScene:
             ub_all = np.minimum(ub_end_all[..., 0], ub_end_all[..., 1])
             exact_all = (lb_all[boxes] > 0.0) & (ub_all - lb_all[boxes] <= 1e-12)
         for k, obstacle in enumerate(self._coal):
-            source = self._static_names.index(obstacle.name)
+            source = static.coal_sources[k]
             T = T_all[k]
             P = P_all[k]
             lb = lb_all[k]
@@ -421,6 +585,8 @@ class CollisionScene:
                 need = ~exact & (lb - r < best_d)
             else:
                 need = lb - r < best_d
+            if bounded:
+                need &= lb - r < cutoff + _CUTOFF_SLACK_M
             tf_o = obstacle.transform
             ii, jj = np.nonzero(need)
             if ii.size and frames is None:

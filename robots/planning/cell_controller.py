@@ -29,6 +29,7 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics.cube_grasps import object_grasps
+from robots.kinematics.ik_solution import IkSolution
 from robots.planning.arm_ik import arm_ik
 from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
@@ -129,6 +130,10 @@ class CellController:
         )
         # the same grasps as the evaluator and the collision checks: the TCP grasp_depth inside each face
         self.T_object_tool = object_grasps(cell.object)
+        self._T_tool_object_of = [pose_inverse(T) for T in self.T_object_tool]
+        """(4, 4) ``T_tool_object`` per grasp (read-only), the inverses the ticks use."""
+        for T in self._T_tool_object_of:
+            T.flags.writeable = False
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
 
         # initial holder and grasp, placed at object.initial_pose by IK
@@ -161,6 +166,8 @@ class CellController:
         self._idle_paths: dict[str, tuple[Array, int]] = {}
         """Per idle robot: (per-tick commands (n, 6) [rad] along its planned idle path, next index)."""
         self._last_selection: SelectionResult | None = None
+        self._pose_memo: tuple[tuple[str, bytes, bytes], Array] | None = None
+        self._ik_memo: tuple[tuple[str, bytes, bytes, bytes], IkSolution] | None = None
         self.T_world_object = self._object_pose()
 
     # ------------------------------------------------------------------------------------------------------
@@ -169,12 +176,33 @@ class CellController:
         g = self.grasp[robot_id]
         if g is None:
             raise ControllerError(f"{robot_id} holds no grasp")
-        return pose_inverse(self.T_object_tool[g])
+        return self._T_tool_object_of[g]
 
     def _object_pose(self) -> Array:
         rid = self.active_id
-        T = self.arms[rid].object_pose(self._last[rid], self._T_tool_object(rid))
-        return np.asarray(T, dtype=np.float64)
+        return self._object_pose_at(rid, self._last[rid], self._T_tool_object(rid)).copy()
+
+    def _target_ik(self, robot_id: str, T_target: Array) -> IkSolution:
+        """The IK of the target nearest the arm's last command. The last one is kept: an operator holding the
+        object still sends the same target tick after tick, and the arm, once there, the same command."""
+        T_tool_object = self._T_tool_object(robot_id)
+        key = (robot_id, T_target.tobytes(), T_tool_object.tobytes(), self._last[robot_id].tobytes())
+        if self._ik_memo is not None and self._ik_memo[0] == key:
+            return self._ik_memo[1]
+        sol = arm_ik(self.arms[robot_id], T_target[None], T_tool_object, self._last[robot_id])
+        self._ik_memo = (key, sol)
+        return sol
+
+    def _object_pose_at(self, robot_id: str, q: Array, T_tool_object: Array) -> Array:
+        """(4, 4) FK of ``robot_id``'s object frame at ``q`` (6,) [rad] (read-only). The last one is kept: the
+        next tick's coupled step starts from the pose this tick's command put the object at."""
+        key = (robot_id, q.tobytes(), T_tool_object.tobytes())
+        if self._pose_memo is not None and self._pose_memo[0] == key:
+            return self._pose_memo[1]
+        T = np.asarray(self.arms[robot_id].object_pose(q, T_tool_object), dtype=np.float64)
+        T.flags.writeable = False
+        self._pose_memo = (key, T)
+        return T
 
     @property
     def committed_grasps(self) -> dict[str, int]:
@@ -323,7 +351,10 @@ class CellController:
             if i < commands.shape[0]:
                 return np.asarray(commands[i], dtype=np.float64), True
             del self._idle_paths[robot_id]
-        return joint_step(self._last[robot_id], goal, self.arms[robot_id].v_max, self.comm_period_s), False
+        q_last = self._last[robot_id]
+        if np.array_equal(q_last, goal):  # arrived (the step toward it would be the goal itself)
+            return np.array(goal, dtype=np.float64), False
+        return joint_step(q_last, goal, self.arms[robot_id].v_max, self.comm_period_s), False
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -399,16 +430,24 @@ class CellController:
             holders = frozenset({self.active_id})
             rid = self.active_id
             if hold_reason is None:
-                arm = self.arms[rid]
-                sol = arm_ik(arm, T_target[None], self._T_tool_object(rid), self._last[rid])
+                sol = self._target_ik(rid, T_target)
                 if not bool(sol.reachable[0]):
                     hold_reason = f"target unreachable for {rid}"
                 else:
                     # the object moves along the SE(3) path to the target, as far as the arm follows this tick
                     # (IK per tick, within the speed limits, guard-checked): never a joint-space swing to a
                     # distant IK branch that would carry the object away from the target
+                    T_tool_object = self._T_tool_object(rid)
                     res = coupled_step(
-                        [CoupledArm(rid, self._T_tool_object(rid), self._last[rid])],
+                        [
+                            CoupledArm(
+                                rid,
+                                T_tool_object,
+                                self._last[rid],
+                                T_world_object_now=self._object_pose_at(rid, self._last[rid], T_tool_object),
+                                q_target=np.array(sol.q[0], dtype=np.float64),
+                            )
+                        ],
                         self.T_world_object,
                         T_target,
                         arms=self.arms,
@@ -441,6 +480,7 @@ class CellController:
                 q_others={k: q for k, q in commands.items() if k != rid},
                 T_world_object=self.T_world_object,
                 holder_ids=holders,
+                report_distance=False,
             )
             commands[rid] = v.q_command
             if not v.accepted:

@@ -28,20 +28,21 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Mapping, Set
+from collections.abc import Mapping, Sequence, Set
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 import numpy.typing as npt
 
-from robots.safety.capsule_distance import capsule_pair_distances
+from robots.safety.capsule_distance import capsule_pair_distances, segment_distances
 
 if TYPE_CHECKING:
     from robots.collision.collision_scene import CollisionScene
     from robots.kinematics.arm_model import ArmModel
 
 Array = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
 
@@ -53,8 +54,43 @@ FINGER_CAPSULE_PREFIX = "gripper_finger"
 SWEEP_STEP_RAD = 0.03
 """Largest joint step between two configurations the guard checks along one command step [rad]."""
 
+_SEGMENT_CACHE_SIZE = 64
+"""Capsule axes memoised per (robot, jaw width, exact q): a few ticks' worth of configurations."""
+
 _APPROACH_EPS_M = 1e-7
 """A pair inside its margin may keep its distance or grow it; shrinking by more than this is refused [m]."""
+
+
+_BOX_GAP_SLACK_M = 1e-6
+"""Two arms whose bounding boxes are this much farther apart than the margin are not measured pair by pair."""
+
+
+def _pair_box_gaps(segments_a: Array, radii_a: Array, segments_b: Array, radii_b: Array) -> Array:
+    """(ca, cb) lower bounds [m] of the capsule-pair distances of two arms: the gaps between the axis-aligned
+    boxes around each capsule (segments (c, 2, 3) [m], radii (c,) [m]), 0 where two boxes overlap."""
+    lo_a = (segments_a.min(axis=1) - radii_a[:, None])[:, None]
+    hi_a = (segments_a.max(axis=1) + radii_a[:, None])[:, None]
+    lo_b = (segments_b.min(axis=1) - radii_b[:, None])[None]
+    hi_b = (segments_b.max(axis=1) + radii_b[:, None])[None]
+    gap = np.maximum(np.maximum(lo_b - hi_a, lo_a - hi_b), 0.0)  # (ca, cb, 3) per axis
+    return np.asarray(np.sqrt((gap * gap).sum(axis=-1)), dtype=np.float64)
+
+
+def _pair_distances(
+    segments_a: Array,
+    radii_a: Array,
+    segments_b: Array,
+    radii_b: Array,
+    pairs: tuple[IntArray, ...] | None,
+) -> Array:
+    """(ca, cb) :func:`capsule_pair_distances`, only at ``pairs`` (rows, columns) (inf elsewhere; None: all).
+    The formula is element-wise, so a pair's distance is the same bits measured alone or with all."""
+    if pairs is None:
+        return capsule_pair_distances(segments_a, radii_a, segments_b, radii_b)
+    i, j = pairs
+    D = np.full((segments_a.shape[0], segments_b.shape[0]), np.inf)
+    D[i, j] = segment_distances(segments_a[i], segments_b[j]) - radii_a[i] - radii_b[j]
+    return D
 
 
 @dataclass(frozen=True)
@@ -73,6 +109,27 @@ class GuardVerdict:
     """What that distance is to (obstacle name, ``line_of_sight``, ``R2:link_3``)."""
     details: dict[str, float] = field(default_factory=dict)
     """Numbers behind a refusal (joint value, limit, step), for logs and tests."""
+
+
+class _NearestNames(Sequence[str]):
+    """The names of what each capsule is nearest to (a scene query's row), resolved when one is read."""
+
+    def __init__(self, index: npt.NDArray[np.int64], sources: tuple[str, ...]) -> None:
+        self._index = index
+        self._sources = sources
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    @overload
+    def __getitem__(self, k: int) -> str: ...
+    @overload
+    def __getitem__(self, k: slice) -> list[str]: ...
+    def __getitem__(self, k: int | slice) -> str | list[str]:
+        if isinstance(k, slice):
+            return [self[i] for i in range(len(self))[k]]
+        i = int(self._index[k])
+        return "" if i < 0 else self._sources[i]
 
 
 def _capsule_names(arm: ArmModel) -> list[str]:
@@ -116,6 +173,8 @@ class CommandGuard:
         self.object_size = object_size
         self._names = {rid: _capsule_names(a) for rid, a in self._arms.items()}
         self._last_logged: dict[str, str | None] = {}
+        self._segment_cache: dict[tuple[str, float | None, bytes], Array] = {}
+        self._margins: dict[tuple[str, str, bool], Array] = {}
         self._gripper_mask = {
             rid: np.array([n.startswith(GRIPPER_CAPSULE_PREFIX) for n in names], dtype=bool)
             for rid, names in self._names.items()
@@ -138,6 +197,7 @@ class CommandGuard:
         holder_ids: Set[str],
         transfer_ids: Set[str] = frozenset(),
         log: bool = True,
+        report_distance: bool = True,
     ) -> GuardVerdict:
         """Accept ``q_new`` for ``robot_id`` or refuse it (then ``q_command`` is ``q_last_command``).
 
@@ -152,8 +212,16 @@ class CommandGuard:
             transfer_ids: the two arms of a running handover: their grippers use the handover margin.
             log: log a refusal (once per robot until its reason changes); False for trial checks of a caller
                 that searches for a feasible step and reports the outcome itself.
+            report_distance: measure :attr:`GuardVerdict.min_distance_m` / ``nearest`` for every command.
+                False (the controller's own calls, which only use the decision): a command equal to
+                ``q_last_command`` (an arm standing still) skips checks 4–5, which cannot refuse it: they
+                refuse only a pair that the step brings closer, and a zero step moves no capsule (the other
+                arms are measured at their commands of this tick on both ends). Its verdict reports no
+                distance (inf), and any other verdict's distance is exact only below the safety distance.
         """
-        verdict = self._check(robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids)
+        verdict = self._check(
+            robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids, report_distance
+        )
         if log:
             if not verdict.accepted and verdict.reason != self._last_logged.get(robot_id):
                 logger.warning("guard refused a command: %s", verdict.reason)
@@ -169,6 +237,7 @@ class CommandGuard:
         T_world_object: npt.ArrayLike | None,
         holder_ids: Set[str],
         transfer_ids: Set[str],
+        report_distance: bool = True,
     ) -> GuardVerdict:
         arm = self._arms.get(robot_id)
         if arm is None:
@@ -210,14 +279,23 @@ class CommandGuard:
                 details={"joint": j + 1, "step": float(step[j]), "reach": float(reach[j])},
             )
 
+        if not report_distance and q.tobytes() == q_last.tobytes():
+            return GuardVerdict(True, q.copy(), None)  # a zero step: checks 4–5 cannot refuse it (see check)
+
         # 4–5. collisions along the step, not only at its end: the arm moves on the straight joint line from
         # q_last to q during the period, and a fast step (J1 at full speed: 0.09 rad, 5 cm at the flange) could
         # cut through a margin that both end points respect. Checked at sub-steps of ≤ SWEEP_STEP_RAD.
         n_sub = max(1, math.ceil(float(np.max(step)) / SWEEP_STEP_RAD - 1e-9))
+        sweep = [q_last] + [q if k == n_sub else q_last + (k / n_sub) * (q - q_last) for k in range(1, n_sub + 1)]
+        # several sub-steps: their capsules in one forward pass, their obstacle distances in one scene query
+        memo = None
+        if n_sub > 1:  # exact where check 4 looks (see _check_collisions' cutoffs)
+            cutoff = np.inf if report_distance else self.safety_distance + 2.0 * _APPROACH_EPS_M
+            memo = self._sweep_obstacle_distances(robot_id, sweep, T_world_object, holder_ids, cutoff=cutoff)
         q_prev = q_last
         verdict: GuardVerdict | None = None
         for k in range(1, n_sub + 1):
-            q_k = q if k == n_sub else q_last + (k / n_sub) * (q - q_last)
+            q_k = sweep[k]
             verdict = self._check_collisions(
                 robot_id,
                 q_prev,
@@ -226,6 +304,8 @@ class CommandGuard:
                 T_world_object=T_world_object,
                 holder_ids=holder_ids,
                 transfer_ids=transfer_ids,
+                report_distance=report_distance,
+                obstacle_memo=memo,
             )
             if not verdict.accepted:
                 return dataclasses.replace(verdict, q_command=q_last.copy())
@@ -245,7 +325,8 @@ class CommandGuard:
         the two grippers on the cube keep the handover margin, checked on the joint commands)."""
         segments = self._segments(robot_id, np.asarray(q, dtype=np.float64), frozenset())
         T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
-        d, what = self._obstacle_distances(robot_id, segments, T_obj, frozenset())
+        # only what is inside the safety distance decides (and is named): measured exactly, the rest bounded
+        d, what = self._obstacle_distances(robot_id, segments, T_obj, frozenset(), cutoff=self.safety_distance)
         # the base stands on what it is mounted on: it does not move when the gripper opens
         d = np.where([n == "base_link" for n in self._names[robot_id]], np.inf, d)
         if d.size == 0:
@@ -262,41 +343,113 @@ class CommandGuard:
         return self.object_size if robot_id in holder_ids and self.object_size is not None else None
 
     def _segments(self, robot_id: str, q: Array, holder_ids: Set[str]) -> Array:
-        arm = self._arms[robot_id]
+        """(n_caps, 2, 3) world capsule axes of ``robot_id`` at ``q`` (6,) [rad] (read-only).
+
+        Memoised on the exact joint values (and jaw width): a tick asks for the same configurations again
+        and again (an arm's last command, the other arms' commands, one arm's new command that is the next
+        tick's last one), and each forward pass costs ~0.1 ms of numpy overhead."""
         jaw = self._jaw_width(robot_id, holder_ids)
+        key = (robot_id, jaw, q.tobytes())
+        cached = self._segment_cache.get(key)
+        if cached is not None:
+            return cached
+        arm = self._arms[robot_id]
         if jaw is None:
-            return np.asarray(arm.capsule_segments(q[None]))[0]
-        return np.asarray(arm.capsule_segments(q[None], jaw_width=jaw))[0]
+            seg = np.asarray(arm.capsule_segments(q[None]))[0]
+        else:
+            seg = np.asarray(arm.capsule_segments(q[None], jaw_width=jaw))[0]
+        self._remember_segments(key, seg)
+        return seg
+
+    def _remember_segments(self, key: tuple[str, float | None, bytes], seg: Array) -> None:
+        seg.flags.writeable = False
+        if len(self._segment_cache) >= _SEGMENT_CACHE_SIZE:
+            del self._segment_cache[next(iter(self._segment_cache))]  # the oldest entry
+        self._segment_cache[key] = seg
 
     def _obstacle_distances(
-        self, robot_id: str, segments: Array, T_world_object: Array | None, holder_ids: Set[str]
-    ) -> tuple[Array, list[str]]:
-        """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to."""
+        self,
+        robot_id: str,
+        segments: Array,
+        T_world_object: Array | None,
+        holder_ids: Set[str],
+        *,
+        cutoff: float = np.inf,
+    ) -> tuple[Array, Sequence[str]]:
+        """(n_caps,) distances [m] to static obstacles and the line of sight, and what each is to (exact below
+        ``cutoff``, only known to be ≥ it above: ``CollisionScene.link_distances``)."""
+        d, what = self._obstacle_distances_rows(
+            robot_id, segments[None], T_world_object, holder_ids, cutoff=cutoff
+        )
+        return d[0], what[0]
+
+    def _obstacle_distances_rows(
+        self,
+        robot_id: str,
+        segments: Array,
+        T_world_object: Array | None,
+        holder_ids: Set[str],
+        *,
+        cutoff: float = np.inf,
+    ) -> tuple[Array, list[Sequence[str]]]:
+        """:meth:`_obstacle_distances` of several configurations' capsules (n, n_caps, 2, 3) in one query:
+        (n, n_caps) distances [m] and names."""
         arm = self._arms[robot_id]
-        n_caps = segments.shape[0]
+        n, n_caps = segments.shape[:2]
         if self._scene is None:
-            return np.full(n_caps, np.inf), [""] * n_caps
+            return np.full((n, n_caps), np.inf), [[""] * n_caps for _ in range(n)]
         exclude = self._finger_indices[robot_id] if robot_id in holder_ids else []
         result = self._scene.link_distances(
-            segments[None],
+            segments,
             arm.capsule_radii,
             T_world_object=T_world_object,
             others=[],
             include_line_of_sight=T_world_object is not None,
             exclude_links_from_los=exclude,
+            cutoff=cutoff,
         )
-        distance = np.asarray(result.distance, dtype=np.float64)[0]
-        nearest = [str(n) for n in np.asarray(result.nearest, dtype=object)[0]]
-        return distance, nearest
+        sources = result.sources
+        names: list[Sequence[str]] = [_NearestNames(row, sources) for row in np.asarray(result.nearest_index)]
+        return np.asarray(result.distance, dtype=np.float64), names
 
     def _arm_margins(self, robot_id: str, other_id: str, transfer_ids: Set[str]) -> Array:
-        """(n_caps, n_caps_other) margin per capsule pair [m]."""
-        own = self._gripper_mask[robot_id]
-        other = self._gripper_mask[other_id]
-        margins = np.full((own.size, other.size), self.safety_distance)
-        if robot_id in transfer_ids and other_id in transfer_ids:
-            margins[np.ix_(own, other)] = self.handover_safety_distance
+        """(n_caps, n_caps_other) margin per capsule pair [m] (read-only, built once per case)."""
+        key = (robot_id, other_id, robot_id in transfer_ids and other_id in transfer_ids)
+        margins = self._margins.get(key)
+        if margins is None:
+            own = self._gripper_mask[robot_id]
+            other = self._gripper_mask[other_id]
+            margins = np.full((own.size, other.size), self.safety_distance)
+            if key[2]:
+                margins[np.ix_(own, other)] = self.handover_safety_distance
+            margins.flags.writeable = False
+            self._margins[key] = margins
         return margins
+
+    def _sweep_obstacle_distances(
+        self,
+        robot_id: str,
+        sweep: list[Array],
+        T_world_object: npt.ArrayLike | None,
+        holder_ids: Set[str],
+        *,
+        cutoff: float,
+    ) -> dict[bytes, tuple[Array, Sequence[str]]]:
+        """Obstacle distances (exact below ``cutoff``) of every configuration (6,) [rad] of a swept step, by
+        its bytes, from one forward pass (the capsules go to the memo of :meth:`_segments`) and one scene
+        query."""
+        arm = self._arms[robot_id]
+        jaw = self._jaw_width(robot_id, holder_ids)
+        todo = [k for k, q_k in enumerate(sweep) if (robot_id, jaw, q_k.tobytes()) not in self._segment_cache]
+        if todo:
+            Q = np.stack([sweep[k] for k in todo])
+            S = np.asarray(arm.capsule_segments(Q) if jaw is None else arm.capsule_segments(Q, jaw_width=jaw))
+            for row, k in enumerate(todo):
+                self._remember_segments((robot_id, jaw, sweep[k].tobytes()), S[row].copy())
+        segments = np.stack([self._segments(robot_id, q_k, holder_ids) for q_k in sweep])
+        T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
+        d, what = self._obstacle_distances_rows(robot_id, segments, T_obj, holder_ids, cutoff=cutoff)
+        return {q_k.tobytes(): (d[k], what[k]) for k, q_k in enumerate(sweep)}
 
     def _check_collisions(
         self,
@@ -308,6 +461,8 @@ class CommandGuard:
         T_world_object: npt.ArrayLike | None,
         holder_ids: Set[str],
         transfer_ids: Set[str],
+        report_distance: bool = True,
+        obstacle_memo: Mapping[bytes, tuple[Array, Sequence[str]]] | None = None,
     ) -> GuardVerdict:
         arm = self._arms[robot_id]
         T_obj = None if T_world_object is None else np.asarray(T_world_object, dtype=np.float64)
@@ -316,15 +471,26 @@ class CommandGuard:
         names = self._names[robot_id]
         min_d = float("inf")
         nearest: str | None = None
+        # Without a distance to report only the capsules inside the margin matter: the scene measures exactly
+        # what is closer than the safety distance at q, and at q_last closer than safety + 2ε (a capsule
+        # inside at q whose q_last distance is beyond that moved closer by more than ε either way).
+        cutoff_new = np.inf if report_distance else self.safety_distance
+        cutoff_last = np.inf if report_distance else self.safety_distance + 2.0 * _APPROACH_EPS_M
 
-        d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids)
+        if obstacle_memo is not None:
+            d_obs, what = obstacle_memo[q.tobytes()]
+        else:
+            d_obs, what = self._obstacle_distances(robot_id, seg_new, T_obj, holder_ids, cutoff=cutoff_new)
         if d_obs.size:
             k = int(np.argmin(d_obs))
             min_d, nearest = float(d_obs[k]), what[k]
         inside = d_obs < self.safety_distance
         if inside.any():
             seg_last = self._segments(robot_id, q_last, holder_ids)
-            d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids)
+            if obstacle_memo is not None:
+                d_obs_last = obstacle_memo[q_last.tobytes()][0]
+            else:
+                d_obs_last, _ = self._obstacle_distances(robot_id, seg_last, T_obj, holder_ids, cutoff=cutoff_last)
             closer = inside & (d_obs < d_obs_last - _APPROACH_EPS_M)
             if closer.any():
                 k = int(np.flatnonzero(closer)[np.argmin(d_obs[closer])])
@@ -343,8 +509,16 @@ class CommandGuard:
             q_other = np.asarray(q_other_like, dtype=np.float64)
             seg_other = self._segments(other_id, q_other, holder_ids)
             radii_other = self._arms[other_id].capsule_radii
-            D = capsule_pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other)
             margins = self._arm_margins(robot_id, other_id, transfer_ids)
+            pairs: tuple[IntArray, ...] | None = None  # the pairs measured (None: all)
+            if not report_distance:
+                near = (
+                    _pair_box_gaps(seg_new, arm.capsule_radii, seg_other, radii_other) < margins + _BOX_GAP_SLACK_M
+                )
+                if not near.any():
+                    continue  # every pair's bounding boxes are farther apart than its margin: none is inside
+                pairs = np.nonzero(near)
+            D = _pair_distances(seg_new, arm.capsule_radii, seg_other, radii_other, pairs)
             i, j = np.unravel_index(int(np.argmin(D)), D.shape)
             if D[i, j] < min_d:
                 min_d, nearest = float(D[i, j]), f"{other_id}:{self._names[other_id][j]}"
@@ -353,7 +527,7 @@ class CommandGuard:
                 continue
             if seg_last is None:
                 seg_last = self._segments(robot_id, q_last, holder_ids)
-            D_last = capsule_pair_distances(seg_last, arm.capsule_radii, seg_other, radii_other)
+            D_last = _pair_distances(seg_last, arm.capsule_radii, seg_other, radii_other, np.nonzero(inside_pairs))
             closer = inside_pairs & (D_last - _APPROACH_EPS_M > D)
             if closer.any():
                 flat = np.flatnonzero(closer)
