@@ -604,6 +604,8 @@ class VirtualRobotService:
             return None
         for name, T in self._pending_obstacles.items():
             self.core.scene.set_obstacle_pose(name, T)
+            if self.core.selection_scene is not None:  # between two evaluations: the thread is not running
+                self.core.selection_scene.set_obstacle_pose(name, T)
         inp = self._evaluation_input(now)
         t0 = time.monotonic()
         try:
@@ -631,8 +633,8 @@ class VirtualRobotService:
             from robots.planning.approach_path import ApproachPlanning
             from robots.planning.idle_path import IdlePlanning
 
-            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.scene)
-            self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.scene)
+            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.selection_scene)
+            self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.selection_scene)
         return evaluate_and_plan(
             self.core.evaluator,
             self._approach,

@@ -42,6 +42,11 @@ class Core:
     evaluator: Any
     """``Evaluator``: ``evaluate(EvaluationInput) -> SelectionResult``; None when it runs in a worker process
     (:class:`server.runtime.selection_worker.SelectionWorker` builds its own)."""
+    selection_scene: Any
+    """The ``CollisionScene`` of the evaluator and the planners when they run in a thread of this process: a
+    second one, never :attr:`scene`. A query mutates the scene's coal objects (the link capsule's size, the
+    request, the result), so the selection thread and the command tick's guard must not share them; every
+    obstacle move goes to both. None with a worker process (it builds its own)."""
     controller: Any
     """``CellController``: ``tick(...) -> ControllerOutput``, ``on_selection``, ``hold``, ``resume``."""
     T_tool_object: Array
@@ -70,10 +75,12 @@ def load_core(cell: CellConfig, *, evaluator: bool = True) -> Core:
     controller_cls = _import("robots.planning.cell_controller", "CellController")
     arms = {r.id: arm_model(r, cell.gripper) for r in cell.robots}
     scene = collision_scene(cell)
+    selection_scene = collision_scene(cell) if evaluator else None
     return Core(
         arms=arms,
         scene=scene,
-        evaluator=evaluator_cls(cell, arms, scene) if evaluator else None,
+        evaluator=evaluator_cls(cell, arms, selection_scene) if evaluator else None,
+        selection_scene=selection_scene,
         controller=controller_cls(cell, arms, scene, approach_speed_mps=cell.method.planning.approach_speed),
         T_tool_object=pose_inverse(np.asarray(object_grasps(cell.object), dtype=np.float64)),
     )
