@@ -3,11 +3,14 @@ chromium and chromium-driver, installed by scripts/install-browser.sh).
 
 Checks what an operator sees and does: the page loads and logs in with ``?token=``, the embedded 3D view
 connects, the graphs receive cycles, holding a key streams twists at ~50 Hz that reach the service (and move
-the object once the core is loaded), releasing it stops the stream, Space holds. Saves docs/console.png.
+the object once the core is loaded), releasing it stops the stream, Space holds. Takes a screenshot of the
+page; ``VROBOT_UPDATE_SCREENSHOT=1`` saves it as the README's docs/console.png (a plain test run leaves the
+working tree alone).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
@@ -25,6 +28,7 @@ pytestmark = pytest.mark.browser
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "console.png"
+"""The README's picture, rewritten only with ``VROBOT_UPDATE_SCREENSHOT=1``."""
 
 webdriver = pytest.importorskip("selenium.webdriver")
 if not (Path(CHROMIUM).exists() and Path(CHROMEDRIVER).exists()):
@@ -94,7 +98,7 @@ class CommandSpy:
         return [(t, m) for t, m in self.messages if type(m).__name__ == name]
 
 
-def test_operator_page_drives_the_service(service: RunningService, browser: Any) -> None:
+def test_operator_page_drives_the_service(service: RunningService, browser: Any, tmp_path: Path) -> None:
     spy = CommandSpy(service.service)
     browser.get(f"{service.base_url}/?token={TOKEN}")
     js = browser.execute_script
@@ -157,6 +161,6 @@ def test_operator_page_drives_the_service(service: RunningService, browser: Any)
 
     js("document.getElementById('view').style.display = ''")
     time.sleep(3.0)  # let the view reconnect and draw a few frames before the picture
-    SCREENSHOT.parent.mkdir(exist_ok=True)
-    assert browser.save_screenshot(str(SCREENSHOT))
-    assert SCREENSHOT.stat().st_size > 10_000
+    shot = SCREENSHOT if os.environ.get("VROBOT_UPDATE_SCREENSHOT") == "1" else tmp_path / "console.png"
+    assert browser.save_screenshot(str(shot))
+    assert shot.stat().st_size > 10_000
