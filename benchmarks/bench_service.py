@@ -123,12 +123,20 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
         f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers, selection in a {selection}; "
         f"core: {h['core']}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores"
     )
-    print(f"{'metric':46s} {'p99':>8s}  goal")
-    print(f"{'operator msg -> joint command latency [ms]':46s} {ms(h['latency_p99_ms'])}  <= 20")
-    print(f"{'18 ms command tick lateness (jitter) [ms]':46s} {ms(h['command_jitter_p99_ms'])}  <= 2")
-    floor = 1000.0 * float(np.percentile(probe_lateness, 99)) if probe_lateness else None
-    print(f"{'  host floor: idle 18 ms timer, own process [ms]':46s} {ms(floor)}  (same time, no work)")
-    print(f"{'selection evaluate() compute [ms]':46s} {ms(h['selection_compute_p99_ms'])}  < 144")
+
+    def row(name: str, pct: dict[str, float] | None, goal: str) -> str:
+        p = pct or {}
+        return f"{name:46s} {ms(p.get('p50'))} {ms(p.get('p90'))} {ms(p.get('p99'))}  {goal}"
+
+    print(f"{'metric':46s} {'median':>8s} {'p90':>8s} {'p99':>8s}  goal (p99)")
+    print(row("operator msg -> joint command latency [ms]", h["latency_ms"], "<= 20"))
+    print(row("18 ms command tick lateness (jitter) [ms]", h["command_jitter_ms"], "<= 2"))
+    floor = None
+    if probe_lateness:
+        p50, p90, p99 = np.percentile(probe_lateness, [50, 90, 99]) * 1000.0
+        floor = {"p50": float(p50), "p90": float(p90), "p99": float(p99)}
+    print(row("  host floor: idle 18 ms timer, own process [ms]", floor, "(same time, no work)"))
+    print(f"{'selection evaluate() compute [ms]':46s} {'':8s} {'':8s} {ms(h['selection_compute_p99_ms'])}  < 144")
     print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
     print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])

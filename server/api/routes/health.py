@@ -16,6 +16,15 @@ def _p99_ms(samples: Any) -> float | None:
     return float(np.percentile(np.asarray(samples), 99) * 1000.0) if len(samples) else None
 
 
+def _percentiles_ms(samples: Any) -> dict[str, float] | None:
+    """Median, p90 and p99 [ms] of recent samples [s]: on a shared host the p99 is the host's, the median and
+    p90 are the service's own."""
+    if not len(samples):
+        return None
+    p50, p90, p99 = np.percentile(np.asarray(samples), [50, 90, 99]) * 1000.0
+    return {"p50": float(p50), "p90": float(p90), "p99": float(p99)}
+
+
 @router.get("/health")
 def health(service: ServiceDep) -> dict[str, Any]:
     return {
@@ -30,7 +39,9 @@ def health(service: ServiceDep) -> dict[str, Any]:
         "command_ticks": service.command_timer.ticks,
         "command_missed": service.command_timer.missed,
         "command_jitter_p99_ms": _p99_ms(service.command_timer.lateness_s),
+        "command_jitter_ms": _percentiles_ms(service.command_timer.lateness_s),
         "selection_missed": service.selection_timer.missed,
         "selection_compute_p99_ms": _p99_ms(service.metrics.selection_compute_s),
         "latency_p99_ms": _p99_ms(service.metrics.latency_s),
+        "latency_ms": _percentiles_ms(service.metrics.latency_s),
     }
