@@ -57,7 +57,7 @@ Array = npt.NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
-_RIGID_TOL = 1e-9
+RIGID_TOL = 1e-9
 """Tolerance on ``RᵀR = I``, ``det R = 1`` and the last row of a homogeneous pose."""
 
 
@@ -274,7 +274,7 @@ class ArmModel:
         orth = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(initial=0.0)
         det = np.abs(np.linalg.det(R) - 1.0).max(initial=0.0)
         row = np.abs(Ta[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
-        if orth > _RIGID_TOL or det > _RIGID_TOL or row > _RIGID_TOL:
+        if orth > RIGID_TOL or det > RIGID_TOL or row > RIGID_TOL:
             raise InvalidInputError(name, "not a rigid transform (rotation not orthonormal or last row not 0001)")
         return Ta
 

@@ -288,3 +288,22 @@ def test_a_result_computed_for_the_previous_holder_does_not_hand_the_object_back
     fresh.robots["R1"] = _evaluation("R1", 1)
     c.on_selection(fresh, computed_for_active="R2")
     assert c.transfer_running
+
+
+def test_a_slightly_non_rigid_target_is_refused_up_front_not_inside_the_tick(cell_and_arms) -> None:
+    """A rotation off by 1e-7 used to pass the controller's 1e-6 check and then raise in the IK (1e-9) in
+    the middle of the tick: the service latched "internal error in the command loop"."""
+    c = _controller(cell_and_arms)
+    q = dict(c.initial_q)
+    states = {"R1": "closed", "R2": "open"}
+    out = c.tick(0.0, q, states, object_pose())
+    for bad in ("rotation", "last_row"):
+        T = object_pose()
+        if bad == "rotation":
+            T[0, 0] += 1e-7
+        else:
+            T[3, 0] = 1e-7
+        with pytest.raises(ControllerError, match="rigid"):
+            c.tick(T_C, out.commands, states, T)
+    again = c.tick(T_C, out.commands, states, object_pose())
+    np.testing.assert_array_equal(again.T_world_object, out.T_world_object)
