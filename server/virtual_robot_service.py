@@ -561,6 +561,11 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ selection loop (T_s)
 
     async def _selection_loop(self) -> None:
+        if self._command_loop_running():
+            # phase: the first selection deadline right after a command tick, and with T_s = 8·T_c every later
+            # one too (both timers keep absolute deadlines), so a cycle's own work (its input, the request to the
+            # worker) runs in a command period's slack, never in the tail before a tick, delaying its start
+            await self._command_tick_done.wait()
         while True:
             due = await self.selection_timer.wait()
             try:

@@ -7,9 +7,10 @@ asyncio wakes a sleeping task through ``epoll_wait``, whose timeout is whole mil
 ``asyncio.sleep`` to a deadline wakes 1–2 ms late (median 1.2 ms, p90 2.1 ms measured on an idle host with
 ``python -m benchmarks.bench_host_floor``), which alone is issue #4's whole jitter budget. With ``precise_tail_s``
 the timer sleeps on the loop until that long before the deadline and then sleeps the remaining sub-millisecond
-with ``time.sleep`` (``clock_nanosleep``: microsecond wake-ups, the CPU is free meanwhile, but the loop waits), so
-the tick starts at its deadline, never before it (median 0.1 ms late, p90 0.2 ms on the same host). Only the
-command loop's timer uses it: two timers doing blocking tails would delay each other.
+with ``time.sleep`` (``clock_nanosleep``: microsecond wake-ups, the CPU is free meanwhile) in 0.2 ms slices, the
+loop's ready I/O (an operator message) handled between them, so the tick starts at its deadline, never before it
+(median 0.1 ms late, p90 0.2 ms on the same host). Only the command loop's timer uses it: a second timer with a
+tail would sleep inside the first one's.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from collections import deque
 PRECISE_TAIL_S = 0.0015
 """The blocking tail for a timer that must start on time: epoll's 1 ms rounding plus 0.5 ms for the loop's other
 ready callbacks of that iteration [s]."""
+
+TAIL_SLICE_S = 0.0002
+"""The tail sleeps in slices this long, with a turn of the loop between them [s]."""
 
 
 class DeadlineTimer:
@@ -60,9 +64,12 @@ class DeadlineTimer:
         due = self._next_s
         await asyncio.sleep(max(0.0, due - now - self.precise_tail_s))
         if self.precise_tail_s > 0.0:
-            tail = due - time.monotonic()
-            if tail > 0.0:
-                time.sleep(tail)  # never woken before the deadline: time.monotonic() ≥ due on return
+            # the tail in slices, the loop's ready I/O run between them: an operator message that arrives
+            # now is read before this tick, not after it (it would wait a whole period); never early
+            while (tail := due - time.monotonic()) > 0.0:
+                time.sleep(min(tail, TAIL_SLICE_S))
+                if due - time.monotonic() > 0.0:
+                    await asyncio.sleep(0)
         self.lateness_s.append(max(0.0, time.monotonic() - due))
         self.ticks += 1
         self._next_s = due + self.period_s

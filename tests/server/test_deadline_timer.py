@@ -77,3 +77,19 @@ def test_a_precise_timer_never_starts_a_tick_before_its_deadline() -> None:
 def test_a_tail_as_long_as_the_period_is_refused() -> None:
     with pytest.raises(ValueError, match="precise_tail_s"):
         DeadlineTimer(0.018, precise_tail_s=0.018)
+
+
+def test_io_that_arrives_during_the_precise_tail_is_handled_before_the_tick() -> None:
+    """An operator message read during the tail makes this tick, not the next one (18 ms later)."""
+
+    async def run() -> list[str]:
+        loop = asyncio.get_running_loop()
+        events: list[str] = []
+        timer = DeadlineTimer(0.02, precise_tail_s=0.005)
+        due = await timer.wait()
+        loop.call_at(due + 0.02 - 0.002, events.append, "message")  # 2 ms before the next deadline: in the tail
+        await timer.wait()
+        events.append("tick")
+        return events
+
+    assert asyncio.run(run()) == ["message", "tick"]
