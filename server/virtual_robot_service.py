@@ -36,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig, Pose
+from robots.collision.obstacle import validated_pose
 from robots.geometry.se3 import pose_matrix, pose_to_position_quat
 from robots.selection.selection_result import (
     EvaluationInput,
@@ -371,9 +372,13 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ reach check (IK of every arm)
 
     def reachable(self, T_world_object: Array) -> bool:
-        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK of each)."""
+        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK of each).
+
+        The operator target calls it on every pose message and every twist step (``pose_matrix`` of a unit
+        quaternion: rigid); any other pose is checked here once, like the IK would."""
         if self.core is None:
             return False
+        validated_pose(T_world_object, what="T_world_object")
         holders = self._holders()
         busy = set(self._committed_grasps().values())
         # the holders first (their own grasp usually answers), each arm's grasps in ONE batched IK call:
@@ -390,7 +395,8 @@ class VirtualRobotService:
             if not grasps:
                 continue
             T = np.broadcast_to(T_world_object, (len(grasps), 4, 4))
-            sol = arm.ik(T, self.core.T_tool_object[grasps], q_ref)
+            # unvalidated: T is rigid by construction (checked once above), T_tool_object are the cell's grasps
+            sol = arm.ik(T, self.core.T_tool_object[grasps], q_ref, validate=False)
             if bool(np.any(sol.reachable)):
                 return True
         return False
