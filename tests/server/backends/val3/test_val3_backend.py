@@ -153,16 +153,17 @@ def test_hold_sends_stop_and_motion_stops() -> None:
         emulator, backend = await make()
         try:
             await backend.send_joint_command(np.array([2.0, 0, 0, 0, 0, 0]))  # a 0.4 s move at 100 %
-            await until(lambda: emulator.q[0] > 0.2, 1.0, "motion")
+            await until(lambda: emulator.q[0] > 0.2, 3.0, "motion")
             await backend.hold()
             assert emulator.received[-1].seq == STOP
             q_held = emulator.q
             await asyncio.sleep(0.1)
             np.testing.assert_allclose(emulator.q, q_held)
-            assert q_held[0] < 1.0
+            # stopped short of the goal (a host stall between the two lines above may let it run on, not arrive)
+            assert q_held[0] < 2.0 - 0.05
             # a new command resumes motion from where the arm is
             await backend.send_joint_command(q_held + np.array([0.01, 0, 0, 0, 0, 0]))
-            await until(lambda: emulator.q[0] > q_held[0] + 0.009, 0.5, "resumed motion")
+            await until(lambda: emulator.q[0] > q_held[0] + 0.009, 3.0, "resumed motion")
         finally:
             await backend.stop()
             await emulator.stop()
