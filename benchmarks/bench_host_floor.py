@@ -55,11 +55,13 @@ def sleep_lateness_s(seconds: float) -> list[float]:
     return out
 
 
-def deadline_timer_lateness_s(seconds: float, *, precise_tail_s: float = 0.0) -> list[float]:
-    """Lateness [s] of the service's DeadlineTimer ticking every PERIOD_S with no work, over ``seconds``."""
+def deadline_timer_lateness_s(
+    seconds: float, *, period_s: float = PERIOD_S, precise_tail_s: float = 0.0
+) -> list[float]:
+    """Lateness [s] of the service's DeadlineTimer ticking every ``period_s`` with no work, over ``seconds``."""
 
     async def run() -> list[float]:
-        timer = DeadlineTimer(PERIOD_S, precise_tail_s=precise_tail_s)
+        timer = DeadlineTimer(period_s, precise_tail_s=precise_tail_s)
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             await timer.wait()

@@ -69,16 +69,10 @@ async def _clients(url: str, seconds: float, observers: int) -> int:
 def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
     """The host's floor: a bare asyncio loop in its own process ticking the service's command timer (a
     DeadlineTimer with the precise tail) every ``period_s`` with no work at all; sends its lateness samples [s]."""
-    from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
+    from benchmarks.bench_host_floor import deadline_timer_lateness_s
+    from server.runtime.deadline_timer import PRECISE_TAIL_S
 
-    async def run() -> list[float]:
-        timer = DeadlineTimer(period_s, precise_tail_s=PRECISE_TAIL_S)
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            await timer.wait()
-        return list(timer.lateness_s)
-
-    out.send(asyncio.run(run()))
+    out.send(deadline_timer_lateness_s(seconds, period_s=period_s, precise_tail_s=PRECISE_TAIL_S))
 
 
 def run_once(args: argparse.Namespace, selection: str) -> None:
