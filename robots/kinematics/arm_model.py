@@ -27,6 +27,7 @@ Batched kinematics run in numpy (:class:`robots.kinematics.serial_chain.SerialCh
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -38,6 +39,7 @@ import pinocchio as pin
 from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.kinematics import opw_few_poses as few
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.opw_inverse_kinematics import (
@@ -149,6 +151,8 @@ class ArmModel:
         self.collision_model = collision_model
         self.opw_params = opw_params
         self._ik_mismatch = self._check_opw_parameters()
+        self._limits_list = (self.q_lower.tolist(), self.q_upper.tolist())
+        self._object_flange_cache: dict[tuple[tuple[int, ...], bytes], Array] = {}
         logger.info(
             "arm %s: %s at %s, %d capsules",
             self.robot_id,
@@ -453,6 +457,9 @@ class ArmModel:
         """
         if self._ik_mismatch is not None:
             raise ModelError(self.robot_id, self._ik_mismatch)
+        branches = self._ik_few(T_world_object, T_tool_object, validate)
+        if branches is not None:
+            return OpwSolutions(q=np.array([b[0] for b in branches]), valid=np.array([b[1] for b in branches]))
         if validate:
             T_base_flange = self.flange_targets(T_world_object, T_tool_object)
         else:
@@ -476,9 +483,105 @@ class ArmModel:
         Returns ``IkSolution(q (n, 6) [rad], reachable (n,), branch (n,))``; unreachable rows are NaN.
         ``validate=False``: see :meth:`ik_all`.
         """
+        if self._ik_mismatch is None:
+            fast = self._ik_few_nearest(T_world_object, T_tool_object, q_ref, weights, validate)
+            if fast is not None:
+                return fast
         return nearest_solution(
             self.ik_all(T_world_object, T_tool_object, validate=validate), q_ref, weights=weights
         )
+
+    # the few-pose path (robots.kinematics.opw_few_poses): the numbers of the batched path above, without
+    # numpy's per-call overhead; None wherever the batched path must decide (it then raises its own errors)
+
+    def _ik_few(
+        self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike, validate: bool
+    ) -> list[few.Branches] | None:
+        """:meth:`ik_all` of at most ``FEW_POSES_MAX`` clearly valid poses, per pose (q 8×6, valid 8)."""
+        T_base_flange = self._few_flange_targets(T_world_object, T_tool_object, validate)
+        if T_base_flange is None:
+            return None
+        lower, upper = self._limits_list
+        out = []
+        for T in T_base_flange:
+            real = few.real_branches(T, self.opw_params)
+            limited = few.within_limits(real, lower, upper)
+            # the FK check on the joints before the limits' ±2π shifts, only where the limits kept a branch
+            # (valid = real & FK ok & within limits, in any order: opw_inverse_kinematics_within_limits)
+            kept = [b for b in range(8) if limited[1][b]]
+            checked = few.residual_checked(real, kept, T, self.opw_params)[1]
+            out.append(([limited[0][b] if checked[b] else few.NAN_JOINTS for b in range(8)], checked))
+        return out
+
+    def _ik_few_nearest(
+        self,
+        T_world_object: npt.ArrayLike,
+        T_tool_object: npt.ArrayLike,
+        q_ref: npt.ArrayLike,
+        weights: npt.ArrayLike | None,
+        validate: bool,
+    ) -> IkSolution | None:
+        """:meth:`ik` by the few-pose path, or None (the batched path decides)."""
+        ref = np.asarray(q_ref, dtype=np.float64)
+        if ref.shape != (6,) and not (ref.ndim == 2 and ref.shape[1] == 6):
+            return None
+        w = few.UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64).tolist()
+        if len(w) != 6 or not all(math.isfinite(x) and x >= 0.0 for x in w):
+            return None
+        refs = ref.reshape(-1, 6).tolist()
+        if not all(math.isfinite(x) for r in refs for x in r):
+            return None
+        per_pose = self._ik_few(T_world_object, T_tool_object, validate)
+        if per_pose is None or len(refs) not in (1, len(per_pose)):
+            return None
+        qs: list[list[float]] = []
+        branch: list[int] = []
+        for i, sol in enumerate(per_pose):
+            b = few.nearest_branch(sol, refs[i if len(refs) > 1 else 0], w)
+            if b is None:
+                return None
+            branch.append(b)
+            qs.append(sol[0][b] if b >= 0 else few.NAN_JOINTS)
+        return IkSolution(
+            q=np.array(qs), reachable=np.array([b >= 0 for b in branch]), branch=np.array(branch, dtype=np.int64)
+        )
+
+    def _few_flange_targets(
+        self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike, validate: bool
+    ) -> list[list[list[float]]] | None:
+        """``T_base_flange`` (nested (4, 4) lists) exactly as :meth:`ik_all` builds them, or None when the
+        shapes are not (4, 4) / (n ≤ FEW_POSES_MAX, 4, 4) with one or n object transforms, or when
+        :meth:`_check_poses` and the solver's own check would not both pass for certain."""
+        T_wo = np.asarray(T_world_object, dtype=np.float64)
+        T_to = np.asarray(T_tool_object, dtype=np.float64)
+        if T_wo.shape[-2:] != (4, 4) or T_to.shape[-2:] != (4, 4) or T_wo.ndim not in (2, 3):
+            return None
+        n = 1 if T_wo.ndim == 2 else T_wo.shape[0]
+        if not 1 <= n <= few.FEW_POSES_MAX or T_to.ndim not in (2, 3) or (T_to.ndim == 3 and T_to.shape[0] != n):
+            return None
+        if validate:
+            inputs = T_wo.reshape(-1, 4, 4).tolist() + T_to.reshape(-1, 4, 4).tolist()
+            if not all(few.clearly_rigid(T, RIGID_TOL) for T in inputs):
+                return None
+            T_wo = T_wo[None] if T_wo.ndim == 2 else T_wo  # as flange_targets
+        # the same products as ik_all (pose_inverse(T_world_base) is _T_base_world, bit for bit)
+        T_base_flange = (self._T_base_world @ T_wo @ self._object_flange(T_to)).reshape(-1, 4, 4).tolist()
+        check = few.clearly_flange_pose if validate else few.is_finite
+        if len(T_base_flange) != n or not all(check(T) for T in T_base_flange):
+            return None
+        return T_base_flange
+
+    def _object_flange(self, T_tool_object: Array) -> Array:
+        """``pose_inverse(T_flange_tool @ T_tool_object)``, cached by value (a cell has a few grasps)."""
+        key = (T_tool_object.shape, T_tool_object.tobytes())
+        T = self._object_flange_cache.get(key)
+        if T is None:
+            T = pose_inverse(self.T_flange_tool @ T_tool_object)
+            T.flags.writeable = False
+            if len(self._object_flange_cache) >= 64:
+                self._object_flange_cache.clear()
+            self._object_flange_cache[key] = T
+        return T
 
 
 def ik_arms(

@@ -213,6 +213,9 @@ def opw_inverse_kinematics(
     ``validate=False`` skips the input checks, for a caller that built (n, 4, 4) rigid poses itself (the
     per-cycle evaluator); every branch is still checked by its own FK.
     """
+    few = _solve_few(T_base_flange, params, validate)
+    if few is not None:
+        return few
     T = (
         _as_pose_batch(T_base_flange)
         if validate
@@ -225,6 +228,31 @@ def opw_inverse_kinematics(
         stop = min(start + _BLOCK, n)
         q[start:stop], valid[start:stop] = _solve_block(T[start:stop], params)
     return OpwSolutions(q=q, valid=valid)
+
+
+def _solve_few(T_base_flange: npt.ArrayLike, params: OpwParameters, validate: bool) -> OpwSolutions | None:
+    """:func:`opw_inverse_kinematics` of at most ``FEW_POSES_MAX`` finite, clearly valid poses by the scalar
+    path (:mod:`robots.kinematics.opw_few_poses`, the same numbers); None: the batched path decides."""
+    from robots.kinematics import opw_few_poses as few  # imports this module's constants
+
+    T = np.asarray(T_base_flange, dtype=np.float64)
+    if validate:
+        if T.shape == (4, 4):
+            T = T[None]
+        elif T.ndim != 3 or T.shape[1:] != (4, 4):
+            return None
+    elif T.size % 16:
+        return None
+    else:
+        T = T.reshape(-1, 4, 4)
+    if not 1 <= T.shape[0] <= few.FEW_POSES_MAX:
+        return None
+    poses = T.tolist()
+    check = few.clearly_flange_pose if validate else few.is_finite
+    if not all(check(P) for P in poses):
+        return None
+    branches = [few.solve_pose(P, params) for P in poses]
+    return OpwSolutions(q=np.array([b[0] for b in branches]), valid=np.array([b[1] for b in branches]))
 
 
 def opw_inverse_kinematics_within_limits(
