@@ -504,7 +504,7 @@ class ArmModel:
         lower, upper = self._limits_list
         out = []
         for T in T_base_flange:
-            real = few.real_branches(T, self.opw_params)
+            real = few.real_branches(T, self.opw_params, lower=lower, upper=upper)
             limited = few.within_limits(real, lower, upper)
             # the FK check on the joints before the limits' ±2π shifts, only where the limits kept a branch
             # (valid = real & FK ok & within limits, in any order: opw_inverse_kinematics_within_limits)

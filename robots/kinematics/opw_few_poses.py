@@ -73,8 +73,8 @@ UNIT_WEIGHTS = [1.0] * 6
 
 
 def is_finite(T: Nested) -> bool:
-    """Every entry of the nested pose is finite."""
-    return all(math.isfinite(v) for row in T for v in row)
+    """Every entry of the nested pose is finite (False too when the sum overflows: the caller then defers)."""
+    return math.isfinite(sum(map(sum, T)))
 
 
 def clearly_rigid(T: Nested, tolerance: float) -> bool:
@@ -146,6 +146,25 @@ def _joints(theta: list[float], off: list[float], sgn: list[float]) -> list[floa
     return out
 
 
+def _joints3(t1: float, t2: float, t3: float, off: list[float], sgn: list[float]) -> list[float]:
+    """q1..q3 of :func:`_joints` (the same arithmetic)."""
+    out = []
+    for j, t in ((0, t1), (1, t2), (2, t3)):
+        a = (t + off[j]) * sgn[j]
+        out.append(a if -3.0 < a < 3.0 else a - _TWO_PI * round(a / _TWO_PI))
+    return out
+
+
+def _fits(q: list[float], lower: Sequence[float], upper: Sequence[float], slack: float = 1e-12) -> bool:
+    """Each joint of q fits [lower − slack, upper + slack] as it is, − 2π or + 2π (:func:`within_limits`)."""
+    for j, v in enumerate(q):
+        lo = lower[j] - slack
+        hi = upper[j] + slack
+        if not (lo <= v <= hi or lo <= v - _TWO_PI <= hi or lo <= v + _TWO_PI <= hi):
+            return False
+    return True
+
+
 def solve_pose(T: Nested, p: OpwParameters) -> Branches:
     """All 8 branches of one finite rigid ``T_base_flange`` (nested (4, 4) list): ``_solve_block``'s numbers.
 
@@ -170,9 +189,19 @@ def residual_checked(branches: Branches, candidates: list[int], T: Nested, p: Op
     return q, valid
 
 
-def real_branches(T: Nested, p: OpwParameters) -> Branches:
+def real_branches(
+    T: Nested,
+    p: OpwParameters,
+    *,
+    lower: Sequence[float] | None = None,
+    upper: Sequence[float] | None = None,
+) -> Branches:
     """The 8 branches of :func:`solve_pose` before the FK check: valid = the branch is real (shoulder and
-    elbow within their clip slack), NaN where not."""
+    elbow within their clip slack), NaN where not.
+
+    With joint limits lower, upper (6,) [rad], an arm branch whose q1..q3 fit them neither as they are nor
+    shifted by ±2π (:func:`within_limits`, joint by joint) is dropped before its wrist is solved: it would be
+    invalid after the limits anyway, so the survivors' numbers are unchanged."""
     k = math.hypot(p.a2, p.c3)
     psi3 = math.atan2(p.a2, p.c3)
     a1, b_off, c1_len, c2_len, c4_len = p.a1, p.b, p.c1, p.c2, p.c4
@@ -218,6 +247,21 @@ def real_branches(T: Nested, p: OpwParameters) -> Branches:
     )
     theta2 = [at[i] - at[m_arms + i] for i in range(m_arms)]
     theta3 = [at[2 * m_arms + i] - psi3 for i in range(m_arms)]
+    off = [float(o) for o in p.offsets]
+    sgn = [float(g) for g in p.sign_corrections]
+    if lower is not None and upper is not None:
+        keep = [
+            i
+            for i, a in enumerate(arms)
+            if _fits(_joints3(theta1_2[a // 2], theta2[i], theta3[i], off, sgn), lower, upper)
+        ]
+        if len(keep) < m_arms:
+            arms = [arms[i] for i in keep]
+            theta2 = [theta2[i] for i in keep]
+            theta3 = [theta3[i] for i in keep]
+            m_arms = len(arms)
+            if not arms:
+                return [NAN_JOINTS] * 8, [False] * 8
 
     # wrist: M = (Rz(θ1)·Ry(θ23))ᵀ·R, only the entries needed
     cs, ss = _cos_sin([*theta1_2, *(theta2[i] + theta3[i] for i in range(m_arms))])
@@ -248,8 +292,6 @@ def real_branches(T: Nested, p: OpwParameters) -> Branches:
     theta6 = _atan2(y6, x6)
 
     # robot joints; wrist halves plain (θ4, θ5, θ6) and flipped (θ4 + flip, −θ5, θ6 + flip)
-    off = [float(o) for o in p.offsets]
-    sgn = [float(g) for g in p.sign_corrections]
     q: list[list[float]] = [NAN_JOINTS] * 8
     real = [False] * 8
     for i, a in enumerate(arms):
