@@ -52,9 +52,10 @@ __all__ = [
     "within_limits",
 ]
 
-FEW_POSES_MAX = 8
-"""At most this many poses go through the scalar path (benchmarks/bench_inverse_kinematics.py: at n = 8 the
-scalar path is still ~2x faster than the batched one; the crossover is past n = 16)."""
+FEW_POSES_MAX = 4
+"""At most this many poses go through the scalar path: it costs ~75-100 µs per pose, the batched path ~330 µs
+per call up to a few dozen poses (ArmModel.ik of random poses on the 2-core dev machine: n = 3 267 vs 331 µs,
+n = 4 358 vs 438, n = 5 469 vs 367, n = 8 682 vs 346), so the crossover is between 4 and 5."""
 
 _CLEAR = 0.5
 """A scalar input check passes "clearly" at ≤ this fraction of its tolerance; otherwise the batched check
