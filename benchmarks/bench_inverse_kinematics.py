@@ -100,7 +100,7 @@ def arm_ik_rows(calls: int = 2_000) -> list[tuple[str, int, float, str]]:
             name = f"ArmModel.ik n = 1 {'validated' if validate else 'validate=False'}"
             rows.append((name, calls, calls / t, f"{t / calls * 1e6:.0f} us/call, {label}"))
         T4 = [np.broadcast_to(T_wo[i], (4, 4, 4)) for i in range(calls // 4)]
-        t = best_time(lambda: [arm.ik(T, T_tool_object[:4], q_ref) for T in T4], repeats=3)
+        t = best_time(lambda T4=T4: [arm.ik(T, T_tool_object[:4], q_ref) for T in T4], repeats=3)  # type: ignore[misc]
         rows.append(
             (
                 "ArmModel.ik n = 4 validated",
