@@ -121,14 +121,7 @@ class CellController:
         self.approach_speed_mps = (
             self.planning.approach_speed if approach_speed_mps is None else float(approach_speed_mps)
         )
-        self.guard = CommandGuard(
-            self.arms,
-            scene,
-            comm_period_s=self.comm_period_s,
-            safety_distance=cell.method.collision.safety_distance,
-            handover_safety_distance=cell.method.collision.handover_safety_distance,
-            object_size=cell.object.size,
-        )
+        self.guard = CommandGuard.for_cell(cell, self.arms, scene)
         # the same grasps as the evaluator and the collision checks: the TCP grasp_depth inside each face
         self.T_object_tool = object_grasps(cell.object)
         self._T_tool_object_of = [pose_inverse(T) for T in self.T_object_tool]

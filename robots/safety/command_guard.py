@@ -38,6 +38,7 @@ import numpy.typing as npt
 from robots.safety.capsule_distance import capsule_pair_distances, segment_distances
 
 if TYPE_CHECKING:
+    from config.schema import CellConfig
     from robots.collision.collision_scene import CollisionScene
     from robots.kinematics.arm_model import ArmModel
 
@@ -183,6 +184,27 @@ class CommandGuard:
             rid: [i for i, n in enumerate(names) if n.startswith(FINGER_CAPSULE_PREFIX)]
             for rid, names in self._names.items()
         }
+
+    @classmethod
+    def for_cell(
+        cls,
+        cell: CellConfig,
+        arms: Mapping[str, ArmModel],
+        scene: CollisionScene | None,
+        *,
+        comm_period_s: float | None = None,
+    ) -> CommandGuard:
+        """The guard of ``cell``: its safety and handover margins, its object's size and its T_c
+        (``comm_period_s`` [s] overrides T_c)."""
+        c = cell.method.collision
+        return cls(
+            arms,
+            scene,
+            comm_period_s=cell.method.timing.comm_period_s if comm_period_s is None else comm_period_s,
+            safety_distance=c.safety_distance,
+            handover_safety_distance=c.handover_safety_distance,
+            object_size=cell.object.size,
+        )
 
     # ------------------------------------------------------------------------------------------------------
 

@@ -94,14 +94,7 @@ def _densify(W: np.ndarray, step_rad: float) -> np.ndarray:
 
 def _stream_through_guard(pipe: PipeCell, q_start: np.ndarray, commands: np.ndarray) -> None:
     """Every command, tick after tick from ``q_start``, is accepted by the command guard (R1 holding)."""
-    guard = CommandGuard(
-        pipe.arms,
-        pipe.scene,
-        comm_period_s=T_C,
-        safety_distance=pipe.safety,
-        handover_safety_distance=pipe.cell.method.collision.handover_safety_distance,
-        object_size=pipe.size,
-    )
+    guard = CommandGuard.for_cell(pipe.cell, pipe.arms, pipe.scene, comm_period_s=T_C)
     q_last = q_start
     for k, q in enumerate(commands):
         v = guard.check(

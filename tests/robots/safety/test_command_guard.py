@@ -20,14 +20,7 @@ T_C = 0.018
 def _setup(**cell_options: bool) -> tuple[dict[str, ArmModel], CommandGuard, np.ndarray, np.ndarray]:
     cell = two_arm_cell(**cell_options)
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
-    guard = CommandGuard(
-        arms,
-        CollisionScene(cell),
-        comm_period_s=T_C,
-        safety_distance=cell.method.collision.safety_distance,
-        handover_safety_distance=cell.method.collision.handover_safety_distance,
-        object_size=cell.object.size,
-    )
+    guard = CommandGuard.for_cell(cell, arms, CollisionScene(cell), comm_period_s=T_C)
     T_obj = object_pose()
     sol = arm_ik(arms["R1"], T_obj[None], pose_inverse(cube_grasps(0.06)[1]), np.zeros(6))
     assert sol.reachable[0]
@@ -178,14 +171,7 @@ def test_refuses_a_step_that_cuts_through_a_margin_between_clear_end_points() ->
             ]
         }
     )
-    guard = CommandGuard(
-        arms,
-        CollisionScene(cell_post),
-        comm_period_s=period,
-        safety_distance=cell.method.collision.safety_distance,
-        handover_safety_distance=cell.method.collision.handover_safety_distance,
-        object_size=cell.object.size,
-    )
+    guard = CommandGuard.for_cell(cell, arms, CollisionScene(cell_post), comm_period_s=period)
     scene = CollisionScene(cell_post)
     moving = [i for i, c in enumerate(arm.capsules) if c.name != "base_link"]  # the base stands on the floor
     ends = [

@@ -37,14 +37,7 @@ _ARMS = {r.id: ArmModel(r, _CELL.gripper) for r in _CELL.robots}
 
 
 def _guard() -> CommandGuard:
-    return CommandGuard(
-        _ARMS,
-        CollisionScene(_CELL),
-        comm_period_s=T_C,
-        safety_distance=_CELL.method.collision.safety_distance,
-        handover_safety_distance=_CELL.method.collision.handover_safety_distance,
-        object_size=_CELL.object.size,
-    )
+    return CommandGuard.for_cell(_CELL, _ARMS, CollisionScene(_CELL), comm_period_s=T_C)
 
 
 _FULL, _FAST = _guard(), _guard()
