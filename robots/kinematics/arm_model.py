@@ -77,6 +77,25 @@ class CapsuleSpec:
     """Half the length of the capsule's cylindrical part (its axis segment) [m]."""
 
 
+def rigid_poses(T: npt.ArrayLike, name: str, n: int | None = None) -> Array:
+    """``T`` as a rigid pose (4, 4) or (m, 4, 4) (m == n when given), to :data:`RIGID_TOL` (the IK's
+    check); :class:`InvalidInputError` otherwise."""
+    Ta = np.asarray(T, dtype=np.float64)
+    if Ta.shape[-2:] != (4, 4) or Ta.ndim not in (2, 3):
+        raise InvalidInputError(name, f"expected shape (4, 4) or (n, 4, 4), got {Ta.shape}")
+    if Ta.ndim == 3 and n is not None and Ta.shape[0] != n:
+        raise InvalidInputError(name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}")
+    if not np.isfinite(Ta).all():
+        raise InvalidInputError(name, "pose must be finite")
+    R = Ta[..., :3, :3]
+    orth = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(initial=0.0)
+    det = np.abs(np.linalg.det(R) - 1.0).max(initial=0.0)
+    row = np.abs(Ta[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
+    if orth > RIGID_TOL or det > RIGID_TOL or row > RIGID_TOL:
+        raise InvalidInputError(name, "not a rigid transform (rotation not orthonormal or last row not 0001)")
+    return Ta
+
+
 class ArmModel:
     """Kinematic and collision model of one arm of the cell, world frame.
 
@@ -264,24 +283,6 @@ class ArmModel:
             raise InvalidInputError("q", f"expected shape (6,), got {qa.shape}")
         return qa
 
-    @staticmethod
-    def _check_poses(T: npt.ArrayLike, name: str, n: int | None = None) -> Array:
-        """A rigid pose (4, 4) or (m, 4, 4) (m == n when given); InvalidInputError otherwise."""
-        Ta = np.asarray(T, dtype=np.float64)
-        if Ta.shape[-2:] != (4, 4) or Ta.ndim not in (2, 3):
-            raise InvalidInputError(name, f"expected shape (4, 4) or (n, 4, 4), got {Ta.shape}")
-        if Ta.ndim == 3 and n is not None and Ta.shape[0] != n:
-            raise InvalidInputError(name, f"expected {n} poses to match the configurations, got {Ta.shape[0]}")
-        if not np.isfinite(Ta).all():
-            raise InvalidInputError(name, "pose must be finite")
-        R = Ta[..., :3, :3]
-        orth = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(initial=0.0)
-        det = np.abs(np.linalg.det(R) - 1.0).max(initial=0.0)
-        row = np.abs(Ta[..., 3, :] - (0.0, 0.0, 0.0, 1.0)).max(initial=0.0)
-        if orth > RIGID_TOL or det > RIGID_TOL or row > RIGID_TOL:
-            raise InvalidInputError(name, "not a rigid transform (rotation not orthonormal or last row not 0001)")
-        return Ta
-
     # ------------------------------------------------------------------------------------------------------
     # batched kinematics
 
@@ -313,7 +314,7 @@ class ArmModel:
         return self._pack(*self._chain.frame_on_last(self._chain.forward(Q), self._T_joint_tool))
 
     def _T_last_object(self, T_tool_object: npt.ArrayLike, n: int) -> Array:
-        T = self._check_poses(T_tool_object, "T_tool_object", n)
+        T = rigid_poses(T_tool_object, "T_tool_object", n)
         return self._T_joint_tool @ T
 
     def object_poses(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> Array:
@@ -422,9 +423,9 @@ class ArmModel:
 
         ``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``.
         """
-        T_wo = self._check_poses(T_world_object, "T_world_object")
+        T_wo = rigid_poses(T_world_object, "T_world_object")
         T_wo = T_wo[None] if T_wo.ndim == 2 else T_wo
-        T_to = self._check_poses(T_tool_object, "T_tool_object", T_wo.shape[0])
+        T_to = rigid_poses(T_tool_object, "T_tool_object", T_wo.shape[0])
         T_object_flange = pose_inverse(self.T_flange_tool @ T_to)
         return pose_inverse(self.T_world_base) @ T_wo @ T_object_flange
 
@@ -551,7 +552,7 @@ class ArmModel:
     ) -> list[list[list[float]]] | None:
         """``T_base_flange`` (nested (4, 4) lists) exactly as :meth:`ik_all` builds them, or None when the
         shapes are not (4, 4) / (n ≤ FEW_POSES_MAX, 4, 4) with one or n object transforms, or when
-        :meth:`_check_poses` and the solver's own check would not both pass for certain."""
+        :func:`rigid_poses` and the solver's own check would not both pass for certain."""
         T_wo = np.asarray(T_world_object, dtype=np.float64)
         T_to = np.asarray(T_tool_object, dtype=np.float64)
         if T_wo.shape[-2:] != (4, 4) or T_to.shape[-2:] != (4, 4) or T_wo.ndim not in (2, 3):

@@ -27,8 +27,9 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig
+from robots.errors import InvalidInputError
 from robots.geometry.se3 import pose_inverse, pose_matrix
-from robots.kinematics.arm_model import RIGID_TOL
+from robots.kinematics.arm_model import rigid_poses
 from robots.kinematics.cube_grasps import object_grasps
 from robots.kinematics.ik_solution import IkSolution
 from robots.planning.arm_ik import arm_ik
@@ -366,12 +367,10 @@ class CellController:
         T = np.asarray(T_world_target, dtype=np.float64)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ControllerError(f"T_world_target must be a finite (4, 4) pose, got shape {T.shape}")
-        R = T[:3, :3]
-        # the IK's own tolerance: a target this check passes must not raise inside the tick (a half-done tick)
-        orth = float(np.abs(R.T @ R - np.eye(3)).max())
-        row = float(np.abs(T[3] - (0.0, 0.0, 0.0, 1.0)).max())
-        if orth > RIGID_TOL or abs(np.linalg.det(R) - 1.0) > RIGID_TOL or row > RIGID_TOL:
-            raise ControllerError(f"T_world_target is not a rigid transform (tolerance {RIGID_TOL:g})")
+        try:  # the IK's own check: a target it passes must not raise inside the tick (a half-done tick)
+            rigid_poses(T, "T_world_target")
+        except InvalidInputError as e:
+            raise ControllerError(str(e)) from e
         return meas, T
 
     def tick(
