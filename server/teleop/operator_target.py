@@ -73,9 +73,7 @@ class OperatorTarget:
         self.at_workspace_edge = False
         """The last twist step was not taken because the pose would be unreachable."""
         self.version = 0
-        """Increments on every accepted change of the target (the service times command latency by it)."""
-        self.changed_at_s: float | None = None
-        """Time the last accepted operator command arrived [s]."""
+        """Increments on every accepted change of the target (a refused command leaves it alone)."""
         self._unsent_since_s: float | None = None
 
     # ------------------------------------------------------------------ state
@@ -209,6 +207,5 @@ class OperatorTarget:
 
     def _changed(self, now_s: float) -> None:
         self.version += 1
-        self.changed_at_s = now_s
         if self._unsent_since_s is None:
             self._unsent_since_s = now_s
