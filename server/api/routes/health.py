@@ -12,10 +12,6 @@ from server.api.deps import ServiceDep
 router = APIRouter(prefix="/api", tags=["health"])
 
 
-def _p99_ms(samples: Any) -> float | None:
-    return float(np.percentile(np.asarray(samples), 99) * 1000.0) if len(samples) else None
-
-
 def _percentiles_ms(samples: Any) -> dict[str, float] | None:
     """Median, p90 and p99 [ms] of recent samples [s]: on a shared host the p99 is the host's, the median and
     p90 are the service's own."""
@@ -27,6 +23,9 @@ def _percentiles_ms(samples: Any) -> dict[str, float] | None:
 
 @router.get("/health")
 def health(service: ServiceDep) -> dict[str, Any]:
+    jitter = _percentiles_ms(service.command_timer.lateness_s)
+    latency = _percentiles_ms(service.metrics.latency_s)
+    compute = _percentiles_ms(service.metrics.selection_compute_s)
     return {
         "ok": True,
         "core": service.core_error or "loaded",
@@ -38,10 +37,10 @@ def health(service: ServiceDep) -> dict[str, Any]:
         "cycle": service.cycle,
         "command_ticks": service.command_timer.ticks,
         "command_missed": service.command_timer.missed,
-        "command_jitter_p99_ms": _p99_ms(service.command_timer.lateness_s),
-        "command_jitter_ms": _percentiles_ms(service.command_timer.lateness_s),
+        "command_jitter_p99_ms": None if jitter is None else jitter["p99"],
+        "command_jitter_ms": jitter,
         "selection_missed": service.selection_timer.missed,
-        "selection_compute_p99_ms": _p99_ms(service.metrics.selection_compute_s),
-        "latency_p99_ms": _p99_ms(service.metrics.latency_s),
-        "latency_ms": _percentiles_ms(service.metrics.latency_s),
+        "selection_compute_p99_ms": None if compute is None else compute["p99"],
+        "latency_p99_ms": None if latency is None else latency["p99"],
+        "latency_ms": latency,
     }
