@@ -27,7 +27,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import pose_inverse, translation
 from robots.kinematics.cube_grasps import object_grasps
 from robots.planning.arm_ik import approach_branch
-from robots.planning.frozen_arms import frozen_arm_capsules
+from robots.planning.frozen_arms import frozen_arms_of_cycle
 from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
@@ -147,13 +147,7 @@ class ApproachPlanning:
         ev = result.robots.get(rid)
         if me is None or ev is None or ev.grasp is None or me.grasp is not None or me.holding:
             return result  # already committed to a transfer, or nothing to approach
-        others = frozen_arm_capsules(
-            self._arms,
-            {r.robot_id: r.q for r in inp.robots},
-            planned_id=rid,
-            holder_ids={r.robot_id for r in inp.robots if r.holding},
-            object_size=self._cell.object.size,
-        )
+        others = frozen_arms_of_cycle(self._arms, inp, planned_id=rid, object_size=self._cell.object.size)
         path = plan_approach(
             self._planners[rid],
             q_start=me.q,

@@ -18,6 +18,7 @@ from robots.errors import InvalidInputError
 
 if TYPE_CHECKING:
     from robots.kinematics.arm_model import ArmModel
+    from robots.selection.selection_result import EvaluationInput
 
 Array = npt.NDArray[np.float64]
 
@@ -52,3 +53,17 @@ def frozen_arm_capsules(
         segments = np.asarray(arms[rid].capsule_segments(q[None], jaw_width=jaw), dtype=np.float64)[0]
         out[rid] = (segments, np.asarray(arms[rid].capsule_radii, dtype=np.float64))
     return out
+
+
+def frozen_arms_of_cycle(
+    arms: Mapping[str, ArmModel], inp: EvaluationInput, *, planned_id: str, object_size: float | None
+) -> dict[str, tuple[Array, Array]]:
+    """:func:`frozen_arm_capsules` of a selection cycle's input: every other arm at its measured joints, the
+    arms holding the object with their fingers at ``object_size`` [m] (the approach and idle planners)."""
+    return frozen_arm_capsules(
+        arms,
+        {r.robot_id: r.q for r in inp.robots},
+        planned_id=planned_id,
+        holder_ids={r.robot_id for r in inp.robots if r.holding},
+        object_size=object_size,
+    )

@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.kinematics.cube_grasps import object_grasps
-from robots.planning.frozen_arms import frozen_arm_capsules
+from robots.planning.frozen_arms import frozen_arms_of_cycle
 from robots.planning.idle_posture import idle_posture
 from robots.planning.planning_budget import remaining_budget
 from robots.selection.selection_result import EvaluationInput, SelectionResult
@@ -144,13 +144,7 @@ class IdlePlanning:
             goal = self.idle_goal(inp, result, rid)
             if float(np.max(np.abs(goal - me.q))) <= _AT_GOAL_RAD:
                 continue
-            others = frozen_arm_capsules(
-                self._arms,
-                {r.robot_id: r.q for r in inp.robots},
-                planned_id=rid,
-                holder_ids={r.robot_id for r in inp.robots if r.holding},
-                object_size=self._cell.object.size,
-            )
+            others = frozen_arms_of_cycle(self._arms, inp, planned_id=rid, object_size=self._cell.object.size)
             path = self._planners[rid].plan(
                 me.q, goal, others=others, T_world_object=inp.T_world_object, max_time_s=budget
             )
