@@ -76,6 +76,7 @@ def load_core(cell: CellConfig, *, evaluator: bool = True) -> Core:
     arms = {r.id: arm_model(r, cell.gripper) for r in cell.robots}
     scene = collision_scene(cell)
     selection_scene = collision_scene(cell) if evaluator else None
+    _import("robots.compiled", "warm_up")()  # the first cycle and tick do not compile (robots/compiled.py)
     return Core(
         arms=arms,
         scene=scene,

@@ -82,6 +82,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     with contextlib.suppress(OSError):
         os.nice(niceness)
     from robots.collision.collision_scene import CollisionScene
+    from robots.compiled import warm_up
     from robots.kinematics.arm_model import ArmModel
     from robots.planning.approach_path import ApproachPlanning
     from robots.planning.idle_path import IdlePlanning
@@ -93,6 +94,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     evaluator = Evaluator(cell, arms, scene)
     approach = ApproachPlanning(cell, arms, scene)
     idle = IdlePlanning(cell, arms, scene)
+    warm_up()  # the first evaluation does not compile (robots/compiled.py)
     conn.send(("ready", os.getpid()))
     while True:
         try:
