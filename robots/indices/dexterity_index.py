@@ -44,6 +44,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from robots.compiled import kernel, register_warm_up
 from robots.geometry.se3 import quat_conjugate, quat_log, quat_multiply
 from robots.indices.index_errors import IndexInputError
 from robots.indices.manipulability import (
@@ -66,23 +67,58 @@ _CHI2_683 = (1.0, 2.2957, 3.5267, 4.7195, 5.8876, 7.0406)
 """χ²_D quantile at GUARD_PROBABILITY for D = 1..6 (D = 2: −2·ln(1 − 0.683) exactly; the others tabulated)."""
 
 
-def guard_core(offsets: npt.ArrayLike, std: npt.ArrayLike) -> BoolArray:
+def guard_core(offsets: npt.ArrayLike, std: npt.ArrayLike, *, validate: bool = True) -> BoolArray:
     """(…, N) bool: the samples inside the singularity guard's core of their distribution (see module).
 
     Args:
         offsets: (…, N, 6) each sample's offset from its mean (Δposition [m], rotation vector [rad]).
         std: (…, 6) the distribution's d (broadcast against the sample axis); dimensions with d = 0 are left
             out (a zero-deviation distribution has every sample at its mean: all in the core).
+        validate: False skips the input checks, for a caller that built the arrays itself (the per-cycle
+            evaluator: the sampler's offsets and the learnt deviations); the result is the same.
     """
     x = np.asarray(offsets, dtype=np.float64)
-    d = np.asarray(std, dtype=np.float64)[..., None, :]
-    if x.shape[-1] != 6 or not (np.all(np.isfinite(x)) and np.all(np.isfinite(d)) and np.all(d >= 0.0)):
+    d = np.asarray(std, dtype=np.float64)
+    if validate and (
+        x.shape[-1:] != (6,)
+        or d.shape[-1:] != (6,)
+        or not (np.all(np.isfinite(x)) and np.all(np.isfinite(d)) and np.all(d >= 0.0))
+    ):
         raise IndexInputError("guard_core", "need (…, N, 6) finite offsets and (…, 6) finite d ≥ 0")
-    live = d > 0.0
-    z2 = np.sum(np.where(live, (x / np.where(live, d, 1.0)) ** 2, 0.0), axis=-1)
-    D = np.sum(live, axis=-1)  # (…, 1)
-    limit = np.asarray(_CHI2_683)[np.clip(D - 1, 0, 5)]
-    return np.asarray((D == 0) | (z2 <= limit * (1.0 + 1e-12)), dtype=bool)
+    lead = np.broadcast_shapes(x.shape[:-2], d.shape[:-1])
+    N = x.shape[-2]
+    B = math.prod(lead)
+    x2 = np.ascontiguousarray(np.broadcast_to(x, (*lead, N, 6)).reshape(B, N, 6))
+    d2 = np.ascontiguousarray(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
+    return _guard_core_kernel(x2, d2, _CHI2_LIMITS).reshape(*lead, N)
+
+
+_CHI2_LIMITS = np.array(_CHI2_683)
+""":data:`_CHI2_683` as an array, for the kernel."""
+
+
+@kernel
+def _guard_core_kernel(x: Array, d: Array, chi2: Array) -> BoolArray:
+    """:func:`guard_core` of B distributions: offsets (B, N, 6), d (B, 6) → (B, N).
+
+    ``z² = Σ_{d_j > 0} (x_j/d_j)²`` ≤ ``χ²_D(0.683)·(1 + 1e-12)`` with D the dimensions with d > 0 (all in the
+    core when D = 0)."""
+    B, N = x.shape[0], x.shape[1]
+    out = np.empty((B, N), dtype=np.bool_)
+    for b in range(B):
+        D = 0
+        for j in range(6):
+            if d[b, j] > 0.0:
+                D += 1
+        limit = chi2[min(max(D - 1, 0), 5)] * (1.0 + 1e-12)
+        for k in range(N):
+            z2 = 0.0
+            for j in range(6):
+                if d[b, j] > 0.0:
+                    zj = x[b, k, j] / d[b, j]
+                    z2 += zj * zj
+            out[b, k] = D == 0 or z2 <= limit
+    return out
 
 
 @dataclass(frozen=True)
@@ -451,34 +487,86 @@ def step_directions(
         ``(u (k, M, N, m), moving (k, M, N))``: ``u`` the normalised ``(Δp, L·Δθ)`` (0 where not moving),
         ``moving`` False where the motion is shorter than ``_ZERO_MOTION`` (no direction).
     """
-    # dp and Δθ = log(q_t ⊗ q_s⁻¹) (world frame) of :func:`_motion`, per coordinate on (k, M, N) arrays: the
-    # same arithmetic as se3's quat_multiply / quat_log and numpy's norm (sequential sums of 3, 4 and 6 terms)
-    dp = [next_positions[:, None, :, i] - positions[:, :, None, i] for i in range(3)]
-    if translation_only:
-        v = dp
-    else:
-        aw, ax, ay, az = (next_quaternions[:, None, :, i] for i in range(4))  # q_t, (k, 1, N)
-        bw = quaternions[:, :, None, 0]  # q_s⁻¹ = conj(q_s), (k, M, 1)
-        bx, by, bz = (-quaternions[:, :, None, i] for i in range(1, 4))
-        w = aw * bw - ax * bx - ay * by - az * bz
-        x = aw * bx + ax * bw + ay * bz - az * by
-        y = aw * by - ax * bz + ay * bw + az * bx
-        z = aw * bz + ax * by - ay * bx + az * bw
-        n = np.sqrt(w * w + x * x + y * y + z * z)  # unit quaternion, w ≥ 0 (quat_normalize)
-        flip = np.where(w / n < 0.0, -1.0, 1.0)
-        w, x, y, z = (flip * (c / n) for c in (w, x, y, z))
-        s = np.sqrt(x * x + y * y + z * z)
-        angle = 2.0 * np.arctan2(s, np.minimum(np.maximum(w, -1.0), 1.0))
-        scale = np.where(s > 1e-9, angle / np.maximum(s, 1e-12), 2.0)  # angle / s → 2 as s → 0
-        v = [*dp, L * (x * scale), L * (y * scale), L * (z * scale)]
-    sq = v[0] * v[0]
-    for c in v[1:]:
-        sq = sq + c * c
-    norm = np.sqrt(sq)  # (k, M, N)
-    moving = norm > _ZERO_MOTION
-    safe = np.maximum(norm, _ZERO_MOTION)
-    u = np.stack([np.where(moving, c / safe, 0.0) for c in v], axis=-1)
+    m = 3 if translation_only else 6
+    return _step_directions_kernel(
+        np.ascontiguousarray(positions, dtype=np.float64),
+        np.ascontiguousarray(quaternions, dtype=np.float64),
+        np.ascontiguousarray(next_positions, dtype=np.float64),
+        np.ascontiguousarray(next_quaternions, dtype=np.float64),
+        float(L),
+        m,
+    )
+
+
+@kernel
+def _step_directions_kernel(
+    positions: Array, quaternions: Array, next_positions: Array, next_quaternions: Array, L: float, m: int
+) -> tuple[Array, BoolArray]:
+    """:func:`step_directions` compiled (robots.compiled): ``u (k, M, N, m)``, ``moving (k, M, N)``.
+
+    The arithmetic of :func:`_motion` (se3's quat_multiply, quat_log with quat_normalize) and numpy's norm,
+    element by element in the same order; :func:`_motion` stays as the reference the plain-loop
+    :func:`dexterity_index` (and its test against this one) uses.
+    """
+    k, M = positions.shape[0], positions.shape[1]
+    N = next_positions.shape[1]
+    u = np.zeros((k, M, N, m))
+    moving = np.zeros((k, M, N), dtype=np.bool_)
+    v = np.empty(m)
+    for i in range(k):
+        for a in range(M):
+            sw, sx, sy, sz = (
+                quaternions[i, a, 0],
+                -quaternions[i, a, 1],
+                -quaternions[i, a, 2],
+                -quaternions[i, a, 3],
+            )  # q_s⁻¹ = conj(q_s)
+            for b in range(N):
+                for c in range(3):
+                    v[c] = next_positions[i, b, c] - positions[i, a, c]
+                if m == 6:
+                    aw, ax, ay, az = (
+                        next_quaternions[i, b, 0],
+                        next_quaternions[i, b, 1],
+                        next_quaternions[i, b, 2],
+                        next_quaternions[i, b, 3],
+                    )
+                    # Δθ = log(q_t ⊗ q_s⁻¹), world frame
+                    w = aw * sw - ax * sx - ay * sy - az * sz
+                    x = aw * sx + ax * sw + ay * sz - az * sy
+                    y = aw * sy - ax * sz + ay * sw + az * sx
+                    z = aw * sz + ax * sy - ay * sx + az * sw
+                    n = math.sqrt(w * w + x * x + y * y + z * z)  # quat_normalize, w ≥ 0
+                    w, x, y, z = w / n, x / n, y / n, z / n
+                    if w < 0.0:
+                        w, x, y, z = -w, -x, -y, -z
+                    s = math.sqrt(x * x + y * y + z * z)
+                    angle = 2.0 * math.atan2(s, min(max(w, -1.0), 1.0))
+                    scale = angle / max(s, 1e-12) if s > 1e-9 else 2.0  # angle / s → 2 as s → 0
+                    v[3] = L * (x * scale)
+                    v[4] = L * (y * scale)
+                    v[5] = L * (z * scale)
+                sq = v[0] * v[0]
+                for c in range(1, m):
+                    sq = sq + v[c] * v[c]
+                norm = math.sqrt(sq)
+                if norm > _ZERO_MOTION:
+                    moving[i, a, b] = True
+                    safe = max(norm, _ZERO_MOTION)
+                    for c in range(m):
+                        u[i, a, b, c] = v[c] / safe
     return u, moving
+
+
+def _warm_up() -> None:
+    guard_core(np.zeros((1, 2, 6)), np.full((1, 6), 0.01))
+    P = np.zeros((1, 1, 3))
+    Q = np.array([[[1.0, 0.0, 0.0, 0.0]]])
+    for translation_only in (False, True):
+        step_directions(P, Q, P + 0.01, Q, L=0.3, translation_only=translation_only)
+
+
+register_warm_up(_warm_up)
 
 
 def dexterity_index_stacked(

@@ -12,7 +12,13 @@ once, sample mean = p), and the joint layout keeps Halton's spread. Orientations
 rotation-vector coordinates inside ±c·d and composed onto the mean quaternion. The same N always gives the
 same samples: every cycle sees the same design, so the index does not flicker from sampling noise.
 
-Each sample carries its Gaussian density ``P`` under Ω, the weight of Eqs. (5)–(8).
+Each sample carries its Gaussian density ``P`` under Ω, the weight of Eqs. (5)–(8), and its pose matrix.
+
+The per-sample arithmetic is one compiled kernel (:func:`_sample_kernel`, robots.compiled: the evaluator
+samples k distributions of N points every cycle, a few elements per numpy call); it repeats, element by
+element, the formulas of robots.geometry.se3 (``quat_exp``, ``quat_multiply``, ``quat_normalize``,
+``pose_matrix``) and of :func:`gaussian_density`, which stays as the independent reference a test compares
+the kernel's densities against.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
-from robots.geometry.se3 import quat_exp, quat_multiply, quat_normalize
+from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
 
 Array = npt.NDArray[np.float64]
@@ -45,6 +51,8 @@ class DistributionSamples:
     """(…, N) Gaussian density P of each sample under Ω [1/(m³·rad³); dimensions with d = 0 left out]."""
     offsets: Array
     """(…, N, 6) the sample's offset from the mean: Δposition [m], world rotation vector [rad]."""
+    poses: Array
+    """(…, N, 4, 4) ``T_world_object`` of each sample (``pose_matrix(positions, quaternions)``)."""
 
 
 def _radical_inverse(index: int, base: int) -> float:
@@ -118,14 +126,110 @@ def sample_distribution(
     d = np.asarray(std, dtype=np.float64)
     if validate:
         _check_inputs(p, q, d, coverage_sigmas)
-    design = unit_design(n)  # (N, 6) in (0, 1)
-    # ±c·d: offset = (2·h − 1)·c·d, broadcast (…, 1, 6) × (N, 6)
-    offsets = (2.0 * design - 1.0) * coverage_sigmas * d[..., None, :]
-    positions = p[..., None, :] + offsets[..., :3]
-    # world-frame perturbation: q_k = exp(r_k) ⊗ q
-    quaternions = quat_normalize(quat_multiply(quat_exp(offsets[..., 3:]), quat_normalize(q)[..., None, :]))
-    densities = gaussian_density(offsets, d[..., None, :])
-    return DistributionSamples(positions=positions, quaternions=quaternions, densities=densities, offsets=offsets)
+    design = _unit_design(int(n)) if n >= 1 else unit_design(n)  # (N, 6) in (0, 1); unit_design raises
+    N = design.shape[0]
+    if p.ndim == 2 and p.shape[0] == q.shape[0] == d.shape[0] and q.ndim == d.ndim == 2:  # (B, ·): as is
+        return DistributionSamples(*_sample_kernel(_c(p), _c(q), _c(d), design, float(coverage_sigmas)))
+    lead = np.broadcast_shapes(p.shape[:-1], q.shape[:-1], d.shape[:-1])
+    B = math.prod(lead)
+    p2 = _c(np.broadcast_to(p, (*lead, 3)).reshape(B, 3))
+    q2 = _c(np.broadcast_to(q, (*lead, 4)).reshape(B, 4))
+    d2 = _c(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
+    positions, quaternions, densities, offsets, poses = _sample_kernel(p2, q2, d2, design, float(coverage_sigmas))
+    return DistributionSamples(
+        positions=positions.reshape(*lead, N, 3),
+        quaternions=quaternions.reshape(*lead, N, 4),
+        densities=densities.reshape(*lead, N),
+        offsets=offsets.reshape(*lead, N, 6),
+        poses=poses.reshape(*lead, N, 4, 4),
+    )
+
+
+def _c(a: Array) -> Array:
+    """``a`` C-contiguous (the kernel's one compiled layout)."""
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
+
+
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+"""ln √(2π), the per-dimension normalisation of the Gaussian density."""
+
+
+@kernel
+def _sample_kernel(
+    p: Array, q: Array, d: Array, design: Array, c: float
+) -> tuple[Array, Array, Array, Array, Array]:
+    """Samples of B distributions: p (B, 3), q (B, 4), d (B, 6), design (N, 6), c → positions (B, N, 3),
+    quaternions (B, N, 4), densities (B, N), offsets (B, N, 6), poses (B, N, 4, 4).
+
+    The operations (and their order) of the numpy formulas: offset = (2·h − 1)·c·d; q_k = exp(r_k) ⊗ q,
+    normalised with w ≥ 0 (se3's quat_exp, quat_multiply, quat_normalize); P as :func:`gaussian_density`;
+    the pose as se3's pose_matrix (which normalises the quaternion again).
+    """
+    B = p.shape[0]
+    N = design.shape[0]
+    positions = np.empty((B, N, 3))
+    quaternions = np.empty((B, N, 4))
+    densities = np.empty((B, N))
+    offsets = np.empty((B, N, 6))
+    poses = np.zeros((B, N, 4, 4))
+    for b in range(B):
+        # the mean orientation, normalised (w ≥ 0)
+        qn = math.sqrt(q[b, 0] * q[b, 0] + q[b, 1] * q[b, 1] + q[b, 2] * q[b, 2] + q[b, 3] * q[b, 3])
+        bw, bx, by, bz = q[b, 0] / qn, q[b, 1] / qn, q[b, 2] / qn, q[b, 3] / qn
+        if bw < 0.0:
+            bw, bx, by, bz = -bw, -bx, -by, -bz
+        # the density's normalisation over the dimensions with d > 0
+        log_norm = 0.0
+        for j in range(6):
+            log_norm += math.log(d[b, j]) + _LOG_SQRT_2PI if d[b, j] > 0.0 else 0.0
+        for k in range(N):
+            z2 = 0.0
+            for j in range(6):
+                o = (2.0 * design[k, j] - 1.0) * c * d[b, j]  # ±c·d
+                offsets[b, k, j] = o
+                if d[b, j] > 0.0:
+                    zj = o / d[b, j]
+                    z2 += zj * zj
+            densities[b, k] = math.exp(-0.5 * z2 - log_norm)
+            for j in range(3):
+                positions[b, k, j] = p[b, j] + offsets[b, k, j]
+            # exp(r) of the rotation offset r (world frame)
+            rx, ry, rz = offsets[b, k, 3], offsets[b, k, 4], offsets[b, k, 5]
+            angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+            half = 0.5 * angle
+            s = math.sin(half) / max(angle, 1e-12) if angle > 1e-9 else 0.5 - angle**2 / 48.0
+            aw, ax, ay, az = math.cos(half), rx * s, ry * s, rz * s
+            # q_k = exp(r) ⊗ q, normalised with w ≥ 0
+            w = aw * bw - ax * bx - ay * by - az * bz
+            x = aw * bx + ax * bw + ay * bz - az * by
+            y = aw * by - ax * bz + ay * bw + az * bx
+            z = aw * bz + ax * by - ay * bx + az * bw
+            n = math.sqrt(w * w + x * x + y * y + z * z)
+            w, x, y, z = w / n, x / n, y / n, z / n
+            if w < 0.0:
+                w, x, y, z = -w, -x, -y, -z
+            quaternions[b, k, 0] = w
+            quaternions[b, k, 1] = x
+            quaternions[b, k, 2] = y
+            quaternions[b, k, 3] = z
+            # pose_matrix: quat_to_matrix normalises once more
+            n = math.sqrt(w * w + x * x + y * y + z * z)
+            w, x, y, z = w / n, x / n, y / n, z / n
+            T = poses[b, k]
+            T[0, 0] = 1 - 2 * (y * y + z * z)
+            T[0, 1] = 2 * (x * y - w * z)
+            T[0, 2] = 2 * (x * z + w * y)
+            T[1, 0] = 2 * (x * y + w * z)
+            T[1, 1] = 1 - 2 * (x * x + z * z)
+            T[1, 2] = 2 * (y * z - w * x)
+            T[2, 0] = 2 * (x * z - w * y)
+            T[2, 1] = 2 * (y * z + w * x)
+            T[2, 2] = 1 - 2 * (x * x + y * y)
+            T[0, 3] = positions[b, k, 0]
+            T[1, 3] = positions[b, k, 1]
+            T[2, 3] = positions[b, k, 2]
+            T[3, 3] = 1.0
+    return positions, quaternions, densities, offsets, poses
 
 
 def _check_inputs(p: Array, q: Array, d: Array, coverage_sigmas: float) -> None:
@@ -144,3 +248,10 @@ def _check_inputs(p: Array, q: Array, d: Array, coverage_sigmas: float) -> None:
         raise IndexInputError("quaternion_wxyz", "zero quaternion")
     if not (math.isfinite(coverage_sigmas) and coverage_sigmas > 0.0):
         raise IndexInputError("coverage_sigmas", f"must be > 0, got {coverage_sigmas}")
+
+
+def _warm_up() -> None:
+    sample_distribution(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.full(6, 0.01), 2, coverage_sigmas=2.0)
+
+
+register_warm_up(_warm_up)

@@ -398,7 +398,7 @@ class Evaluator:
             positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas, validate=False
         )
         core = self._guard_mode == "core"
-        tgt_guard = guard_core(tgt.offsets, std[1:]) if core else None
+        tgt_guard = guard_core(tgt.offsets, std[1:], validate=False) if core else None
         if M == N:
             src_T = None
             src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
@@ -407,9 +407,9 @@ class Evaluator:
             src = sample_distribution(
                 positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas, validate=False
             )
-            src_T = pose_matrix(src.positions, src.quaternions)
+            src_T = src.poses
             src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
-            src_core = guard_core(src.offsets, std[1:k]) if core else None
+            src_core = guard_core(src.offsets, std[1:k], validate=False) if core else None
         src_guard = None
         if src_core is not None:
             g0 = np.zeros((1, M), dtype=bool)
@@ -431,7 +431,7 @@ class Evaluator:
             translation_only=d.translation_only,
         )
         return _CycleSamples(
-            tgt_T=pose_matrix(tgt.positions, tgt.quaternions),
+            tgt_T=tgt.poses,
             tgt_densities=tgt.densities,
             src_T=src_T,
             src_densities=np.concatenate([dens0, src_dens], axis=0),
