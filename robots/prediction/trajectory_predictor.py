@@ -370,7 +370,7 @@ def _unit_w_positive(w: float, x: float, y: float, z: float) -> tuple[float, flo
 def _warm_up() -> None:
     predictor = TrajectoryPredictor(PredictionConfig(), selection_period_s=0.144)
     for m in (1, 2, 5):
-        t = np.arange(m) * 0.144
+        t = np.arange(m, dtype=np.float64) * 0.144
         p = np.stack([0.01 * t, 0.02 * t**2, 0.3 + 0.0 * t], axis=1)
         q = np.tile([1.0, 0.0, 0.0, 0.0], (m, 1))
         predictor.predict(OperatorTrajectory(times_s=t, positions=p, orientations_wxyz=q), learn=False)
