@@ -26,20 +26,24 @@ Two kinds:
   IK) joints later; one instance per robot.
 
 Step i = 0 is the current point: its error is zero by construction; its deviation is ``floor_std``.
+
+The bookkeeping is compiled (robots.compiled: every cycle scores ~k points of ~k pending predictions, a few
+numbers each): pending predictions live in a ring of arrays, :func:`_observe_kernel` matches, interpolates,
+scores and stores the errors, :func:`_std_kernel` takes the RMS. The formulas are the ones above (for the
+Cartesian kind se3's quat_log / quat_exp / quat_multiply / quat_normalize, element by element);
+tests/robots/prediction/test_deviation_kernels.py compares them with those numpy functions.
 """
 
 from __future__ import annotations
 
-import bisect
 import logging
-from collections import deque
-from dataclasses import dataclass
+import math
 
 import numpy as np
 import numpy.typing as npt
 
 from config.schema import PredictionConfig
-from robots.geometry.se3 import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_normalize
+from robots.compiled import kernel, register_warm_up
 
 Array = npt.NDArray[np.float64]
 
@@ -50,14 +54,10 @@ class DeviationInputError(ValueError):
     """Bad input to a deviation tracker (shape, non-finite values, time going backwards)."""
 
 
-@dataclass
-class _PendingPrediction:
-    time_s: float
-    """When the prediction was made (its point 0) [s]."""
-    values: Array
-    """(k+1, width) predicted values."""
-    scored: npt.NDArray[np.bool_]
-    """(k+1,) which points have been compared with the actual values (point 0 never is)."""
+_VECTOR = 0
+"""Values compared as vectors: linear interpolation, error = actual − predicted."""
+_POSE = 1
+"""Values ``(p (3,), q wxyz (4,))``: geodesic interpolation, orientation error a body rotation vector."""
 
 
 class PredictionDeviation:
@@ -107,25 +107,21 @@ class PredictionDeviation:
         self.floor_std = float(floor_std)
         self.max_gap_s = 2.0 * self.step_s if max_gap_s is None else float(max_gap_s)
         self._prior = prior
-        self._errors: list[deque[Array]] = [deque(maxlen=max_error_samples) for _ in range(horizon_steps + 1)]
-        # the same errors as rows, oldest first (std() reads them every cycle without rebuilding an array)
-        self._error_rows = np.zeros((horizon_steps + 1, max_error_samples, self.dims))
-        # only the last k+1 predictions (one per step) can still be scored; margin for faster callers
-        self._pending: deque[_PendingPrediction] = deque(maxlen=8 * (horizon_steps + 1))
+        K = horizon_steps + 1
+        # the last max_error_samples errors of each step as rows, oldest first, and how many each step holds
+        # (std() sums every row: the rows past a step's count stay zero)
+        self._error_rows = np.zeros((K, max_error_samples, self.dims))
+        self._counts = np.zeros(K, dtype=np.int64)
+        # pending predictions, a ring of the last P (only the last k+1, one per step, can still be scored;
+        # margin for faster callers): slot (head + j) % P holds the j-th oldest of ``_pending_count``
+        P = 8 * K
+        self._pend_t = np.zeros(P)
+        self._pend_v = np.zeros((P, K, self.width))
+        self._pend_scored = np.ones((P, K), dtype=np.bool_)
+        self._ring = np.zeros(2, dtype=np.int64)  # (head, count)
 
-    # -- what subclasses specialise ------------------------------------------------------------------
-
-    def _interpolate(self, v0: Array, v1: Array, s: float) -> Array:
-        """Value at fraction s ∈ [0, 1] between two observed values (width,)."""
-        return (1.0 - s) * v0 + s * v1
-
-    def _error(self, predicted: Array, actual: Array) -> Array:
-        """Error (dims,) of a predicted value (width,) against the actual one."""
-        return actual - predicted
-
-    def _errors_of(self, predicted: Array, actual: Array) -> Array:
-        """Errors (m, dims) of m predicted values (m, width) against the actual ones (row by row)."""
-        return np.stack([self._error(p, a) for p, a in zip(predicted, actual, strict=True)])
+    _kind: int = _VECTOR
+    """How values are interpolated and compared (:data:`_VECTOR`, :data:`_POSE`): set by a subclass."""
 
     # -- API -----------------------------------------------------------------------------------------
 
@@ -136,40 +132,35 @@ class PredictionDeviation:
         e = np.asarray(error, dtype=np.float64).ravel()
         if e.shape != (self.dims,) or not np.all(np.isfinite(e)):
             raise DeviationInputError(f"error must be ({self.dims},) finite, got {e.shape}")
-        self._push_error(step, e)
-
-    def _push_error(self, step: int, e: Array) -> None:
-        """Append one error (dims,) at ``step`` (the window drops the oldest when full)."""
-        errs = self._errors[step]
-        rows = self._error_rows[step]
-        if len(errs) == errs.maxlen:
-            rows[:-1] = rows[1:]
-            rows[-1] = e
-        else:
-            rows[len(errs)] = e
-        errs.append(e)
+        _push_error(self._error_rows, self._counts, step, e)
 
     def record(self, time_s: float, predicted: npt.ArrayLike) -> None:
         """Store a prediction made at ``time_s`` [s]: (k+1, width), point i at ``time_s + i·step_s``.
 
         A prediction at the same time as the last one replaces it (the same cycle predicted twice).
         """
-        v = np.array(predicted, dtype=np.float64)
+        v = np.asarray(predicted, dtype=np.float64)
         if v.shape != (self.horizon_steps + 1, self.width):
             raise DeviationInputError(f"predicted must be ({self.horizon_steps + 1}, {self.width}), got {v.shape}")
         t = float(time_s)
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise DeviationInputError("time_s must be finite")
-        if self._pending:
-            last = self._pending[-1].time_s
+        head, count = int(self._ring[0]), int(self._ring[1])
+        P = self._pend_t.size
+        if count:
+            last = float(self._pend_t[(head + count - 1) % P])
             if t < last - 1e-9:
                 raise DeviationInputError(f"time went backwards: {t} < {last}")
             if abs(t - last) <= 1e-9:
-                self._pending.pop()
-        scored = np.zeros(self.horizon_steps + 1, dtype=bool)
-        scored[0] = True
-        scored |= np.any(~np.isfinite(v), axis=1)  # no value (e.g. no IK) → never scored
-        self._pending.append(_PendingPrediction(t, v, scored))
+                count -= 1  # replaced
+        if count == P:  # full: the oldest is dropped
+            head, count = (head + 1) % P, count - 1
+        slot = (head + count) % P
+        self._pend_t[slot] = t
+        self._pend_v[slot] = v
+        # point 0 is never scored, nor a point without a value (e.g. no IK)
+        _unscorable(v, self._pend_scored[slot])
+        self._ring[0], self._ring[1] = head, count + 1
 
     def observe(self, times_s: npt.ArrayLike, actual: npt.ArrayLike) -> int:
         """Score pending predictions against what actually happened.
@@ -181,57 +172,33 @@ class PredictionDeviation:
         Returns:
             How many errors were added.
         """
-        t = np.asarray(times_s, dtype=np.float64).ravel()
-        a = np.asarray(actual, dtype=np.float64)
+        t = np.ascontiguousarray(times_s, dtype=np.float64).ravel()
+        a = np.ascontiguousarray(actual, dtype=np.float64)
         if a.shape != (t.size, self.width):
             raise DeviationInputError(f"actual must be ({t.size}, {self.width}), got {a.shape}")
         if t.size == 0:
             return 0
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
+        problem = _check_samples(t, a)
+        if problem == 1:
             raise DeviationInputError("times_s and actual must be finite")
-        if np.any(np.diff(t) <= 0.0):
+        if problem == 2:
             raise DeviationInputError("times_s must be strictly increasing")
-        added = 0
-        tol = 1e-9
-        hits: list[tuple[int, Array, Array]] = []  # (step, predicted, actual), scored in one batch below
-        # plain Python floats and bisect for the few (≤ k+1 per prediction) scalar look-ups: the same numbers
-        # as numpy scalars and searchsorted, without a numpy call per point (issue #3, the cycle's cost)
-        tl = t.tolist()
-        t_first, t_last, last = tl[0], tl[-1], len(tl) - 1
-        for pred in self._pending:
-            scored = pred.scored
-            for i, done in enumerate(scored.tolist()):
-                if done:
-                    continue
-                tp = pred.time_s + i * self.step_s
-                if tp < t_first - tol or tp > t_last + tol:
-                    continue
-                j = min(bisect.bisect_left(tl, tp - tol), last)  # first sample at or after tp
-                if abs(tl[j] - tp) <= tol:
-                    value = a[j]
-                else:
-                    if tl[j] - tl[j - 1] > self.max_gap_s:
-                        logger.debug("gap of %.3f s in the observed samples at %.3f s", tl[j] - tl[j - 1], tp)
-                        scored[i] = True  # a gap in the data: this point cannot be scored
-                        continue
-                    s = (tp - tl[j - 1]) / (tl[j] - tl[j - 1])
-                    value = self._interpolate(a[j - 1], a[j], s)
-                hits.append((i, pred.values[i], value))
-                scored[i] = True
-                added += 1
-        if hits:
-            errors = self._errors_of(np.stack([h[1] for h in hits]), np.stack([h[2] for h in hits]))
-            for (step, _, _), e in zip(hits, errors, strict=True):
-                self._push_error(step, e)
-        # drop predictions that are fully scored or whose unscored points are older than the window
-        while self._pending:
-            p = self._pending[0]
-            unscored = [i for i, done in enumerate(p.scored.tolist()) if not done]
-            if not unscored or p.time_s + unscored[-1] * self.step_s < t_first - tol:
-                self._pending.popleft()
-            else:
-                break
-        return added
+        added, gaps = _observe_kernel(
+            t,
+            a,
+            self._pend_t,
+            self._pend_v,
+            self._pend_scored,
+            self._ring,
+            self.step_s,
+            self.max_gap_s,
+            self._kind,
+            self._error_rows,
+            self._counts,
+        )
+        if gaps:
+            logger.debug("%d predicted points fell in gaps of the observed samples (not scored)", gaps)
+        return int(added)
 
     def update(
         self, times_s: npt.ArrayLike, actual: npt.ArrayLike, *, now_s: float, predicted: npt.ArrayLike
@@ -243,36 +210,31 @@ class PredictionDeviation:
 
     def error_counts(self) -> npt.NDArray[np.int64]:
         """(k+1,) errors held per step (0 at i = 0)."""
-        return np.array([len(e) for e in self._errors], dtype=np.int64)
+        return self._counts.copy()
 
     def std(self) -> Array:
         """(k+1, dims) deviation d_i: RMS of the observed errors at step i, or the prior with too few.
 
         Row 0 (the current point) is ``floor_std``; every value is at least ``floor_std``.
         """
-        counts = np.array([len(e) for e in self._errors], dtype=np.float64)  # (k+1,)
-        # d_i = sqrt(mean(e²)) per dimension, every step at once: the rows past a step's count are zero (never
-        # written, cleared by reset), so summing all of them adds exact zeros to the same sequential sum
-        R = self._error_rows
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rms = np.sqrt(np.sum(R * R, axis=1) / counts[:, None])
-        out = np.where((counts >= self.min_error_samples)[:, None], rms, self._prior)
-        out[0] = self.floor_std
-        return np.maximum(out, self.floor_std)
+        return _std_kernel(self._error_rows, self._counts, self._prior, self.min_error_samples, self.floor_std)
 
     def reset(self) -> None:
         """Forget every error and pending prediction (the prior applies again)."""
-        for e in self._errors:
-            e.clear()
         self._error_rows[:] = 0.0  # std() sums every row: the unused ones must stay zero
-        self._pending.clear()
+        self._counts[:] = 0
+        self._ring[:] = 0
 
 
 class CartesianPredictionDeviation(PredictionDeviation):
     """d_i of the object's pose: 3 position [m] + 3 orientation (body rotation vector) [rad].
 
-    Values are packed ``(p (3,), q wxyz (4,))`` = (7,) per point.
+    Values are packed ``(p (3,), q wxyz (4,))`` = (7,) per point; between two observed samples the position
+    is interpolated linearly and the orientation along the geodesic, ``q0 ⊗ exp(s·log(q0⁻¹ ⊗ q1))``; the error
+    is ``(p_actual − p_pred, log(q_pred⁻¹ ⊗ q_actual))``, the rotation in the predicted (body) frame.
     """
+
+    _kind = _POSE
 
     def __init__(
         self,
@@ -292,27 +254,6 @@ class CartesianPredictionDeviation(PredictionDeviation):
             floor_std=floor_std,
             width=7,
         )
-
-    def _interpolate(self, v0: Array, v1: Array, s: float) -> Array:
-        p = (1.0 - s) * v0[:3] + s * v1[:3]
-        # geodesic (SLERP) between the two orientations: q0 ⊗ exp(s·log(q0⁻¹ ⊗ q1))
-        q0 = quat_normalize(v0[3:])
-        q = quat_multiply(q0, quat_exp(s * quat_log(quat_multiply(quat_conjugate(q0), v1[3:]))))
-        return np.r_[p, q]
-
-    def _error(self, predicted: Array, actual: Array) -> Array:
-        dp = actual[:3] - predicted[:3]
-        # rotation from the predicted to the actual orientation, in the predicted (body) frame
-        dr = quat_log(quat_multiply(quat_conjugate(quat_normalize(predicted[3:])), quat_normalize(actual[3:])))
-        return np.r_[dp, dr]
-
-    def _errors_of(self, predicted: Array, actual: Array) -> Array:
-        # :meth:`_error` for m rows at once (the same arithmetic, row by row)
-        dp = actual[:, :3] - predicted[:, :3]
-        dr = quat_log(
-            quat_multiply(quat_conjugate(quat_normalize(predicted[:, 3:])), quat_normalize(actual[:, 3:]))
-        )
-        return np.concatenate([dp, dr], axis=1)
 
 
 class JointPredictionDeviation(PredictionDeviation):
@@ -335,3 +276,218 @@ class JointPredictionDeviation(PredictionDeviation):
             max_error_samples=max_error_samples,
             floor_std=floor_std,
         )
+
+
+# -- compiled kernels (robots.compiled) ------------------------------------------------------------------
+
+_TOL_S = 1e-9
+"""Two times closer than this are the same sample [s]."""
+
+
+@kernel
+def _push_error(rows: Array, counts: npt.NDArray[np.int64], step: int, e: Array) -> None:
+    """Append one error (dims,) at ``step``: rows (K, max, dims) oldest first, the oldest dropped when full."""
+    n_max = rows.shape[1]
+    if counts[step] == n_max:
+        for r in range(n_max - 1):
+            for j in range(rows.shape[2]):
+                rows[step, r, j] = rows[step, r + 1, j]
+        for j in range(rows.shape[2]):
+            rows[step, n_max - 1, j] = e[j]
+    else:
+        for j in range(rows.shape[2]):
+            rows[step, counts[step], j] = e[j]
+        counts[step] += 1
+
+
+@kernel
+def _unscorable(v: Array, scored: npt.NDArray[np.bool_]) -> None:
+    """``scored`` (K,) of a new prediction v (K, width): point 0 and every point with a non-finite value."""
+    for i in range(v.shape[0]):
+        done = i == 0
+        for j in range(v.shape[1]):
+            if not math.isfinite(v[i, j]):
+                done = True
+        scored[i] = done
+
+
+@kernel
+def _check_samples(t: Array, a: Array) -> int:
+    """0, or 1 (a non-finite value) or 2 (times not strictly increasing), checked in that order."""
+    for i in range(t.shape[0]):
+        if not math.isfinite(t[i]):
+            return 1
+        for j in range(a.shape[1]):
+            if not math.isfinite(a[i, j]):
+                return 1
+    for i in range(t.shape[0] - 1):
+        if not t[i + 1] - t[i] > 0.0:
+            return 2
+    return 0
+
+
+@kernel
+def _unit(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """se3's quat_normalize: q / ‖q‖, negated when w < 0."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    if w < 0.0:
+        return -w, -x, -y, -z
+    return w, x, y, z
+
+
+@kernel
+def _conj_times(
+    a: tuple[float, float, float, float], b: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    """a⁻¹ ⊗ b (a unit): se3's quat_multiply(quat_conjugate(a), b)."""
+    aw, ax, ay, az = a[0], -a[1], -a[2], -a[3]
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+@kernel
+def _log(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """se3's quat_log: the rotation vector of q (normalised, short arc) [rad]."""
+    w, x, y, z = _unit(q[0], q[1], q[2], q[3])
+    w = min(max(w, -1.0), 1.0)
+    s = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(s, w)
+    scale = angle / max(s, 1e-12) if s > 1e-9 else 2.0
+    return x * scale, y * scale, z * scale
+
+
+@kernel
+def _observe_kernel(
+    t: Array,
+    a: Array,
+    pend_t: Array,
+    pend_v: Array,
+    pend_scored: npt.NDArray[np.bool_],
+    ring: npt.NDArray[np.int64],
+    step_s: float,
+    max_gap_s: float,
+    kind: int,
+    rows: Array,
+    counts: npt.NDArray[np.int64],
+) -> tuple[int, int]:
+    """:meth:`PredictionDeviation.observe` on validated samples t (m,), a (m, width): (errors added, points
+    dropped in gaps). Oldest prediction first, each point once; then the fully scored or outdated predictions
+    at the ring's head are dropped."""
+    tol = _TOL_S
+    m = t.shape[0]
+    t_first, t_last = t[0], t[m - 1]
+    P = pend_t.shape[0]
+    K = pend_v.shape[1]
+    W = pend_v.shape[2]
+    head, count = ring[0], ring[1]
+    added = 0
+    gaps = 0
+    value = np.empty(W)
+    e = np.empty(rows.shape[2])
+    for c in range(count):
+        slot = (head + c) % P
+        for i in range(K):
+            if pend_scored[slot, i]:
+                continue
+            tp = pend_t[slot] + i * step_s
+            if tp < t_first - tol or tp > t_last + tol:
+                continue
+            j = min(np.searchsorted(t, tp - tol), m - 1)  # first sample at or after tp (bisect_left)
+            if abs(t[j] - tp) <= tol:
+                for w in range(W):
+                    value[w] = a[j, w]
+            else:
+                if t[j] - t[j - 1] > max_gap_s:
+                    pend_scored[slot, i] = True  # a gap in the data: this point cannot be scored
+                    gaps += 1
+                    continue
+                s = (tp - t[j - 1]) / (t[j] - t[j - 1])
+                if kind == _VECTOR:
+                    for w in range(W):
+                        value[w] = (1.0 - s) * a[j - 1, w] + s * a[j, w]
+                else:
+                    for w in range(3):
+                        value[w] = (1.0 - s) * a[j - 1, w] + s * a[j, w]
+                    # geodesic: q0 ⊗ exp(s·log(q0⁻¹ ⊗ q1)), q0 normalised
+                    q0 = _unit(a[j - 1, 3], a[j - 1, 4], a[j - 1, 5], a[j - 1, 6])
+                    rx, ry, rz = _log(_conj_times(q0, (a[j, 3], a[j, 4], a[j, 5], a[j, 6])))
+                    rx, ry, rz = s * rx, s * ry, s * rz
+                    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+                    half = 0.5 * angle
+                    f = math.sin(half) / max(angle, 1e-12) if angle > 1e-9 else 0.5 - angle**2 / 48.0
+                    bw, bx, by, bz = math.cos(half), rx * f, ry * f, rz * f
+                    aw, ax, ay, az = q0
+                    value[3] = aw * bw - ax * bx - ay * by - az * bz
+                    value[4] = aw * bx + ax * bw + ay * bz - az * by
+                    value[5] = aw * by - ax * bz + ay * bw + az * bx
+                    value[6] = aw * bz + ax * by - ay * bx + az * bw
+            if kind == _VECTOR:
+                for w in range(W):
+                    e[w] = value[w] - pend_v[slot, i, w]
+            else:
+                for w in range(3):
+                    e[w] = value[w] - pend_v[slot, i, w]
+                qp = _unit(pend_v[slot, i, 3], pend_v[slot, i, 4], pend_v[slot, i, 5], pend_v[slot, i, 6])
+                qa = _unit(value[3], value[4], value[5], value[6])
+                e[3], e[4], e[5] = _log(_conj_times(qp, qa))  # predicted → actual, body frame
+            _push_error(rows, counts, i, e)
+            pend_scored[slot, i] = True
+            added += 1
+    # drop predictions that are fully scored or whose unscored points are older than the window
+    while count > 0:
+        last_unscored = -1
+        for i in range(K):
+            if not pend_scored[head, i]:
+                last_unscored = i
+        if last_unscored < 0 or pend_t[head] + last_unscored * step_s < t_first - tol:
+            head = (head + 1) % P
+            count -= 1
+        else:
+            break
+    ring[0], ring[1] = head, count
+    return added, gaps
+
+
+@kernel
+def _std_kernel(rows: Array, counts: npt.NDArray[np.int64], prior: Array, min_samples: int, floor: float) -> Array:
+    """(K, dims) d_i = sqrt(mean(e²)) per dimension (the rows in order), the prior below ``min_samples``
+    errors, ``floor`` at i = 0 and as the least value."""
+    K, n_max, D = rows.shape
+    out = np.empty((K, D))
+    for i in range(K):
+        for j in range(D):
+            if i == 0:
+                out[i, j] = floor
+                continue
+            if counts[i] >= min_samples:
+                sq = 0.0
+                for r in range(n_max):
+                    sq += rows[i, r, j] * rows[i, r, j]
+                d = math.sqrt(sq / counts[i])
+            else:
+                d = prior[j]
+            out[i, j] = max(d, floor)
+    return out
+
+
+def _warm_up() -> None:
+    cfg = PredictionConfig()
+    for dev in (CartesianPredictionDeviation(cfg, step_s=0.144), JointPredictionDeviation(cfg, step_s=0.144)):
+        K, W = cfg.horizon_steps + 1, dev.width
+        values = np.zeros((K, W))
+        if W == 7:
+            values[:, 3] = 1.0
+        dev.record(0.0, values)
+        t = np.array([0.0, 0.1, 0.2])  # 0.144 between two samples: interpolated
+        dev.observe(t, np.broadcast_to(values[0], (3, W)))
+        dev.add_error(1, np.zeros(dev.dims))
+        dev.std()
+
+
+register_warm_up(_warm_up)
