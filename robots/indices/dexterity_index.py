@@ -52,6 +52,7 @@ from robots.indices.manipulability import (
     directional_manipulability_svd,
     scaled_jacobian,
 )
+from robots.kernel_arrays import c_array
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -88,8 +89,8 @@ def guard_core(offsets: npt.ArrayLike, std: npt.ArrayLike, *, validate: bool = T
     lead = np.broadcast_shapes(x.shape[:-2], d.shape[:-1])
     N = x.shape[-2]
     B = math.prod(lead)
-    x2 = np.ascontiguousarray(np.broadcast_to(x, (*lead, N, 6)).reshape(B, N, 6))
-    d2 = np.ascontiguousarray(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
+    x2 = c_array(np.broadcast_to(x, (*lead, N, 6))).reshape(B, N, 6)
+    d2 = c_array(np.broadcast_to(d, (*lead, 6))).reshape(B, 6)
     return _guard_core_kernel(x2, d2, _CHI2_LIMITS).reshape(*lead, N)
 
 
@@ -489,10 +490,10 @@ def step_directions(
     """
     m = 3 if translation_only else 6
     return _step_directions_kernel(
-        np.ascontiguousarray(positions, dtype=np.float64),
-        np.ascontiguousarray(quaternions, dtype=np.float64),
-        np.ascontiguousarray(next_positions, dtype=np.float64),
-        np.ascontiguousarray(next_quaternions, dtype=np.float64),
+        c_array(positions),
+        c_array(quaternions),
+        c_array(next_positions),
+        c_array(next_quaternions),
         float(L),
         m,
     )

@@ -32,6 +32,7 @@ import numpy.typing as npt
 
 from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
+from robots.kernel_arrays import c_array
 
 Array = npt.NDArray[np.float64]
 
@@ -129,12 +130,14 @@ def sample_distribution(
     design = _unit_design(int(n)) if n >= 1 else unit_design(n)  # (N, 6) in (0, 1); unit_design raises
     N = design.shape[0]
     if p.ndim == 2 and p.shape[0] == q.shape[0] == d.shape[0] and q.ndim == d.ndim == 2:  # (B, ·): as is
-        return DistributionSamples(*_sample_kernel(_c(p), _c(q), _c(d), design, float(coverage_sigmas)))
+        return DistributionSamples(
+            *_sample_kernel(c_array(p), c_array(q), c_array(d), design, float(coverage_sigmas))
+        )
     lead = np.broadcast_shapes(p.shape[:-1], q.shape[:-1], d.shape[:-1])
     B = math.prod(lead)
-    p2 = _c(np.broadcast_to(p, (*lead, 3)).reshape(B, 3))
-    q2 = _c(np.broadcast_to(q, (*lead, 4)).reshape(B, 4))
-    d2 = _c(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
+    p2 = c_array(np.broadcast_to(p, (*lead, 3)).reshape(B, 3))
+    q2 = c_array(np.broadcast_to(q, (*lead, 4)).reshape(B, 4))
+    d2 = c_array(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
     positions, quaternions, densities, offsets, poses = _sample_kernel(p2, q2, d2, design, float(coverage_sigmas))
     return DistributionSamples(
         positions=positions.reshape(*lead, N, 3),
@@ -143,11 +146,6 @@ def sample_distribution(
         offsets=offsets.reshape(*lead, N, 6),
         poses=poses.reshape(*lead, N, 4, 4),
     )
-
-
-def _c(a: Array) -> Array:
-    """``a`` C-contiguous (the kernel's one compiled layout)."""
-    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
 
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)

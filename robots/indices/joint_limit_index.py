@@ -12,14 +12,22 @@ scores e.g. 2 robots × 6 grasps × (k+1) points in one call.
 
 An empty (tightened) range, a point outside it, or a point without an IK solution (NaN joints) gives
 ``J_eval = 0``.
+
+:func:`weighted_joint_limit_index_batch` (the evaluator's, every cycle) runs Eqs. (1)–(2) in one compiled
+kernel (robots.compiled) after its checks; :func:`joint_limit_evaluation` / :func:`joint_distance` stay in
+numpy as the independent reference its test compares against (tests/robots/indices/test_joint_limit_kernel.py).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
+from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
+from robots.kernel_arrays import c_array
 
 Array = npt.NDArray[np.float64]
 
@@ -123,14 +131,51 @@ def weighted_joint_limit_index_batch(
         raise JointLimitInputError(
             "d_prime", f"it and the limits must broadcast to theta_t {th.shape}, got {shape}"
         )
+    inv_b = 1.0 / _check_b(b)
+    if th.shape[-2] < 1:
+        raise JointLimitInputError("n_points", f"need at least one point, got {th.shape[-2]}")
+    K, n_j = th.shape[-2:]
+    B = math.prod(th.shape[:-2])
     # tightened limits θ'min,t = θmin + d'_t, θ'max,t = θmax − d'_t (shrink; EQUATIONS.md §B Choice)
-    J = joint_limit_evaluation(th, lo + dp, up - dp, b=b)  # (..., k+1, n_joints)
-    # a point with no IK solution (any NaN in its row) scores 0 on every joint
-    no_ik = np.any(np.isnan(th), axis=-1, keepdims=True)
-    J = np.where(no_ik, 0.0, J)
-    w = horizon_weights(th.shape[-2])  # w_t = 1/(t+1)
-    J_bar = np.einsum("t,...tj->...j", w, J) / np.sum(w)  # Eq. (2)
-    RJ = np.prod(J_bar, axis=-1)  # RJ = Π_joints J̄_eval
+    lo_t = c_array(np.broadcast_to(lo + dp, shape)).reshape(B, K, n_j)
+    up_t = c_array(np.broadcast_to(up - dp, shape)).reshape(B, K, n_j)
+    J_bar, RJ = _weighted_index_kernel(c_array(th).reshape(B, K, n_j), lo_t, up_t, inv_b)
+    return J_bar.reshape(*th.shape[:-2], n_j), RJ.reshape(th.shape[:-2])
+
+
+@kernel
+def _weighted_index_kernel(th: Array, lo: Array, up: Array, inv_b: float) -> tuple[Array, Array]:
+    """Eqs. (1)–(2) and RJ of B candidates: θ (B, K, J), tightened limits (B, K, J), 1/b →
+    J̄ (B, J), RJ (B,). The arithmetic of :func:`joint_limit_evaluation` (a point with a NaN joint scores 0 on
+    every joint), the weights w_t = 1/(t+1) of :func:`horizon_weights`."""
+    B, K, n_j = th.shape
+    w_sum = 0.0
+    for t in range(K):
+        w_sum += 1.0 / (t + 1.0)
+    J_bar = np.zeros((B, n_j))
+    RJ = np.empty(B)
+    for c in range(B):
+        for t in range(K):
+            no_ik = False
+            for j in range(n_j):
+                if math.isnan(th[c, t, j]):
+                    no_ik = True
+            if no_ik:
+                continue  # J_eval = 0 on every joint: adds nothing
+            w = 1.0 / (t + 1.0)
+            for j in range(n_j):
+                span = up[c, t, j] - lo[c, t, j]
+                d = 0.0
+                if span > 0.0:
+                    d = 2.0 * min(th[c, t, j] - lo[c, t, j], up[c, t, j] - th[c, t, j]) / span  # dist(θ)
+                    d = min(max(d, 0.0), 1.0) if math.isfinite(d) else 0.0
+                base = 0.5 * (1.0 - math.cos(math.pi * d))  # Eq. (1)
+                J_bar[c, j] += w * min(max(base, 0.0), 1.0) ** inv_b
+        rj = 1.0
+        for j in range(n_j):
+            J_bar[c, j] /= w_sum  # Eq. (2)
+            rj *= J_bar[c, j]
+        RJ[c] = rj
     return J_bar, RJ
 
 
@@ -158,3 +203,12 @@ def weighted_joint_limit_index(
         raise JointLimitInputError("theta_t", f"must be (k+1, n_joints), got shape {th.shape}")
     J_bar, RJ = weighted_joint_limit_index_batch(th, lower, upper, d_prime, b=b)
     return J_bar, float(RJ)
+
+
+def _warm_up() -> None:
+    theta = np.zeros((2, 3, 6))
+    theta[1, 1, 2] = np.nan
+    weighted_joint_limit_index_batch(theta, -np.ones(6), np.ones(6), np.full((3, 6), 0.01), b=2.0)
+
+
+register_warm_up(_warm_up)

@@ -44,6 +44,7 @@ import numpy.typing as npt
 
 from config.schema import PredictionConfig
 from robots.compiled import kernel, register_warm_up
+from robots.kernel_arrays import c_array
 
 Array = npt.NDArray[np.float64]
 
@@ -159,7 +160,7 @@ class PredictionDeviation:
         self._pend_t[slot] = t
         self._pend_v[slot] = v
         # point 0 is never scored, nor a point without a value (e.g. no IK)
-        _unscorable(v, self._pend_scored[slot])
+        _unscorable(self._pend_v[slot], self._pend_scored[slot])
         self._ring[0], self._ring[1] = head, count + 1
 
     def observe(self, times_s: npt.ArrayLike, actual: npt.ArrayLike) -> int:
@@ -172,8 +173,8 @@ class PredictionDeviation:
         Returns:
             How many errors were added.
         """
-        t = np.ascontiguousarray(times_s, dtype=np.float64).ravel()
-        a = np.ascontiguousarray(actual, dtype=np.float64)
+        t = c_array(np.asarray(times_s, dtype=np.float64).ravel())
+        a = c_array(actual)
         if a.shape != (t.size, self.width):
             raise DeviationInputError(f"actual must be ({t.size}, {self.width}), got {a.shape}")
         if t.size == 0:

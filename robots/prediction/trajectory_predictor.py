@@ -47,6 +47,7 @@ import numpy.typing as npt
 
 from config.schema import PredictionConfig
 from robots.compiled import kernel, register_warm_up
+from robots.kernel_arrays import c_array
 from robots.prediction.prediction_deviation import CartesianPredictionDeviation
 from robots.selection.selection_result import OperatorTrajectory, PredictedTrajectory
 
@@ -107,8 +108,8 @@ class TrajectoryPredictor:
             raise TrajectoryInputError(
                 f"expected times (n,), positions (n, 3), orientations (n, 4); got {t.shape}, {p.shape}, {q.shape}"
             )
-        t, p = np.ascontiguousarray(t), np.ascontiguousarray(p)
-        problem, q_unit = _check_trajectory(t, p, np.ascontiguousarray(q))
+        t, p = c_array(t), c_array(p)
+        problem, q_unit = _check_trajectory(t, p, c_array(q))
         if problem:
             raise TrajectoryInputError(_PROBLEMS[problem])
         return t, p, q_unit
@@ -120,8 +121,8 @@ class TrajectoryPredictor:
             times_s: (m,) sample times [s], m ≥ 3.
             positions: (m, 3) [m].
         """
-        t_all = np.ascontiguousarray(times_s, dtype=np.float64)
-        p_all = np.ascontiguousarray(positions, dtype=np.float64)
+        t_all = c_array(times_s)
+        p_all = c_array(positions)
         if t_all.size < 3 or p_all.shape != (t_all.size, 3):
             raise TrajectoryInputError("window_size needs times (m,) and positions (m, 3) with m ≥ 3")
         c = self.config
