@@ -36,7 +36,8 @@ def test_batch_equals_the_numpy_equations(
     J = np.where(np.any(np.isnan(th), axis=-1, keepdims=True), 0.0, J)
     w = horizon_weights(K)
     expected = np.einsum("t,...tj->...j", w, J) / np.sum(w)
-    assert J_bar.shape == (*lead, 6) and RJ.shape == lead
+    assert J_bar.shape == (*lead, 6)
+    assert RJ.shape == lead
     np.testing.assert_allclose(J_bar, expected, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(RJ, np.prod(expected, axis=-1), rtol=1e-12, atol=1e-15)
     assert np.all((J_bar >= 0.0) & (J_bar <= 1.0))
