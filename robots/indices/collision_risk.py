@@ -15,6 +15,7 @@ candidate: holding the object at its grasp) and at the next predicted point (``d
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -103,6 +104,46 @@ def collision_risk(t_imp: npt.ArrayLike) -> Array:
         raise IndexInputError("t_imp", "impact times must be ≥ 0")
     top = np.max(t, axis=-1, keepdims=True) if t.shape[-1] else np.zeros((*t.shape[:-1], 1))
     return np.where(top > 0.0, t / np.where(top > 0.0, top, 1.0), 0.0)
+
+
+def collision_risk_of(t_imp: Sequence[float], top: float) -> list[float]:
+    """Eq. (10) for one robot's candidates, plain floats: ``CR = t'_imp / top`` (0 when ``top`` is 0).
+
+    Args:
+        t_imp: the candidates' t'_imp [s] (finite, ≥ 0: :func:`link_impact_times`' values).
+        top: ``max_j t'_imp,Rj`` over every robot's candidates [s], ≥ every ``t_imp``.
+
+    The per-cycle evaluator's form of :func:`collision_risk` (its numbers exactly; a handful of values, where
+    a Python loop beats the numpy calls); :func:`collision_risk` is the reference its test compares with.
+    """
+    if top > 0.0:
+        return [t / top for t in t_imp]
+    return [0.0 for _ in t_imp]
+
+
+def availability_of(t_transf: Sequence[float], t_imp_selected: float, *, is_active: bool) -> list[float]:
+    """Eq. (9) for one robot's candidates, plain floats, as :func:`availability` with ``is_active`` for all of
+    them, except that a grasp without a finite t_transf (its approach cannot be solved) gets −1.
+
+    Args:
+        t_transf: the candidates' transfer times [s] (≥ 0, or inf).
+        t_imp_selected: t'_imp of the robot executing the task [s], finite, ≥ 0.
+        is_active: the robot executing the task (Av = 1 where t_transf is finite).
+
+    Values are clipped below at −1 (JSON-safe). The per-cycle evaluator's form; :func:`availability` is the
+    reference its test compares with.
+    """
+    out = []
+    for t in t_transf:
+        if not math.isfinite(t):
+            out.append(-1.0)
+        elif is_active:
+            out.append(1.0)
+        elif t_imp_selected > 0.0:
+            out.append(max(1.0 - t / t_imp_selected, -1.0))
+        else:
+            out.append(-1.0 if t > 0.0 else 1.0)
+    return out
 
 
 def estimate_transfer_time(

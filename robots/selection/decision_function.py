@@ -88,14 +88,24 @@ def reval_slope(times_s: npt.ArrayLike, revals: npt.ArrayLike, *, cycles: int) -
         raise SelectionInputError(f"times_s {t.shape} and revals {r.shape} differ in length")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
         raise SelectionInputError("times_s and revals must be finite")
-    t, r = t[-cycles:], r[-cycles:]
-    if t.size < 2:
+    return _slope(t[-cycles:].tolist(), r[-cycles:].tolist())
+
+
+def _slope(t: list[float], r: list[float]) -> float:
+    """Least-squares slope ``Σ(t−t̄)(r−r̄) / Σ(t−t̄)²`` of a few finite points (0 below 2 or with no time spread).
+
+    Plain Python floats: for the ≤ slope_cycles points of a cycle a loop beats a dozen numpy calls (~25 µs).
+    """
+    n = len(t)
+    if n < 2:
         return 0.0
-    dt = t - t.mean()
-    sxx = float(dt @ dt)
+    t_mean = sum(t) / n
+    r_mean = sum(r) / n
+    dt = [x - t_mean for x in t]
+    sxx = sum(d * d for d in dt)
     if sxx <= 1e-18:
         return 0.0
-    return float(dt @ (r - r.mean()) / sxx)  # slope = Σ(t−t̄)(r−r̄) / Σ(t−t̄)²
+    return sum(d * (y - r_mean) for d, y in zip(dt, r, strict=True)) / sxx
 
 
 class RevalHistory:
@@ -136,10 +146,10 @@ class RevalHistory:
         """dReval/dt [1/s] over the last ``cycles`` evaluations (0 with fewer than 2)."""
         if cycles < 2:
             raise SelectionInputError(f"a slope needs at least 2 cycles, got {cycles}")
-        first = max(len(self._times) - cycles, 0)  # only the fitted ones become arrays (append checked them)
-        t = np.array(list(itertools.islice(self._times, first, None)), dtype=np.float64)
-        r = np.array(list(itertools.islice(self._values, first, None)), dtype=np.float64)
-        return reval_slope(t, r, cycles=cycles)
+        first = max(len(self._times) - cycles, 0)  # only the fitted ones (append checked them)
+        return _slope(
+            list(itertools.islice(self._times, first, None)), list(itertools.islice(self._values, first, None))
+        )
 
     def clear(self) -> None:
         self._times.clear()

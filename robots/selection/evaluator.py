@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -61,10 +62,11 @@ from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.obstacle import validated_pose
 from robots.collision.segment_distance import capsule_surface_distances
-from robots.geometry.se3 import matrix_to_quat, pose_inverse, pose_matrix
+from robots.geometry.se3 import matrix_to_quat, pose_inverse
+from robots.geometry.se3_compiled import matrix_quaternion, pose_matrices
 from robots.indices.collision_risk import (
-    availability,
-    collision_risk,
+    availability_of,
+    collision_risk_of,
     link_impact_times,
     transfer_times,
 )
@@ -287,8 +289,8 @@ class Evaluator:
         quats = pred.orientations_wxyz.copy()
         T_now = np.asarray(inp.T_world_object, dtype=np.float64)
         positions[0] = T_now[:3, 3]
-        quats[0] = matrix_to_quat(T_now[:3, :3])
-        T_means = pose_matrix(positions, quats)  # (k+1, 4, 4)
+        quats[0] = matrix_quaternion(T_now)
+        T_means = pose_matrices(positions, quats)  # (k+1, 4, 4)
         T_means[0] = T_now
 
         samples = self._cycle_samples(T_means, positions, quats, std)
@@ -978,25 +980,23 @@ class Evaluator:
             why = f"faulted: {r.fault_reason or 'backend fault'}" if r.faulted else "no free grasp"
             return _unavailable(r.robot_id, why)
         is_active = r.robot_id == inp.active_id
-        CR = collision_risk(np.append(cand.t_imp, t_imp_top))[:-1]
+        # plain floats for the C ≤ 6 candidates (a loop beats a dozen numpy calls on arrays this small)
+        CR = collision_risk_of(cand.t_imp.tolist(), t_imp_top)  # Eq. (10)
         # Eq. (9); a grasp whose approach cannot be solved has no finite t_transf: Av = −1 (JSON-safe)
-        Av = availability(
-            np.where(np.isfinite(cand.t_transf), cand.t_transf, 0.0),
-            t_imp_active,
-            is_active=np.full(len(cand.grasps), is_active),
-        )
-        Av = np.where(np.isfinite(cand.t_transf), np.maximum(Av, -1.0), -1.0)
-        Reval = cand.RJ * cand.Phi * CR  # Eq. (11)
-        # best grasp: highest Reval among those that can be taken over in time, then among all
-        score = np.where(Av >= 0.0, Reval, -1.0 + Reval * 1e-3)
-        j = int(np.argmax(score))
+        t_transf = cand.t_transf.tolist()
+        Av = availability_of(t_transf, t_imp_active, is_active=is_active)
+        RJ, Phi = cand.RJ.tolist(), cand.Phi.tolist()
+        Reval = [rj * phi * cr for rj, phi, cr in zip(RJ, Phi, CR, strict=True)]  # Eq. (11)
+        # best grasp: highest Reval among those that can be taken over in time, then among all (the first on ties)
+        score = [rv if av >= 0.0 else -1.0 + rv * 1e-3 for rv, av in zip(Reval, Av, strict=True)]
+        j = max(range(len(score)), key=score.__getitem__)
         reason: str | None = None
         if not cand.reachable_now[j]:
             reason = "unreachable"
-        elif cand.RJ[j] <= 0.0:
+        elif RJ[j] <= 0.0:
             worst = int(np.argmin(cand.J_bar[j]))
             reason = f"joint limit J{worst + 1}"
-        elif cand.Phi[j] <= 0.0:
+        elif Phi[j] <= 0.0:
             reason = "singularity" if cand.singular[j] else "dexterity"
         elif CR[j] <= 0.0:
             reason = f"collision with {cand.nearest[j]}"
@@ -1010,14 +1010,14 @@ class Evaluator:
             robot_id=r.robot_id,
             grasp=cand.grasps[j],
             q_grasp=cand.q_now[j] if cand.reachable_now[j] else None,
-            RJ=float(cand.RJ[j]),
+            RJ=RJ[j],
             J_bar=cand.J_bar[j],
-            Phi=float(cand.Phi[j]),
-            CR=float(CR[j]),
+            Phi=Phi[j],
+            CR=CR[j],
             t_imp_s=float(cand.t_imp[j]),
-            t_transf_s=float(cand.t_transf[j]) if np.isfinite(cand.t_transf[j]) else float("inf"),
-            availability=float(Av[j]),
-            Reval=float(Reval[j]) if reason is None or reason == "cannot take over in time" else 0.0,
+            t_transf_s=t_transf[j] if math.isfinite(t_transf[j]) else math.inf,
+            availability=Av[j],
+            Reval=Reval[j] if reason is None or reason == "cannot take over in time" else 0.0,
             dReval_dt=0.0,
             Q=0.0,
             available=reason is None,
