@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from collections.abc import Awaitable, Callable, Coroutine
+from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine
 from typing import Any
 
 import numpy as np
@@ -65,6 +65,19 @@ async def make(
     return emulator, backend
 
 
+@contextlib.asynccontextmanager
+async def connected(
+    emulator_kwargs: dict[str, Any] | None = None, **config: Any
+) -> AsyncIterator[tuple[ControllerEmulator, Val3Backend]]:
+    """A started emulator and a backend connected to it, both stopped on the way out."""
+    emulator, backend = await make(emulator_kwargs, **config)
+    try:
+        yield emulator, backend
+    finally:
+        await backend.stop()
+        await emulator.stop()
+
+
 async def stream(
     backend: Val3Backend, targets: np.ndarray, *, check: Callable[[], Awaitable[None]] | None = None
 ) -> None:
@@ -88,8 +101,7 @@ def ramp(q_from: np.ndarray, q_to: np.ndarray, n: int) -> np.ndarray:
 
 def test_points_arrive_in_order_within_limits_and_feedback_follows() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             assert not backend.status().faulted
             fb0 = backend.feedback()
             assert fb0 is not None
@@ -115,17 +127,13 @@ def test_points_arrive_in_order_within_limits_and_feedback_follows() -> None:
             assert float(np.median([p.velocity for p in points])) < 0.2  # median: a host stall makes one step big
             assert emulator.max_buffer_occupancy <= 3
             await until(lambda: backend.status().in_motion is False, 0.3, "STATUS in_motion false")
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
 
 def test_large_steps_are_paced_not_queued() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             # 1 rad on joint 1 every T_c: at 287 deg/s each move takes 0.2 s ≫ T_c; velocity clamps at 1
             targets = np.zeros((25, 6))
             targets[:, 0] = np.where(np.arange(25) % 2 == 0, 1.0, -1.0)
@@ -141,17 +149,13 @@ def test_large_steps_are_paced_not_queued() -> None:
                 assert p.velocity == pytest.approx(1.0 if moving else 0.01)
                 q_prev = p.q
             assert not backend.status().faulted
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
 
 def test_hold_sends_stop_and_motion_stops() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             await backend.send_joint_command(np.array([2.0, 0, 0, 0, 0, 0]))  # a 0.4 s move at 100 %
             await until(lambda: emulator.q[0] > 0.2, 3.0, "motion")
             await backend.hold()
@@ -164,17 +168,13 @@ def test_hold_sends_stop_and_motion_stops() -> None:
             # a new command resumes motion from where the arm is
             await backend.send_joint_command(q_held + np.array([0.01, 0, 0, 0, 0, 0]))
             await until(lambda: emulator.q[0] > q_held[0] + 0.009, 3.0, "resumed motion")
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
 
 def test_out_of_limits_and_bad_commands_are_refused_and_nothing_sent() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             n = len(emulator.received)
             q = np.zeros(6)
             q[3] = 3.2  # inside the controller's ±270° but outside the service's ±3.1 rad
@@ -188,17 +188,13 @@ def test_out_of_limits_and_bad_commands_are_refused_and_nothing_sent() -> None:
             await asyncio.sleep(0.05)
             assert len(emulator.received) == n
             assert not backend.status().faulted
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
 
 def test_failure_reply_faults_and_recovers_after_reconnect() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             emulator.fail_requests()
             await backend.send_joint_command(np.full(6, 0.01))
             await until(lambda: backend.status().faulted, 1.0, "fault")
@@ -212,9 +208,6 @@ def test_failure_reply_faults_and_recovers_after_reconnect() -> None:
             after = emulator.received[-1]
             assert after.seq == STOP
             assert sum(1 for p in emulator.received if p.seq >= 0) == 1
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
@@ -223,8 +216,7 @@ def test_buffer_full_failure_is_handled() -> None:
     async def go() -> None:
         # the pendant's speed override at 5 %: the arm runs 20× slower than the backend's pacing expects,
         # so points pile up in the 10-slot buffer until the driver answers FAILURE
-        emulator, backend = await make({"speed_override": 0.05})
-        try:
+        async with connected({"speed_override": 0.05}) as (emulator, backend):
             targets = ramp(np.zeros(6), np.array([0.5, 0, 0, 0, 0, 0]), 40)
             with pytest.raises(BackendNotReadyError):
                 await stream(backend, targets)
@@ -238,9 +230,6 @@ def test_buffer_full_failure_is_handled() -> None:
             q_held = emulator.q
             await asyncio.sleep(0.06)
             np.testing.assert_allclose(emulator.q, q_held)
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
@@ -255,17 +244,13 @@ def test_buffer_full_failure_is_handled() -> None:
 )
 def test_garbage_from_the_controller_faults_and_resets(garbage: bytes, link: str) -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             n_faults = len(backend.fault_log)
             emulator.send_garbage(garbage, link="state")
             await until(lambda: len(backend.fault_log) > n_faults, 0.5, "fault")
             assert "state port" in backend.fault_log[-1].reason
             await until(lambda: not backend.status().faulted, 2.0, "reconnection")
             assert emulator.state_clients == 1
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
@@ -277,8 +262,7 @@ def test_a_dead_state_link_stops_the_stream_at_once_even_while_commands_keep_com
     and the sender streamed on with no feedback watchdog until shutdown.)"""
 
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             for attempt in range(8):
                 await until(lambda: not backend.status().faulted, 2.0, "link ready")
                 q0 = _q(backend)
@@ -309,25 +293,18 @@ def test_a_dead_state_link_stops_the_stream_at_once_even_while_commands_keep_com
                 assert any(seq < 0 for seq in late), late  # a new session started (with STOP)
                 before_stop = late[: next(i for i, seq in enumerate(late) if seq < 0)]
                 assert len(before_stop) <= 1, before_stop
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
 
 def test_garbage_reply_on_motion_port_faults() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             emulator.send_garbage(b"\x05\x00\x00\x00garbage", link="motion")
             await backend.send_joint_command(np.full(6, 0.01))
             await until(lambda: backend.status().faulted, 1.0, "fault")
             assert "motion port" in (backend.status().reason or "")
             await until(lambda: not backend.status().faulted, 2.0, "reconnection")
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
@@ -373,8 +350,7 @@ def test_emulator_killed_mid_motion_then_restarted() -> None:
 
 def test_stop_feedback_faults_within_feedback_timeout() -> None:
     async def go() -> None:
-        emulator, backend = await make(feedback_timeout_s=0.1)
-        try:
+        async with connected(feedback_timeout_s=0.1) as (emulator, backend):
             emulator.stop_feedback()
             t0 = time.monotonic()
             await until(lambda: backend.status().faulted, 1.0, "fault")
@@ -383,17 +359,13 @@ def test_stop_feedback_faults_within_feedback_timeout() -> None:
             assert any(w in (backend.status().reason or "") for w in ("no feedback", "waiting for feedback"))
             emulator.clear_faults()
             await until(lambda: not backend.status().faulted, 2.0, "recovery")
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
 
 def test_e_stop_faults_with_reason_and_clears() -> None:
     async def go() -> None:
-        emulator, backend = await make()
-        try:
+        async with connected() as (emulator, backend):
             await backend.send_joint_command(np.array([1.0, 0, 0, 0, 0, 0]))
             await until(lambda: emulator.q[0] > 0.1, 1.0, "motion")
             emulator.e_stop()
@@ -409,9 +381,6 @@ def test_e_stop_faults_with_reason_and_clears() -> None:
             q = emulator.q
             await asyncio.sleep(0.1)
             np.testing.assert_allclose(emulator.q, q)  # nothing resumed by itself
-        finally:
-            await backend.stop()
-            await emulator.stop()
 
     run(go())
 
