@@ -16,15 +16,16 @@ import logging
 import socket
 import threading
 import time
+from typing import Any
 
 import numpy as np
-import uvicorn
 import viser
 import websockets
 
 from config.loader import load_cell
 from console.viewer import ConsoleHandle, start_console
 from server.app import create_app
+from server.http_server import serve_in_thread
 
 
 def _free_port() -> int:
@@ -68,14 +69,12 @@ def measure(n_consoles: int | None, seconds: float) -> dict[str, float | int | s
     """Loop statistics over ``seconds`` [s]; ``n_consoles=None`` runs the service without the console."""
     cell = load_cell("config/pipe.yaml")
     app = create_app(cell, token="bench", viewer=False)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(app, log_level="error"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
     service = app.state.service
-    while not (server.started and service._tasks):
-        time.sleep(0.01)
+    with serve_in_thread(app, ready=lambda: bool(service._tasks), log_level="error"):
+        return _measure(service, n_consoles, seconds)
+
+
+def _measure(service: Any, n_consoles: int | None, seconds: float) -> dict[str, float | int | str]:
     loop = service._tasks[0].get_loop()
 
     async def start() -> ConsoleHandle:
@@ -110,9 +109,6 @@ def measure(n_consoles: int | None, seconds: float) -> dict[str, float | int | s
         clients.join(5.0)
     if handle is not None:
         handle.stop()
-    server.should_exit = True
-    thread.join(10.0)
-    sock.close()
     return out
 
 

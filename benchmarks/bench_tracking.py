@@ -18,8 +18,6 @@ import itertools
 import json
 import logging
 import os
-import socket
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
@@ -27,7 +25,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import uvicorn
 import websockets
 
 from config.loader import load_cell
@@ -35,6 +32,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import quat_to_matrix
 from server.app import create_app
 from server.backends.val3.emulated_cell import EmulatedControllers
+from server.http_server import serve_in_thread
 
 TOKEN = "bench-token"
 
@@ -58,23 +56,8 @@ class TrackingResult:
 @contextmanager
 def _serve(cell: CellConfig, demo: str) -> Iterator[tuple[str, Any]]:
     app = create_app(cell, token=TOKEN, demo=demo, viewer=False)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30.0
-    while not server.started:
-        if time.monotonic() > deadline or not thread.is_alive():
-            raise RuntimeError("service did not start")
-        time.sleep(0.01)
-    try:
-        yield f"127.0.0.1:{sock.getsockname()[1]}", app.state.service
-    finally:
-        server.should_exit = True
-        thread.join(15.0)
-        sock.close()
+    with serve_in_thread(app) as port:
+        yield f"127.0.0.1:{port}", app.state.service
 
 
 async def _record(url: str, service: Any, timeout_s: float) -> list[dict[str, Any]]:

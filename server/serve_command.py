@@ -28,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
 
     from server.app import create_app, resolve_token
+    from server.http_server import server_config
 
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     if generated:
         print(f"operator token (generated for this run): {token}")
     print(f"Virtual Robot on http://{host}:{port} (API docs /docs, teleop ws://{host}:{port}/ws/teleop)")
-    uvicorn.run(app, host=host, port=port, log_level=args.log_level)
+    uvicorn.Server(server_config(app, host=host, port=port, log_level=args.log_level)).run()
     return 0
 
 

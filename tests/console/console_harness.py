@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import asyncio
 import socket
-import threading
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-import uvicorn
-
 from config.schema import CellConfig
 from console.page_routes import router as page_router
 from console.viewer import ConsoleHandle, start_console
 from server.app import create_app
+from server.http_server import serve_in_thread
 
 TOKEN = "console-test-token"
 
@@ -49,19 +46,12 @@ def _free_port() -> int:
 def running_service(cell: CellConfig, *, with_console: bool = True) -> Iterator[RunningService]:
     app = create_app(cell, token=TOKEN, viewer=False)
     app.include_router(page_router)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind(("127.0.0.1", 0))
-    port = sock.getsockname()[1]
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=65536))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 15.0
     service = app.state.service
-    while not (server.started and service._tasks):
-        if time.monotonic() > deadline or not thread.is_alive():
-            raise RuntimeError("service did not start")
-        time.sleep(0.01)
+    with serve_in_thread(app, ready=lambda: bool(service._tasks), timeout_s=15.0) as port:
+        yield from _with_console(app, service, port, with_console=with_console)
+
+
+def _with_console(app: Any, service: Any, port: int, *, with_console: bool) -> Iterator[RunningService]:
     loop = service._tasks[0].get_loop()
     handle: ConsoleHandle | None = None
     if with_console:
@@ -76,6 +66,3 @@ def running_service(cell: CellConfig, *, with_console: bool = True) -> Iterator[
     finally:
         if handle is not None:
             handle.stop()
-        server.should_exit = True
-        thread.join(10.0)
-        sock.close()

@@ -15,6 +15,7 @@ import websockets
 
 from config.loader import load_cell
 from server.backends.sim_backend import SimBackend
+from server.http_server import WS_MAX_SIZE_BYTES
 from tests.server.service_harness import TOKEN, running_service
 
 
@@ -129,6 +130,32 @@ def test_every_bad_input_gets_an_error_and_changes_nothing(service: tuple[str, A
         assert after["target"] == before["target"]
         assert svc.target.version == version
         await op.close()
+
+    asyncio.run(scenario())
+
+
+def test_an_oversized_frame_closes_that_connection_and_changes_nothing(service: tuple[str, Any]) -> None:
+    """A frame over the server's cap (the configuration ``vrobot serve`` runs) is refused by uvicorn before it
+    is buffered: the sender's connection closes with 1009 (so the arms hold, as for any lost operator); the
+    service and the other clients carry on."""
+    url, app = service
+
+    async def scenario() -> None:
+        op, _ = await _hello(url, "operator")
+        watcher, _ = await _hello(url, "observer")
+        before = await _next(watcher, "state")
+        version = app.state.service.target.version
+        await op.send(json.dumps({"type": "hold", "pad": "x" * WS_MAX_SIZE_BYTES}))
+        with pytest.raises(websockets.ConnectionClosed) as closed:
+            while True:  # states already on their way may come first
+                await asyncio.wait_for(op.recv(), 2.0)
+        assert closed.value.rcvd is not None and closed.value.rcvd.code == 1009
+        after = await _next(watcher, "state")
+        assert after["cycle"] > before["cycle"]  # the service runs on
+        assert after["held"], "the operator's connection is gone: the arms hold"
+        assert after["target"] == before["target"]
+        assert app.state.service.target.version == version
+        await watcher.close()
 
     asyncio.run(scenario())
 
