@@ -146,8 +146,9 @@ def test_an_oversized_frame_closes_that_connection_and_changes_nothing(service: 
         before = await _next(watcher, "state")
         version = app.state.service.target.version
         await op.send(json.dumps({"type": "hold", "pad": "x" * WS_MAX_SIZE_BYTES}))
+        end = time.monotonic() + 3.0
         with pytest.raises(websockets.ConnectionClosed) as closed:
-            while True:  # states already on their way may come first
+            while time.monotonic() < end:  # states already on their way may come first
                 await asyncio.wait_for(op.recv(), 2.0)
         assert closed.value.rcvd is not None and closed.value.rcvd.code == 1009
         after = await _next(watcher, "state")
