@@ -19,7 +19,9 @@ Like a human operator watching the state, the player paces itself on the object:
 holds the object still, or the object lags the target by more than ``LAG_M`` / ``LAG_RAD``, it sends a zero
 twist (the target waits for the object instead of running away along the path); while the target is stuck at
 the edge of what the free arms reach it keeps pushing the same twist. The demo's clock is the time it
-actually moved, so "two full turns" are two turns of the object; waiting ``MAX_WAIT_S`` in all gives up.
+actually moved, so "two full turns" are two turns of the object; ``MAX_WAIT_S`` in a row without the target
+moving gives up (short waits along the way, a loaded host's lag, do not add up to giving up). How the demo
+ended is the reason of the hold it leaves behind (``demo pipe finished …`` / ``demo pipe gave up …``).
 
 Also like that operator, it presses *resume* after a hold for a feedback silence that is over: when the
 service has been held for ``RESUME_AFTER_S`` because an arm's feedback went silent, and no arm is faulted any
@@ -66,7 +68,8 @@ TURN_BACK_AFTER_S = 1.5
 """A sweep whose object has not followed for this long while the service is not held (the Virtual Robot holds
 it: no arm can go further that way) turns back, like an operator would [s]."""
 MAX_WAIT_S = 30.0
-"""A demo that waited this long in total gives up (the service holds; the reason is in its state) [s]."""
+"""A demo whose target has not moved for this long in a row gives up (the service holds; the reason is in its
+state) [s]."""
 RESUME_AFTER_S = 0.5
 """A service hold whose faults have all cleared is resumed by the player after this long [s] (see module)."""
 
@@ -244,6 +247,7 @@ class DemoPlayer:
         if not self.service.claim_operator(self):
             raise RuntimeError("an operator is already connected")
         period = self.service.comm_period_s
+        ending = f"demo {self.name} stopped"
         try:
             with_hold = self.service.held
             if with_hold and self.service.core is not None:
@@ -251,7 +255,8 @@ class DemoPlayer:
             t0 = time.monotonic()
             k = 0
             t = 0.0  # demo time: advances only for periods in which the twist it sent moved the target
-            waited = 0.0
+            waited = 0.0  # without the target moving, in a row [s]
+            waited_total = 0.0
             held_for = 0.0
             stuck = 0.0
             sent_from: Array | None = None  # the target when the last twist was sent
@@ -268,8 +273,10 @@ class DemoPlayer:
                 if still_part or (sent_from is not None and poses_differ(sent_from, T_target, tol=1e-12)):
                     t += period
                     stuck = 0.0
+                    waited = 0.0
                 else:
                     waited += period
+                    waited_total += period
                 sent_from, still_part = None, False
                 if self._object_follows():
                     linear, angular = self.twist_at(t, self.service.target.position)
@@ -290,18 +297,13 @@ class DemoPlayer:
                 k += 1
                 await asyncio.sleep(max(0.0, t0 + k * period - time.monotonic()))
             if waited >= MAX_WAIT_S:
-                logger.warning(
-                    "demo %s gave up after waiting %.0f s: %s",
-                    self.name,
-                    waited,
-                    self.service.hold_reason
-                    or (
-                        "the target is at the edge of the workspace"
-                        if self.service.target.at_workspace_edge
-                        else None
-                    ),
+                why = self.service.hold_reason or (
+                    "the target is at the edge of the workspace" if self.service.target.at_workspace_edge else None
                 )
+                ending = f"demo {self.name} gave up after {waited:.1f} s without the target moving: {why}"
+                logger.warning("%s", ending)
             else:
-                logger.info("demo %s finished after %.1f s of motion", self.name, t)
+                ending = f"demo {self.name} finished: {t:.1f} s of motion, {waited_total:.1f} s waiting"
+                logger.info("%s", ending)
         finally:
-            self.service.release_operator(self, reason=f"demo {self.name} ended")
+            self.service.release_operator(self, reason=ending)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -93,6 +94,26 @@ def test_the_demo_clock_runs_only_while_its_twists_move_the_target(
     assert "gave up" in caplog.text
     assert "edge of the workspace" in caplog.text
     assert "finished" not in caplog.text
+    assert service.hold_reason is not None
+    assert "gave up" in service.hold_reason, "the state says how it ended"
+
+
+def test_short_waits_along_the_way_do_not_add_up_to_giving_up(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A loaded host makes the object lag now and then; only a wait of MAX_WAIT_S in a row gives up."""
+    monkeypatch.setattr(demo_module, "MAX_WAIT_S", 0.1)
+    service = VirtualRobotService(load_cell("inspection"), token="t", selection_worker=False)
+    reachable = service.target._reachable
+    period_s = service.comm_period_s
+
+    def now_and_then(T: np.ndarray) -> bool:  # every move refused, except in one period of three
+        return int(time.monotonic() / period_s) % 3 == 0 and reachable(T)
+
+    service.target._reachable = now_and_then
+    _play(service, duration_s=0.1)
+    assert service.hold_reason is not None
+    assert "finished" in service.hold_reason, service.hold_reason
+    waited = float(service.hold_reason.split("motion, ")[1].split(" s waiting")[0])
+    assert waited > 0.1, "the waits add up to more than MAX_WAIT_S, yet the demo finished"
 
 
 def test_the_pipe_demo_ends_after_two_turns_of_the_target_about_the_pipe() -> None:

@@ -200,7 +200,10 @@ def test_the_pipe_demo_on_val3_goes_round_twice(pipe_demo: PipeDemo) -> None:
     centre = np.array([0.0, 0.0, 0.5])
     p = np.array([s["object"]["position"] for s in states]) - centre
     angle = np.unwrap(np.arctan2(p[:, 2], p[:, 1]))
-    assert abs(angle[-1] - angle[0]) >= 4 * math.pi - 0.1
+    assert abs(angle[-1] - angle[0]) >= 4 * math.pi - 0.1, (
+        f"{abs(angle[-1] - angle[0]) / (2 * math.pi):.2f} turns in {len(states)} states; "
+        f"the last state's reason: {states[-1]['reason']}"
+    )
 
 
 # ---------------------------------------------------------------------------------------------------------

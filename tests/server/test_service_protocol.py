@@ -42,6 +42,13 @@ async def _next(ws: Any, kind: str, timeout: float = 2.0) -> dict[str, Any]:
             return msg  # type: ignore[no-any-return]
 
 
+async def _drain_until_closed(ws: Any, *, timeout_s: float) -> None:
+    """Read (and drop) messages until the connection closes (raises ConnectionClosed) or ``timeout_s`` passes."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        await asyncio.wait_for(ws.recv(), 2.0)
+
+
 def test_welcome_and_state_every_cycle_with_joints_in_limits(service: tuple[str, Any]) -> None:
     url, app = service
 
@@ -146,11 +153,10 @@ def test_an_oversized_frame_closes_that_connection_and_changes_nothing(service: 
         before = await _next(watcher, "state")
         version = app.state.service.target.version
         await op.send(json.dumps({"type": "hold", "pad": "x" * WS_MAX_SIZE_BYTES}))
-        end = time.monotonic() + 3.0
         with pytest.raises(websockets.ConnectionClosed) as closed:
-            while time.monotonic() < end:  # states already on their way may come first
-                await asyncio.wait_for(op.recv(), 2.0)
-        assert closed.value.rcvd is not None and closed.value.rcvd.code == 1009
+            await _drain_until_closed(op, timeout_s=3.0)
+        assert closed.value.rcvd is not None
+        assert closed.value.rcvd.code == 1009
         after = await _next(watcher, "state")
         assert after["cycle"] > before["cycle"]  # the service runs on
         assert after["held"], "the operator's connection is gone: the arms hold"
