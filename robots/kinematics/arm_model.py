@@ -40,6 +40,7 @@ from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics import opw_few_poses as few
+from robots.kinematics.chain_kernels import point_on_last_kernel
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.opw_inverse_kinematics import (
@@ -343,15 +344,37 @@ class ArmModel:
     def object_jacobians_at(self, frames: ChainFrames, T_tool_object: npt.ArrayLike) -> Array:
         """:meth:`object_jacobians` of the configurations of ``frames`` (:meth:`chain_frames`)."""
         T_last_object = self._T_last_object(T_tool_object, frames.n)
+        if T_last_object.ndim == 2:  # one point for every sample
+            return self._jacobians_at_points(
+                frames, T_last_object[None, :3, 3], np.zeros(frames.n, dtype=np.int64)
+            )
+        return self._jacobians_at_points(frames, T_last_object[:, :3, 3], np.arange(frames.n, dtype=np.int64))
+
+    def object_jacobians_indexed(
+        self, frames: ChainFrames, T_tool_object: npt.ArrayLike, index: npt.ArrayLike
+    ) -> Array:
+        """:meth:`object_jacobians_at` with sample ``s`` holding the object at ``T_tool_object[index[s]]``.
+
+        ``T_tool_object`` (g, 4, 4) a few grasps, ``index`` (n,) int in [0, g): the same Jacobians as
+        ``object_jacobians_at(frames, T_tool_object[index])`` without building (n, 4, 4) poses.
+        """
+        T = rigid_poses(T_tool_object, "T_tool_object")
+        if T.ndim != 3:
+            raise InvalidInputError("T_tool_object", f"expected shape (g, 4, 4), got {T.shape}")
+        idx = np.asarray(index)
+        if idx.shape != (frames.n,) or idx.dtype.kind not in "iu":
+            raise InvalidInputError("index", f"expected ({frames.n},) integers, got {idx.shape} {idx.dtype}")
+        if idx.size and (idx.min() < 0 or idx.max() >= T.shape[0]):
+            raise InvalidInputError("index", f"grasp indices must be in [0, {T.shape[0]})")
+        T_last_object = self._T_joint_tool @ T
+        return self._jacobians_at_points(frames, T_last_object[:, :3, 3], idx.astype(np.int64, copy=False))
+
+    def _jacobians_at_points(self, frames: ChainFrames, t_last: Array, index: npt.NDArray[np.int64]) -> Array:
+        """Jacobians (n, 6, 6) at the points ``t_last[index[s]]`` (g, 3) [m] of the last joint's frame."""
         i = self._chain.n_joints - 1
-        G = frames.G[i]
-        Pt = self._chain.P[i].T
-        t = T_last_object[..., :3, 3]
-        if t.ndim == 1:
-            p_o = frames.p[i] + ((Pt @ t) @ G.reshape(3, -1)).reshape(3, -1)
-        else:
-            u = t @ self._chain.P[i]  # (n, 3)
-            p_o = frames.p[i] + G[0] * u[:, 0] + G[1] * u[:, 1] + G[2] * u[:, 2]
+        v = np.ascontiguousarray(t_last @ self._chain.P[i])  # (g, 3) = P_lastᵀ·t, the point in the axis frame
+        p_o = np.empty((3, frames.n))
+        point_on_last_kernel(frames.G[i], frames.p[i], v, index, p_o)
         return self._chain.point_jacobians(frames, p_o)
 
     def object_poses_and_jacobians(self, Q: npt.ArrayLike, T_tool_object: npt.ArrayLike) -> tuple[Array, Array]:

@@ -1,4 +1,4 @@
-"""Batched forward kinematics and point Jacobians of a serial chain of revolute joints, in plain numpy.
+"""Batched forward kinematics and point Jacobians of a serial chain of revolute joints (numpy + numba).
 
 The fixed joint placements and the joint axes are read once from a pinocchio model; afterwards thousands of
 configurations are evaluated per call without a Python loop over samples (pinocchio's functions take one
@@ -15,8 +15,10 @@ that maps z onto ``a_i``,
 
     G_i = G_{i−1} · C_i · Rz(q_i),    C_i = P_{i−1}ᵀ · A_i · P_i  (constant, P_0 = I)
 
-so each joint costs one constant 3×3 product (a single GEMM over all samples) and a mix of two columns by
-``cos q``, ``sin q``; the world axis of joint ``i`` is the third column of ``G_i``.
+so each joint costs one constant 3×3 product and a mix of two columns by ``cos q``, ``sin q``; the world
+axis of joint ``i`` is the third column of ``G_i``. The forward pass and the point Jacobians are compiled
+loops over the samples (:mod:`robots.kinematics.chain_kernels`); pinocchio is the independent reference the
+tests compare against.
 
 Internally arrays are "structure of arrays" with the sample axis last (contiguous per component):
 ``G`` (n_joints, 3 columns, 3 components, n), ``p`` (n_joints, 3, n). Public results are (n, ...).
@@ -31,6 +33,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from robots.errors import InvalidInputError
+from robots.kinematics.chain_kernels import chain_forward_kernel, point_jacobians_kernel, point_on_last_kernel
 
 Array = npt.NDArray[np.float64]
 
@@ -140,25 +143,14 @@ class SerialChain:
         return Qa
 
     def forward(self, Q: npt.ArrayLike) -> ChainFrames:
-        """Joint frames for ``Q`` (n, n_joints) [rad] (checked by :meth:`check_configurations`)."""
-        Qt = np.ascontiguousarray(self.check_configurations(Q).T)  # (m, n)
-        m, n = Qt.shape
-        c, s = np.cos(Qt), np.sin(Qt)
+        """Joint frames for ``Q`` (n, n_joints) [rad] (checked by :meth:`check_configurations`).
+
+        One compiled loop over the samples (:func:`robots.kinematics.chain_kernels.chain_forward_kernel`)."""
+        Qa = np.ascontiguousarray(self.check_configurations(Q))
+        n, m = Qa.shape[0], self.n_joints
         G = np.empty((m, 3, 3, n))
         p = np.empty((m, 3, n))
-        for i in range(m):
-            if i == 0:
-                H = np.broadcast_to(self._C[0].T[:, :, None], (3, 3, n))  # G_0 = I, so H = C_1
-                p[0] = self.p_parent_joint[0][:, None]
-            else:
-                H = _times_const(G[i - 1], self._C[i])
-                p[i] = p[i - 1] + (self._u[i] @ G[i - 1].reshape(3, -1)).reshape(3, n)
-            # G_i = H · Rz(q): col0 = c·h0 + s·h1, col1 = c·h1 − s·h0, col2 = h2
-            np.multiply(H[0], c[i], out=G[i, 0])
-            G[i, 0] += H[1] * s[i]
-            np.multiply(H[1], c[i], out=G[i, 1])
-            G[i, 1] -= H[0] * s[i]
-            G[i, 2] = H[2]
+        chain_forward_kernel(self._C, self._u, self.p_parent_joint[0], Qa, G, p)
         return ChainFrames(G, p)
 
     def joint_rotation(self, frames: ChainFrames, i: int) -> Array:
@@ -173,14 +165,16 @@ class SerialChain:
         i = self.n_joints - 1
         G = frames.G[i]
         Pt = self.P[i].T
+        p = np.empty((3, frames.n))
         if T_last_x.ndim == 2:
             R = _times_const(G, Pt @ T_last_x[:3, :3])
-            p = frames.p[i] + ((Pt @ T_last_x[:3, 3]) @ G.reshape(3, -1)).reshape(3, -1)
+            v = np.ascontiguousarray(T_last_x[None, :3, 3] @ self.P[i])  # (1, 3) = Pᵀ·t
+            point_on_last_kernel(G, frames.p[i], v, np.zeros(frames.n, dtype=np.int64), p)
             return R, p
         D = Pt @ T_last_x[:, :3, :3]  # (n, 3, 3)
-        u = T_last_x[:, :3, 3] @ self.P[i]  # (n, 3) = Pᵀ·t per sample
+        v = np.ascontiguousarray(T_last_x[:, :3, 3] @ self.P[i])  # (n, 3) = Pᵀ·t per sample
         R = _times_each(G, D)
-        p = frames.p[i] + G[0] * u[:, 0] + G[1] * u[:, 1] + G[2] * u[:, 2]
+        point_on_last_kernel(G, frames.p[i], v, np.arange(frames.n, dtype=np.int64), p)
         return R, p
 
     def points_on_joints(self, frames: ChainFrames, joints: npt.NDArray[np.intp], local: Array) -> Array:
@@ -207,11 +201,6 @@ class SerialChain:
         world axes (pinocchio ``LOCAL_WORLD_ALIGNED`` at the point). Column ``i``:
         ``(z_i × (p_point − p_i), z_i)`` with ``z_i`` the world axis and ``p_i`` the origin of joint ``i``.
         """
-        z = frames.G[:, 2]  # (m, 3, n)
-        r = point[None] - frames.p  # (m, 3, n)
-        J = np.empty((6, self.n_joints, frames.n))
-        J[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]
-        J[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
-        J[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
-        J[3:] = z.transpose(1, 0, 2)
-        return J.transpose(2, 0, 1)
+        J = np.empty((frames.n, 6, self.n_joints))
+        point_jacobians_kernel(frames.G, frames.p, np.ascontiguousarray(point, dtype=np.float64), J)
+        return J
