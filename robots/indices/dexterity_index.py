@@ -45,9 +45,9 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.geometry.se3 import quat_conjugate, quat_log, quat_multiply
+from robots.indices.dexterity_kernel import dexterity_kernel
 from robots.indices.index_errors import IndexInputError
 from robots.indices.manipulability import (
-    directional_manipulability_components,
     directional_manipulability_svd,
     scaled_jacobian,
 )
@@ -503,9 +503,10 @@ def dexterity_index_stacked(
 ) -> DexterityResult:
     """:func:`dexterity_index` with every step stacked on one axis, from SVD factors the caller already has.
 
-    The hot path of the per-cycle evaluator: no input validation (the caller built the arrays), one
-    vectorised pass over (candidate, step, source, target) instead of a loop over steps, and the SVD of a
-    step's targets reused as the next step's sources (M = N). Steps with fewer sources (step 0 has one, the
+    No input validation (the caller built the arrays): one compiled pass over (candidate, step, source, target)
+    (:func:`robots.indices.dexterity_kernel.dexterity_kernel`, every source from its SVD factors; the per-cycle
+    evaluator calls the same kernel with Cholesky factors, :mod:`robots.indices.gram_factors`), the SVD of a
+    step's targets reusable as the next step's sources (M = N). Steps with fewer sources (step 0 has one, the
     current pose) are padded with ``src_valid`` False and density 0, which adds exact zeros to Eqs. (7)–(8).
 
     Args:
@@ -519,31 +520,39 @@ def dexterity_index_stacked(
         src_guard, next_guard: (k, M) and (k, N) bool, the samples inside the singularity guard's core
             (:func:`guard_core`; step 0's single source in it); None: every sample.
     """
-    # Eq. (4) for every (candidate, step, source, target): (C, k, M, N)
-    # c = Uᵀu as one (N, m) @ (m, m) product per (candidate, step, source): (C, k, M, N, m)
-    psi = directional_manipulability_components(np.matmul(u[None], src_U), src_sigma[:, :, :, None])
-    psi = np.where(moving[None], psi, src_sigma[:, :, :, None, -1])  # no direction: the worst one, σ_min
-    psi = np.where(next_valid[:, :, None, :], psi, 0.0)  # unreachable target: ψ = 0
-    # Eqs. (5)–(6): φ (C, k, M), normalised by Σ P
-    phi = np.einsum("ckmn,kn->ckm", psi, next_densities) / np.sum(next_densities, axis=-1)[None, :, None]
-    phi = np.where(src_valid, phi, 0.0)  # unreachable source: φ = 0
-    # Eqs. (7)–(8): Φ_{i,i+1} (C, k)
-    raw = np.einsum("ckm,km->ck", phi, src_densities) / np.sum(src_densities, axis=-1)[None, :]
-    # singularity guard over reachable source and target samples inside the guard's core
-    smin_cur_all = np.where(src_valid, src_sigma[..., -1], np.inf)  # (C, k, M)
-    smin_next_all = np.where(next_valid, next_sigma_min, np.inf)  # (C, k, N)
-    smin = np.minimum(smin_cur_all.min(axis=2), smin_next_all.min(axis=2))  # (C, k)
-    if src_guard is not None:
-        smin_cur_all = np.where(src_guard[None], smin_cur_all, np.inf)
-    if next_guard is not None:
-        smin_next_all = np.where(next_guard[None], smin_next_all, np.inf)
-    smin_guard = np.minimum(smin_cur_all.min(axis=2), smin_next_all.min(axis=2))
-    singular = np.any(smin_guard < sigma_threshold, axis=1)
+    C, k, M = src_valid.shape
+    m = src_sigma.shape[-1]
     omega = horizon_weights(next_std, L=L, mode=weights, translation_only=translation_only)
-    ref = np.asarray(psi_ref, dtype=np.float64).reshape(-1, 1)
-    normalised = np.clip(raw / ref, 0.0, 1.0)
-    Phi = np.clip(np.prod(normalised ** omega[None, :], axis=1), 0.0, 1.0)
-    Phi = np.where(singular, 0.0, Phi)
+    ref = np.ascontiguousarray(np.broadcast_to(np.asarray(psi_ref, dtype=np.float64).reshape(-1), (C,)))
+    rows = np.arange(C * k * M, dtype=np.int64)
+    src_smin = src_sigma[..., -1]  # (C, k, M)
+    raw, normalised = np.empty((C, k)), np.empty((C, k))
+    Phi, singular = np.empty(C), np.empty(C, dtype=bool)
+    dexterity_kernel(  # every source on the SVD route (the factors the caller has)
+        np.zeros((1, 6, 6)),
+        np.zeros((1, 6)),
+        rows,
+        np.ascontiguousarray(src_U, dtype=np.float64).reshape(-1, m, m),
+        np.ascontiguousarray(src_sigma, dtype=np.float64).reshape(-1, m),
+        np.ascontiguousarray(src_smin < sigma_threshold).reshape(-1),
+        np.where(src_valid, rows.reshape(C, k, M), -1),
+        np.ascontiguousarray(next_valid, dtype=bool),
+        np.ascontiguousarray(next_valid & (next_sigma_min < sigma_threshold)),
+        np.ascontiguousarray(u, dtype=np.float64),
+        np.ascontiguousarray(moving, dtype=bool),
+        np.ascontiguousarray(src_densities, dtype=np.float64),
+        np.ascontiguousarray(next_densities, dtype=np.float64),
+        _guard_mask(src_guard, (k, M)),
+        _guard_mask(next_guard, next_densities.shape),
+        ref,
+        omega,
+        raw,
+        normalised,
+        Phi,
+        singular,
+    )
+    smin_cur = np.where(src_valid, src_smin, np.inf).min(axis=2)  # (C, k)
+    smin_next = np.where(next_valid, next_sigma_min, np.inf).min(axis=2)
     return DexterityResult(
         Phi=Phi,
         Phi_steps=normalised,
@@ -551,5 +560,12 @@ def dexterity_index_stacked(
         weights=omega,
         singular=singular,
         unreachable_now=np.asarray(~src_valid[:, 0].any(axis=1), dtype=bool),
-        sigma_min=smin.min(axis=1),
+        sigma_min=np.minimum(smin_cur, smin_next).min(axis=1),
     )
+
+
+def _guard_mask(guard: BoolArray | None, shape: tuple[int, ...]) -> BoolArray:
+    """The guard's core as a C-contiguous bool array (every sample when None)."""
+    if guard is None:
+        return np.ones(shape, dtype=bool)
+    return np.ascontiguousarray(guard, dtype=bool)
