@@ -92,9 +92,12 @@ def _warm_up() -> None:
     m, n = 2, 2
     C = np.broadcast_to(np.eye(3), (m, 3, 3)).copy()
     u = np.zeros((m, 3))
+    p0 = np.zeros(3)
+    for a in (C, u, p0):  # SerialChain's constants are read-only: numba compiles that signature
+        a.flags.writeable = False
     G = np.empty((m, 3, 3, n))
     p = np.empty((m, 3, n))
-    chain_forward_kernel(C, u, np.zeros(3), np.zeros((n, m)), G, p)
+    chain_forward_kernel(C, u, p0, np.zeros((n, m)), G, p)
     pt = np.empty((3, n))
     point_on_last_kernel(G[-1], p[-1], np.zeros((1, 3)), np.zeros(n, dtype=np.int64), pt)
     point_jacobians_kernel(G, p, pt, np.empty((n, 6, m)))

@@ -69,12 +69,14 @@ from robots.indices.collision_risk import (
     transfer_times,
 )
 from robots.indices.dexterity_index import (
-    dexterity_index_stacked,
     guard_core,
+    horizon_weights,
     psi_reference_from_jacobians,
     step_directions,
 )
+from robots.indices.dexterity_kernel import dexterity_kernel
 from robots.indices.distribution_sampling import sample_distribution
+from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms
@@ -629,100 +631,116 @@ class Evaluator:
         reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
         Mn = samples.src_densities.shape[1]
         P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of _sample_poses (stage_b's rows each)
-        idx = [i for i, (_, live) in enumerate(now) if live.size]
-        T_to_b = {
-            i: np.broadcast_to(T_to_all[i][now[i][1], None], (now[i][1].size, P, 4, 4)).reshape(-1, 4, 4)
-            for i in idx
-        }
         J_nows: list[Array] = []
         extra_frames: list[ChainFrames] = []
-        Js: dict[int, Array] = {}
-        oks: dict[int, BoolArray] = {}
+        idx: list[int] = []  # the robots with live candidates
+        J_parts: list[Array] = []  # per live robot: its C candidates now, then its live ones' P samples
+        ok_parts: list[BoolArray] = []
         for i, (Q_safe_a, live) in enumerate(now):
             C = Q_safe_a.shape[0]
-            if i not in T_to_b:
-                frames = arms[i].chain_frames(np.concatenate([Q_safe_a[:, 0], extra[i]]))
-                J_nows.append(np.asarray(arms[i].object_jacobians_at(_frames_slice(frames, 0, C), T_to_all[i])))
-                extra_frames.append(_frames_slice(frames, C, frames.n))
-                continue
-            ik = stage_b[i]
-            assert ik is not None
-            Cl = live.size
-            ok = ik.reachable.reshape(Cl, P)
-            Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
+            ik = stage_b[i] if live.size else None
+            if ik is None:
+                Q_all = np.concatenate([Q_safe_a[:, 0], extra[i]])
+                n_J = C
+                grasp = np.zeros(Q_all.shape[0], dtype=np.int64)
+                grasp[:C] = np.arange(C)
+            else:
+                Cl = live.size
+                ok = ik.reachable.reshape(Cl, P)
+                Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
+                Q_all = np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6), extra[i]])
+                n_J = C + Cl * P
+                grasp = np.zeros(Q_all.shape[0], dtype=np.int64)  # the extras' Jacobians are not used
+                grasp[:C] = np.arange(C)
+                grasp[C:n_J] = np.repeat(live, P)
             # one forward pass: the C candidates now, the live ones' P samples (their Jacobians), the extras
-            n_J = C + Cl * P
-            frames = arms[i].chain_frames(np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6), extra[i]]))
-            J = np.asarray(
-                arms[i].object_jacobians_at(
-                    _frames_slice(frames, 0, n_J), np.concatenate([T_to_all[i], T_to_b[i]])
-                )
-            )
+            frames = arms[i].chain_frames(Q_all)
+            J = arms[i].object_jacobians_indexed(frames, T_to_all[i], grasp)
             extra_frames.append(_frames_slice(frames, n_J, frames.n))
             J_nows.append(J[:C])
-            Js[i] = J[C:].reshape(Cl, P, 6, 6)
-            oks[i] = ok
+            if ik is not None:
+                idx.append(i)
+                ok_now = np.zeros(C, dtype=bool)
+                ok_now[live] = True
+                J_parts.append(J[:n_J])
+                ok_parts.append(np.concatenate([ok_now, ok.reshape(-1)]))
         Phis = [np.zeros(len(g)) for _, g in todo]
         singulars = [np.zeros(len(g), dtype=bool) for _, g in todo]
         if not idx:
             return Phis, singulars, J_nows, extra_frames
-        # one decomposition of every sampled Jacobian of every robot (and of J_now): a step's targets are
-        # the next step's sources (M = N)
-        L, tr = d.characteristic_length, d.translation_only
+        # the row of every source and target sample of every live candidate in the factor table: a step's
+        # targets are the next step's sources when M = N; step 0's one source is the current pose
         C_l = [now[i][1].size for i in idx]
         Ct = sum(C_l)
-        J_tgt = np.concatenate([Js[i][:, : k * N] for i in idx]).reshape(Ct, k, N, 6, 6)
-        tgt_ok = np.concatenate([oks[i][:, : k * N] for i in idx]).reshape(Ct, k, N)
-        J_now_l = np.concatenate([J_nows[i][now[i][1]] for i in idx])  # (Ct, 6, 6)
-        parts_J = [J_tgt.reshape(-1, 6, 6), J_now_l]
-        parts_ok = [tgt_ok.reshape(-1), np.ones(Ct, dtype=bool)]
-        if not reuse:
-            J_src = np.concatenate([Js[i][:, k * N :] for i in idx]).reshape(Ct, k - 1, Mn, 6, 6)
-            src_ok = np.concatenate([oks[i][:, k * N :] for i in idx]).reshape(Ct, k - 1, Mn)
-            parts_J.append(J_src.reshape(-1, 6, 6))
-            parts_ok.append(src_ok.reshape(-1))
-        U_all, s_all = _scaled_svd(np.concatenate(parts_J), np.concatenate(parts_ok), L, tr)
-        mm = U_all.shape[-1]
-        n_t = Ct * k * N
-        U_tgt, s_tgt = U_all[:n_t].reshape(Ct, k, N, mm, mm), s_all[:n_t].reshape(Ct, k, N, mm)
-        U_now, s_now = U_all[n_t : n_t + Ct], s_all[n_t : n_t + Ct]
-        if reuse:
-            U_src, s_src, src_ok = U_tgt[:, : k - 1], s_tgt[:, : k - 1], tgt_ok[:, : k - 1]
-        else:
-            U_src = U_all[n_t + Ct :].reshape(Ct, k - 1, Mn, mm, mm)
-            s_src = s_all[n_t + Ct :].reshape(Ct, k - 1, Mn, mm)
-        # step 0 has one source (the current pose), padded to M with invalid, zero-density samples
-        U0 = np.broadcast_to(U_now[:, None, None], (Ct, 1, Mn, mm, mm))
-        s0 = np.broadcast_to(s_now[:, None, None], (Ct, 1, Mn, mm))
-        ok0 = np.zeros((Ct, 1, Mn), dtype=bool)
-        ok0[:, 0, 0] = True
+        src_row = np.full((Ct, k, Mn), -1, dtype=np.int64)
+        tgt_row = np.empty((Ct, k, N), dtype=np.int64)
+        tgt_ok = np.empty((Ct, k, N), dtype=bool)
+        start = base = 0
+        for i, Cl, ok_i in zip(idx, C_l, ok_parts, strict=True):
+            C = now[i][0].shape[0]
+            samp = base + C + np.arange(Cl * P, dtype=np.int64).reshape(Cl, P)
+            ok = ok_i[C:].reshape(Cl, P)
+            tgt_row[start : start + Cl] = samp[:, : k * N].reshape(Cl, k, N)
+            tgt_ok[start : start + Cl] = ok[:, : k * N].reshape(Cl, k, N)
+            src_row[start : start + Cl, 0, 0] = base + now[i][1]
+            if reuse:
+                src, src_ok = tgt_row[start : start + Cl, : k - 1], tgt_ok[start : start + Cl, : k - 1]
+            else:
+                src = samp[:, k * N :].reshape(Cl, k - 1, Mn)
+                src_ok = ok[:, k * N :].reshape(Cl, k - 1, Mn)
+            src_row[start : start + Cl, 1:] = np.where(src_ok, src, -1)
+            start += Cl
+            base += ok_i.shape[0]
+        ok_all = np.concatenate(ok_parts)
+        # a source with a target at zero distance scores it with σ_min (Eq. (4), no direction): its SVD
+        no_direction = ~samples.moving.all(axis=2)  # (k, M)
+        svd_for = None
+        if no_direction.any():
+            svd_for = np.zeros(ok_all.shape[0], dtype=bool)
+            rows = src_row[:, no_direction]
+            svd_for[rows[rows >= 0]] = True
+        L, tr = d.characteristic_length, d.translation_only
+        f = scaled_gram_factors(
+            np.concatenate(J_parts),
+            ok_all,
+            L=L,
+            translation_only=tr,
+            sigma_threshold=d.sigma_threshold,
+            svd_for=svd_for,
+        )
         psi_ref = np.concatenate(
             [np.full(n, self._psi_ref[todo[i][0].robot_id]) for i, n in zip(idx, C_l, strict=True)]
         )
-        dex = dexterity_index_stacked(
-            src_U=np.concatenate([U0, U_src], axis=1),
-            src_sigma=np.concatenate([s0, s_src], axis=1),
-            src_valid=np.concatenate([ok0, src_ok], axis=1),
-            src_densities=samples.src_densities,
-            u=samples.u,
-            moving=samples.moving,
-            next_valid=tgt_ok,
-            next_sigma_min=s_tgt[..., -1],
-            next_densities=samples.tgt_densities,
-            next_std=samples.next_std,
-            L=L,
-            psi_ref=psi_ref,
-            sigma_threshold=d.sigma_threshold,
-            translation_only=tr,
-            weights=d.horizon_weights,
-            src_guard=samples.src_guard,
-            next_guard=samples.tgt_guard,
+        k_ones = np.ones((k, Mn), dtype=bool), np.ones((k, N), dtype=bool)
+        Phi, singular = np.empty(Ct), np.empty(Ct, dtype=bool)
+        dexterity_kernel(  # Eqs. (4)–(8) and the guard, every live candidate of every robot at once
+            f.chol,
+            f.inv_diag,
+            f.svd_slot,
+            f.U,
+            f.sigma,
+            f.below,
+            src_row,
+            tgt_ok,
+            f.below[tgt_row] & tgt_ok,
+            samples.u,
+            samples.moving,
+            samples.src_densities,
+            samples.tgt_densities,
+            k_ones[0] if samples.src_guard is None else samples.src_guard,
+            k_ones[1] if samples.tgt_guard is None else samples.tgt_guard,
+            psi_ref,
+            horizon_weights(samples.next_std, L=L, mode=d.horizon_weights, translation_only=tr),
+            np.empty((Ct, k)),
+            np.empty((Ct, k)),
+            Phi,
+            singular,
         )
         start = 0
         for i, n in zip(idx, C_l, strict=True):
             live = now[i][1]
-            Phis[i][live] = dex.Phi[start : start + n]
-            singulars[i][live] = dex.singular[start : start + n]
+            Phis[i][live] = Phi[start : start + n]
+            singulars[i][live] = singular[start : start + n]
             start += n
         return Phis, singulars, J_nows, extra_frames
 
@@ -1026,40 +1044,6 @@ class Evaluator:
             min_distance_m=float(cand.min_distance[j]),
             nearest_obstacle=cand.nearest[j],
         )
-
-
-_EIG_COND_SQ = 1e-6
-"""λ_min/λ_max of J_s·J_sᵀ below which the eigen route is not accurate enough (cond(J_s) > 1e3): SVD there."""
-
-
-def _scaled_svd(J: Array, valid: BoolArray, L: float, translation_only: bool) -> tuple[Array, Array]:
-    """(U (…, m, m), σ (…, m) descending) of the scaled Jacobians ``J_s = diag(I3, L·I3)·J`` (…, 6, 6).
-
-    Only where ``valid`` (…,) (the reachable samples; the others are masked by every index, they get U = I,
-    σ = 0). From the symmetric eigenproblem ``J_s·J_sᵀ = U·diag(σ²)·Uᵀ`` (U: the left singular vectors),
-    about 3x cheaper than numpy's batched SVD for 6×6 matrices. Its relative error grows like ε·cond(J_s)²:
-    ≈ 1e-13 for any configuration above the singularity guard (σ_min ≥ σ_threshold, cond ≲ 100), ≤ 1e-10 at
-    the cut-off; matrices with cond(J_s) > 1e3 (near a singularity, where σ_min, the dead axes of Eq. (4)
-    and the guard need the SVD's accuracy) are decomposed by the SVD instead.
-    """
-    m = 3 if translation_only else 6
-    U = np.broadcast_to(np.eye(m), (*J.shape[:-2], m, m)).copy()
-    sigma = np.zeros((*J.shape[:-2], m))
-    if not np.any(valid):
-        return U, sigma
-    Js = J[valid][..., :m, :].copy()
-    if not translation_only:
-        Js[..., 3:, :] *= L
-    lam, V = np.linalg.eigh(Js @ np.swapaxes(Js, -1, -2))  # ascending
-    U_v = V[..., ::-1]
-    s_v = np.sqrt(np.maximum(lam[..., ::-1], 0.0))
-    bad = lam[..., 0] <= _EIG_COND_SQ * lam[..., -1]
-    if np.any(bad):
-        U_v, s_v = U_v.copy(), s_v.copy()
-        U_b, s_b, _ = np.linalg.svd(Js[bad], full_matrices=False)
-        U_v[bad], s_v[bad] = U_b, s_b
-    U[valid], sigma[valid] = U_v, s_v
-    return U, sigma
 
 
 def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:

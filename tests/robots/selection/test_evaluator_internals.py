@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from config.loader import load_cell
 from robots.collision.errors import InvalidPoseError
@@ -13,38 +11,10 @@ from robots.collision.line_of_sight import line_of_sight_segment, line_of_sight_
 from robots.collision.obstacle import validated_poses
 from robots.geometry.se3 import pose_inverse, pose_matrix, quat_exp
 from robots.indices.collision_risk import transfer_time, transfer_times
-from robots.indices.manipulability import directional_manipulability_svd
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import object_grasps
-from robots.selection.evaluator import _scaled_svd
 
 L = 0.3
-
-
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), log_cond=st.floats(0.0, 12.0), tr=st.booleans())
-def test_eigen_route_gives_the_svd_factors_psi_and_sigma_min(seed: int, log_cond: float, tr: bool) -> None:
-    """σ and ψ(u) from _scaled_svd match numpy's SVD, also for ill-conditioned (even singular) Jacobians."""
-    rng = np.random.default_rng(seed)
-    m = 3 if tr else 6
-    U0, _ = np.linalg.qr(rng.normal(size=(6, 6)))
-    V0, _ = np.linalg.qr(rng.normal(size=(6, 6)))
-    sigma0 = np.geomspace(1.0, 10.0**-log_cond, 6)
-    J = U0 @ np.diag(sigma0) @ V0.T
-    J = np.stack([J, rng.normal(size=(6, 6)), np.zeros((6, 6))])
-    valid = np.array([True, True, False])
-    U, s = _scaled_svd(J, valid, L, tr)
-    Js = J[:, :m].copy()
-    if not tr:
-        Js[:, 3:] *= L
-    U_ref, s_ref, _ = np.linalg.svd(Js[:2], full_matrices=False)
-    np.testing.assert_allclose(s[:2], s_ref, rtol=1e-9, atol=1e-15)
-    u = rng.normal(size=(2, m))
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    psi = directional_manipulability_svd(U[:2], s[:2], u)
-    psi_ref = directional_manipulability_svd(U_ref, s_ref, u)
-    np.testing.assert_allclose(psi, psi_ref, rtol=1e-9, atol=1e-15)
-    np.testing.assert_array_equal(s[2], 0.0)  # invalid samples are not decomposed
 
 
 def test_batched_transfer_times_equal_the_checked_scalar() -> None:
