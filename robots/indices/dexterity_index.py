@@ -530,7 +530,6 @@ def dexterity_index_stacked(
     Phi, singular = np.empty(C), np.empty(C, dtype=bool)
     dexterity_kernel(  # every source on the SVD route (the factors the caller has)
         np.zeros((1, 6, 6)),
-        np.zeros((1, 6)),
         rows,
         np.ascontiguousarray(src_U, dtype=np.float64).reshape(-1, m, m),
         np.ascontiguousarray(src_sigma, dtype=np.float64).reshape(-1, m),

@@ -6,8 +6,9 @@ the weighted geometric mean Φ, without the (C, k, M, N, m) temporaries of a vec
 
 Each source sample's scaled Jacobian ``J_s`` is given by one of two factorisations (a "row" of a table):
 
-- the Cholesky factor ``J_s·J_sᵀ = L·Lᵀ`` (the common, well-conditioned case): ``uᵀ(J_sJ_sᵀ)⁻¹u = ‖L⁻¹u‖²``,
-  one forward substitution per direction (:mod:`robots.indices.gram_factors`);
+- the inverse ``L⁻¹`` of the Cholesky factor ``J_s·J_sᵀ = L·Lᵀ`` (the common, well-conditioned case):
+  ``uᵀ(J_sJ_sᵀ)⁻¹u = ‖L⁻¹u‖²``, one triangular matrix-vector product per direction
+  (:mod:`robots.indices.gram_factors`);
 - the SVD factors ``U``, ``σ`` (near a singularity, and wherever ψ needs ``σ_min``): ``c = Uᵀu``,
   ``uᵀ(J_sJ_sᵀ)⁻¹u = Σ c_i²/σ_i²`` with the dead-axis rule of
   :func:`robots.indices.manipulability.directional_manipulability_components` (which stays the reference).
@@ -29,16 +30,14 @@ IntArray = npt.NDArray[np.int64]
 
 
 @kernel
-def _psi_cholesky(Lc: Array, inv_diag: Array, u: Array, m: int) -> float:
-    """Eq. (4) ``ψ_u = 1/‖L⁻¹u‖`` from the lower Cholesky factor ``Lc`` (m, m) of J_s·J_sᵀ (1/diag given)."""
-    y = np.empty(6)
+def _psi_cholesky(L_inv: Array, u: Array, m: int) -> float:
+    """Eq. (4) ``ψ_u = 1/‖L⁻¹u‖`` from ``L⁻¹`` (m, m, lower), ``J_s·J_sᵀ = L·Lᵀ``."""
     q = 0.0
     for a in range(m):
-        acc = u[a]
-        for b in range(a):
-            acc -= Lc[a, b] * y[b]
-        y[a] = acc * inv_diag[a]
-        q += y[a] * y[a]
+        y = 0.0
+        for b in range(a + 1):
+            y += L_inv[a, b] * u[b]
+        q += y * y
     return 1.0 / np.sqrt(q) if q > 0.0 else 0.0
 
 
@@ -62,7 +61,6 @@ def _psi_svd(U: Array, sigma: Array, u: Array, m: int) -> float:
 @kernel
 def dexterity_kernel(
     chol: Array,
-    inv_diag: Array,
     svd_slot: IntArray,
     U_svd: Array,
     s_svd: Array,
@@ -86,8 +84,7 @@ def dexterity_kernel(
     """Φ of C candidates over k steps, in place (``raw``, ``normalised`` (C, k), ``Phi``, ``singular`` (C,)).
 
     Args:
-        chol, inv_diag: (r, 6, 6), (r, 6) Cholesky factor of each row's J_s·J_sᵀ and 1/diag (rows with
-            ``svd_slot`` < 0).
+        chol: (r, 6, 6) ``L⁻¹`` of each row's J_s·J_sᵀ = L·Lᵀ (rows with ``svd_slot`` < 0).
         svd_slot: (r,) the row's SVD factors in ``U_svd`` (s, m, m), ``s_svd`` (s, m) (σ descending), or −1.
         below: (r,) the row's σ_min < σ_threshold.
         src_row: (C, k, M) each source sample's row, −1 where unreachable (or padding).
@@ -129,7 +126,7 @@ def dexterity_kernel(
                             raise ValueError("a source with a non-moving target needs its SVD factors")
                         psi = s_svd[slot, m - 1]  # no direction: the worst one, σ_min
                     elif slot < 0:
-                        psi = _psi_cholesky(chol[r], inv_diag[r], u[i, s, n], m)
+                        psi = _psi_cholesky(chol[r], u[i, s, n], m)
                     else:
                         psi = _psi_svd(U_svd[slot], s_svd[slot], u[i, s, n], m)
                     acc += psi * tgt_densities[i, n]
@@ -154,7 +151,6 @@ def _warm_up() -> None:
     for slot in (np.array([-1, 0]), np.array([0, -1])):
         dexterity_kernel(
             chol,
-            np.ones((r, 6)),
             slot.astype(np.int64),
             np.eye(m)[None].copy(),
             np.ones((1, m)),

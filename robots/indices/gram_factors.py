@@ -1,10 +1,11 @@
 """§III-C, Eq. (4): what ψ_u needs of each scaled Jacobian, factorised once per configuration.
 
 ``ψ_u = 1/√(uᵀ(J_s·J_sᵀ)⁻¹u)`` with ``J_s = diag(I3, L·I3)·J`` (EQUATIONS.md, Choice (units)). For a
-well-conditioned ``J_s`` the Cholesky factor ``J_s·J_sᵀ = L·Lᵀ`` gives it exactly by one forward substitution
-per direction (``‖L⁻¹u‖²``), and the singularity guard's ``σ_min < σ_threshold`` is decided without any
-eigenvalue: it holds iff ``J_s·J_sᵀ − σ_threshold²·I`` is not positive definite (its Cholesky fails).
-Both cost ~0.3 µs per 6×6 in a compiled loop, against ~3.5 µs for LAPACK's ``eigh``.
+well-conditioned ``J_s`` the Cholesky factor ``J_s·J_sᵀ = L·Lᵀ`` gives it as ``uᵀ(J_sJ_sᵀ)⁻¹u = ‖L⁻¹u‖²``,
+one triangular matrix-vector product per direction with ``L⁻¹`` formed once per configuration, and the
+singularity guard's ``σ_min < σ_threshold`` is decided without any eigenvalue: it holds iff
+``J_s·J_sᵀ − σ_threshold²·I`` is not positive definite (its Cholesky fails). The factors cost well under
+1 µs per 6×6 in a compiled loop, against ~3.5 µs for LAPACK's ``eigh``.
 
 Near a singularity (and wherever a caller needs ``σ_min`` itself) the SVD is used instead, as
 ``directional_manipulability`` does: the configurations whose Gram matrix may have
@@ -85,15 +86,22 @@ def gram_factors_kernel(
         if not _cholesky(A, m, chol[s], inv_diag[s]):
             needs_svd[s] = True
             continue
-        # tr(A⁻¹) = ‖L⁻¹‖_F²: columns of L⁻¹ by forward substitution
+        # L⁻¹ by forward substitution, column by column (over the Cholesky factor, in place of it) and
+        # tr(A⁻¹) = ‖L⁻¹‖_F²; Eq. (4) then needs one triangular matrix-vector product per direction
         tr_inv = 0.0
         for col in range(m):
             for a in range(m):
+                if a < col:
+                    Ls[a, col] = 0.0
+                    continue
                 acc = 1.0 if a == col else 0.0
                 for b in range(col, a):
                     acc -= chol[s, a, b] * Ls[b, col]
-                Ls[a, col] = acc * inv_diag[s, a] if a >= col else 0.0
+                Ls[a, col] = acc * inv_diag[s, a]
                 tr_inv += Ls[a, col] * Ls[a, col]
+        for a in range(m):
+            for b in range(m):
+                chol[s, a, b] = Ls[a, b]
         tr = 0.0
         for a in range(m):
             tr += A[a, a]
@@ -110,10 +118,10 @@ class GramFactors:
     """What Eq. (4) and the guard need of n scaled Jacobians: a Cholesky factor, or the SVD near singularities."""
 
     chol: Array
-    """(n, 6, 6) lower Cholesky factor of J_s·J_sᵀ (top-left m × m; any value where ``svd_slot`` ≥ 0 or the
-    configuration is not valid)."""
+    """(n, 6, 6) ``L⁻¹``, the inverse of the lower Cholesky factor of ``J_s·J_sᵀ = L·Lᵀ`` (top-left m × m,
+    lower triangular; any value where ``svd_slot`` ≥ 0 or the configuration is not valid)."""
     inv_diag: Array
-    """(n, 6) 1/diag of ``chol``."""
+    """(n, 6) 1/diag of ``L`` (the diagonal of ``L⁻¹``)."""
     svd_slot: IntArray
     """(n,) the row of ``U``/``sigma`` holding this configuration's SVD, −1 for the Cholesky route."""
     U: Array

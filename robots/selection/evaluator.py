@@ -715,7 +715,6 @@ class Evaluator:
         Phi, singular = np.empty(Ct), np.empty(Ct, dtype=bool)
         dexterity_kernel(  # Eqs. (4)–(8) and the guard, every live candidate of every robot at once
             f.chol,
-            f.inv_diag,
             f.svd_slot,
             f.U,
             f.sigma,

@@ -28,7 +28,6 @@ def _psi(f: GramFactors, row: int, u: np.ndarray, *, moving: bool = True) -> flo
     raw = np.empty((1, 1))
     dexterity_kernel(
         f.chol,
-        f.inv_diag,
         f.svd_slot,
         f.U,
         f.sigma,
