@@ -1,9 +1,9 @@
 """Poses per second of the RX60 IK: batched OPW, OPW one pose at a time, pinocchio's iterative DLS.
 
-Run: ``python -m benchmarks.bench_inverse_kinematics`` (add ``--blocks`` for the block-size sweep).
+Run: ``python -m benchmarks.bench_inverse_kinematics``.
 All methods solve the same random reachable poses: pinocchio FK of uniform random q within the URDF limits.
 Goal (kin-ik brief): batched OPW ≥ 100,000 poses/s. Goal (issue #4): one pose per call (the 18 ms command
-tick's IK) ≤ 80 µs: the few-pose path (robots/kinematics/opw_few_poses.py) against the batched path forced.
+tick's IK) ≤ 80 µs. Both run the same numba kernel (robots/kinematics/opw_kernels.py), warmed up first.
 """
 
 from __future__ import annotations
@@ -17,10 +17,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-import robots.kinematics.opw_inverse_kinematics as opw_module
 from config.loader import load_cell
+from robots.compiled import warm_up
 from robots.geometry.se3 import pose_inverse
-from robots.kinematics import opw_few_poses
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import object_grasps
 from robots.kinematics.opw_inverse_kinematics import opw_inverse_kinematics
@@ -77,8 +76,8 @@ def dls_ik(model: pin.Model, data: pin.Data, T_target: np.ndarray) -> tuple[bool
 
 
 def arm_ik_rows(calls: int = 2_000) -> list[tuple[str, int, float, str]]:
-    """``ArmModel.ik`` of one object pose (the command tick's call), validated and not, fast and batched
-    path; and of 4 poses (the reach check's free grasps). µs per call in the notes."""
+    """``ArmModel.ik`` of one object pose (the command tick's call), validated and not; and of 4 poses (the
+    reach check's free grasps). µs per call in the notes."""
     cell = load_cell("inspection")
     arm = ArmModel(cell.robots[0], cell.gripper)
     T_tool_object = pose_inverse(np.asarray(object_grasps(cell.object)))
@@ -87,37 +86,28 @@ def arm_ik_rows(calls: int = 2_000) -> list[tuple[str, int, float, str]]:
     T_wo = arm.object_poses(Q, T_tool_object[3])
     q_ref = np.asarray(cell.robots[0].home_q, dtype=np.float64)
     rows = []
-    saved = opw_few_poses.FEW_POSES_MAX
-    for label, cap in (("few-pose path", saved), ("batched path", 0)):
-        opw_few_poses.FEW_POSES_MAX = cap
-        for validate in (True, False):
-            t = best_time(
-                lambda v=validate: [  # type: ignore[misc]
-                    arm.ik(T_wo[i : i + 1], T_tool_object[[3]], q_ref, validate=v) for i in range(calls)
-                ],
-                repeats=3,
-            )
-            name = f"ArmModel.ik n = 1 {'validated' if validate else 'validate=False'}"
-            rows.append((name, calls, calls / t, f"{t / calls * 1e6:.0f} us/call, {label}"))
-        T4 = [np.broadcast_to(T_wo[i], (4, 4, 4)) for i in range(calls // 4)]
-        t = best_time(lambda T4=T4: [arm.ik(T, T_tool_object[:4], q_ref) for T in T4], repeats=3)  # type: ignore[misc]
-        rows.append(
-            (
-                "ArmModel.ik n = 4 validated",
-                calls // 4,
-                calls // 4 / t,
-                f"{t / (calls // 4) * 1e6:.0f} us/call, {label}",
-            )
+    for validate in (True, False):
+        t = best_time(
+            lambda v=validate: [  # type: ignore[misc]
+                arm.ik(T_wo[i : i + 1], T_tool_object[[3]], q_ref, validate=v) for i in range(calls)
+            ],
+            repeats=3,
         )
-    opw_few_poses.FEW_POSES_MAX = saved
+        name = f"ArmModel.ik n = 1 {'validated' if validate else 'validate=False'}"
+        rows.append((name, calls, calls / t, f"{t / calls * 1e6:.1f} us/call"))
+    T4 = [np.broadcast_to(T_wo[i], (4, 4, 4)) for i in range(calls // 4)]
+    t = best_time(lambda: [arm.ik(T, T_tool_object[:4], q_ref) for T in T4], repeats=3)
+    rows.append(
+        ("ArmModel.ik n = 4 validated", calls // 4, calls // 4 / t, f"{t / (calls // 4) * 1e6:.1f} us/call")
+    )
     return rows
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dls-poses", type=int, default=200, help="poses for the (slow) iterative IK")
-    parser.add_argument("--blocks", action="store_true", help="also sweep the OPW block size")
     args = parser.parse_args()
+    warm_up()
 
     model = pin.buildModelFromUrdf(str(URDF))
     T_all = random_reachable_poses(model, 100_000)
@@ -133,12 +123,7 @@ def main() -> None:
     n_single = 2_000
     singles = [T_all[i : i + 1] for i in range(n_single)]
     t = best_time(lambda: [opw_inverse_kinematics(Ti) for Ti in singles], repeats=3)
-    rows.append(("OPW one pose per call (n = 1)", n_single, n_single / t, f"{t / n_single * 1e6:.0f} us/call"))
-    saved = opw_few_poses.FEW_POSES_MAX
-    opw_few_poses.FEW_POSES_MAX = 0  # the batched numpy path for every n (before issue #4)
-    t = best_time(lambda: [opw_inverse_kinematics(Ti) for Ti in singles], repeats=3)
-    opw_few_poses.FEW_POSES_MAX = saved
-    rows.append(("  same, batched path forced", n_single, n_single / t, f"{t / n_single * 1e6:.0f} us/call"))
+    rows.append(("OPW one pose per call (n = 1)", n_single, n_single / t, f"{t / n_single * 1e6:.1f} us/call"))
     rows.extend(arm_ik_rows())
 
     data = model.createData()
@@ -155,15 +140,6 @@ def main() -> None:
     print(f"{'method':40s} {'n':>8s} {'poses/s':>12s}  notes")
     for name, n, rate, note in rows:
         print(f"{name:40s} {n:8d} {rate:12,.0f}  {note}")
-
-    if args.blocks:
-        print(f"\n{'block size':>10s} {'poses/s at n = 100,000':>24s}")
-        default = opw_module._BLOCK
-        for block in (256, 512, 1024, 2048, 4096, 16384, 100_000):
-            opw_module._BLOCK = block
-            t = best_time(lambda: opw_inverse_kinematics(T_all), repeats=5)
-            print(f"{block:10d} {100_000 / t:24,.0f}")
-        opw_module._BLOCK = default
 
 
 if __name__ == "__main__":

@@ -39,17 +39,16 @@ import pinocchio as pin
 from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
-from robots.kinematics import opw_few_poses as few
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.opw_inverse_kinematics import (
+    checked_flange_poses,
     forward_kinematics_opw,
     nearest_solution,
     nearest_solution_unchecked,
-    opw_inverse_kinematics,
     opw_inverse_kinematics_within_limits,
-    solutions_within_limits,
 )
+from robots.kinematics.opw_kernels import poses_clearly_pass_kernel
 from robots.kinematics.opw_parameters import RX60_OPW, OpwParameters
 from robots.kinematics.parallel_gripper import T_flange_tool as gripper_T_flange_tool
 from robots.kinematics.parallel_gripper import check_jaw_width, gripper_capsules
@@ -94,6 +93,17 @@ def rigid_poses(T: npt.ArrayLike, name: str, n: int | None = None) -> Array:
     if orth > RIGID_TOL or det > RIGID_TOL or row > RIGID_TOL:
         raise InvalidInputError(name, "not a rigid transform (rotation not orthonormal or last row not 0001)")
     return Ta
+
+
+def _rigid_poses_fast(T: npt.ArrayLike, name: str, n: int | None = None) -> Array:
+    """:func:`rigid_poses` (the same acceptance, its errors): a kernel passes the poses clearly within
+    :data:`RIGID_TOL` (half of it on RᵀR and det, the same last-row comparison); numpy decides the others."""
+    Ta = np.asarray(T, dtype=np.float64)
+    if Ta.ndim in (2, 3) and Ta.shape[-2:] == (4, 4) and (Ta.ndim == 2 or n is None or Ta.shape[0] == n):
+        half = 0.5 * RIGID_TOL
+        if poses_clearly_pass_kernel(np.ascontiguousarray(Ta.reshape(-1, 4, 4)), RIGID_TOL, half, half, -math.inf):
+            return Ta
+    return rigid_poses(Ta, name, n)
 
 
 class ArmModel:
@@ -170,7 +180,6 @@ class ArmModel:
         self.collision_model = collision_model
         self.opw_params = opw_params
         self._ik_mismatch = self._check_opw_parameters()
-        self._limits_list = (self.q_lower.tolist(), self.q_upper.tolist())
         self._object_flange_cache: dict[tuple[tuple[int, ...], bytes], Array] = {}
         logger.info(
             "arm %s: %s at %s, %d capsules",
@@ -423,14 +432,13 @@ class ArmModel:
 
         ``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``.
         """
-        T_wo = rigid_poses(T_world_object, "T_world_object")
+        T_wo = _rigid_poses_fast(T_world_object, "T_world_object")
         T_wo = T_wo[None] if T_wo.ndim == 2 else T_wo
-        T_to = rigid_poses(T_tool_object, "T_tool_object", T_wo.shape[0])
-        T_object_flange = pose_inverse(self.T_flange_tool @ T_to)
-        return pose_inverse(self.T_world_base) @ T_wo @ T_object_flange
+        T_to = _rigid_poses_fast(T_tool_object, "T_tool_object", T_wo.shape[0])
+        return self._T_base_world @ T_wo @ self._object_flange(T_to)
 
     # ------------------------------------------------------------------------------------------------------
-    # inverse kinematics (closed form, robots.kinematics.opw_inverse_kinematics)
+    # inverse kinematics (closed form, robots.kinematics.opw_inverse_kinematics; its numba kernels)
 
     def _check_opw_parameters(self) -> str | None:
         """Why the OPW parameters do not describe this URDF (None when they do): FK of both at fixed q."""
@@ -455,20 +463,20 @@ class ArmModel:
         Raises ModelError when the OPW parameters do not describe this arm's URDF.
         ``validate=False`` skips the rigid-pose checks of the inputs (the caller built them: the per-cycle
         evaluator's hot path); the solutions are still checked by their own forward kinematics.
+
+        One kernel pass (``opw_inverse_kinematics_within_limits``): the same numbers as
+        ``solutions_within_limits(opw_inverse_kinematics(...))``, for one pose as for many.
         """
         if self._ik_mismatch is not None:
             raise ModelError(self.robot_id, self._ik_mismatch)
-        branches = self._ik_few(T_world_object, T_tool_object, validate)
-        if branches is not None:
-            return OpwSolutions(q=np.array([b[0] for b in branches]), valid=np.array([b[1] for b in branches]))
         if validate:
-            T_base_flange = self.flange_targets(T_world_object, T_tool_object)
+            T_base_flange = checked_flange_poses(self.flange_targets(T_world_object, T_tool_object))
         else:
             T_wo = np.asarray(T_world_object, dtype=np.float64)
-            T_object_flange = pose_inverse(self.T_flange_tool @ np.asarray(T_tool_object, dtype=np.float64))
-            T_base_flange = self._T_base_world @ T_wo @ T_object_flange
-        sol = opw_inverse_kinematics(T_base_flange, self.opw_params, validate=validate)
-        return solutions_within_limits(sol, self.q_lower, self.q_upper)
+            T_base_flange = (
+                self._T_base_world @ T_wo @ self._object_flange(np.asarray(T_tool_object, dtype=np.float64))
+            )
+        return opw_inverse_kinematics_within_limits(T_base_flange, self.opw_params, self.q_lower, self.q_upper)
 
     def ik(
         self,
@@ -484,96 +492,15 @@ class ArmModel:
         Returns ``IkSolution(q (n, 6) [rad], reachable (n,), branch (n,))``; unreachable rows are NaN.
         ``validate=False``: see :meth:`ik_all`.
         """
-        if self._ik_mismatch is None:
-            fast = self._ik_few_nearest(T_world_object, T_tool_object, q_ref, weights, validate)
-            if fast is not None:
-                return fast
         return nearest_solution(
             self.ik_all(T_world_object, T_tool_object, validate=validate), q_ref, weights=weights
         )
 
-    # the few-pose path (robots.kinematics.opw_few_poses): the numbers of the batched path above, without
-    # numpy's per-call overhead; None wherever the batched path must decide (it then raises its own errors)
-
-    def _ik_few(
-        self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike, validate: bool
-    ) -> list[few.Branches] | None:
-        """:meth:`ik_all` of at most ``FEW_POSES_MAX`` clearly valid poses, per pose (q 8×6, valid 8)."""
-        T_base_flange = self._few_flange_targets(T_world_object, T_tool_object, validate)
-        if T_base_flange is None:
-            return None
-        lower, upper = self._limits_list
-        out = []
-        for T in T_base_flange:
-            real = few.real_branches(T, self.opw_params, lower=lower, upper=upper)
-            limited = few.within_limits(real, lower, upper)
-            # the FK check on the joints before the limits' ±2π shifts, only where the limits kept a branch
-            # (valid = real & FK ok & within limits, in any order: opw_inverse_kinematics_within_limits)
-            kept = [b for b in range(8) if limited[1][b]]
-            checked = few.residual_checked(real, kept, T, self.opw_params)[1]
-            out.append(([limited[0][b] if checked[b] else few.NAN_JOINTS for b in range(8)], checked))
-        return out
-
-    def _ik_few_nearest(
-        self,
-        T_world_object: npt.ArrayLike,
-        T_tool_object: npt.ArrayLike,
-        q_ref: npt.ArrayLike,
-        weights: npt.ArrayLike | None,
-        validate: bool,
-    ) -> IkSolution | None:
-        """:meth:`ik` by the few-pose path, or None (the batched path decides)."""
-        ref = np.asarray(q_ref, dtype=np.float64)
-        if ref.shape != (6,) and not (ref.ndim == 2 and ref.shape[1] == 6):
-            return None
-        w = few.UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64).tolist()
-        if len(w) != 6 or not all(math.isfinite(x) and x >= 0.0 for x in w):
-            return None
-        refs = ref.reshape(-1, 6).tolist()
-        if not all(math.isfinite(x) for r in refs for x in r):
-            return None
-        per_pose = self._ik_few(T_world_object, T_tool_object, validate)
-        if per_pose is None or len(refs) not in (1, len(per_pose)):
-            return None
-        qs: list[list[float]] = []
-        branch: list[int] = []
-        for i, sol in enumerate(per_pose):
-            b = few.nearest_branch(sol, refs[i if len(refs) > 1 else 0], w)
-            if b is None:
-                return None
-            branch.append(b)
-            qs.append(sol[0][b] if b >= 0 else few.NAN_JOINTS)
-        return IkSolution(
-            q=np.array(qs), reachable=np.array([b >= 0 for b in branch]), branch=np.array(branch, dtype=np.int64)
-        )
-
-    def _few_flange_targets(
-        self, T_world_object: npt.ArrayLike, T_tool_object: npt.ArrayLike, validate: bool
-    ) -> list[list[list[float]]] | None:
-        """``T_base_flange`` (nested (4, 4) lists) exactly as :meth:`ik_all` builds them, or None when the
-        shapes are not (4, 4) / (n ≤ FEW_POSES_MAX, 4, 4) with one or n object transforms, or when
-        :func:`rigid_poses` and the solver's own check would not both pass for certain."""
-        T_wo = np.asarray(T_world_object, dtype=np.float64)
-        T_to = np.asarray(T_tool_object, dtype=np.float64)
-        if T_wo.shape[-2:] != (4, 4) or T_to.shape[-2:] != (4, 4) or T_wo.ndim not in (2, 3):
-            return None
-        n = 1 if T_wo.ndim == 2 else T_wo.shape[0]
-        if not 1 <= n <= few.FEW_POSES_MAX or T_to.ndim not in (2, 3) or (T_to.ndim == 3 and T_to.shape[0] != n):
-            return None
-        if validate:
-            inputs = T_wo.reshape(-1, 4, 4).tolist() + T_to.reshape(-1, 4, 4).tolist()
-            if not all(few.clearly_rigid(T, RIGID_TOL) for T in inputs):
-                return None
-            T_wo = T_wo[None] if T_wo.ndim == 2 else T_wo  # as flange_targets
-        # the same products as ik_all (pose_inverse(T_world_base) is _T_base_world, bit for bit)
-        T_base_flange = (self._T_base_world @ T_wo @ self._object_flange(T_to)).reshape(-1, 4, 4).tolist()
-        check = few.clearly_flange_pose if validate else few.is_finite
-        if len(T_base_flange) != n or not all(check(T) for T in T_base_flange):
-            return None
-        return T_base_flange
-
     def _object_flange(self, T_tool_object: Array) -> Array:
-        """``pose_inverse(T_flange_tool @ T_tool_object)``, cached by value (a cell has a few grasps)."""
+        """``pose_inverse(T_flange_tool @ T_tool_object)`` of (4, 4) or (n, 4, 4); one (4, 4) is cached by
+        value (a cell has a few grasps)."""
+        if T_tool_object.ndim != 2:
+            return pose_inverse(self.T_flange_tool @ T_tool_object)
         key = (T_tool_object.shape, T_tool_object.tobytes())
         T = self._object_flange_cache.get(key)
         if T is None:
