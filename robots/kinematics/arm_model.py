@@ -497,9 +497,9 @@ class ArmModel:
         )
 
     def _object_flange(self, T_tool_object: Array) -> Array:
-        """``pose_inverse(T_flange_tool @ T_tool_object)`` of (4, 4) or (n, 4, 4); one (4, 4) is cached by
-        value (a cell has a few grasps)."""
-        if T_tool_object.ndim != 2:
+        """``pose_inverse(T_flange_tool @ T_tool_object)`` of (4, 4) or (n, 4, 4); up to 8 poses are cached by
+        value (a cell has a few grasps: the command tick and the reach check pass the same ones each time)."""
+        if T_tool_object.ndim != 2 and T_tool_object.shape[0] > 8:
             return pose_inverse(self.T_flange_tool @ T_tool_object)
         key = (T_tool_object.shape, T_tool_object.tobytes())
         T = self._object_flange_cache.get(key)

@@ -44,6 +44,7 @@ from robots.kinematics.opw_kernels import (
     CLIP_SLACK,
     WRIST_SINGULAR_SIN,
     forward_kinematics_kernel,
+    joint_reference_status,
     kernel_parameters,
     nearest_kernel,
     poses_clearly_pass_kernel,
@@ -263,10 +264,11 @@ def nearest_solution(
     ref = _as_joint_batch(q_ref, "q_ref")
     if ref.shape[0] not in (1, n):
         raise InvalidJointInputError(f"q_ref must have shape (6,) or ({n}, 6), got {np.shape(q_ref)}")
-    if not np.isfinite(ref).all():
-        raise InvalidJointInputError("q_ref has non-finite entries")
     w = _UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64)
-    if w.shape != (6,) or not np.isfinite(w).all() or (w < 0.0).any():
+    status = joint_reference_status(np.ascontiguousarray(ref), w.reshape(-1))
+    if status == 1:
+        raise InvalidJointInputError("q_ref has non-finite entries")
+    if w.shape != (6,) or status == 2:
         raise InvalidJointInputError(f"weights must be 6 finite values ≥ 0, got {weights!r}")
     return nearest_solution_unchecked(sol, ref, w)
 

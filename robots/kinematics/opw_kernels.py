@@ -308,6 +308,19 @@ def nearest_kernel(
             q_out[i, j] = q[i, best, j] if best >= 0 else np.nan
 
 
+@kernel
+def joint_reference_status(ref: Array, w: Array) -> int:
+    """0 when ref (m, 6) [rad] is finite and w (6,) finite ≥ 0; 1 when ref is not finite; 2 when w is bad."""
+    for i in range(ref.shape[0]):
+        for j in range(ref.shape[1]):
+            if not math.isfinite(ref[i, j]):
+                return 1
+    for j in range(w.shape[0]):
+        if not (math.isfinite(w[j]) and w[j] >= 0.0):
+            return 2
+    return 0
+
+
 def _warm_up() -> None:
     """Every kernel once on the RX60's home pose (compiles, or loads the cache)."""
     from robots.kinematics.opw_parameters import RX60_OPW
@@ -324,6 +337,7 @@ def _warm_up() -> None:
     reachable, branch = np.empty(1, dtype=np.bool_), np.empty(1, dtype=np.int64)
     nearest_kernel(q, valid, np.zeros((1, 6)), np.ones(6), np.empty((1, 6)), reachable, branch)
     poses_clearly_pass_kernel(T, 1e-12, 1e-6, 1e-6, 0.5)
+    joint_reference_status(np.zeros((1, 6)), np.ones(6))
 
 
 @kernel
