@@ -130,11 +130,11 @@ def _residual_ok(q: Array, T: Array, geom: Array, offsets: Array, signs: Array, 
 
 
 @kernel
-def _fit_limits(q: Array, lower: Array, upper: Array, slack: float, out: Array) -> bool:
+def _fit_limits(q: Array, lower: Array, upper: Array, slack: float, out: Array, n_joints: int = 6) -> bool:
     """``out`` (6,) = q (6,) [rad] wrapped into the limits, joint by joint: the value itself when within
     [lower − slack, upper + slack], else q − 2π, else q + 2π, then clipped onto [lower, upper]; False (out
-    undefined) when a joint fits neither way."""
-    for j in range(6):
+    undefined) when a joint fits neither way. Only the first ``n_joints`` joints are looked at."""
+    for j in range(n_joints):
         lo = lower[j] - slack
         hi = upper[j] + slack
         v = q[j]
@@ -214,6 +214,12 @@ def solve_opw_kernel(
             # θ2 = atan2(X, Z) − atan2(k·sin φ, c2 + k·cos φ), θ3 = φ − ψ3
             theta2 = math.atan2(X, Z) - math.atan2(k * sin_phi, c2l + k * cos_phi)
             theta3 = math.atan2(sin_phi, cos_phi) - psi3
+            if use_limits:  # q1..q3 are shared by both wrist halves: out of limits, no need for the wrist
+                qb[0] = _wrap_pi((theta1 + offsets[0]) * signs[0])
+                qb[1] = _wrap_pi((theta2 + offsets[1]) * signs[1])
+                qb[2] = _wrap_pi((theta3 + offsets[2]) * signs[2])
+                if not _fit_limits(qb, lower, upper, slack, q_lim, 3):
+                    continue
             # wrist: M = (Rz(θ1)·Ry(θ23))ᵀ·R, only the entries needed
             c1, s1 = math.cos(theta1), math.sin(theta1)
             t23 = theta2 + theta3
