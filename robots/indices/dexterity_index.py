@@ -86,6 +86,8 @@ def guard_core(offsets: npt.ArrayLike, std: npt.ArrayLike, *, validate: bool = T
         or not (np.all(np.isfinite(x)) and np.all(np.isfinite(d)) and np.all(d >= 0.0))
     ):
         raise IndexInputError("guard_core", "need (…, N, 6) finite offsets and (…, 6) finite d ≥ 0")
+    if x.ndim == 3 and d.ndim == 2 and x.shape[0] == d.shape[0]:  # (B, N, 6) and (B, 6): as they are
+        return _guard_core_kernel(c_array(x), c_array(d), _CHI2_LIMITS)
     lead = np.broadcast_shapes(x.shape[:-2], d.shape[:-1])
     N = x.shape[-2]
     B = math.prod(lead)

@@ -137,15 +137,20 @@ def weighted_joint_limit_index_batch(
     K, n_j = th.shape[-2:]
     B = math.prod(th.shape[:-2])
     # tightened limits θ'min,t = θmin + d'_t, θ'max,t = θmax − d'_t (shrink; EQUATIONS.md §B Choice)
-    lo_t = c_array(np.broadcast_to(lo + dp, shape)).reshape(B, K, n_j)
-    up_t = c_array(np.broadcast_to(up - dp, shape)).reshape(B, K, n_j)
+    lo_t = lo + dp
+    up_t = up - dp
+    if lo_t.shape[-2:] == (K, n_j) and lo_t.ndim == 2:  # the same limits for every candidate (the evaluator's)
+        lo_t, up_t = c_array(lo_t).reshape(1, K, n_j), c_array(up_t).reshape(1, K, n_j)
+    else:
+        lo_t = c_array(np.broadcast_to(lo_t, shape)).reshape(B, K, n_j)
+        up_t = c_array(np.broadcast_to(up_t, shape)).reshape(B, K, n_j)
     J_bar, RJ = _weighted_index_kernel(c_array(th).reshape(B, K, n_j), lo_t, up_t, inv_b)
     return J_bar.reshape(*th.shape[:-2], n_j), RJ.reshape(th.shape[:-2])
 
 
 @kernel
 def _weighted_index_kernel(th: Array, lo: Array, up: Array, inv_b: float) -> tuple[Array, Array]:
-    """Eqs. (1)–(2) and RJ of B candidates: θ (B, K, J), tightened limits (B, K, J), 1/b →
+    """Eqs. (1)–(2) and RJ of B candidates: θ (B, K, J), tightened limits (B, K, J) or (1, K, J) (shared), 1/b →
     J̄ (B, J), RJ (B,). The arithmetic of :func:`joint_limit_evaluation` (a point with a NaN joint scores 0 on
     every joint), the weights w_t = 1/(t+1) of :func:`horizon_weights`."""
     B, K, n_j = th.shape
@@ -154,7 +159,9 @@ def _weighted_index_kernel(th: Array, lo: Array, up: Array, inv_b: float) -> tup
         w_sum += 1.0 / (t + 1.0)
     J_bar = np.zeros((B, n_j))
     RJ = np.empty(B)
+    shared = lo.shape[0] == 1
     for c in range(B):
+        cl = 0 if shared else c
         for t in range(K):
             no_ik = False
             for j in range(n_j):
@@ -164,10 +171,10 @@ def _weighted_index_kernel(th: Array, lo: Array, up: Array, inv_b: float) -> tup
                 continue  # J_eval = 0 on every joint: adds nothing
             w = 1.0 / (t + 1.0)
             for j in range(n_j):
-                span = up[c, t, j] - lo[c, t, j]
+                span = up[cl, t, j] - lo[cl, t, j]
                 d = 0.0
                 if span > 0.0:
-                    d = 2.0 * min(th[c, t, j] - lo[c, t, j], up[c, t, j] - th[c, t, j]) / span  # dist(θ)
+                    d = 2.0 * min(th[c, t, j] - lo[cl, t, j], up[cl, t, j] - th[c, t, j]) / span  # dist(θ)
                     d = min(max(d, 0.0), 1.0) if math.isfinite(d) else 0.0
                 base = 0.5 * (1.0 - math.cos(math.pi * d))  # Eq. (1)
                 J_bar[c, j] += w * min(max(base, 0.0), 1.0) ** inv_b
