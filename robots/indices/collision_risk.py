@@ -1,5 +1,10 @@
 """§III-D, Eqs. (9)–(10): predicted impact time, availability and collision risk; transfer-time estimate.
 
+:func:`link_impact_times` and :func:`transfer_times` (the evaluator's, every cycle) are compiled kernels
+(robots.compiled) after their checks; :func:`estimate_transfer_time` stays in numpy as the reference the
+kernel's test compares against (tests/robots/indices/test_collision_risk_floats.py), and so do
+:func:`availability` and :func:`collision_risk` for their plain-float forms.
+
 Inputs are link distances [m] already reduced by the safety margin (``CollisionScene.link_distances``
 minus ``collision.safety_distance``), for a robot's configuration now (``d_act``, active: measured;
 candidate: holding the object at its grasp) and at the next predicted point (``d_next``,
@@ -21,7 +26,9 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CollisionConfig, GripperConfig
+from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
+from robots.kernel_arrays import c_array
 
 Array = npt.NDArray[np.float64]
 
@@ -53,11 +60,19 @@ def link_impact_times(d_act: npt.ArrayLike, d_next: npt.ArrayLike, *, T_s: float
         raise IndexInputError("d_next", f"shape {b.shape} differs from d_act {a.shape}")
     _positive("T_s", T_s)
     _positive("T_max", T_max)
-    v_appro = (a - b) / T_s  # [m/s], > 0 when approaching
-    approaching = v_appro > 0.0
-    t = np.where(approaching, a / np.where(approaching, v_appro, 1.0), T_max)
-    t = np.minimum(t, T_max)
-    return np.where(a <= 0.0, 0.0, t)
+    return _link_impact_kernel(c_array(a).ravel(), c_array(b).ravel(), float(T_s), float(T_max)).reshape(a.shape)
+
+
+@kernel
+def _link_impact_kernel(a: Array, b: Array, T_s: float, T_max: float) -> Array:
+    """:func:`link_impact_times` of flat d_act, d_next (n,) [m]: v = (d_act − d_next)/T_s, t = d_act/v when
+    v > 0 else T_max, capped at T_max; 0 where d_act ≤ 0."""
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        v_appro = (a[i] - b[i]) / T_s  # [m/s], > 0 when approaching
+        t = a[i] / v_appro if v_appro > 0.0 else T_max
+        out[i] = 0.0 if a[i] <= 0.0 else min(t, T_max)
+    return out
 
 
 def impact_time(d_act: npt.ArrayLike, d_next: npt.ArrayLike, *, T_s: float, T_max: float) -> Array:
@@ -227,6 +242,31 @@ def transfer_times(
     C = q_pregrasp.shape[0]
     if collision.t_transf_s is not None:
         return np.full(C, float(collision.t_transf_s))
-    approach = np.max(np.abs(q_pregrasp - q_from) / v_max, axis=-1)
-    grasp = np.max(np.abs(q_grasp - q_pregrasp) / v_max, axis=-1)
-    return approach + grasp + gripper.close_time_s + gripper.open_time_s + collision.t_transf_overhead_s
+    fixed = (gripper.close_time_s, gripper.open_time_s, collision.t_transf_overhead_s)
+    return _transfer_kernel(c_array(q_from), c_array(q_pregrasp), c_array(q_grasp), c_array(v_max), fixed)
+
+
+@kernel
+def _transfer_kernel(
+    q_from: Array, q_pre: Array, q_grasp: Array, v_max: Array, fixed: tuple[float, float, float]
+) -> Array:
+    """:func:`estimate_transfer_time` of C candidates: max_j |Δq_j|/v_max,j of both segments + the fixed times
+    (close, open, overhead), added in that order."""
+    C, n = q_pre.shape
+    out = np.empty(C)
+    for c in range(C):
+        approach = -np.inf
+        grasp = -np.inf
+        for j in range(n):
+            approach = max(approach, abs(q_pre[c, j] - q_from[j]) / v_max[j])
+            grasp = max(grasp, abs(q_grasp[c, j] - q_pre[c, j]) / v_max[j])
+        out[c] = approach + grasp + fixed[0] + fixed[1] + fixed[2]
+    return out
+
+
+def _warm_up() -> None:
+    link_impact_times(np.ones((2, 3)), np.zeros((2, 3)), T_s=0.144, T_max=5.0)
+    _transfer_kernel(np.zeros(6), np.ones((2, 6)), np.zeros((2, 6)), np.ones(6), (0.1, 0.1, 0.1))
+
+
+register_warm_up(_warm_up)
