@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, overload
 import numpy as np
 import numpy.typing as npt
 
-from robots.safety.capsule_distance import capsule_pair_distances, segment_distances
+from robots.collision.segment_distance import capsule_pair_distances
 
 if TYPE_CHECKING:
     from config.schema import CellConfig
@@ -89,9 +89,7 @@ def _pair_distances(
     if pairs is None:
         return capsule_pair_distances(segments_a, radii_a, segments_b, radii_b)
     i, j = pairs
-    D = np.full((segments_a.shape[0], segments_b.shape[0]), np.inf)
-    D[i, j] = segment_distances(segments_a[i], segments_b[j]) - radii_a[i] - radii_b[j]
-    return D
+    return capsule_pair_distances(segments_a, radii_a, segments_b, radii_b, pairs=(i, j))
 
 
 @dataclass(frozen=True)
