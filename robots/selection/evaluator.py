@@ -60,7 +60,6 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.obstacle import validated_pose
-from robots.collision.segment_distance import capsule_surface_distances
 from robots.geometry.se3 import matrix_to_quat, pose_inverse, pose_matrix
 from robots.indices.collision_risk import (
     availability,
@@ -84,6 +83,7 @@ from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
+from robots.selection.arm_distances import arm_clearances
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
@@ -920,12 +920,10 @@ class Evaluator:
         for rid, S_o in zip(open_members, open_segs, strict=True):
             open_d[rid] = open_min[start : start + S_o.shape[0]]
             start += S_o.shape[0]
-        scene_d = ld.distance[:n_closed]
-        scene_names = ld.nearest[:n_closed]
         # every arm's body (safety margin) and gripper (handover margin) capsules against the closed-jaw rows,
-        # each robot's own left out: one pass (the per-pair numbers of segment_distance do not depend on the
-        # batch); the nearest is the scene's unless an arm's body is strictly closer (as in one scene query with
-        # the arms as "others", up to exact ties between an arm and a coal obstacle)
+        # each robot's own left out, in one compiled pass (robots.selection.arm_distances); the nearest is the
+        # scene's unless an arm's body is strictly closer (as in one scene query with the arms as "others", up
+        # to exact ties between an arm and a coal obstacle), or another arm's gripper closer still
         oids = list(robots)
         n_b = sum(body[oid][1].shape[0] for oid in oids)
         o_seg = np.concatenate([body[oid][0] for oid in oids] + [grip[oid][0] for oid in oids])
@@ -935,33 +933,30 @@ class Evaluator:
             + [np.full(grip[oid][1].shape[0], i) for i, oid in enumerate(oids)]
         )
         row_robot = np.array([oids.index(rid) for rid in members])[owner]  # (n,) index into oids
-        X = capsule_surface_distances(
-            S[:n_closed, :, None], radii[None, :, None], o_seg[None, None], o_rad[None, None, :]
+        ac = arm_clearances(
+            S[:n_closed],
+            radii,
+            o_seg,
+            o_rad,
+            col_robot,
+            n_b,
+            row_robot,
+            ld.distance[:n_closed],
+            safety_distance=m.safety_distance,
+            handover_safety_distance=m.handover_safety_distance,
         )
-        X = np.where((row_robot[:, None] == col_robot[None, :])[:, None, :], np.inf, X)  # (n, c, b + g)
-        k_body = np.argmin(X[..., :n_b], axis=2)  # (n, c)
-        body_d = np.take_along_axis(X[..., :n_b], k_body[..., None], axis=2)[..., 0]
-        use_body = body_d < scene_d
-        ld_distance = np.where(use_body, body_d, scene_d)
-        names = np.where(use_body, np.array(oids)[col_robot[k_body]], scene_names)
-        dist = ld_distance - m.safety_distance
-        if len(oids) > 1:  # the other arms' grippers (handover margin)
-            k_grip = np.argmin(X[..., n_b:], axis=2)  # (n, c)
-            cd = np.take_along_axis(X[..., n_b:], k_grip[..., None], axis=2)[..., 0]
-            dist = np.minimum(dist, cd - m.handover_safety_distance)
-            raw_min = np.minimum(ld_distance, cd)
-            # a link whose nearest thing is another arm's gripper names that arm, not the farther obstacle
-            names = np.where(cd < ld_distance, np.array(oids)[col_robot[n_b + k_grip]], names)
-        else:
-            raw_min = ld_distance
+        sources = (*ld.sources, "")  # nearest_index −1: nothing in the cell
         out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
         start = 0
         for rid, n in zip(members, sizes, strict=True):
             C = n // 2
             now, nxt = slice(start, start + C), slice(start + C, start + n)
-            j = np.argmin(raw_min[now], axis=1)
-            nearest = tuple(str(names[start + i, j[i]]) or None for i in range(C))  # None: nothing in the cell
-            out[rid] = (dist[now], dist[nxt], raw_min[now].min(axis=1), nearest)
+            nearest = []
+            for i in range(start, start + C):
+                j = int(ac.nearest_link[i])
+                who = int(ac.nearest_robot[i, j])
+                nearest.append((oids[who] if who >= 0 else sources[int(ld.nearest_index[i, j])]) or None)
+            out[rid] = (ac.clearance[now], ac.clearance[nxt], ac.min_distance[now], tuple(nearest))
             start += n
         return out, open_d
 
