@@ -225,7 +225,7 @@ SECTIONS: tuple[tuple[str, str, str], ...] = (
     ("    _distances", "robots.selection.evaluator", "Evaluator._distances"),
     ("      capsule_segments_at", "robots.kinematics.arm_model", "ArmModel.capsule_segments_at"),
     ("      scene.link_distances", "robots.collision.collision_scene", "CollisionScene.link_distances"),
-    ("      capsule_surface_distances", "robots.selection.evaluator", "capsule_surface_distances"),
+    ("      arm_clearances", "robots.selection.evaluator", "arm_clearances"),
     ("  _robot_evaluation", "robots.selection.evaluator", "Evaluator._robot_evaluation"),
     ("  deviations' observe (p and q)", "robots.prediction.prediction_deviation", "PredictionDeviation.observe"),
 )

@@ -263,9 +263,9 @@ class ArmModel:
         self.capsule_radii = np.array([c.radius for c in specs], dtype=np.float64)
         self.capsule_radii.flags.writeable = False
         self._cap_joint = np.array(joint_index, dtype=np.intp)
+        self._cap_chain_joint = self._cap_joint - 1  # chain index of each capsule's joint, −1: the world
         self._cap_local = np.stack(local_ends)  # (n_caps, 2, 3)
-        self._cap_moving = np.flatnonzero(self._cap_joint > 0)
-        self._cap_fixed = np.flatnonzero(self._cap_joint == 0)
+        self._cap_local.flags.writeable = False
         self._cap_local_at: dict[float, Array] = {}
         """Capsule end points (n_caps, 2, 3) by jaw width [m] other than the open one (a few: the cube's size)."""
 
@@ -386,11 +386,8 @@ class ArmModel:
                 if len(self._cap_local_at) < 16:
                     self._cap_local_at[w] = cached
             local = cached
-        out = np.empty((frames.n, len(self.capsules), 2, 3))
-        mv = self._cap_moving
-        out[:, mv] = self._chain.points_on_joints(frames, self._cap_joint[mv] - 1, local[mv])
-        out[:, self._cap_fixed] = local[self._cap_fixed]
-        return out
+        # one pass: moving capsules on their chain joint (index joint − 1), the fixed ones (−1) copied
+        return self._chain.points_on_joints(frames, self._cap_chain_joint, local)
 
     def within_limits(self, Q: npt.ArrayLike) -> npt.NDArray[np.bool_]:
         """(n,) True where every joint of ``Q`` (n, 6) is within [q_lower, q_upper]."""

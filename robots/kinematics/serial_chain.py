@@ -31,6 +31,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from robots.errors import InvalidInputError
+from robots.kinematics.joint_points import points_on_joints_kernel
 
 Array = npt.NDArray[np.float64]
 
@@ -186,18 +187,17 @@ class SerialChain:
     def points_on_joints(self, frames: ChainFrames, joints: npt.NDArray[np.intp], local: Array) -> Array:
         """World points (n, k, e, 3) of points fixed to joints.
 
-        ``joints`` (k,) chain indices; ``local`` (k, e, 3) [m], row ``k`` in joint ``joints[k]``'s frame.
+        ``joints`` (k,) chain indices (−1: fixed in the world, the point copied as is); ``local`` (k, e, 3)
+        [m], row ``k`` in joint ``joints[k]``'s frame. Compiled: :mod:`robots.kinematics.joint_points`.
         """
-        n, e = frames.n, local.shape[1]
-        out = np.empty((n, len(joints), e, 3))
-        joints_l = [int(j) for j in joints]
-        for j in dict.fromkeys(joints_l):  # one product per joint for all the points it carries
-            rows = [k for k, jk in enumerate(joints_l) if jk == j]
-            G = frames.G[j]
-            # p_world = p_j + R_j · x = p_j + G_j · (P_jᵀ · x)
-            v = local[rows].reshape(-1, 3) @ self.P[j]  # (r·e, 3)
-            pts = frames.p[j][None] + (v @ G.reshape(3, -1)).reshape(-1, 3, n)  # (r·e, 3, n)
-            out[:, rows] = pts.reshape(len(rows), e, 3, n).transpose(3, 0, 1, 2)
+        local = np.ascontiguousarray(local, dtype=np.float64)
+        joints_k = np.ascontiguousarray(joints, dtype=np.int64)
+        if local.ndim != 3 or local.shape[2] != 3 or joints_k.shape != local.shape[:1]:
+            raise ValueError(f"joints (k,) and local (k, e, 3) expected, got {joints_k.shape} and {local.shape}")
+        if joints_k.size and (joints_k.min() < -1 or joints_k.max() >= self.n_joints):
+            raise ValueError(f"joint indices must be in [-1, {self.n_joints}), got {joints_k}")
+        out = np.empty((frames.n, local.shape[0], local.shape[1], 3))
+        points_on_joints_kernel(frames.G, frames.p, self.P, joints_k, local, out)
         return out
 
     def point_jacobians(self, frames: ChainFrames, point: Array) -> Array:
