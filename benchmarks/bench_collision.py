@@ -17,6 +17,7 @@ from config.schema import BoxObstacle, CameraConfig, CellConfig, Pose, RobotConf
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.segment_distance import capsule_distances
 from robots.geometry.se3 import translation
+from robots.safety.capsule_distance import capsule_pair_distances
 
 N_CONFIGS = 24
 N_CAPS = 10
@@ -108,6 +109,11 @@ def main() -> None:
     def analytic_batched() -> object:
         return capsule_distances(S[:, :, None], radii[None, :, None], G[None, None], R[None, None])
 
+    S_arm = S[0]  # one configuration of the arm against the other arm: the command guard's arm-arm query
+
+    def guard_arm_pairs() -> object:
+        return capsule_pair_distances(S_arm, radii, S_other, r_other)
+
     # Same answers (GJK tolerance) before timing anything.
     ours = scene_cycle()
     ref = coal_loop(targets)
@@ -119,6 +125,7 @@ def main() -> None:
         ("plain loop of coal.distance, full cycle", _per_call(lambda: coal_loop(targets), repeats=50), 2880),
         ("analytic part batched (LOS + other arm)", _per_call(analytic_batched, repeats=repeats), 240 * 11),
         ("analytic part as coal loop", _per_call(lambda: coal_loop(targets[1:]), repeats=50), 240 * 11),
+        ("guard's capsule_pair_distances, arm vs arm", _per_call(guard_arm_pairs, repeats=repeats), N_CAPS**2),
         ("coal part only (table), scene", _per_call(
             lambda: scene.link_distances(S, radii, include_line_of_sight=False), repeats=repeats), 240),
     ]  # fmt: skip

@@ -30,6 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.compiled import kernel, register_warm_up
+from robots.kernel_arrays import as_kernel_array, as_kernel_indices
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -213,15 +214,16 @@ def _closest(
     ra = np.asarray(radius_a, dtype=np.float64)
     rb = np.asarray(radius_b, dtype=np.float64)
     shape = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], ra.shape, rb.shape)
-    A_flat = np.ascontiguousarray(A).reshape(-1, 2, 3)
-    B_flat = np.ascontiguousarray(B).reshape(-1, 2, 3)
-    ia = np.broadcast_to(np.arange(A_flat.shape[0]).reshape(A.shape[:-2]), shape).ravel()
-    ib = np.broadcast_to(np.arange(B_flat.shape[0]).reshape(B.shape[:-2]), shape).ravel()
+    A_flat = as_kernel_array(A).reshape(-1, 2, 3)
+    B_flat = as_kernel_array(B).reshape(-1, 2, 3)
+    ia = as_kernel_indices(np.broadcast_to(np.arange(A_flat.shape[0]).reshape(A.shape[:-2]), shape))
+    ib = as_kernel_indices(np.broadcast_to(np.arange(B_flat.shape[0]).reshape(B.shape[:-2]), shape))
+    ia, ib = ia.reshape(-1), ib.reshape(-1)
     n = ia.shape[0]
     s, t, d = np.empty(n), np.empty(n), np.empty(n)
     pa, pb = np.empty((n, 3)), np.empty((n, 3))
-    ra_k = np.ascontiguousarray(np.broadcast_to(ra, shape)).ravel()
-    rb_k = np.ascontiguousarray(np.broadcast_to(rb, shape)).ravel()
+    ra_k = as_kernel_array(np.broadcast_to(ra, shape)).reshape(-1)
+    rb_k = as_kernel_array(np.broadcast_to(rb, shape)).reshape(-1)
     _closest_kernel(A_flat, B_flat, ia, ib, ra_k, rb_k, s, t, d, pa, pb)
     return _Closest(
         s=s.reshape(shape),
@@ -288,19 +290,19 @@ def capsule_pair_distances(
     bits as measured with all), inf elsewhere.
     """
     A, B = _as_segments(segments_a, segments_b)
-    ra = np.ascontiguousarray(radii_a, dtype=np.float64)
-    rb = np.ascontiguousarray(radii_b, dtype=np.float64)
+    ra = as_kernel_array(radii_a)
+    rb = as_kernel_array(radii_b)
     if A.ndim != 3 or B.ndim != 3 or ra.shape != A.shape[:1] or rb.shape != B.shape[:1]:
         raise ValueError(
             f"expected (ca, 2, 3), (ca,), (cb, 2, 3), (cb,); got {A.shape}, {ra.shape}, {B.shape}, {rb.shape}"
         )
-    A, B = np.ascontiguousarray(A), np.ascontiguousarray(B)
+    A, B = as_kernel_array(A), as_kernel_array(B)
     if pairs is None:
         out = np.empty((A.shape[0], B.shape[0]))
         _pairs_kernel(A, ra, B, rb, out)
         return out
-    rows = np.ascontiguousarray(pairs[0], dtype=np.int64)
-    cols = np.ascontiguousarray(pairs[1], dtype=np.int64)
+    rows = as_kernel_indices(pairs[0])
+    cols = as_kernel_indices(pairs[1])
     if rows.ndim != 1 or rows.shape != cols.shape:
         raise ValueError(f"pairs must be two (k,) index arrays, got {rows.shape} and {cols.shape}")
     if rows.size and (rows.min() < 0 or rows.max() >= A.shape[0] or cols.min() < 0 or cols.max() >= B.shape[0]):

@@ -31,6 +31,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from robots.errors import InvalidInputError
+from robots.kernel_arrays import as_kernel_array, as_kernel_indices
 from robots.kinematics.joint_points import points_on_joints_kernel
 
 Array = npt.NDArray[np.float64]
@@ -101,6 +102,9 @@ class SerialChain:
         self._u = np.einsum("mji,mj->mi", P_prev, self.p_parent_joint)
         for arr in (self.R_parent_joint, self.p_parent_joint, self.axis, self.P, self._C, self._u):
             arr.flags.writeable = False
+        self._P_kernel = (
+            self.P.copy()
+        )  # writable twin for the points kernel (one numba signature, see joint_points)
 
     @classmethod
     def from_pinocchio(cls, model: pin.Model) -> SerialChain:
@@ -190,14 +194,16 @@ class SerialChain:
         ``joints`` (k,) chain indices (−1: fixed in the world, the point copied as is); ``local`` (k, e, 3)
         [m], row ``k`` in joint ``joints[k]``'s frame. Compiled: :mod:`robots.kinematics.joint_points`.
         """
-        local = np.ascontiguousarray(local, dtype=np.float64)
-        joints_k = np.ascontiguousarray(joints, dtype=np.int64)
+        local = as_kernel_array(local)
+        joints_k = as_kernel_indices(joints)
         if local.ndim != 3 or local.shape[2] != 3 or joints_k.shape != local.shape[:1]:
             raise ValueError(f"joints (k,) and local (k, e, 3) expected, got {joints_k.shape} and {local.shape}")
         if joints_k.size and (joints_k.min() < -1 or joints_k.max() >= self.n_joints):
             raise ValueError(f"joint indices must be in [-1, {self.n_joints}), got {joints_k}")
         out = np.empty((frames.n, local.shape[0], local.shape[1], 3))
-        points_on_joints_kernel(frames.G, frames.p, self.P, joints_k, local, out)
+        points_on_joints_kernel(
+            as_kernel_array(frames.G), as_kernel_array(frames.p), self._P_kernel, joints_k, local, out
+        )
         return out
 
     def point_jacobians(self, frames: ChainFrames, point: Array) -> Array:

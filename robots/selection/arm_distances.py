@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from robots.collision.segment_distance import capsule_pair_distance
 from robots.compiled import kernel, register_warm_up
+from robots.kernel_arrays import as_kernel_array, as_kernel_indices
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -121,9 +122,9 @@ def arm_clearances(
     scene_distance (n, c) [m]: each link's distance to the scene (``CollisionScene.link_distances``);
     safety_distance, handover_safety_distance [m]: the margins of bodies and of grippers.
     """
-    S = np.ascontiguousarray(segments, dtype=np.float64)
+    S = as_kernel_array(segments)
     n, c = S.shape[:2]
-    O = np.ascontiguousarray(arm_segments, dtype=np.float64)  # noqa: E741
+    O = as_kernel_array(arm_segments)  # noqa: E741
     m = O.shape[0]
     if S.shape[2:] != (2, 3) or O.shape[1:] != (2, 3) or not 0 <= n_body <= m:
         raise ValueError(f"segments (n, c, 2, 3) and arm_segments (m, 2, 3) expected, got {S.shape}, {O.shape}")
@@ -140,13 +141,13 @@ def arm_clearances(
     )
     _arm_clearances_kernel(
         S.reshape(n * c, 2, 3),
-        np.ascontiguousarray(radii, dtype=np.float64),
+        as_kernel_array(radii),
         O,
-        np.ascontiguousarray(arm_radii, dtype=np.float64),
-        np.ascontiguousarray(arm_robot, dtype=np.int64),
+        as_kernel_array(arm_radii),
+        as_kernel_indices(arm_robot),
         int(n_body),
-        np.ascontiguousarray(row_robot, dtype=np.int64),
-        np.ascontiguousarray(scene_distance, dtype=np.float64),
+        as_kernel_indices(row_robot),
+        as_kernel_array(scene_distance),
         float(safety_distance),
         float(handover_safety_distance),
         out.clearance,
