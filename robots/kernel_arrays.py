@@ -1,9 +1,10 @@
-"""The one array layout the core's kernels are compiled for: C-contiguous, writeable.
+"""Kernel arguments of one type: C-contiguous, writable arrays (for :mod:`robots.compiled` kernels).
 
-numba compiles one machine-code version per argument type, and an array's type includes its layout (C,
-Fortran, strided) and whether it is read-only: a broadcast view or a frozen array handed to a kernel that
-warmed up on fresh arrays would compile a second version on the spot (seconds, in a selection cycle). Kernel
-wrappers pass their arrays through :func:`c_array`, which copies only when the layout or the flag differs.
+numba compiles a kernel once per argument type, and a read-only or a non-contiguous array is another type
+than the writable C-contiguous one the module's warm-up passes: a cached capsule array (read-only by design)
+would compile, or load from the disk cache, a second machine-code version in the middle of a selection
+cycle or a command tick (milliseconds). Every kernel argument goes through :func:`as_kernel_array` or
+:func:`as_kernel_indices`.
 """
 
 from __future__ import annotations
@@ -12,9 +13,14 @@ import numpy as np
 import numpy.typing as npt
 
 
-def c_array(a: npt.ArrayLike, dtype: npt.DTypeLike = np.float64) -> np.ndarray:
-    """``a`` as a C-contiguous, writeable array of ``dtype`` (no copy when it already is one)."""
-    x = np.asarray(a, dtype=dtype)
-    if x.flags.c_contiguous and x.flags.writeable:
-        return x
-    return np.array(x, dtype=dtype, order="C", copy=True)
+def as_kernel_array(x: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``x`` as a C-contiguous, writable float64 array, copied only when it is not one already (a read-only
+    array is copied: the kernels never write their inputs, the type is the point)."""
+    a: npt.NDArray[np.float64] = np.ascontiguousarray(x, dtype=np.float64)
+    return a if a.flags.writeable else a.copy()
+
+
+def as_kernel_indices(x: npt.ArrayLike) -> npt.NDArray[np.int64]:
+    """``x`` as a C-contiguous, writable int64 array (see :func:`as_kernel_array`)."""
+    a: npt.NDArray[np.int64] = np.ascontiguousarray(x, dtype=np.int64)
+    return a if a.flags.writeable else a.copy()

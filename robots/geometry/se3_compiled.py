@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.compiled import kernel, register_warm_up
-from robots.kernel_arrays import c_array
+from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
 
@@ -24,7 +24,7 @@ _EPS = 1e-12
 
 def matrix_quaternion(R: npt.ArrayLike) -> Array:
     """se3.matrix_to_quat of one rotation matrix (3, 3) (or the top-left block of a pose): (4,) wxyz, w ≥ 0."""
-    M = c_array(R)
+    M = as_kernel_array(R)
     if M.ndim != 2 or M.shape[0] < 3 or M.shape[1] < 3:
         raise ValueError(f"expected a (3, 3) rotation or a (4, 4) pose, got {M.shape}")
     return _matrix_quaternion(M)
@@ -32,8 +32,8 @@ def matrix_quaternion(R: npt.ArrayLike) -> Array:
 
 def pose_matrices(positions: npt.ArrayLike, quaternions_wxyz: npt.ArrayLike) -> Array:
     """se3.pose_matrix of n poses: positions (n, 3) [m], quaternions (n, 4) wxyz (normalised here) → (n, 4, 4)."""
-    p = c_array(positions)
-    q = c_array(quaternions_wxyz)
+    p = as_kernel_array(positions)
+    q = as_kernel_array(quaternions_wxyz)
     if p.ndim != 2 or p.shape[1] != 3 or q.shape != (p.shape[0], 4):
         raise ValueError(f"expected positions (n, 3) and quaternions (n, 4), got {p.shape}, {q.shape}")
     return _pose_matrices(p, q)

@@ -28,7 +28,7 @@ import numpy.typing as npt
 from config.schema import CollisionConfig, GripperConfig
 from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
-from robots.kernel_arrays import c_array
+from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
 
@@ -60,7 +60,9 @@ def link_impact_times(d_act: npt.ArrayLike, d_next: npt.ArrayLike, *, T_s: float
         raise IndexInputError("d_next", f"shape {b.shape} differs from d_act {a.shape}")
     _positive("T_s", T_s)
     _positive("T_max", T_max)
-    return _link_impact_kernel(c_array(a).ravel(), c_array(b).ravel(), float(T_s), float(T_max)).reshape(a.shape)
+    return _link_impact_kernel(
+        as_kernel_array(a).ravel(), as_kernel_array(b).ravel(), float(T_s), float(T_max)
+    ).reshape(a.shape)
 
 
 @kernel
@@ -243,7 +245,13 @@ def transfer_times(
     if collision.t_transf_s is not None:
         return np.full(C, float(collision.t_transf_s))
     fixed = (gripper.close_time_s, gripper.open_time_s, collision.t_transf_overhead_s)
-    return _transfer_kernel(c_array(q_from), c_array(q_pregrasp), c_array(q_grasp), c_array(v_max), fixed)
+    return _transfer_kernel(
+        as_kernel_array(q_from),
+        as_kernel_array(q_pregrasp),
+        as_kernel_array(q_grasp),
+        as_kernel_array(v_max),
+        fixed,
+    )
 
 
 @kernel

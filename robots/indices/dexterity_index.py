@@ -52,7 +52,7 @@ from robots.indices.manipulability import (
     directional_manipulability_svd,
     scaled_jacobian,
 )
-from robots.kernel_arrays import c_array
+from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -87,12 +87,12 @@ def guard_core(offsets: npt.ArrayLike, std: npt.ArrayLike, *, validate: bool = T
     ):
         raise IndexInputError("guard_core", "need (…, N, 6) finite offsets and (…, 6) finite d ≥ 0")
     if x.ndim == 3 and d.ndim == 2 and x.shape[0] == d.shape[0]:  # (B, N, 6) and (B, 6): as they are
-        return _guard_core_kernel(c_array(x), c_array(d), _CHI2_LIMITS)
+        return _guard_core_kernel(as_kernel_array(x), as_kernel_array(d), _CHI2_LIMITS)
     lead = np.broadcast_shapes(x.shape[:-2], d.shape[:-1])
     N = x.shape[-2]
     B = math.prod(lead)
-    x2 = c_array(np.broadcast_to(x, (*lead, N, 6))).reshape(B, N, 6)
-    d2 = c_array(np.broadcast_to(d, (*lead, 6))).reshape(B, 6)
+    x2 = as_kernel_array(np.broadcast_to(x, (*lead, N, 6))).reshape(B, N, 6)
+    d2 = as_kernel_array(np.broadcast_to(d, (*lead, 6))).reshape(B, 6)
     return _guard_core_kernel(x2, d2, _CHI2_LIMITS).reshape(*lead, N)
 
 
@@ -492,10 +492,10 @@ def step_directions(
     """
     m = 3 if translation_only else 6
     return _step_directions_kernel(
-        c_array(positions),
-        c_array(quaternions),
-        c_array(next_positions),
-        c_array(next_quaternions),
+        as_kernel_array(positions),
+        as_kernel_array(quaternions),
+        as_kernel_array(next_positions),
+        as_kernel_array(next_quaternions),
         float(L),
         m,
     )

@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
-from robots.kernel_arrays import c_array
+from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
 
@@ -131,13 +131,15 @@ def sample_distribution(
     N = design.shape[0]
     if p.ndim == 2 and p.shape[0] == q.shape[0] == d.shape[0] and q.ndim == d.ndim == 2:  # (B, ·): as is
         return DistributionSamples(
-            *_sample_kernel(c_array(p), c_array(q), c_array(d), design, float(coverage_sigmas))
+            *_sample_kernel(
+                as_kernel_array(p), as_kernel_array(q), as_kernel_array(d), design, float(coverage_sigmas)
+            )
         )
     lead = np.broadcast_shapes(p.shape[:-1], q.shape[:-1], d.shape[:-1])
     B = math.prod(lead)
-    p2 = c_array(np.broadcast_to(p, (*lead, 3)).reshape(B, 3))
-    q2 = c_array(np.broadcast_to(q, (*lead, 4)).reshape(B, 4))
-    d2 = c_array(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
+    p2 = as_kernel_array(np.broadcast_to(p, (*lead, 3)).reshape(B, 3))
+    q2 = as_kernel_array(np.broadcast_to(q, (*lead, 4)).reshape(B, 4))
+    d2 = as_kernel_array(np.broadcast_to(d, (*lead, 6)).reshape(B, 6))
     positions, quaternions, densities, offsets, poses = _sample_kernel(p2, q2, d2, design, float(coverage_sigmas))
     return DistributionSamples(
         positions=positions.reshape(*lead, N, 3),

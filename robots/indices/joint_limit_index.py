@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from robots.compiled import kernel, register_warm_up
 from robots.indices.index_errors import IndexInputError
-from robots.kernel_arrays import c_array
+from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
 
@@ -140,11 +140,11 @@ def weighted_joint_limit_index_batch(
     lo_t = lo + dp
     up_t = up - dp
     if lo_t.shape[-2:] == (K, n_j) and lo_t.ndim == 2:  # the same limits for every candidate (the evaluator's)
-        lo_t, up_t = c_array(lo_t).reshape(1, K, n_j), c_array(up_t).reshape(1, K, n_j)
+        lo_t, up_t = as_kernel_array(lo_t).reshape(1, K, n_j), as_kernel_array(up_t).reshape(1, K, n_j)
     else:
-        lo_t = c_array(np.broadcast_to(lo_t, shape)).reshape(B, K, n_j)
-        up_t = c_array(np.broadcast_to(up_t, shape)).reshape(B, K, n_j)
-    J_bar, RJ = _weighted_index_kernel(c_array(th).reshape(B, K, n_j), lo_t, up_t, inv_b)
+        lo_t = as_kernel_array(np.broadcast_to(lo_t, shape)).reshape(B, K, n_j)
+        up_t = as_kernel_array(np.broadcast_to(up_t, shape)).reshape(B, K, n_j)
+    J_bar, RJ = _weighted_index_kernel(as_kernel_array(th).reshape(B, K, n_j), lo_t, up_t, inv_b)
     return J_bar.reshape(*th.shape[:-2], n_j), RJ.reshape(th.shape[:-2])
 
 

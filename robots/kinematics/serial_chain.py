@@ -33,7 +33,9 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from robots.errors import InvalidInputError
+from robots.kernel_arrays import as_kernel_array, as_kernel_indices
 from robots.kinematics.chain_kernels import chain_forward_kernel, point_jacobians_kernel, point_on_last_kernel
+from robots.kinematics.joint_points import points_on_joints_kernel
 
 Array = npt.NDArray[np.float64]
 
@@ -103,6 +105,9 @@ class SerialChain:
         self._u = np.einsum("mji,mj->mi", P_prev, self.p_parent_joint)
         for arr in (self.R_parent_joint, self.p_parent_joint, self.axis, self.P, self._C, self._u):
             arr.flags.writeable = False
+        self._P_kernel = (
+            self.P.copy()
+        )  # writable twin for the points kernel (one numba signature, see joint_points)
 
     @classmethod
     def from_pinocchio(cls, model: pin.Model) -> SerialChain:
@@ -180,18 +185,19 @@ class SerialChain:
     def points_on_joints(self, frames: ChainFrames, joints: npt.NDArray[np.intp], local: Array) -> Array:
         """World points (n, k, e, 3) of points fixed to joints.
 
-        ``joints`` (k,) chain indices; ``local`` (k, e, 3) [m], row ``k`` in joint ``joints[k]``'s frame.
+        ``joints`` (k,) chain indices (−1: fixed in the world, the point copied as is); ``local`` (k, e, 3)
+        [m], row ``k`` in joint ``joints[k]``'s frame. Compiled: :mod:`robots.kinematics.joint_points`.
         """
-        n, e = frames.n, local.shape[1]
-        out = np.empty((n, len(joints), e, 3))
-        joints_l = [int(j) for j in joints]
-        for j in dict.fromkeys(joints_l):  # one product per joint for all the points it carries
-            rows = [k for k, jk in enumerate(joints_l) if jk == j]
-            G = frames.G[j]
-            # p_world = p_j + R_j · x = p_j + G_j · (P_jᵀ · x)
-            v = local[rows].reshape(-1, 3) @ self.P[j]  # (r·e, 3)
-            pts = frames.p[j][None] + (v @ G.reshape(3, -1)).reshape(-1, 3, n)  # (r·e, 3, n)
-            out[:, rows] = pts.reshape(len(rows), e, 3, n).transpose(3, 0, 1, 2)
+        local = as_kernel_array(local)
+        joints_k = as_kernel_indices(joints)
+        if local.ndim != 3 or local.shape[2] != 3 or joints_k.shape != local.shape[:1]:
+            raise ValueError(f"joints (k,) and local (k, e, 3) expected, got {joints_k.shape} and {local.shape}")
+        if joints_k.size and (joints_k.min() < -1 or joints_k.max() >= self.n_joints):
+            raise ValueError(f"joint indices must be in [-1, {self.n_joints}), got {joints_k}")
+        out = np.empty((frames.n, local.shape[0], local.shape[1], 3))
+        points_on_joints_kernel(
+            as_kernel_array(frames.G), as_kernel_array(frames.p), self._P_kernel, joints_k, local, out
+        )
         return out
 
     def point_jacobians(self, frames: ChainFrames, point: Array) -> Array:

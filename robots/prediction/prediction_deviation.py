@@ -44,7 +44,7 @@ import numpy.typing as npt
 
 from config.schema import PredictionConfig
 from robots.compiled import kernel, register_warm_up
-from robots.kernel_arrays import c_array
+from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
 
@@ -173,8 +173,8 @@ class PredictionDeviation:
         Returns:
             How many errors were added.
         """
-        t = c_array(np.asarray(times_s, dtype=np.float64).ravel())
-        a = c_array(actual)
+        t = as_kernel_array(np.asarray(times_s, dtype=np.float64).ravel())
+        a = as_kernel_array(actual)
         if a.shape != (t.size, self.width):
             raise DeviationInputError(f"actual must be ({t.size}, {self.width}), got {a.shape}")
         if t.size == 0:
