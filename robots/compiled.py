@@ -34,11 +34,22 @@ _log = logging.getLogger(__name__)
 F = TypeVar("F", bound=Callable[..., Any])
 
 _WARM_UPS: list[Callable[[], object]] = []
+_KERNELS: list[Any] = []
 
 
 def kernel(fn: F) -> F:
     """``fn`` compiled by numba with the core's options (see the module docstring)."""
-    return numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(fn)  # type: ignore[return-value]
+    dispatcher = numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True)(fn)
+    _KERNELS.append(dispatcher)
+    return dispatcher  # type: ignore[return-value]
+
+
+def compiled_signatures() -> dict[str, int]:
+    """How many machine-code versions each kernel of the imported modules has, by ``module.name``.
+
+    A kernel called with an argument of another type or layout than its warm-up's gets one more version,
+    compiled (or loaded) during that call: a test compares this before and after the service's cycles."""
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": len(d.signatures) for d in _KERNELS}
 
 
 def register_warm_up(call: Callable[[], object]) -> None:

@@ -24,3 +24,9 @@ def as_kernel_indices(x: npt.ArrayLike) -> npt.NDArray[np.int64]:
     """``x`` as a C-contiguous, writable int64 array (see :func:`as_kernel_array`)."""
     a: npt.NDArray[np.int64] = np.ascontiguousarray(x, dtype=np.int64)
     return a if a.flags.writeable else a.copy()
+
+
+def as_kernel_bools(x: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+    """``x`` as a C-contiguous, writable bool array (see :func:`as_kernel_array`)."""
+    a: npt.NDArray[np.bool_] = np.ascontiguousarray(x, dtype=np.bool_)
+    return a if a.flags.writeable else a.copy()

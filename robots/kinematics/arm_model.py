@@ -39,6 +39,7 @@ import pinocchio as pin
 from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.kernel_arrays import as_kernel_array
 from robots.kinematics.chain_kernels import point_on_last_kernel
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
@@ -102,7 +103,7 @@ def _rigid_poses_fast(T: npt.ArrayLike, name: str, n: int | None = None) -> Arra
     Ta = np.asarray(T, dtype=np.float64)
     if Ta.ndim in (2, 3) and Ta.shape[-2:] == (4, 4) and (Ta.ndim == 2 or n is None or Ta.shape[0] == n):
         half = 0.5 * RIGID_TOL
-        if poses_clearly_pass_kernel(np.ascontiguousarray(Ta.reshape(-1, 4, 4)), RIGID_TOL, half, half, -math.inf):
+        if poses_clearly_pass_kernel(as_kernel_array(Ta.reshape(-1, 4, 4)), RIGID_TOL, half, half, -math.inf):
             return Ta
     return rigid_poses(Ta, name, n)
 

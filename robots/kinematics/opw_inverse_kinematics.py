@@ -38,6 +38,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from robots.kernel_arrays import as_kernel_array, as_kernel_bools
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError, InvalidPoseError
 from robots.kinematics.opw_kernels import (
@@ -76,8 +77,6 @@ ROTATION_TOLERANCE = 1e-6
 """Input rotations farther than this from orthonormal (max |RᵀR − I|) are refused, not solved."""
 _CLIP_SLACK = CLIP_SLACK
 """Arguments of √ and acos this far out of range are clipped (the kernels' CLIP_SLACK)."""
-_NO_LIMITS = np.zeros(6)
-_NO_LIMITS.flags.writeable = False
 
 
 def _as_pose_batch(T_base_flange: npt.ArrayLike) -> Array:
@@ -117,7 +116,7 @@ def checked_flange_poses(T_base_flange: npt.ArrayLike) -> Array:
     if T.shape == (4, 4):
         T = T[None]
     if T.ndim == 3 and T.shape[1:] == (4, 4):
-        T = np.ascontiguousarray(T)
+        T = as_kernel_array(T)
         if poses_clearly_pass_kernel(T, 1e-12, 0.5 * ROTATION_TOLERANCE, math.inf, 0.5):
             return T
     return _as_pose_batch(T)
@@ -142,7 +141,7 @@ def forward_kinematics_opw(q: npt.ArrayLike, params: OpwParameters = RX60_OPW) -
     if not np.isfinite(Q).all():
         raise InvalidJointInputError("q has non-finite entries")
     T = np.empty((Q.shape[0], 4, 4))
-    forward_kinematics_kernel(np.ascontiguousarray(Q), *kernel_parameters(params), T)
+    forward_kinematics_kernel(as_kernel_array(Q), *kernel_parameters(params), T)
     return T
 
 
@@ -161,10 +160,10 @@ def _solve(
     valid = np.empty((n, 8), dtype=np.bool_)
     use_limits = lower is not None and upper is not None
     solve_opw_kernel(
-        np.ascontiguousarray(T),
+        as_kernel_array(T),
         *kernel_parameters(params),
-        lower if lower is not None else _NO_LIMITS,
-        upper if upper is not None else _NO_LIMITS,
+        as_kernel_array(lower) if lower is not None else np.zeros(6),  # unused: no limits
+        as_kernel_array(upper) if upper is not None else np.zeros(6),
         slack,
         use_limits,
         check_residual,
@@ -212,8 +211,8 @@ def opw_inverse_kinematics_within_limits(
     batched IK); q_lower, q_upper (6,) [rad] finite, lower ≤ upper.
     """
     T = np.asarray(T_base_flange, dtype=np.float64).reshape(-1, 4, 4)
-    lower = np.ascontiguousarray(q_lower, dtype=np.float64)
-    upper = np.ascontiguousarray(q_upper, dtype=np.float64)
+    lower = as_kernel_array(q_lower)
+    upper = as_kernel_array(q_upper)
     return _solve(T, params, lower, upper, slack)
 
 
@@ -241,10 +240,10 @@ def _within_limits(sol: OpwSolutions, lower: Array, upper: Array, slack: float) 
     q = np.empty(sol.q.shape)
     valid = np.empty(sol.valid.shape, dtype=np.bool_)
     within_limits_kernel(
-        np.ascontiguousarray(sol.q, dtype=np.float64),
-        np.ascontiguousarray(sol.valid, dtype=np.bool_),
-        np.ascontiguousarray(lower),
-        np.ascontiguousarray(upper),
+        as_kernel_array(sol.q),
+        as_kernel_bools(sol.valid),
+        as_kernel_array(lower),
+        as_kernel_array(upper),
         slack,
         q,
         valid,
@@ -265,7 +264,7 @@ def nearest_solution(
     if ref.shape[0] not in (1, n):
         raise InvalidJointInputError(f"q_ref must have shape (6,) or ({n}, 6), got {np.shape(q_ref)}")
     w = _UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64)
-    status = joint_reference_status(np.ascontiguousarray(ref), w.reshape(-1))
+    status = joint_reference_status(as_kernel_array(ref), w.reshape(-1))
     if status == 1:
         raise InvalidJointInputError("q_ref has non-finite entries")
     if w.shape != (6,) or status == 2:
@@ -287,10 +286,10 @@ def nearest_solution_unchecked(sol: OpwSolutions, ref: Array, w: Array = _UNIT_W
     reachable = np.empty(n, dtype=np.bool_)
     branch = np.empty(n, dtype=np.int64)
     nearest_kernel(
-        np.ascontiguousarray(sol.q, dtype=np.float64),
-        np.ascontiguousarray(sol.valid, dtype=np.bool_),
-        np.ascontiguousarray(ref, dtype=np.float64),
-        np.ascontiguousarray(w, dtype=np.float64),
+        as_kernel_array(sol.q),
+        as_kernel_bools(sol.valid),
+        as_kernel_array(ref),
+        as_kernel_array(w),
         q,
         reachable,
         branch,
