@@ -26,6 +26,7 @@ import numpy as np
 
 from config.schema import BoxObstacle, CameraConfig, CellConfig, ObjectConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
+from robots.compiled import warm_up
 from robots.geometry.se3 import translation
 from robots.kinematics.arm_model import ArmModel
 from robots.planning.cell_controller import CellController, ControllerOutput
@@ -131,6 +132,7 @@ def scenario() -> Iterator[TickRecord]:
 
 
 def main() -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="scenario runs (medians compared across runs)")
     args = parser.parse_args()

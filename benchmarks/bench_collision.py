@@ -16,6 +16,7 @@ import numpy as np
 from config.schema import BoxObstacle, CameraConfig, CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.segment_distance import capsule_distances
+from robots.compiled import warm_up
 from robots.geometry.se3 import translation
 from robots.safety.capsule_distance import capsule_pair_distances
 
@@ -51,6 +52,7 @@ def _per_call(fn: Callable[[], object], *, repeats: int) -> float:
 
 
 def main() -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     rng = np.random.default_rng(0)
     cell = CellConfig(
         name="inspection-bench",

@@ -11,6 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from robots.compiled import warm_up
 from robots.geometry.se3 import quat_exp
 from robots.indices.dexterity_index import (
     DexterityStep,
@@ -67,6 +68,7 @@ def best_time(fn: Callable[[], object], repeats: int) -> float:
 
 
 def main() -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     steps = make_steps()
     kwargs = {"L": L, "psi_ref": 1.0, "sigma_threshold": 0.0}
     batched = dexterity_index(steps, **kwargs)  # type: ignore[arg-type]

@@ -24,6 +24,7 @@ import numpy as np
 from config.loader import load_cell
 from config.schema import CapsuleObstacle, CellConfig, CylinderObstacle
 from robots.collision.collision_scene import CollisionScene
+from robots.compiled import warm_up
 from robots.geometry.se3 import translation
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import T_tool_object, object_grasps, pregrasp_pose
@@ -166,6 +167,7 @@ def _throughput(planner: JointPathPlanner, others: dict[str, tuple[np.ndarray, n
 
 
 def main() -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     cell = load_cell("pipe")
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
     scene = CollisionScene(cell)

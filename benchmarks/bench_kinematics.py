@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from config.schema import GripperConfig, Pose, RobotConfig
+from robots.compiled import warm_up
 from robots.geometry.se3 import pose_matrix
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import T_tool_object, cube_grasps
@@ -29,6 +30,7 @@ def best_time(fn: Callable[[], object], repeats: int) -> float:
 
 
 def main() -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     arm = ArmModel(
         RobotConfig(id="R1", base=Pose(position=(0.4, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0))),
         GripperConfig(),

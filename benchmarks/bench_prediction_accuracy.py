@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import PredictionConfig
+from robots.compiled import warm_up
 from robots.geometry.se3 import quat_angle_between, quat_exp
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
@@ -87,6 +88,7 @@ def _time_it(fn: Callable[[], object], repeat: int = 300) -> float:
 
 
 def main() -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     k = CFG.horizon_steps
     steps = " ".join(f"{'i=' + str(i):>7}" for i in range(1, k + 1))
     print(f"mean position error [mm] vs the noise-free path, T_s = {T_S} s, k = {k}")

@@ -41,6 +41,7 @@ import robots.selection.evaluator as evaluator_module
 from config.loader import load_cell
 from config.schema import CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
+from robots.compiled import warm_up
 from robots.geometry.se3 import pose_matrix, quat_exp
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.ik_solution import IkSolution
@@ -288,6 +289,7 @@ def _load() -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    warm_up()  # compile or load every kernel first: no timing includes a compilation
     args = sys.argv[1:] if argv is None else argv
     quick = "--quick" in args
     main_cycles = 100 if quick else 400
