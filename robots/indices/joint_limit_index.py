@@ -113,12 +113,13 @@ def weighted_joint_limit_index_batch(
     th = np.asarray(theta_t, dtype=np.float64)
     if th.ndim < 2:
         raise JointLimitInputError("theta_t", f"must be (..., k+1, n_joints), got shape {th.shape}")
-    dp = np.asarray(d_prime, dtype=np.float64)
-    if np.any(~np.isfinite(dp)) or np.any(dp < 0.0):
+    dp = as_kernel_array(d_prime)
+    lo = as_kernel_array(lower)
+    up = as_kernel_array(upper)
+    problem = _input_problem(dp.ravel(), lo.ravel(), up.ravel())
+    if problem == 1:
         raise JointLimitInputError("d_prime", "must be finite and ≥ 0 [rad] (a deviation tightens the limits)")
-    lo = np.asarray(lower, dtype=np.float64)
-    up = np.asarray(upper, dtype=np.float64)
-    if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(up)):
+    if problem == 2:
         raise JointLimitInputError("lower/upper", "joint limits must be finite")
     try:
         shape = np.broadcast_shapes(th.shape, dp.shape, lo.shape, up.shape)
@@ -146,6 +147,21 @@ def weighted_joint_limit_index_batch(
         up_t = as_kernel_array(np.broadcast_to(up_t, shape)).reshape(B, K, n_j)
     J_bar, RJ = _weighted_index_kernel(as_kernel_array(th).reshape(B, K, n_j), lo_t, up_t, inv_b)
     return J_bar.reshape(*th.shape[:-2], n_j), RJ.reshape(th.shape[:-2])
+
+
+@kernel
+def _input_problem(dp: Array, lo: Array, up: Array) -> int:
+    """0, or 1 (a deviation not finite or < 0) or 2 (a limit not finite), checked in that order."""
+    for x in dp:
+        if not (math.isfinite(x) and x >= 0.0):
+            return 1
+    for x in lo:
+        if not math.isfinite(x):
+            return 2
+    for x in up:
+        if not math.isfinite(x):
+            return 2
+    return 0
 
 
 @kernel

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots.indices.joint_limit_index import (
+    JointLimitInputError,
     horizon_weights,
     joint_limit_evaluation,
     weighted_joint_limit_index_batch,
@@ -53,3 +55,17 @@ def test_read_only_and_broadcast_inputs_give_the_same_numbers() -> None:
     J_bar_ro, RJ_ro = weighted_joint_limit_index_batch(th_ro, LO, UP, np.broadcast_to(dp, th.shape), b=2.0)
     np.testing.assert_array_equal(J_bar, J_bar_ro)
     np.testing.assert_array_equal(RJ, RJ_ro)
+
+
+def test_bad_deviations_and_limits_are_refused() -> None:
+    th = np.zeros((2, 3, 6))
+    dp = np.full((3, 6), 0.01)
+    for bad in (np.nan, -0.01, np.inf):
+        d = dp.copy()
+        d[1, 2] = bad
+        with pytest.raises(JointLimitInputError, match="d_prime"):
+            weighted_joint_limit_index_batch(th, LO, UP, d, b=2.0)
+    up = UP.copy()
+    up[3] = np.inf
+    with pytest.raises(JointLimitInputError, match="limits must be finite"):
+        weighted_joint_limit_index_batch(th, LO, up, dp, b=2.0)
