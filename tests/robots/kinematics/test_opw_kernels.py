@@ -71,7 +71,8 @@ def test_kernel_branches_equal_the_numpy_solver(q: np.ndarray, noise: np.ndarray
     T = _poses(q, noise if moved else 0.0 * noise)
     new = opw_inverse_kinematics(T)
     old = ref.solve(T, RX60_OPW)
-    regular = _regular_wrist(q) | moved
+    # rows whose every branch has a regular wrist (a moved pose may still be singular: the noise may be 0)
+    regular = _regular_wrist(q) | (moved & np.all(~old.valid | (np.abs(np.sin(old.q[:, :, 4])) > 1e-4), axis=1))
     np.testing.assert_array_equal(new.valid[regular], old.valid[regular])
     np.testing.assert_array_equal(np.isnan(new.q), ~new.valid[:, :, None].repeat(6, axis=2))
     gap = _wrapped_gap(new.q[regular], old.q[regular])
@@ -128,9 +129,14 @@ def test_kernel_at_the_wrist_singularity_reaches_the_pose_on_the_numpy_solvers_b
     rows, branches = np.nonzero(new.valid)
     T_fk = forward_kinematics_opw(new.q[rows, branches])
     np.testing.assert_allclose(T_fk, T[rows], atol=1e-9)
-    sums_new = new.q[rows, branches, 3] + new.q[rows, branches, 5]
-    sums_old = old.q[rows, branches, 3] + old.q[rows, branches, 5]
-    assert np.max(_wrapped_gap(sums_new, sums_old), initial=0.0) <= 1e-9
+    # the combination the pose defines: q4 + q6 at q5 ≈ 0, q4 − q6 at q5 ≈ π
+    # (Rz(q4)·Ry(π)·Rz(q6) = Rz(q4 − q6)·Ry(π))
+    sign_new = np.sign(np.cos(new.q[rows, branches, 4]))
+    sign_old = np.sign(np.cos(old.q[rows, branches, 4]))
+    np.testing.assert_array_equal(sign_new, sign_old)
+    combo_new = new.q[rows, branches, 3] + sign_new * new.q[rows, branches, 5]
+    combo_old = old.q[rows, branches, 3] + sign_old * old.q[rows, branches, 5]
+    assert np.max(_wrapped_gap(combo_new, combo_old), initial=0.0) <= 1e-9
 
 
 @settings(max_examples=30, deadline=None)
