@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -103,11 +103,17 @@ def test_short_waits_along_the_way_do_not_add_up_to_giving_up(monkeypatch: pytes
     monkeypatch.setattr(demo_module, "MAX_WAIT_S", 0.1)
     service = VirtualRobotService(load_cell("inspection"), token="t", selection_worker=False)
     reachable = service.target._reachable
-    period_s = service.comm_period_s
+    handle_command = service.handle_command
+    periods = [0]
+
+    def counted(msg: Any) -> None:  # the player sends one command per period
+        periods[0] += 1
+        handle_command(msg)
 
     def now_and_then(T: np.ndarray) -> bool:  # every move refused, except in one period of three
-        return int(time.monotonic() / period_s) % 3 == 0 and reachable(T)
+        return periods[0] % 3 == 0 and reachable(T)
 
+    service.handle_command = counted  # type: ignore[method-assign]
     service.target._reachable = now_and_then
     _play(service, duration_s=0.1)
     assert service.hold_reason is not None
