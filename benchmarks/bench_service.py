@@ -130,7 +130,7 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
         p50, p90, p99 = np.percentile(probe_lateness, [50, 90, 99]) * 1000.0
         floor = {"p50": float(p50), "p90": float(p90), "p99": float(p99)}
     print(row("  host floor: idle 18 ms timer, own process [ms]", floor, "(same time, no work)"))
-    print(f"{'selection evaluate() compute [ms]':46s} {'':8s} {'':8s} {ms(h['selection_compute_p99_ms'])}  < 144")
+    print(row("selection compute: evaluate + plan + IPC [ms]", h["selection_compute_ms"], "< 144"))
     print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
     print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])

@@ -41,6 +41,7 @@ def health(service: ServiceDep) -> dict[str, Any]:
         "command_jitter_ms": jitter,
         "selection_missed": service.selection_timer.missed,
         "selection_compute_p99_ms": None if compute is None else compute["p99"],
+        "selection_compute_ms": compute,
         "latency_p99_ms": None if latency is None else latency["p99"],
         "latency_ms": latency,
     }
