@@ -40,6 +40,16 @@ def pose_matrices(positions: npt.ArrayLike, quaternions_wxyz: npt.ArrayLike) -> 
 
 
 @kernel
+def quat_unit(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """se3's ``quat_normalize`` of one quaternion (wxyz) inside a kernel: q / ‖q‖, negated when w < 0."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    if w < 0.0:
+        return -w, -x, -y, -z
+    return w, x, y, z
+
+
+@kernel
 def _matrix_quaternion(M: Array) -> Array:
     """Shepperd's method (se3.matrix_to_quat): the branch of the largest of tr, m00, m11, m22 (the first on
     ties), then normalised with w ≥ 0."""

@@ -44,6 +44,7 @@ import numpy.typing as npt
 
 from config.schema import PredictionConfig
 from robots.compiled import kernel, register_warm_up
+from robots.geometry.se3_compiled import quat_unit
 from robots.kernel_arrays import as_kernel_array
 
 Array = npt.NDArray[np.float64]
@@ -328,16 +329,6 @@ def _check_samples(t: Array, a: Array) -> int:
 
 
 @kernel
-def _unit(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
-    """se3's quat_normalize: q / ‖q‖, negated when w < 0."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    if w < 0.0:
-        return -w, -x, -y, -z
-    return w, x, y, z
-
-
-@kernel
 def _conj_times(
     a: tuple[float, float, float, float], b: tuple[float, float, float, float]
 ) -> tuple[float, float, float, float]:
@@ -355,7 +346,7 @@ def _conj_times(
 @kernel
 def _log(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
     """se3's quat_log: the rotation vector of q (normalised, short arc) [rad]."""
-    w, x, y, z = _unit(q[0], q[1], q[2], q[3])
+    w, x, y, z = quat_unit(q[0], q[1], q[2], q[3])
     w = min(max(w, -1.0), 1.0)
     s = math.sqrt(x * x + y * y + z * z)
     angle = 2.0 * math.atan2(s, w)
@@ -416,7 +407,7 @@ def _observe_kernel(
                     for w in range(3):
                         value[w] = (1.0 - s) * a[j - 1, w] + s * a[j, w]
                     # geodesic: q0 ⊗ exp(s·log(q0⁻¹ ⊗ q1)), q0 normalised
-                    q0 = _unit(a[j - 1, 3], a[j - 1, 4], a[j - 1, 5], a[j - 1, 6])
+                    q0 = quat_unit(a[j - 1, 3], a[j - 1, 4], a[j - 1, 5], a[j - 1, 6])
                     rx, ry, rz = _log(_conj_times(q0, (a[j, 3], a[j, 4], a[j, 5], a[j, 6])))
                     rx, ry, rz = s * rx, s * ry, s * rz
                     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
@@ -434,8 +425,8 @@ def _observe_kernel(
             else:
                 for w in range(3):
                     e[w] = value[w] - pend_v[slot, i, w]
-                qp = _unit(pend_v[slot, i, 3], pend_v[slot, i, 4], pend_v[slot, i, 5], pend_v[slot, i, 6])
-                qa = _unit(value[3], value[4], value[5], value[6])
+                qp = quat_unit(pend_v[slot, i, 3], pend_v[slot, i, 4], pend_v[slot, i, 5], pend_v[slot, i, 6])
+                qa = quat_unit(value[3], value[4], value[5], value[6])
                 e[3], e[4], e[5] = _log(_conj_times(qp, qa))  # predicted → actual, body frame
             _push_error(rows, counts, i, e)
             pend_scored[slot, i] = True

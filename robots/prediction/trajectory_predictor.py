@@ -47,6 +47,7 @@ import numpy.typing as npt
 
 from config.schema import PredictionConfig
 from robots.compiled import kernel, register_warm_up
+from robots.geometry.se3_compiled import quat_unit
 from robots.kernel_arrays import as_kernel_array
 from robots.prediction.prediction_deviation import CartesianPredictionDeviation
 from robots.selection.selection_result import OperatorTrajectory, PredictedTrajectory
@@ -323,14 +324,14 @@ def _predict_kernel(
         acceleration = math.sqrt((2.0 * C[2, 0]) ** 2 + (2.0 * C[2, 1]) ** 2 + (2.0 * C[2, 2]) ** 2)
     # orientations: q(τ) = q_now ⊗ exp(τ·ω), ω = log(q_prev⁻¹ ⊗ q_now) / Δt (body frame, short arc)
     quats = np.empty((K, 4))
-    nw, nx, ny, nz = _unit_w_positive(q[m - 1, 0], q[m - 1, 1], q[m - 1, 2], q[m - 1, 3])
+    nw, nx, ny, nz = quat_unit(q[m - 1, 0], q[m - 1, 1], q[m - 1, 2], q[m - 1, 3])
     if m == 1:
         for i in range(K):
             quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3] = nw, nx, ny, nz
         return pos, quats, acceleration, used
     aw, ax, ay, az = q[m - 2, 0], -q[m - 2, 1], -q[m - 2, 2], -q[m - 2, 3]  # q_prev⁻¹
     bw, bx, by, bz = q[m - 1, 0], q[m - 1, 1], q[m - 1, 2], q[m - 1, 3]  # q_now
-    w, x, y, z = _unit_w_positive(
+    w, x, y, z = quat_unit(
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
         aw * by - ax * bz + ay * bw + az * bx,
@@ -348,7 +349,7 @@ def _predict_kernel(
         half = 0.5 * angle
         f = math.sin(half) / max(angle, 1e-12) if angle > 1e-9 else 0.5 - angle**2 / 48.0
         ew, ex, ey, ez = math.cos(half), rx * f, ry * f, rz * f  # exp(τ·ω)
-        quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3] = _unit_w_positive(
+        quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3] = quat_unit(
             bw * ew - bx * ex - by * ey - bz * ez,
             bw * ex + bx * ew + by * ez - bz * ey,
             bw * ey - bx * ez + by * ew + bz * ex,
@@ -356,16 +357,6 @@ def _predict_kernel(
         )
     quats[0, 0], quats[0, 1], quats[0, 2], quats[0, 3] = nw, nx, ny, nz
     return pos, quats, acceleration, used
-
-
-@kernel
-def _unit_w_positive(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
-    """se3's quat_normalize of one quaternion: q / ‖q‖, negated when w < 0."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    if w < 0.0:
-        return -w, -x, -y, -z
-    return w, x, y, z
 
 
 def _warm_up() -> None:
