@@ -189,12 +189,6 @@ def test_the_pipe_demo_on_val3_hands_over(pipe_demo: PipeDemo) -> None:
     assert transfers >= 2
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue #5/#4: since stale selection results are ignored this completed in 10 of 11 runs on val3 "
-    "(7 of 7 diagnostic runs with INFO logs, 3 of 4 fresh-clone CI runs); the one short run (one turn) was in CI, "
-    "without logs, not yet diagnosed. The sim scenario's two turns are a plain test",
-)
 def test_the_pipe_demo_on_val3_goes_round_twice(pipe_demo: PipeDemo) -> None:
     states = pipe_demo.states
     centre = np.array([0.0, 0.0, 0.5])
