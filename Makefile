@@ -33,3 +33,4 @@ figures: $(STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	find robots -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete  # numba's kernel cache

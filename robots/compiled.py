@@ -7,9 +7,14 @@ microseconds. numba compiles plain Python loops over numpy arrays, so a kernel s
 numpy code it replaces and is tested against it.
 
 The options, and why:
-- ``cache=True``: the machine code is written next to the source (``__pycache__``), or to numba's user cache
-  dir (``NUMBA_CACHE_DIR``) when the install is read-only; a process after the first loads it in milliseconds
-  instead of compiling (seconds).
+- ``cache=True``: the machine code is written to disk and a process after the first loads it in milliseconds
+  instead of compiling (seconds). numba's own cache notices an edit of a kernel's file only: not of a kernel
+  in another file that it calls, nor of a module constant it reads (numba freezes globals into the machine
+  code). So, unless ``NUMBA_CACHE_DIR`` is set (the Docker image sets it: its sources never change), the
+  cache lives in a directory named after a hash of every source file of ``robots/``
+  (``robots/__pycache__/kernels-<hash>``, or ``~/.cache/vrobot-kernels/<hash>`` when the package is
+  read-only): any edit of the core compiles everything afresh, never a stale kernel. Older hash directories
+  of the same tree are deleted.
 - ``fastmath=False``: no reassociation, no flush-to-zero: the kernels give the same IEEE results on every run,
   so recorded cycles can be compared to 1e-12.
 - ``error_model="numpy"``: a division by zero gives inf/nan as in numpy instead of raising; every kernel
@@ -22,14 +27,48 @@ service is not the one that pays for it.
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import os
+import shutil
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
 
 _log = logging.getLogger(__name__)
+
+_CACHE_PREFIX = "kernels-"
+
+
+def _source_hash(package: Path) -> str:
+    """A hash of every ``*.py`` file below ``package`` (relative path and contents), 16 hex digits."""
+    h = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        h.update(path.relative_to(package).as_posix().encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _use_source_keyed_cache() -> None:
+    """Point numba's cache at a directory named after the core's sources (see the module docstring)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    package = Path(__file__).resolve().parent
+    key = _source_hash(package)
+    root = package / "__pycache__"
+    if not os.access(package, os.W_OK) or (root.exists() and not os.access(root, os.W_OK)):
+        root = Path.home() / ".cache" / "vrobot-kernels"
+    for old in root.glob(_CACHE_PREFIX + "*") if root.is_dir() else ():
+        if old.name != _CACHE_PREFIX + key:
+            shutil.rmtree(old, ignore_errors=True)
+    numba.config.CACHE_DIR = str(root / (_CACHE_PREFIX + key))  # type: ignore[attr-defined]  # read at @kernel
+
+
+_use_source_keyed_cache()
 
 F = TypeVar("F", bound=Callable[..., Any])
 
