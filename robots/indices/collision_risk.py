@@ -95,15 +95,19 @@ def availability(
         t_imp_selected: t'_imp of the robot executing the task [s] (T_max when no robot is active).
         is_active: (…,) bool, the robot executing the task: Av = 1 (it needs no transfer).
 
-    If the active robot is already at contact (t'_imp,Rsel = 0), every robot that needs a transfer gets
-    Av = −1 (it cannot arrive in time; −1 rather than −∞ so results stay JSON-safe).
+    Av is clipped below at −1 (any Av < 0 discards the robot; −1 rather than −∞ keeps results JSON-safe):
+    if the active robot is already at contact (t'_imp,Rsel = 0), every robot that needs a transfer gets −1.
     """
     t = _finite("t_transf", t_transf)
     if np.any(t < 0.0):
         raise IndexInputError("t_transf", "transfer times must be ≥ 0")
     if not (math.isfinite(t_imp_selected) and t_imp_selected >= 0.0):
         raise IndexInputError("t_imp_selected", f"must be finite and ≥ 0, got {t_imp_selected}")
-    av = 1.0 - t / t_imp_selected if t_imp_selected > 0.0 else np.where(t > 0.0, -1.0, 1.0)
+    if t_imp_selected > 0.0:
+        with np.errstate(over="ignore"):  # a subnormal t'_imp: −inf, clipped to −1
+            av = np.maximum(1.0 - t / t_imp_selected, -1.0)
+    else:
+        av = np.where(t > 0.0, -1.0, 1.0)
     if is_active is not None:
         av = np.where(np.asarray(is_active, dtype=bool), 1.0, av)
     return np.asarray(av, dtype=np.float64)

@@ -41,7 +41,7 @@ def test_availability_of_equals_availability(
     t = np.array(t_transf)
     finite = np.isfinite(t)
     av = availability(np.where(finite, t, 0.0), t_imp_selected, is_active=np.full(t.size, is_active))
-    expected = np.where(finite, np.maximum(av, -1.0), -1.0)  # what the evaluator made of it
+    expected = np.where(finite, av, -1.0)  # an infinite transfer time: cannot take over (−1)
     assert availability_of(t_transf, t_imp_selected, is_active=is_active) == expected.tolist()
 
 
