@@ -15,10 +15,9 @@ import numpy as np
 
 from config.schema import BoxObstacle, CameraConfig, CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
-from robots.collision.segment_distance import capsule_distances
+from robots.collision.segment_distance import capsule_distances, capsule_pair_distances
 from robots.compiled import warm_up
 from robots.geometry.se3 import translation
-from robots.safety.capsule_distance import capsule_pair_distances
 
 N_CONFIGS = 24
 N_CAPS = 10

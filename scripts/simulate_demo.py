@@ -29,9 +29,9 @@ import server.demo.demo_player as demo_module
 import server.virtual_robot_service as service_module
 from config.loader import load_cell
 from robots.collision.collision_scene import CollisionScene
+from robots.collision.segment_distance import capsule_pair_distances
 from robots.geometry.se3 import pose_error
 from robots.kinematics.arm_model import ArmModel
-from robots.safety.capsule_distance import capsule_pair_distances
 from server.backends.sim_backend import SimBackend
 from server.demo.demo_player import DemoPlayer
 from server.teleop.messages import ProtocolError, TwistCommand

@@ -3,7 +3,7 @@
 The arms' links are capsules: a segment (its axis) swept by a radius. The distance between two capsules is the
 distance between their axes minus both radii, so one exact segment–segment routine gives every link–link,
 link–capsule-obstacle, link–sphere and link–line-of-sight distance of a cycle, and every arm–arm distance of
-the command guard (``robots.safety.capsule_distance`` wraps this module; there is no second formula).
+the command guard (there is no second formula).
 
 Algorithm: Ericson, "Real-Time Collision Detection" (2005), §5.1.9 ``ClosestPtSegmentSegment`` (after Lumelsky
 1985), for crossing, skew, parallel and degenerate (zero-length) segments. Parallel axes

@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from robots.collision.segment_distance import capsule_pair_distances
 from robots.geometry.se3 import pose_inverse, translation
 from robots.planning.arm_ik import arm_ik
-from robots.safety.capsule_distance import capsule_pair_distances
 
 if TYPE_CHECKING:
     from robots.collision.collision_scene import CollisionScene

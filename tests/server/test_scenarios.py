@@ -26,8 +26,8 @@ import websockets
 from config.loader import load_cell
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
+from robots.collision.segment_distance import capsule_pair_distances
 from robots.kinematics.arm_model import ArmModel
-from robots.safety.capsule_distance import capsule_pair_distances
 from tests.server.service_harness import TOKEN, running_service
 
 

@@ -21,7 +21,6 @@ from robots.collision.segment_distance import (
     segment_distances,
     segment_parameters,
 )
-from robots.safety import capsule_distance
 
 coords = st.floats(-1.0, 1.0, allow_nan=False, width=64)
 points = arrays(np.float64, (3,), elements=coords)
@@ -94,10 +93,8 @@ def test_distance_is_the_sampled_minimum(pair: tuple[np.ndarray, np.ndarray]) ->
 @given(segment_pairs())
 def test_never_farther_than_the_guards_former_formula(pair: tuple[np.ndarray, np.ndarray]) -> None:
     a, b = pair
-    d = float(capsule_distance.segment_distances(a, b))
+    d = float(segment_distances(a, b).distance)
     assert d <= _guard_formula(a, b) + 1e-9
-    # the same kernel, whichever module the caller imports
-    assert d == float(segment_distances(a, b).distance)
 
 
 @settings(max_examples=200, deadline=None)

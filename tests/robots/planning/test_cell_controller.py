@@ -194,7 +194,7 @@ def test_idle_arm_keeps_clear_of_the_active_arm_and_the_line_of_sight() -> None:
     c.on_selection(_selection(0.0, "R1", 4))  # R1 keeps the task; R2's best grasp is the +z face
     outs, last = _run(c, grippers, dict(c.initial_q), 150, 0.0, T_target)
     assert not c.transfer_running
-    from robots.safety.capsule_distance import capsule_pair_distances
+    from robots.collision.segment_distance import capsule_pair_distances
 
     for o in outs:
         seg1 = arms["R1"].capsule_segments(o.commands["R1"][None])[0]

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from config.schema import BoxObstacle, CameraConfig, CapsuleObstacle, CylinderObstacle, Pose, SphereObstacle
 from robots.collision.collision_scene import CollisionScene
+from robots.collision.segment_distance import capsule_pair_distances
 from robots.kinematics.arm_model import ArmModel
-from robots.safety.capsule_distance import capsule_pair_distances
 from robots.safety.command_guard import CommandGuard
 from tests.robots.planning.two_arm_cell import two_arm_cell
 
