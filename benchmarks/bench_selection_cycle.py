@@ -220,7 +220,6 @@ SECTIONS: tuple[tuple[str, str, str], ...] = (
     ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms"),
     ("    _dexterity", "robots.selection.evaluator", "Evaluator._dexterity"),
     ("      chain_frames (FK)", "robots.kinematics.arm_model", "ArmModel.chain_frames"),
-    ("      object_jacobians_at", "robots.kinematics.arm_model", "ArmModel.object_jacobians_at"),
     ("      object_jacobians_indexed", "robots.kinematics.arm_model", "ArmModel.object_jacobians_indexed"),
     ("      scaled_gram_factors", "robots.selection.evaluator", "scaled_gram_factors"),
     ("      dexterity_kernel (Eqs. 4-8)", "robots.selection.evaluator", "dexterity_kernel"),
