@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import contextlib
 import itertools
 import logging
 import math
@@ -34,7 +33,6 @@ from robots.geometry.se3 import pose_error
 from robots.kinematics.arm_model import ArmModel
 from server.backends.sim_backend import SimBackend
 from server.demo.demo_player import DemoPlayer
-from server.teleop.messages import ProtocolError, TwistCommand
 from server.virtual_robot_service import VirtualRobotService
 
 
@@ -117,7 +115,6 @@ def run(
     svc.resume()
     tc, ts = svc.comm_period_s, svc.selection_period_s
     per = round(ts / tc)
-    t_demo = 0.0
     states: list[dict[str, Any]] = []
     worst_track = 0.0
     min_obst = math.inf
@@ -126,9 +123,8 @@ def run(
     pending: list[Any] = []
 
     async def main() -> None:
-        nonlocal t_demo, worst_track, min_obst, min_arms, last_key
+        nonlocal worst_track, min_obst, min_arms, last_key
         n_ticks = int(seconds / tc)
-        stuck = 0.0
         rng = np.random.default_rng(seed)
         for k in range(n_ticks):
             clock.now += tc
@@ -142,19 +138,8 @@ def run(
                 assert isinstance(b, SimBackend)
                 b.step(tc)
                 b._publish(clock.now)
-            if t_demo < player.duration_s:
-                if player._object_follows():
-                    lin, ang = player.twist_at(t_demo, svc.target.position)
-                    t_demo += tc
-                    stuck = 0.0
-                else:
-                    lin, ang = np.zeros(3), np.zeros(3)
-                    stuck += tc
-                    t_turned = player.step_time(t_demo, stuck)  # the player's turn-back (inspection sweep)
-                    if t_turned != t_demo:
-                        t_demo, stuck = t_turned, 0.0
-                with contextlib.suppress(ProtocolError):
-                    svc.handle_command(TwistCommand(type="twist", linear=tuple(lin), angular=tuple(ang)))
+            if player.ending is None:
+                player.play_period()  # the service's own demo player, one period per T_c
             _deliver(svc, pending)
             await svc._command_tick()
             if k % per == (per - 1 + selection_offset) % per:
@@ -207,7 +192,7 @@ def run(
                         for r in s["robots"]
                     )
                     print(
-                        f"t={s['time']:6.2f} demo={t_demo:6.2f} active={s['active']} "
+                        f"t={s['time']:6.2f} demo={player.t:6.2f} active={s['active']} "
                         f"ph={s['transfer']['phase']:8s} held={s['held']!s:5s} {robots} reason={s['reason']}"
                     )
                     last_key = key
@@ -220,7 +205,7 @@ def run(
     summary = {
         "transfers": transfers,
         "orbit_rad": angle,
-        "demo_s": t_demo,
+        "demo_s": player.t,
         "demo_duration_s": player.duration_s,
         "worst_track_mm": 1000 * worst_track,
         "min_obstacle_mm": 1000 * min_obst,

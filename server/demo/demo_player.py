@@ -178,6 +178,17 @@ class DemoPlayer:
         self.name = name
         self.turn_back = turn_back
         """None: the trajectory only waits for the object (the pipe orbit)."""
+        self.t = 0.0
+        """Demo time [s]: advances only for periods in which the twist it sent moved the target."""
+        self.waited_s = 0.0
+        """Time without the target moving, in a row [s] (``MAX_WAIT_S`` gives up)."""
+        self.waited_total_s = 0.0
+        self.ending: str | None = None
+        """How the demo ended (None while it plays): the reason of the hold it leaves behind."""
+        self._held_for_s = 0.0
+        self._stuck_s = 0.0
+        self._sent_from: Array | None = None  # the target when the last twist was sent
+        self._still_part = False
 
     @classmethod
     def for_cell(cls, service: VirtualRobotService, name: str) -> DemoPlayer:
@@ -243,67 +254,76 @@ class DemoPlayer:
     def start(self) -> asyncio.Task[None]:
         return asyncio.create_task(self.run(), name=f"demo-{self.name}")
 
+    def play_period(self) -> bool:
+        """One communication period of the demo: pace on the object, send this period's twist (or zero) through
+        the operator's path. False, with :attr:`ending` set and nothing sent, once the demo is over.
+
+        Called once per T_c: by :meth:`run` on the service's clock, by ``scripts/simulate_demo.py`` on a
+        simulated one."""
+        period = self.service.comm_period_s
+        finished = self.done() if self.done is not None else self.t >= self.duration_s
+        if finished or self.waited_s >= MAX_WAIT_S:
+            self.ending = self._ending(finished)
+            return False
+        self._held_for_s = self._held_for_s + period if self.service.held else 0.0
+        if self._resume_cleared_hold(self._held_for_s):
+            self._held_for_s = 0.0
+        T_target = np.array(self.service.target.T_world_target, dtype=np.float64)
+        # credit the period only if the twist sent at its start moved the target: one refused, held, expired or
+        # pushing against the workspace edge leaves the target where it was, and a clock that ran on would
+        # "finish" the demo without the object going round
+        if self._still_part or (
+            self._sent_from is not None and poses_differ(self._sent_from, T_target, tol=1e-12)
+        ):
+            self.t += period
+            self._stuck_s = 0.0
+            self.waited_s = 0.0
+        else:
+            self.waited_s += period
+            self.waited_total_s += period
+        self._sent_from, self._still_part = None, False
+        if self._object_follows():
+            linear, angular = self.twist_at(self.t, self.service.target.position)
+            self._still_part = not (np.any(linear) or np.any(angular))  # a still part of the trajectory
+            self._sent_from = T_target
+        else:
+            linear, angular = np.zeros(3), np.zeros(3)
+            self._stuck_s += period
+            t_turned = self.step_time(self.t, self._stuck_s)
+            if t_turned != self.t:
+                self.t, self._stuck_s = t_turned, 0.0
+        try:
+            self.service.handle_command(TwistCommand(type="twist", linear=tuple(linear), angular=tuple(angular)))
+        except ProtocolError as e:
+            logger.debug("demo twist refused: %s", e.message)
+        return True
+
+    def _ending(self, finished: bool) -> str:
+        """The hold reason the demo leaves behind, logged."""
+        if finished:
+            ending = f"demo {self.name} finished: {self.t:.1f} s of motion, {self.waited_total_s:.1f} s waiting"
+            logger.info("%s", ending)
+            return ending
+        why = self.service.hold_reason or (
+            "the target is at the edge of the workspace" if self.service.target.at_workspace_edge else None
+        )
+        ending = f"demo {self.name} gave up after {self.waited_s:.1f} s without the target moving: {why}"
+        logger.warning("%s", ending)
+        return ending
+
     async def run(self) -> None:
+        """Play the demo on the service's clock, one :meth:`play_period` every T_c; the operator slot is given
+        back (the service holds, with :attr:`ending` as the reason) when it ends or is cancelled."""
         if not self.service.claim_operator(self):
             raise RuntimeError("an operator is already connected")
         period = self.service.comm_period_s
-        ending = f"demo {self.name} stopped"
         try:
-            with_hold = self.service.held
-            if with_hold and self.service.core is not None:
+            if self.service.held and self.service.core is not None:
                 self.service.resume()
             t0 = time.monotonic()
             k = 0
-            t = 0.0  # demo time: advances only for periods in which the twist it sent moved the target
-            waited = 0.0  # without the target moving, in a row [s]
-            waited_total = 0.0
-            held_for = 0.0
-            stuck = 0.0
-            sent_from: Array | None = None  # the target when the last twist was sent
-            still_part = False
-            finished = self.done if self.done is not None else (lambda: t >= self.duration_s)
-            while not finished() and waited < MAX_WAIT_S:
-                held_for = held_for + period if self.service.held else 0.0
-                if self._resume_cleared_hold(held_for):
-                    held_for = 0.0
-                T_target = np.array(self.service.target.T_world_target, dtype=np.float64)
-                # credit the period only if the twist sent at its start moved the target: one refused, held,
-                # expired or pushing against the workspace edge leaves the target where it was, and a clock
-                # that ran on would "finish" the demo without the object going round
-                if still_part or (sent_from is not None and poses_differ(sent_from, T_target, tol=1e-12)):
-                    t += period
-                    stuck = 0.0
-                    waited = 0.0
-                else:
-                    waited += period
-                    waited_total += period
-                sent_from, still_part = None, False
-                if self._object_follows():
-                    linear, angular = self.twist_at(t, self.service.target.position)
-                    still_part = not (np.any(linear) or np.any(angular))  # a still part of the trajectory
-                    sent_from = T_target
-                else:
-                    linear, angular = np.zeros(3), np.zeros(3)
-                    stuck += period
-                    t_turned = self.step_time(t, stuck)
-                    if t_turned != t:
-                        t, stuck = t_turned, 0.0
-                try:
-                    self.service.handle_command(
-                        TwistCommand(type="twist", linear=tuple(linear), angular=tuple(angular))
-                    )
-                except ProtocolError as e:
-                    logger.debug("demo twist refused: %s", e.message)
+            while self.play_period():
                 k += 1
                 await asyncio.sleep(max(0.0, t0 + k * period - time.monotonic()))
-            if waited >= MAX_WAIT_S:
-                why = self.service.hold_reason or (
-                    "the target is at the edge of the workspace" if self.service.target.at_workspace_edge else None
-                )
-                ending = f"demo {self.name} gave up after {waited:.1f} s without the target moving: {why}"
-                logger.warning("%s", ending)
-            else:
-                ending = f"demo {self.name} finished: {t:.1f} s of motion, {waited_total:.1f} s waiting"
-                logger.info("%s", ending)
         finally:
-            self.service.release_operator(self, reason=ending)
+            self.service.release_operator(self, reason=self.ending or f"demo {self.name} stopped")
