@@ -263,8 +263,11 @@ def nearest_solution(
     ref = _as_joint_batch(q_ref, "q_ref")
     if ref.shape[0] not in (1, n):
         raise InvalidJointInputError(f"q_ref must have shape (6,) or ({n}, 6), got {np.shape(q_ref)}")
-    w = _UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64)
-    status = joint_reference_status(as_kernel_array(ref), w.reshape(-1))
+    try:
+        w = _UNIT_WEIGHTS if weights is None else as_kernel_array(weights)
+    except (TypeError, ValueError) as e:
+        raise InvalidJointInputError(f"weights must be 6 finite values ≥ 0, got {weights!r}") from e
+    status = joint_reference_status(as_kernel_array(ref), as_kernel_array(w.reshape(-1)))
     if status == 1:
         raise InvalidJointInputError("q_ref has non-finite entries")
     if w.shape != (6,) or status == 2:

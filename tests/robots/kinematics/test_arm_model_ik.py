@@ -103,6 +103,8 @@ G0 = T_TOOL_OBJECT[0]
         (lambda: ARM.ik(_bad(), G0, np.full(6, math.inf)), InvalidJointInputError, "finite"),
         (lambda: ARM.ik(_bad(), G0, np.zeros((2, 6))), InvalidJointInputError, "q_ref"),
         (lambda: ARM.ik(_bad(), G0, Q, weights=[1, 1, 1, 1, 1, -1]), InvalidJointInputError, "weights"),
+        (lambda: ARM.ik(_bad(), G0, Q, weights=["a"] * 6), InvalidJointInputError, "weights"),
+        (lambda: ARM.ik(_bad(), G0, np.full(6, math.nan), weights=["a"] * 6), InvalidJointInputError, "weights"),
         # the arm accepts 1e-9 on the last row, the solver 1e-12: the composed flange pose is refused
         (lambda: ARM.ik(_bad((0, 3, 2), 5e-10), G0, Q), InvalidPoseError, "bottom row"),
         (lambda: opw_inverse_kinematics(_bad((0, 3, 3), 1.0 + 1e-11)), InvalidPoseError, "bottom row"),
