@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
+import numba.core.event
 
 _log = logging.getLogger(__name__)
 
@@ -100,10 +101,36 @@ def warm_up() -> float:
     """Run every registered warm-up call once (compiling or loading each kernel); returns the seconds it took.
 
     Only kernels of modules already imported are warmed up: import the modules first (the evaluator and the
-    controller import theirs)."""
+    controller import theirs). From then on, a kernel that compiles another version (an argument of a type or
+    layout its warm-up did not use) logs a warning: that call takes seconds, and its cycle or tick is late."""
     t0 = time.perf_counter()
     for call in _WARM_UPS:
         call()
     dt = time.perf_counter() - t0
     _log.info("compiled kernels ready in %.2f s (%d modules)", dt, len(_WARM_UPS))
+    global _late_compiles_reported
+    if not _late_compiles_reported:
+        numba.core.event.register("numba:compile", _LateCompile())
+        _late_compiles_reported = True
     return dt
+
+
+class _LateCompile(numba.core.event.Listener):
+    """Logs every compilation after :func:`warm_up` (numba's ``numba:compile`` event)."""
+
+    def on_start(self, event: Any) -> None:
+        d = event.data["dispatcher"]
+        if not any(d is k for k in _KERNELS):  # numba's own helpers compile inside a kernel's compilation
+            return
+        _log.warning(
+            "kernel %s.%s compiles a version for %s after the warm-up: this call is seconds late",
+            d.py_func.__module__,
+            d.py_func.__qualname__,
+            event.data["args"],
+        )
+
+    def on_end(self, event: Any) -> None:
+        pass
+
+
+_late_compiles_reported = False
