@@ -3,8 +3,8 @@
 numba compiles a kernel once per argument type, and a read-only or a non-contiguous array is another type
 than the writable C-contiguous one the module's warm-up passes: a cached capsule array (read-only by design)
 would compile, or load from the disk cache, a second machine-code version in the middle of a selection
-cycle or a command tick (milliseconds). Every kernel argument goes through :func:`as_kernel_array` or
-:func:`as_kernel_indices`.
+cycle or a command tick (milliseconds). Every kernel argument goes through :func:`as_kernel_array`,
+:func:`as_kernel_indices` or :func:`as_kernel_bools`.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 A numba kernel called with an argument of another type or layout (read-only, non-contiguous, int32…) than its
 warm-up's compiles or loads one more machine-code version inside that call: seconds on a first run, tens of
 milliseconds from the cache, either way a missed deadline. The service is run here with the selection in a
-thread of this process (so its kernels are this process's) through a whole handover of the pipe demo.
+thread of this process (so its kernels are this process's) through a whole handover of each demo.
 """
 
 from __future__ import annotations
@@ -21,13 +21,14 @@ from server.runtime.core import load_core
 
 
 @pytest.mark.slow
-def test_the_service_compiles_nothing_after_its_warm_up() -> None:
-    cell = load_cell("pipe")
+@pytest.mark.parametrize("demo", ["pipe", "inspection"])
+def test_the_service_compiles_nothing_after_its_warm_up(demo: str) -> None:
+    cell = load_cell(demo)
     load_core(cell)  # imports every kernel module and warms them up, as the service's start-up does
     warm_up()
     before = compiled_signatures()
     assert len(before) >= 10, "the kernels are registered"
-    app = create_app(cell, token="t", demo="pipe", selection_worker=False)
+    app = create_app(cell, token="t", demo=demo, selection_worker=False)
     service = app.state.service
     with serve_in_thread(app, ready=lambda: bool(service._tasks)):
         actives: list[str] = []
