@@ -133,22 +133,24 @@ class CycleRig:
         candidate now, at the k means and the pre-grasp; those that reach the object now also at the k·N
         target samples (and (k−1)·M sources when M ≠ N)."""
         counted = [0]
-        original = evaluator_module.ik_arms
+        original = evaluator_module.ik_arms_indexed
 
         def counting(
             arms: Sequence[ArmModel],
             T_world_object: Sequence[Array],
+            object_index: Sequence[npt.NDArray[np.int64]],
             T_tool_object: Sequence[Array],
+            grasp_index: Sequence[npt.NDArray[np.int64]],
             q_ref: Sequence[Array],
         ) -> list[IkSolution]:
-            counted[0] += sum(np.asarray(T).reshape(-1, 4, 4).shape[0] for T in T_world_object)
-            return original(arms, T_world_object, T_tool_object, q_ref)
+            counted[0] += sum(int(np.shape(idx)[0]) for idx in object_index)
+            return original(arms, T_world_object, object_index, T_tool_object, grasp_index, q_ref)
 
-        evaluator_module.ik_arms = counting
+        evaluator_module.ik_arms_indexed = counting
         try:
             self.ev.evaluate(inp)
         finally:
-            evaluator_module.ik_arms = original
+            evaluator_module.ik_arms_indexed = original
         return counted[0]
 
 
@@ -217,7 +219,7 @@ SECTIONS: tuple[tuple[str, str, str], ...] = (
     ("    sample_distribution", "robots.selection.evaluator", "sample_distribution"),
     ("    step_directions", "robots.selection.evaluator", "step_directions"),
     ("  _evaluate_robots", "robots.selection.evaluator", "Evaluator._evaluate_robots"),
-    ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms"),
+    ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms_indexed"),
     ("    _dexterity", "robots.selection.evaluator", "Evaluator._dexterity"),
     ("      chain_frames (FK)", "robots.kinematics.arm_model", "ArmModel.chain_frames"),
     ("      object_jacobians_indexed", "robots.kinematics.arm_model", "ArmModel.object_jacobians_indexed"),

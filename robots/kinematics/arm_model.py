@@ -41,6 +41,7 @@ from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kernel_arrays import as_kernel_array
 from robots.kinematics.chain_kernels import point_on_last_kernel
+from robots.kinematics.flange_targets import flange_targets_kernel
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.opw_inverse_kinematics import (
@@ -456,7 +457,27 @@ class ArmModel:
         T_wo = _rigid_poses_fast(T_world_object, "T_world_object")
         T_wo = T_wo[None] if T_wo.ndim == 2 else T_wo
         T_to = _rigid_poses_fast(T_tool_object, "T_tool_object", T_wo.shape[0])
-        return self._T_base_world @ T_wo @ self._object_flange(T_to)
+        return self._flange_targets(T_wo, T_to)
+
+    def _flange_targets(self, T_world_object: Array, T_tool_object: Array) -> Array:
+        """:meth:`flange_targets` of rigid poses (4, 4) or (n, 4, 4) each (the same n when both are stacks),
+        unchecked: one :func:`~robots.kinematics.flange_targets.flange_targets_kernel` pass, the composition
+        :func:`ik_arms_indexed` uses too (the same numbers, bit for bit)."""
+        T_wo = as_kernel_array(T_world_object.reshape(-1, 4, 4))
+        T_of = as_kernel_array(self._object_flange(T_tool_object).reshape(-1, 4, 4))
+        n = max(T_wo.shape[0], T_of.shape[0])
+        rows = np.arange(n, dtype=np.int64)
+        out = np.empty((n, 4, 4))
+        flange_targets_kernel(
+            as_kernel_array(self._T_base_world[None]),
+            np.zeros(n, dtype=np.int64),
+            T_wo,
+            rows if T_wo.shape[0] == n else np.zeros(n, dtype=np.int64),
+            T_of,
+            rows if T_of.shape[0] == n else np.zeros(n, dtype=np.int64),
+            out,
+        )
+        return out
 
     # ------------------------------------------------------------------------------------------------------
     # inverse kinematics (closed form, robots.kinematics.opw_inverse_kinematics; its numba kernels)
@@ -493,9 +514,8 @@ class ArmModel:
         if validate:
             T_base_flange = checked_flange_poses(self.flange_targets(T_world_object, T_tool_object))
         else:
-            T_wo = np.asarray(T_world_object, dtype=np.float64)
-            T_base_flange = (
-                self._T_base_world @ T_wo @ self._object_flange(np.asarray(T_tool_object, dtype=np.float64))
+            T_base_flange = self._flange_targets(
+                np.asarray(T_world_object, dtype=np.float64), np.asarray(T_tool_object, dtype=np.float64)
             )
         return opw_inverse_kinematics_within_limits(T_base_flange, self.opw_params, self.q_lower, self.q_upper)
 
@@ -541,16 +561,38 @@ def ik_arms(
 ) -> list[IkSolution]:
     """``arms[i].ik(T_world_object[i], T_tool_object[i], q_ref[i], validate=False)`` for every i, batched.
 
-    The per-cycle evaluator's hot path (its inputs are rigid by construction, nothing is validated): arms of
-    the same OPW parameters and joint limits (the cell's RX60s; their base poses differ) are solved in ONE
-    closed-form call, each pose in its own arm's base frame
-    (``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``), then the
-    limits and the nearest branch in one pass each (the branches' FK check only on those within the limits:
-    ``opw_inverse_kinematics_within_limits``). The same numbers as the per-arm calls, pose by pose.
+    ``T_world_object[i]``, ``T_tool_object[i]``: (n_i, 4, 4), row by row; ``q_ref[i]``: (6,) [rad]. Returns
+    one :class:`IkSolution` (n_i rows) per arm. :func:`ik_arms_indexed` with every row its own object pose
+    and grasp (see there).
+    """
+    rows = [np.arange(np.shape(T)[0], dtype=np.int64) for T in T_world_object]
+    return ik_arms_indexed(arms, T_world_object, rows, T_tool_object, rows, q_ref)
 
-    ``T_world_object[i]``, ``T_tool_object[i]``: (n_i, 4, 4); ``q_ref[i]``: (6,) [rad]. Returns one
+
+def ik_arms_indexed(
+    arms: Sequence[ArmModel],
+    T_world_object: Sequence[Array],
+    object_index: Sequence[npt.NDArray[np.int64]],
+    T_tool_object: Sequence[Array],
+    grasp_index: Sequence[npt.NDArray[np.int64]],
+    q_ref: Sequence[Array],
+) -> list[IkSolution]:
+    """The batched IK of the per-cycle evaluator: row s of arm i puts the object at
+    ``T_world_object[i][object_index[i][s]]`` held on the grasp ``T_tool_object[i][grasp_index[i][s]]``.
+
+    The per-cycle evaluator's hot path (its inputs are rigid by construction and its indices in range:
+    nothing is validated but ``q_ref``): arms of the same OPW parameters and joint limits (the cell's RX60s;
+    their base poses differ) are solved in ONE closed-form call, each pose in its own arm's base frame
+    (``T_base_flange = T_world_base⁻¹ · T_world_object · T_tool_object⁻¹ · T_flange_tool⁻¹``, composed by
+    :func:`~robots.kinematics.flange_targets.flange_targets_kernel` from the few distinct object poses and
+    grasps, without (n, 4, 4) broadcasts), then the limits and the nearest branch in one pass each (the
+    branches' FK check only on those within the limits: ``opw_inverse_kinematics_within_limits``). The same
+    numbers as the per-arm calls, pose by pose, to rounding.
+
+    ``T_world_object[i]`` (m_i, 4, 4), ``object_index[i]`` (n_i,) int64 in [0, m_i), ``T_tool_object[i]``
+    (g_i, 4, 4), ``grasp_index[i]`` (n_i,) int64 in [0, g_i), ``q_ref[i]`` (6,) [rad]. Returns one
     :class:`IkSolution` (n_i rows) per arm; an arm whose OPW parameters do not match its URDF raises
-    ModelError as :meth:`ArmModel.ik` does.
+    ModelError as :meth:`ArmModel.ik` does; a non-finite ``q_ref`` InvalidJointInputError.
     """
     out: list[IkSolution | None] = [None] * len(arms)
     groups: dict[int, list[int]] = {}
@@ -559,7 +601,7 @@ def ik_arms(
             raise ModelError(arm.robot_id, arm._ik_mismatch)
         for members in groups.values():
             lead = arms[members[0]]
-            if (
+            if arm is lead or (
                 arm.opw_params == lead.opw_params
                 and np.array_equal(arm.q_lower, lead.q_lower)
                 and np.array_equal(arm.q_upper, lead.q_upper)
@@ -570,29 +612,49 @@ def ik_arms(
             groups[i] = [i]
     for members in groups.values():
         lead = arms[members[0]]
-        T_bf = [
-            arms[i]._T_base_world @ T_world_object[i] @ pose_inverse(arms[i].T_flange_tool @ T_tool_object[i])
-            for i in members
-        ]
-        sizes = [t.shape[0] for t in T_bf]
-        sol = opw_inverse_kinematics_within_limits(
-            np.concatenate(T_bf), lead.opw_params, lead.q_lower, lead.q_upper
-        )
-        refs = np.concatenate(
-            [
-                np.broadcast_to(np.asarray(q_ref[i], dtype=np.float64), (n, 6))
-                for i, n in zip(members, sizes, strict=True)
-            ]
-        )
-        if not np.isfinite(refs).all():  # the robots' measured joints: a clear error, as nearest_solution gives
+        sizes = [int(object_index[i].shape[0]) for i in members]
+        n = sum(sizes)
+        refs_a = np.array([q_ref[i] for i in members], dtype=np.float64).reshape(len(members), 6)
+        if not np.isfinite(refs_a).all():  # the robots' measured joints: a clear error, as nearest_solution gives
             raise InvalidJointInputError("q_ref has non-finite entries")
-        ik = nearest_solution_unchecked(sol, refs)
+        T_bw = np.empty((len(members), 4, 4))
+        base_idx = np.empty(n, dtype=np.int64)
+        obj_idx = np.empty(n, dtype=np.int64)
+        grasp_idx = np.empty(n, dtype=np.int64)
+        T_wo_parts, T_of_parts = [], []
+        start = m_off = g_off = 0
+        for a, (i, n_i) in enumerate(zip(members, sizes, strict=True)):
+            T_wo_i = np.asarray(T_world_object[i], dtype=np.float64).reshape(-1, 4, 4)
+            T_of_i = arms[i]._object_flange(np.asarray(T_tool_object[i], dtype=np.float64).reshape(-1, 4, 4))
+            T_bw[a] = arms[i]._T_base_world
+            base_idx[start : start + n_i] = a
+            obj_idx[start : start + n_i] = object_index[i]
+            obj_idx[start : start + n_i] += m_off
+            grasp_idx[start : start + n_i] = grasp_index[i]
+            grasp_idx[start : start + n_i] += g_off
+            T_wo_parts.append(T_wo_i)
+            T_of_parts.append(T_of_i)
+            start += n_i
+            m_off += T_wo_i.shape[0]
+            g_off += T_of_i.shape[0]
+        T_bf = np.empty((n, 4, 4))
+        flange_targets_kernel(
+            T_bw,
+            base_idx,
+            as_kernel_array(np.concatenate(T_wo_parts)),
+            obj_idx,
+            as_kernel_array(np.concatenate(T_of_parts)),
+            grasp_idx,
+            T_bf,
+        )
+        sol = opw_inverse_kinematics_within_limits(T_bf, lead.opw_params, lead.q_lower, lead.q_upper)
+        ik = nearest_solution_unchecked(sol, refs_a[base_idx])
         start = 0
-        for i, n in zip(members, sizes, strict=True):
+        for i, n_i in zip(members, sizes, strict=True):
             out[i] = IkSolution(
-                q=ik.q[start : start + n],
-                reachable=ik.reachable[start : start + n],
-                branch=ik.branch[start : start + n],
+                q=ik.q[start : start + n_i],
+                reachable=ik.reachable[start : start + n_i],
+                branch=ik.branch[start : start + n_i],
             )
-            start += n
+            start += n_i
     return [s for s in out if s is not None]

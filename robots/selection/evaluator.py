@@ -80,7 +80,7 @@ from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
-from robots.kinematics.arm_model import ArmModel, ik_arms
+from robots.kinematics.arm_model import ArmModel, ik_arms_indexed
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
 from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.kinematics_errors import InvalidJointInputError
@@ -477,29 +477,28 @@ class Evaluator:
         # call instead of two; a guess that turns out wrong only costs its rows, a missed one gets its own call)
         T_b = _sample_poses(samples)  # (P, 4, 4)
         P = T_b.shape[0]
-        T_a_all, T_to_a_all, guessed = [], [], []
+        # row (c, j) of the stage-A block: the object at T_means[j] (j ≤ k) or at candidate c's pre-grasp pose
+        # (j = k+1), held on grasp c; then the P sample rows of each guessed candidate (object at T_b[p])
+        T_o_all, obj_all, grasp_all, guessed = [], [], [], []
         for (r, grasps), T_to in zip(todo, T_to_all, strict=True):
             C = len(grasps)
             T_ot = self.T_object_tool[list(grasps)]
             T_pre = (
                 pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to
             )  # object at pre-grasp
-            T_a = np.concatenate([np.broadcast_to(T_means, (C, k + 1, 4, 4)), T_pre[:, None]], axis=1)  # (C, k+2)
             last = self._live_last.get(r.robot_id, frozenset())
             g = [c for c, grasp in enumerate(grasps) if grasp in last]
             guessed.append(g)
-            T_a_all.append(
-                np.concatenate([T_a.reshape(-1, 4, 4), np.broadcast_to(T_b, (len(g), P, 4, 4)).reshape(-1, 4, 4)])
-            )
-            T_to_a_all.append(
-                np.concatenate(
-                    [
-                        np.broadcast_to(T_to[:, None], (C, k + 2, 4, 4)).reshape(-1, 4, 4),
-                        np.broadcast_to(T_to[g, None], (len(g), P, 4, 4)).reshape(-1, 4, 4),
-                    ]
-                )
-            )
-        iks_ab = ik_arms(arms, T_a_all, T_to_a_all, [r.q for r, _ in todo])  # rigid by construction
+            T_o_all.append(np.concatenate([T_means, T_pre, T_b]))  # (k+1 + C + P, 4, 4)
+            obj_a = np.empty((C, k + 2), dtype=np.int64)
+            obj_a[:, : k + 1] = np.arange(k + 1)
+            obj_a[:, k + 1] = np.arange(k + 1, k + 1 + C)
+            obj_b = np.tile(np.arange(k + 1 + C, k + 1 + C + P, dtype=np.int64), len(g))
+            obj_all.append(np.concatenate([obj_a.reshape(-1), obj_b]))
+            grasp_all.append(np.concatenate([np.repeat(np.arange(C, dtype=np.int64), k + 2), np.repeat(g, P)]))
+        iks_ab = ik_arms_indexed(
+            arms, T_o_all, obj_all, T_to_all, grasp_all, [r.q for r, _ in todo]
+        )  # rigid by construction
         iks = [_ik_rows(ik, 0, len(grasps) * (k + 2)) for ik, (_, grasps) in zip(iks_ab, todo, strict=True)]
 
         d_prime = self.joint_deviation.std()
@@ -763,13 +762,12 @@ class Evaluator:
         missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
         todo_m = [i for i, mi in enumerate(missing) if mi]
         extra_iks = (
-            ik_arms(
+            ik_arms_indexed(
                 [arms[i] for i in todo_m],
-                [np.broadcast_to(T_b, (len(missing[i]), P, 4, 4)).reshape(-1, 4, 4) for i in todo_m],
-                [
-                    np.broadcast_to(T_to_all[i][missing[i], None], (len(missing[i]), P, 4, 4)).reshape(-1, 4, 4)
-                    for i in todo_m
-                ],
+                [T_b] * len(todo_m),
+                [np.tile(np.arange(P, dtype=np.int64), len(missing[i])) for i in todo_m],
+                [T_to_all[i] for i in todo_m],
+                [np.repeat(np.asarray(missing[i], dtype=np.int64), P) for i in todo_m],
                 [todo[i][0].q for i in todo_m],
             )
             if todo_m
