@@ -184,6 +184,7 @@ class ArmModel:
         self.opw_params = opw_params
         self._ik_mismatch = self._check_opw_parameters()
         self._object_flange_cache: dict[tuple[tuple[int, ...], bytes], Array] = {}
+        self._grasp_points_cache: dict[tuple[tuple[int, ...], bytes], Array] = {}
         logger.info(
             "arm %s: %s at %s, %d capsules",
             self.robot_id,
@@ -369,16 +370,32 @@ class ArmModel:
         ``T_tool_object`` (g, 4, 4) a few grasps, ``index`` (n,) int in [0, g): the same Jacobians as
         ``object_jacobians_at(frames, T_tool_object[index])`` without building (n, 4, 4) poses.
         """
-        T = rigid_poses(T_tool_object, "T_tool_object")
-        if T.ndim != 3:
-            raise InvalidInputError("T_tool_object", f"expected shape (g, 4, 4), got {T.shape}")
+        t_last = self._grasp_points(T_tool_object)
         idx = np.asarray(index)
         if idx.shape != (frames.n,) or idx.dtype.kind not in "iu":
             raise InvalidInputError("index", f"expected ({frames.n},) integers, got {idx.shape} {idx.dtype}")
-        if idx.size and (idx.min() < 0 or idx.max() >= T.shape[0]):
-            raise InvalidInputError("index", f"grasp indices must be in [0, {T.shape[0]})")
-        T_last_object = self._T_joint_tool @ T
-        return self._jacobians_at_points(frames, T_last_object[:, :3, 3], idx.astype(np.int64, copy=False))
+        if idx.size and (idx.min() < 0 or idx.max() >= t_last.shape[0]):
+            raise InvalidInputError("index", f"grasp indices must be in [0, {t_last.shape[0]})")
+        return self._jacobians_at_points(frames, t_last, idx.astype(np.int64, copy=False))
+
+    def _grasp_points(self, T_tool_object: npt.ArrayLike) -> Array:
+        """The object origins (g, 3) [m] in the last joint's frame of rigid grasps ``T_tool_object`` (g, 4, 4)
+        (:func:`rigid_poses`' check and errors). Cached by value, up to 64 tables: the per-cycle evaluator
+        passes the same few grasps every cycle, checked and composed the first time only (the same bytes
+        get the same verdict)."""
+        Ta = np.asarray(T_tool_object, dtype=np.float64)
+        key = (Ta.shape, Ta.tobytes())
+        t_last = self._grasp_points_cache.get(key)
+        if t_last is None:
+            T = rigid_poses(Ta, "T_tool_object")
+            if T.ndim != 3:
+                raise InvalidInputError("T_tool_object", f"expected shape (g, 4, 4), got {T.shape}")
+            t_last = (self._T_joint_tool @ T)[:, :3, 3]
+            t_last.flags.writeable = False
+            if len(self._grasp_points_cache) >= 64:
+                self._grasp_points_cache.clear()
+            self._grasp_points_cache[key] = t_last
+        return t_last
 
     def _jacobians_at_points(self, frames: ChainFrames, t_last: Array, index: npt.NDArray[np.int64]) -> Array:
         """Jacobians (n, 6, 6) at the points ``t_last[index[s]]`` (g, 3) [m] of the last joint's frame."""
