@@ -129,6 +129,13 @@ def velocity_ellipsoid(J3: npt.ArrayLike) -> tuple[Array, Array]:
     if A.shape != (3, 6):
         raise IndexInputError("J3", f"expected shape (3, 6), got {A.shape}")
     U, sigma, _ = np.linalg.svd(A, full_matrices=False)
-    if np.linalg.det(U) < 0.0:  # a rotation matrix, so the viewer can draw it as a frame
+    # det U = (u0 × u1)·u2 = ±1 (U orthonormal): a rotation matrix, so the viewer can draw it as a frame
+    u = U.tolist()
+    det = (
+        (u[1][0] * u[2][1] - u[2][0] * u[1][1]) * u[0][2]
+        + (u[2][0] * u[0][1] - u[0][0] * u[2][1]) * u[1][2]
+        + (u[0][0] * u[1][1] - u[1][0] * u[0][1]) * u[2][2]
+    )
+    if det < 0.0:
         U[:, 2] *= -1.0
     return U, sigma

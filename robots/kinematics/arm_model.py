@@ -183,6 +183,9 @@ class ArmModel:
         self.collision_model = collision_model
         self.opw_params = opw_params
         self._ik_mismatch = self._check_opw_parameters()
+        self.ik_key = (opw_params, self.q_lower.tobytes(), self.q_upper.tobytes())
+        """Equal for arms whose IK differs only by the base pose (same OPW parameters and joint limits): the
+        batched IK solves them in one call. Computed once (the limits are read-only)."""
         self._object_flange_cache: dict[tuple[tuple[int, ...], bytes], Array] = {}
         self._grasp_points_cache: dict[tuple[tuple[int, ...], bytes], Array] = {}
         logger.info(
@@ -618,11 +621,7 @@ def ik_arms_indexed(
             raise ModelError(arm.robot_id, arm._ik_mismatch)
         for members in groups.values():
             lead = arms[members[0]]
-            if arm is lead or (
-                arm.opw_params == lead.opw_params
-                and np.array_equal(arm.q_lower, lead.q_lower)
-                and np.array_equal(arm.q_upper, lead.q_upper)
-            ):
+            if arm is lead or arm.ik_key == lead.ik_key:
                 members.append(i)
                 break
         else:

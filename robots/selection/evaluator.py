@@ -1071,7 +1071,7 @@ def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
 
 
 def _same_limits(a: ArmModel, b: ArmModel) -> bool:
-    return bool(np.array_equal(a.q_lower, b.q_lower) and np.array_equal(a.q_upper, b.q_upper))
+    return a is b or a.ik_key[1:] == b.ik_key[1:]  # the joint limits' bytes (ArmModel.ik_key)
 
 
 def _quat_of(T: Array) -> Array:
