@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig
+from robots.collision.coal_bounds import coal_candidates
 from robots.collision.errors import ShapeMismatchError, UnknownObstacleError
 from robots.collision.line_of_sight import (
     camera_pose,
@@ -102,15 +103,15 @@ class _StaticConstants:
     analytic_sources: IntArray
     """(A,) their indices into the static names."""
     T_all: Array
-    """(K, 4, 4) poses of the coal obstacles."""
-    box_min_all: Array | None
-    """(K, 1, 1, 1, 3) local bounding box minimum corners of the coal obstacles [m] (None without)."""
-    box_max_all: Array | None
-    """(K, 1, 1, 1, 3) maximum corners [m]."""
-    boxes: list[int]
-    """Indices (into the coal obstacles) of the boxes."""
-    coal_sources: list[int]
-    """Index into the static names of each coal obstacle."""
+    """(K, 4, 4) poses of the coal obstacles (C-contiguous, for the kernel)."""
+    box_min: Array
+    """(K, 3) local bounding box minimum corners of the coal obstacles [m]."""
+    box_max: Array
+    """(K, 3) maximum corners [m]."""
+    is_box: npt.NDArray[np.bool_]
+    """(K,) which coal obstacles are boxes."""
+    coal_sources: IntArray
+    """(K,) index into the static names of each coal obstacle."""
     coal_world_boxes: Array
     """(K, 2, 3) world axis-aligned boxes (min, max corners) around the coal obstacles [m]."""
 
@@ -148,18 +149,6 @@ def _midpoint_bound(A: Array, B: Array) -> Array:
     return np.asarray(np.sqrt(((m - foot) ** 2).sum(axis=-1)) - h, dtype=np.float64)
 
 
-def _frames_along(axes: Array) -> tuple[Array, Array]:
-    """Rotations (..., 3, 3) with z along ``axes`` (..., 3), and the axes' lengths (...) [m]."""
-    length = np.linalg.norm(axes, axis=-1)
-    ok = length > 1e-12
-    z = np.where(ok[..., None], axes / np.where(ok, length, 1.0)[..., None], (0.0, 0.0, 1.0))
-    helper = np.where((np.abs(z[..., 0]) < 0.9)[..., None], (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
-    x = helper - np.einsum("...i,...i->...", helper, z)[..., None] * z
-    x /= np.linalg.norm(x, axis=-1, keepdims=True)
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=-1), length
-
-
 def _local_bounds(geometry: coal.CollisionGeometry) -> tuple[Array, Array]:
     """(min (3,), max (3,)) corners of a coal geometry's bounding box in its own frame [m]."""
     geometry.computeLocalAABB()
@@ -188,6 +177,7 @@ class CollisionScene:
         self._link_capsules: list[coal.Capsule] = []
         self._functors: list[list[coal.ComputeDistance]] = []
         self._static_cache: _StaticConstants | None = None
+        self._cull = True  # skip coal pairs whose lower bound cannot beat a link's nearest (False: tests)
         self._los_cache: tuple[bytes, Array] | None = None
         logger.info(
             "collision scene: %d analytic and %d coal obstacles, camera %s",
@@ -437,7 +427,8 @@ class CollisionScene:
         names = self._static_names
         analytic = [o.segment_world for o in self._analytic]
         T_all = np.stack([o.T_world_obstacle for o in self._coal]) if self._coal else np.zeros((0, 4, 4))
-        boxes = [k for k, o in enumerate(self._coal) if o.kind == "box"]
+        box_min = np.array([b[0] for b in self._local_bounds], dtype=np.float64).reshape(-1, 3)
+        box_max = np.array([b[1] for b in self._local_bounds], dtype=np.float64).reshape(-1, 3)
         cached = _StaticConstants(
             versions=versions,
             analytic_segments=np.stack([a for a in analytic if a is not None])
@@ -445,11 +436,11 @@ class CollisionScene:
             else np.zeros((0, 2, 3)),
             analytic_radii=np.array([o.radius for o in self._analytic], dtype=np.float64),
             analytic_sources=np.array([names.index(o.name) for o in self._analytic], dtype=np.int64),
-            T_all=T_all,
-            box_min_all=np.stack([b[0] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
-            box_max_all=np.stack([b[1] for b in self._local_bounds])[:, None, None, None] if self._coal else None,
-            boxes=boxes,
-            coal_sources=[names.index(o.name) for o in self._coal],
+            T_all=np.ascontiguousarray(T_all),
+            box_min=box_min,
+            box_max=box_max,
+            is_box=np.array([o.kind == "box" for o in self._coal], dtype=bool),
+            coal_sources=np.array([names.index(o.name) for o in self._coal], dtype=np.int64),
             coal_world_boxes=np.stack([_world_box(T, *b) for T, b in zip(T_all, self._local_bounds, strict=True)])
             if self._coal
             else np.zeros((0, 2, 3)),
@@ -522,91 +513,70 @@ class CollisionScene:
     ) -> None:
         """Measure the coal obstacles and update the nearest (in place) where one is closer.
 
-        Each obstacle lies inside its local bounding box (half extents ``h`` about centre ``m``), so for the
-        axis segment with end points p0, p1 (obstacle frame) a lower bound of the axis–obstacle distance is
-        ``lb = max over the 6 face planes of min(plane(p0), plane(p1))`` (a plane's signed distance is linear
-        along the segment). Pairs whose ``lb − r`` cannot beat the current nearest are skipped. For a box the
-        distance from an end point (clamped to the box) is an upper bound; when it equals ``lb > 0`` it is the
-        exact distance (the nearest point is an end point in a face region), and coal is not called. Pairs
-        whose bound reaches ``cutoff`` are not measured by coal either (see :meth:`link_distances`).
+        :func:`robots.collision.coal_bounds.coal_candidates` applies the boxes' exact end-point distances and
+        lists the pairs whose lower bound can still beat the link's nearest (each link's nearest bound first);
+        coal measures those, skipping a pair whose bound a measurement just beat. Ties keep the obstacle
+        order (analytic first, then the coal obstacles in config order), as measuring every pair would.
+        Pairs whose bound reaches ``cutoff`` are not measured by coal either (see :meth:`link_distances`).
+        ``self._cull = False`` measures every pair that is not an exact box (the tests' reference).
         """
         n, c = S.shape[:2]
-        bounded = np.isfinite(cutoff)
-        if bounded:
+        if np.isfinite(cutoff):
             # nothing of a capsule's box closer than the cutoff to any obstacle's box: nothing to measure
             lo, hi = _capsule_boxes(S, r)  # (n, c, 3)
             W = static.coal_world_boxes  # (K, 2, 3)
             gaps = _box_gaps(lo[None], hi[None], W[:, None, None, 0], W[:, None, None, 1])  # (K, n, c)
             if not np.any(gaps < cutoff + _CUTOFF_SLACK_M):
                 return
+        best_k = np.full((n, c), -1, dtype=np.int64)  # the coal obstacle of each nearest (−1: not coal)
+        cull = self._cull
+        cand = coal_candidates(
+            S,
+            r,
+            static.T_all,
+            static.box_min,
+            static.box_max,
+            static.is_box,
+            static.coal_sources,
+            best_d,
+            best_link,
+            best_obst,
+            best_idx,
+            best_k,
+            cutoff=cutoff + _CUTOFF_SLACK_M,
+            cull=cull,
+        )
+        if not cand.count:
+            return
         functors = self._functors_for(c)
-        frames: tuple[Array, Array, list[float]] | None = None  # built when a pair first needs coal
         caps = self._link_capsules
-        for j in range(c):
-            caps[j].radius = float(r[j])
+        tfs = [o.transform for o in self._coal]
+        sources = static.coal_sources.tolist()
         req, res, tf = self._request, self._result, self._link_tf
-        # the bounds of every coal obstacle at once (K obstacles; the update below stays in obstacle order)
-        T_all = static.T_all  # (K, 4, 4)
-        box_min_all = static.box_min_all  # (K, 1, 1, 1, 3)
-        box_max_all = static.box_max_all
-        assert box_min_all is not None
-        assert box_max_all is not None
-        # (K, n, c, 2, 3) end points in each obstacle's frame
-        P_all = (S[None] - T_all[:, None, None, None, :3, 3]) @ T_all[:, None, None, :3, :3]
-        plane = np.concatenate([P_all - box_max_all, box_min_all - P_all], axis=-1)  # (K, n, c, 2, 6) 6 faces
-        lb_all = plane.min(axis=-2).max(axis=-1)  # (K, n, c) lower bound of the axis distance [m]
-        boxes = static.boxes
-        if boxes:
-            P_box = P_all[boxes]
-            clamped_all = np.clip(P_box, box_min_all[boxes], box_max_all[boxes])  # nearest box point, each end
-            ub_end_all = np.sqrt(((P_box - clamped_all) ** 2).sum(axis=-1))  # (B, n, c, 2) end point distances
-            e_all = np.argmin(ub_end_all, axis=-1)  # (B, n, c) the nearer end point
-            ub_all = np.minimum(ub_end_all[..., 0], ub_end_all[..., 1])
-            exact_all = (lb_all[boxes] > 0.0) & (ub_all - lb_all[boxes] <= 1e-12)
-        for k, obstacle in enumerate(self._coal):
-            source = static.coal_sources[k]
-            T = T_all[k]
-            P = P_all[k]
-            lb = lb_all[k]
-            if obstacle.kind == "box":
-                b = boxes.index(k)
-                clamped, e, ub, exact = clamped_all[b], e_all[b], ub_all[b], exact_all[b]
-                win = exact & (ub - r < best_d)
-                if np.any(win):
-                    ii, jj = np.nonzero(win)
-                    ee = e[ii, jj]
-                    p_local = P[ii, jj, ee]
-                    q_local = clamped[ii, jj, ee]
-                    u = (q_local - p_local) / ub[ii, jj, None]  # unit, link → box
-                    best_d[ii, jj] = ub[ii, jj] - r[jj]
-                    best_link[ii, jj] = (p_local + r[jj, None] * u) @ T[:3, :3].T + T[:3, 3]
-                    best_obst[ii, jj] = q_local @ T[:3, :3].T + T[:3, 3]
-                    best_idx[ii, jj] = source
-                need = ~exact & (lb - r < best_d)
-            else:
-                need = lb - r < best_d
-            if bounded:
-                need &= lb - r < cutoff + _CUTOFF_SLACK_M
-            tf_o = obstacle.transform
-            ii, jj = np.nonzero(need)
-            if ii.size and frames is None:
-                rotations, lengths = _frames_along(S[:, :, 1] - S[:, :, 0])  # capsule z along its axis
-                frames = (
-                    np.ascontiguousarray(rotations).reshape(n * c, 3, 3),
-                    np.ascontiguousarray(0.5 * (S[:, :, 0] + S[:, :, 1])).reshape(n * c, 3),
-                    (0.5 * lengths).reshape(-1).tolist(),
-                )
-            for i, j in zip(ii.tolist(), jj.tolist(), strict=True):
-                assert frames is not None
-                rot_flat, centres, half = frames
-                flat = i * c + j
-                caps[j].halfLength = half[flat]
-                tf.setRotation(rot_flat[flat])
-                tf.setTranslation(centres[flat])
-                res.clear()
-                d = functors[j][k](tf, tf_o, req, res)
-                if d < best_d[i, j]:
-                    best_d[i, j] = d
-                    best_link[i, j] = res.getNearestPoint1()
-                    best_obst[i, j] = res.getNearestPoint2()
-                    best_idx[i, j] = source
+        N = cand.count
+        for row, k, bound, half, rot, centre in zip(
+            cand.row[:N].tolist(),
+            cand.obstacle[:N].tolist(),
+            cand.lower_bound[:N].tolist(),
+            cand.half_length[:N].tolist(),
+            cand.rotation[:N],
+            cand.centre[:N],
+            strict=True,
+        ):
+            i, j = divmod(row, c)
+            current = float(best_d[i, j])
+            if cull and bound > current:  # a pair measured just before beat this bound: no change possible
+                continue
+            cap = caps[j]
+            cap.radius = float(r[j])
+            cap.halfLength = half
+            tf.setRotation(rot)
+            tf.setTranslation(centre)
+            res.clear()
+            d = functors[j][k](tf, tfs[k], req, res)
+            if d < current or (d == current and best_k[i, j] > k):
+                best_d[i, j] = d
+                best_link[i, j] = res.getNearestPoint1()
+                best_obst[i, j] = res.getNearestPoint2()
+                best_idx[i, j] = sources[k]
+                best_k[i, j] = k
