@@ -35,8 +35,15 @@ from robots.collision.line_of_sight import (
     in_field_of_view,
     line_of_sight_segment,
     line_of_sight_segments,
+    pose_rows_line_of_sight,
 )
-from robots.collision.obstacle import SceneObstacle, obstacle_from_config, validated_pose, validated_poses
+from robots.collision.obstacle import (
+    _ROTATION_TOL,
+    SceneObstacle,
+    obstacle_from_config,
+    validated_pose,
+    validated_poses,
+)
 from robots.collision.segment_distance import ClosestPoints, capsule_distances
 
 Array = npt.NDArray[np.float64]
@@ -489,8 +496,17 @@ class CollisionScene:
             return np.broadcast_to(cached[1], (n, 2, 3))
         if T.shape != (n, 4, 4):
             raise ShapeMismatchError("T_world_object", f"(4, 4) or ({n}, 4, 4)", T.shape)
-        validated_poses(T, what="T_world_object")
-        return self.line_of_sight_segments(T)
+        assert self._camera is not None
+        los = pose_rows_line_of_sight(
+            np.asarray(self._camera.pose.position, dtype=np.float64),
+            T,
+            clearance=self._camera.line_of_sight_clearance,
+            rotation_tol=_ROTATION_TOL,
+        )
+        if los is None:  # some pose is not rigid: the validation's own error (its checks, in numpy)
+            validated_poses(T, what="T_world_object")
+            return self.line_of_sight_segments(T)  # (the kernel's det rounding at the tolerance's very edge)
+        return los
 
     def _functors_for(self, c: int) -> list[list[coal.ComputeDistance]]:
         """One coal capsule per link index and one ``ComputeDistance`` per (link, coal obstacle), cached."""
