@@ -10,7 +10,11 @@ How it is computed, for speed (a cycle needs ~24 configurations × ~10 capsules)
 - capsule and sphere obstacles, the other arms and the line of sight: one batched numpy call
   (:func:`robots.collision.segment_distance.capsule_distances`) over every (configuration, link, obstacle);
 - boxes, cylinders and meshes: ``coal`` (``ComputeDistance`` functors built once per link × obstacle, one
-  request/result/transform reused, witness points read only when a distance beats the current nearest).
+  request/result/transform reused, witness points read only when a distance beats the current nearest);
+  a compiled pass (:mod:`robots.collision.coal_bounds`) first applies the boxes' exact end-point distances
+  and culls every pair whose lower bound cannot beat the link's nearest, so a cycle makes a few coal calls;
+- one object pose per configuration: checked and turned into line-of-sight axes in one compiled pass
+  (:func:`robots.collision.line_of_sight.pose_rows_line_of_sight`).
 
 Distances are signed: negative is a penetration depth (exact for coal's convex shapes, axis distance minus
 radii for capsules). A mesh is a triangle soup: a link entirely inside a closed mesh reads as positive.
