@@ -293,7 +293,7 @@ def main(argv: list[str] | None = None) -> None:
     warm_up()  # compile or load every kernel first: no timing includes a compilation
     args = sys.argv[1:] if argv is None else argv
     quick = "--quick" in args
-    main_cycles = 100 if quick else 400
+    main_cycles = 100 if quick else 3000  # a stable p99: a host stall lands in ~0.5 % of cycles
     for a in args:
         if a.startswith("--cycles="):
             main_cycles = int(a.split("=", 1)[1])
