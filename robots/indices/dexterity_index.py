@@ -52,7 +52,7 @@ from robots.indices.manipulability import (
     directional_manipulability_svd,
     scaled_jacobian,
 )
-from robots.kernel_arrays import as_kernel_array
+from robots.kernel_arrays import as_kernel_array, as_kernel_bools
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -614,7 +614,7 @@ def dexterity_index_stacked(
     C, k, M = src_valid.shape
     m = src_sigma.shape[-1]
     omega = horizon_weights(next_std, L=L, mode=weights, translation_only=translation_only)
-    ref = np.ascontiguousarray(np.broadcast_to(np.asarray(psi_ref, dtype=np.float64).reshape(-1), (C,)))
+    ref = as_kernel_array(np.broadcast_to(np.asarray(psi_ref, dtype=np.float64).reshape(-1), (C,)))
     rows = np.arange(C * k * M, dtype=np.int64)
     src_smin = src_sigma[..., -1]  # (C, k, M)
     raw, normalised = np.empty((C, k)), np.empty((C, k))
@@ -622,16 +622,16 @@ def dexterity_index_stacked(
     dexterity_kernel(  # every source on the SVD route (the factors the caller has)
         np.zeros((1, 6, 6)),
         rows,
-        np.ascontiguousarray(src_U, dtype=np.float64).reshape(-1, m, m),
-        np.ascontiguousarray(src_sigma, dtype=np.float64).reshape(-1, m),
-        np.ascontiguousarray(src_smin < sigma_threshold).reshape(-1),
+        as_kernel_array(src_U).reshape(-1, m, m),
+        as_kernel_array(src_sigma).reshape(-1, m),
+        as_kernel_bools(src_smin < sigma_threshold).reshape(-1),
         np.where(src_valid, rows.reshape(C, k, M), -1),
-        np.ascontiguousarray(next_valid, dtype=bool),
-        np.ascontiguousarray(next_valid & (next_sigma_min < sigma_threshold)),
-        np.ascontiguousarray(u, dtype=np.float64),
-        np.ascontiguousarray(moving, dtype=bool),
-        np.ascontiguousarray(src_densities, dtype=np.float64),
-        np.ascontiguousarray(next_densities, dtype=np.float64),
+        as_kernel_bools(next_valid),
+        as_kernel_bools(next_valid & (next_sigma_min < sigma_threshold)),
+        as_kernel_array(u),
+        as_kernel_bools(moving),
+        as_kernel_array(src_densities),
+        as_kernel_array(next_densities),
         _guard_mask(src_guard, (k, M)),
         _guard_mask(next_guard, next_densities.shape),
         ref,
@@ -658,4 +658,4 @@ def _guard_mask(guard: BoolArray | None, shape: tuple[int, ...]) -> BoolArray:
     """The guard's core as a C-contiguous bool array (every sample when None)."""
     if guard is None:
         return np.ones(shape, dtype=bool)
-    return np.ascontiguousarray(guard, dtype=bool)
+    return as_kernel_bools(guard)

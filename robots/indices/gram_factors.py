@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.compiled import kernel, register_warm_up
+from robots.kernel_arrays import as_kernel_array, as_kernel_bools
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -148,8 +149,8 @@ def scaled_gram_factors(
     valid); not validated here.
     """
     m = 3 if translation_only else 6
-    Jc = np.ascontiguousarray(J, dtype=np.float64)
-    ok = np.ascontiguousarray(valid, dtype=np.bool_)
+    Jc = as_kernel_array(J)
+    ok = as_kernel_bools(valid)
     n = Jc.shape[0]
     chol = np.zeros((n, 6, 6))
     inv_diag = np.zeros((n, 6))
@@ -175,8 +176,8 @@ def scaled_gram_factors(
         chol=chol,
         inv_diag=inv_diag,
         svd_slot=svd_slot,
-        U=np.ascontiguousarray(U),
-        sigma=np.ascontiguousarray(sigma),
+        U=as_kernel_array(U),
+        sigma=as_kernel_array(sigma),
         below=below,
     )
 

@@ -264,7 +264,7 @@ def nearest_solution(
     if ref.shape[0] not in (1, n):
         raise InvalidJointInputError(f"q_ref must have shape (6,) or ({n}, 6), got {np.shape(q_ref)}")
     try:
-        w = _UNIT_WEIGHTS if weights is None else as_kernel_array(weights)
+        w = _UNIT_WEIGHTS if weights is None else np.asarray(weights, dtype=np.float64)
     except (TypeError, ValueError) as e:
         raise InvalidJointInputError(f"weights must be 6 finite values ≥ 0, got {weights!r}") from e
     status = joint_reference_status(as_kernel_array(ref), as_kernel_array(w.reshape(-1)))

@@ -151,7 +151,7 @@ class SerialChain:
         """Joint frames for ``Q`` (n, n_joints) [rad] (checked by :meth:`check_configurations`).
 
         One compiled loop over the samples (:func:`robots.kinematics.chain_kernels.chain_forward_kernel`)."""
-        Qa = np.ascontiguousarray(self.check_configurations(Q))
+        Qa = as_kernel_array(self.check_configurations(Q))
         n, m = Qa.shape[0], self.n_joints
         G = np.empty((m, 3, 3, n))
         p = np.empty((m, 3, n))
@@ -208,5 +208,5 @@ class SerialChain:
         ``(z_i × (p_point − p_i), z_i)`` with ``z_i`` the world axis and ``p_i`` the origin of joint ``i``.
         """
         J = np.empty((frames.n, 6, self.n_joints))
-        point_jacobians_kernel(frames.G, frames.p, np.ascontiguousarray(point, dtype=np.float64), J)
+        point_jacobians_kernel(frames.G, frames.p, as_kernel_array(point), J)
         return J
