@@ -61,7 +61,7 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.obstacle import validated_pose
-from robots.geometry.se3 import matrix_to_quat, pose_inverse
+from robots.geometry.se3 import pose_inverse
 from robots.geometry.se3_compiled import matrix_quaternion, pose_matrices
 from robots.indices.collision_risk import (
     availability_of,
@@ -1072,10 +1072,6 @@ def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
 
 def _same_limits(a: ArmModel, b: ArmModel) -> bool:
     return a is b or a.ik_key[1:] == b.ik_key[1:]  # the joint limits' bytes (ArmModel.ik_key)
-
-
-def _quat_of(T: Array) -> Array:
-    return matrix_to_quat(T[..., :3, :3])
 
 
 def _unavailable(robot_id: str, reason: str) -> RobotEvaluation:
