@@ -336,8 +336,20 @@ class TimingConfig(StrictModel):
 class PlanningConfig(StrictModel):
     """§G (beyond the paper): handover and idle-arm parameters."""
 
-    approach_speed: float = Field(0.1, gt=0.0)
-    """Straight approach/retreat speed along the face normal [m/s]."""
+    approach_speed: float = Field(0.3, gt=0.0)
+    """Straight approach/retreat speed along the face normal [m/s] (the RX60's Cartesian maximum is 1.8 m/s;
+    every step is still within the joint speed limits and guard-checked)."""
+    contact_speed: float = Field(0.1, gt=0.0)
+    """Approach speed over the last ``contact_distance`` before the jaws reach their grasp [m/s]."""
+    contact_distance: float = Field(0.015, ge=0.0)
+    """The slow end of the approach leg [m]."""
+    both_hold_s: float | None = Field(None, ge=0.0)
+    """Both grippers hold the object together at least this long before the outgoing one opens [s]; None:
+    two communication periods (one command with both holding, one feedback confirming it)."""
+    retreat_clearance: float | None = Field(None, gt=0.0)
+    """The retreat along the face normal ends the transfer this far from the grasp [m] (the open jaws are
+    off the face; the arm then leaves as an idle arm); None: ``object.grasp_depth`` + 10 mm, at most the
+    pre-grasp standoff."""
     grasp_timeout_s: float = Field(2.0, gt=0.0)
     """The incoming gripper must report CLOSED within this, else the transfer aborts [s]."""
     stall_timeout_s: float = Field(2.0, gt=0.0)

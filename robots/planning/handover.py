@@ -6,17 +6,22 @@ Phases (the ``transfer.phase`` of the state messages)::
 
 - APPROACH: the incoming arm moves in joint space (speed-limited straight joint line) to the IK of its
   pre-grasp (the tool ``standoff`` back along the face normal from the chosen grasp, object's pose now),
-  then straight along the face normal to the grasp (IK per tick, ``approach_speed`` [m/s]). During that
-  Cartesian leg it is coupled to the object (:mod:`robots.planning.coupled_motion`).
+  then straight along the face normal to the grasp (IK per tick, ``approach_speed`` [m/s], the last
+  ``contact_distance`` at ``contact_speed``). During that Cartesian leg it is coupled to the object
+  (:mod:`robots.planning.coupled_motion`).
 - GRASP: the incoming gripper closes; once it reports CLOSED both arms hold, and follow the object
-  together for ``both_hold_s``.
+  together for ``both_hold_s`` (two communication periods by default: one command with both holding, one
+  feedback confirming it; the paper's T_s was not a gripper or controller need).
 - RELEASE: the outgoing gripper opens (only now: the object is never released before the other arm's gripper
   reports CLOSED); wait for OPEN.
-- RETREAT: the outgoing arm backs off along its face normal by ``standoff``; then the transfer ends. A
-  retreat that makes no progress for ``stall_timeout_s`` (sliding back along the normal is blocked, e.g. a
-  wrist next to an obstacle while the object moves) ends the transfer where the arm is: its gripper is open
-  and off the object, so it becomes an idle arm and leaves on a planned path (the idle planner's escape rule
-  lets it out of any margin it is in); waiting for the straight line could hold the object forever.
+- RETREAT: the outgoing arm backs off along its face normal, still coupled to the object, until its open jaws
+  are ``retreat_clearance`` from the grasp (off the face); then the transfer ends and it leaves as an idle
+  arm (guard-checked, no longer coupled to the object: an outgoing arm near a limit no longer holds the
+  operator while it backs off the whole standoff). A retreat that makes no progress for ``stall_timeout_s``
+  (sliding back along the normal is blocked, e.g. a wrist next to an obstacle while the object moves) ends
+  the transfer where the arm is: its gripper is open and off the object, so it becomes an idle arm and leaves
+  on a planned path (the idle planner's escape rule lets it out of any margin it is in); waiting for the
+  straight line could hold the object forever.
 
 Throughout, the operator keeps driving the object as long as every arm coupled to it can follow; otherwise the
 object is held still and :attr:`HandoverStep.hold_reason` says why.
@@ -117,6 +122,9 @@ class Handover:
         standoff_m: pre-grasp distance along the face normal [m] (``object.pregrasp_standoff``).
         start_time_s: when it starts [s].
         approach_speed_mps: speed of the straight approach and retreat along the normal [m/s].
+        contact_speed_mps, contact_distance_m: the approach's last ``contact_distance_m`` [m] is driven at
+            ``contact_speed_mps`` [m/s] (None: ``approach_speed_mps`` all the way).
+        retreat_clearance_m: the retreat ends this far from the grasp [m] (None: the whole ``standoff_m``).
         grasp_timeout_s: the incoming gripper must report CLOSED within this after the close command [s],
             else the transfer aborts.
         both_hold_s: both arms hold and follow together at least this long before the release [s].
@@ -135,6 +143,9 @@ class Handover:
         standoff_m: float,
         start_time_s: float,
         approach_speed_mps: float = 0.1,
+        contact_speed_mps: float | None = None,
+        contact_distance_m: float = 0.0,
+        retreat_clearance_m: float | None = None,
         grasp_timeout_s: float = 2.0,
         both_hold_s: float = 0.144,
         stall_timeout_s: float = 2.0,
@@ -152,6 +163,13 @@ class Handover:
         self._T_object_tool_from = np.asarray(T_object_tool_from, dtype=np.float64)
         self.standoff_m = float(standoff_m)
         self.approach_speed_mps = float(approach_speed_mps)
+        self.contact_speed_mps = self.approach_speed_mps if contact_speed_mps is None else float(contact_speed_mps)
+        self.contact_distance_m = float(contact_distance_m)
+        self.retreat_clearance_m = (
+            self.standoff_m if retreat_clearance_m is None else min(float(retreat_clearance_m), self.standoff_m)
+        )
+        if not self.contact_speed_mps > 0.0 or self.contact_distance_m < 0.0 or not self.retreat_clearance_m > 0.0:
+            raise ValueError("contact_speed_mps and retreat_clearance_m must be positive, contact_distance_m ≥ 0")
         self.grasp_timeout_s = float(grasp_timeout_s)
         self.both_hold_s = float(both_hold_s)
         self.stall_timeout_s = float(stall_timeout_s)
@@ -345,10 +363,10 @@ class Handover:
 
         # every other phase: the arms on the object move with it; the moving gripper slides along its normal
         if self.phase is HandoverPhase.APPROACH:
-            moving, new_offset = t, max(0.0, self.offset_m - self.approach_speed_mps * comm_period_s)
+            moving, new_offset = t, self._approach_offset_after(comm_period_s)
         elif self.phase is HandoverPhase.RETREAT:
             moving = self.releasing_id
-            new_offset = min(self.standoff_m, self.offset_m + self.approach_speed_mps * comm_period_s)
+            new_offset = min(self.retreat_clearance_m, self.offset_m + self.approach_speed_mps * comm_period_s)
         else:
             moving, new_offset = t, 0.0
         offsets = {f: 0.0, t: 0.0}
@@ -391,11 +409,20 @@ class Handover:
             self._gripper_closed[t] = True
             self._enter(HandoverPhase.GRASP, time_s)
         elif self.phase is HandoverPhase.RETREAT and (
-            self.offset_m >= self.standoff_m or self._retreat_stalled(time_s, blocked or res.reason)
+            self.offset_m >= self.retreat_clearance_m or self._retreat_stalled(time_s, blocked or res.reason)
         ):
             self._enter(HandoverPhase.NONE, time_s)
             return self._finish(time_s, commands, T_obj, self.holders(gripper_states), hold_reason, arms)
         return self.step_result(commands, T_obj, gripper_states, hold_reason)
+
+    def _approach_offset_after(self, dt_s: float) -> float:
+        """The incoming gripper's distance from its grasp [m] after ``dt_s`` [s] more of the straight leg:
+        ``approach_speed`` down to ``contact_distance``, ``contact_speed`` from there (piecewise exact)."""
+        fast_m = max(0.0, self.offset_m - self.contact_distance_m)
+        fast_step_m = min(fast_m, self.approach_speed_mps * dt_s)
+        left_s = dt_s - fast_step_m / self.approach_speed_mps
+        slow_step_m = self.contact_speed_mps * left_s
+        return max(0.0, self.offset_m - fast_step_m - slow_step_m)
 
     def _planned_command(self, q_to: Array, v_max: Array, comm_period_s: float) -> Array | None:
         """The next per-tick command along the planned joint leg, None when there is none (left)."""

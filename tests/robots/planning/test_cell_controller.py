@@ -160,12 +160,17 @@ def test_incoming_arm_unavailable_during_approach_aborts_and_keeps_the_holder(ce
     grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
     T_target = object_pose()
     c.on_selection(_selection(0.0, "R2", 4))
-    outs, last = _run(c, grippers, dict(c.initial_q), 40, 0.0, T_target)
+    last = dict(c.initial_q)
+    n = 0
+    while c._handover is not None and not c._handover.cartesian:  # until it is on its straight leg
+        outs, last = _run(c, grippers, last, 1, n * T_C, T_target)
+        n += 1
+        assert n < 400, "the approach's joint leg did not end"
     assert outs[-1].transfer.phase is HandoverPhase.APPROACH
-    unavailable = _selection(40 * T_C, "R1", 4)
+    unavailable = _selection(n * T_C, "R1", 4)
     unavailable.robots["R2"] = _evaluation("R2", 4, available=False)
     c.on_selection(unavailable)
-    outs, last = _run(c, grippers, last, 200, 41 * T_C, T_target)
+    outs, last = _run(c, grippers, last, 200, (n + 1) * T_C, T_target)
     assert outs[-1].transfer.phase is HandoverPhase.NONE
     assert c.active_id == "R1"
     assert all(o.gripper["R1"] for o in outs)
