@@ -597,6 +597,7 @@ class VirtualRobotService:
             if result is not None:
                 self.core.controller.on_selection(result, time_s=now, computed_for_active=active_at_request)
                 self.last_result = result
+                self.target.speed_scale = result.operator_speed_scale
                 for rid, ev in result.robots.items():
                     if rid in self.history:
                         self.history[rid].append(

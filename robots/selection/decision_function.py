@@ -194,6 +194,10 @@ class SelectionCandidate:
     """Why it is unavailable (or why its Reval is 0)."""
     availability: float = 1.0
     """Av, Eq. (9) (1 for the active robot); drives the urgency rule of :func:`select_robot`."""
+    time_to_trouble_s: float = math.inf
+    """Look-ahead: the active robot's time to trouble, another robot's grasp window [s]."""
+    t_transf_s: float = 0.0
+    """Its transfer time t_transf (Eq. 9) [s]; 0 for the active robot."""
 
 
 @dataclass(frozen=True)
@@ -218,6 +222,7 @@ def select_robot(
     hysteresis_k: float,
     literal: bool = False,
     urgency_availability: float | None = None,
+    lookahead_margin_s: float | None = None,
 ) -> Selection:
     """Eq. (13): ``Rsel = argmax_i Q_i`` over the available robots with ``Reval > 0``, plus the urgency rule.
 
@@ -228,6 +233,7 @@ def select_robot(
         hysteresis_k: k ≥ 1 (``SelectionConfig.hysteresis_k`` or :meth:`HysteresisTuner.k`).
         literal: see :func:`decision_value`.
         urgency_availability: Av threshold in (0, 1] of the urgency rule (module docstring); None: off.
+        lookahead_margin_s: the look-ahead rule (module docstring) with this margin [s]; None: off.
 
     Returns:
         The selection; ties go to the active robot, then to the earlier candidate.
@@ -250,6 +256,10 @@ def select_robot(
             continue
         if q > best_q or (q == best_q and c.robot_id == active_id):
             best, best_q = c, q
+    if lookahead_margin_s is not None and active_id is not None:
+        handover = lookahead_handover(candidates, active_id=active_id, margin_s=lookahead_margin_s)
+        if handover is not None:
+            return Selection(selected=handover.robot_id, Q=Q, hold_reason=None, urgent=handover is not best)
     if urgency_availability is not None and active_id is not None and best is not None:
         others = [c for c in candidates if c.robot_id != active_id and c.available and c.reval > 0.0]
         if others:
@@ -267,6 +277,67 @@ def select_robot(
         else:
             why.append(f"{c.robot_id}: {c.reason or 'Reval = 0'}")
     return Selection(selected=None, Q=Q, hold_reason="no robot can continue safely (" + "; ".join(why) + ")")
+
+
+def lookahead_handover(
+    candidates: Sequence[SelectionCandidate], *, active_id: str, margin_s: float
+) -> SelectionCandidate | None:
+    """The look-ahead rule: the robot to hand over to now, or None.
+
+    When the active robot's time to trouble is shorter than what the best successor needs (its t_transf plus
+    ``margin_s``), waiting for Eq. (13) to pick it would be too late: pick, among the other available robots
+    with Reval > 0 whose grasp window outlasts the active robot's, the one whose window lasts longest (the
+    grasp that keeps the chain going; ties: the shorter t_transf)."""
+    active = next((c for c in candidates if c.robot_id == active_id), None)
+    if active is None or math.isinf(active.time_to_trouble_s):
+        return None
+    successors = [
+        c
+        for c in candidates
+        if c.robot_id != active_id
+        and c.available
+        and c.reval > 0.0
+        and c.time_to_trouble_s > active.time_to_trouble_s
+    ]
+    if not successors:
+        return None
+    best = max(successors, key=lambda c: (c.time_to_trouble_s, -c.t_transf_s))
+    if active.time_to_trouble_s > best.t_transf_s + margin_s:
+        return None  # there is still time: Eq. (13) and its hysteresis decide
+    return best
+
+
+def operator_speed_scale(
+    candidates: Sequence[SelectionCandidate],
+    *,
+    active_id: str | None,
+    margin_s: float,
+    previous: float,
+    minimum: float,
+    recovery: float = 1.25,
+) -> float:
+    """The fraction of the operator's speed for the next cycle (beyond the paper, "slow down, don't stop").
+
+    When the active robot's time to trouble ``t_trouble`` (measured at the current, possibly already slowed,
+    speed) is shorter than what its best successor needs, ``t_need = t_transf + margin_s``, the operator is
+    slowed so that it fits: ``s = previous · t_trouble / t_need``, clamped to [``minimum``, 1]. Otherwise the
+    scale recovers by at most ``recovery``× per cycle. No successor at all: no slowdown (slowing only delays a
+    hold that nothing can prevent)."""
+    active = next((c for c in candidates if c.robot_id == active_id), None)
+    if active is not None and not math.isinf(active.time_to_trouble_s):
+        successors = [
+            c
+            for c in candidates
+            if c.robot_id != active_id
+            and c.available
+            and c.reval > 0.0
+            and c.time_to_trouble_s > active.time_to_trouble_s
+        ]
+        if successors:
+            need = min(c.t_transf_s for c in successors) + margin_s
+            if active.time_to_trouble_s < need:
+                return min(1.0, max(minimum, previous * active.time_to_trouble_s / need))
+    return min(1.0, previous * recovery)
 
 
 class HysteresisTuner:

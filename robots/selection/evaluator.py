@@ -85,6 +85,7 @@ from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
 from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
+from robots.prediction.motion_extrapolation import body_twist, extrapolate_poses
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
@@ -93,6 +94,7 @@ from robots.selection.decision_function import (
     RevalHistory,
     SelectionCandidate,
     accel_weights,
+    operator_speed_scale,
     select_robot,
 )
 from robots.selection.selection_result import (
@@ -103,6 +105,7 @@ from robots.selection.selection_result import (
     RobotInput,
     SelectionResult,
 )
+from robots.selection.time_to_trouble import TroubleForecast, time_to_trouble
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -190,6 +193,8 @@ class Evaluator:
         self.joint_deviation = JointPredictionDeviation(m.prediction, step_s=self._T_s)
         self._history = {rid: RevalHistory(max_len=max(50, 2 * m.selection.slope_cycles)) for rid in arms}
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
+        self._speed_scale = 1.0
+        """The operator speed scale of the last cycle (robots.selection.decision_function.operator_speed_scale)."""
         self._last_selected: str | None = None
         self._live_last: dict[str, frozenset[int]] = {}
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
@@ -308,6 +313,7 @@ class Evaluator:
                 continue
             todo.append((r, grasps))
         candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
+        forecasts = self._lookahead(inp, candidates, T_means, float(pred.times_s[-1] - pred.times_s[0]))
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
@@ -328,7 +334,9 @@ class Evaluator:
         evaluations: dict[str, RobotEvaluation] = {}
         sel_candidates: list[SelectionCandidate] = []
         for r in inp.robots:
-            ev = self._robot_evaluation(r, candidates.get(r.robot_id), inp, t_imp_top, t_imp_active, T_now)
+            ev = self._robot_evaluation(
+                r, candidates.get(r.robot_id), inp, t_imp_top, t_imp_active, T_now, forecasts.get(r.robot_id)
+            )
             self._history[r.robot_id].append(inp.time_s, ev.Reval)
             slope = self._history[r.robot_id].slope(cycles=m.selection.slope_cycles)
             evaluations[r.robot_id] = ev
@@ -340,6 +348,8 @@ class Evaluator:
                     available=ev.available,
                     reason=ev.reason,
                     availability=ev.availability,
+                    time_to_trouble_s=ev.time_to_trouble_s,
+                    t_transf_s=ev.t_transf_s,
                 )
             )
         k_hyst = self._tuner.k(inp.time_s) if self._tuner is not None else m.selection.hysteresis_k
@@ -349,6 +359,14 @@ class Evaluator:
             A=A,
             hysteresis_k=k_hyst,
             urgency_availability=m.selection.urgency_availability if threatened else None,
+            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts else None,
+        )
+        self._speed_scale = operator_speed_scale(
+            sel_candidates,
+            active_id=inp.active_id,
+            margin_s=m.selection.lookahead_margin_s,
+            previous=self._speed_scale,
+            minimum=m.selection.min_operator_speed_scale,
         )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)
@@ -378,7 +396,51 @@ class Evaluator:
             robots=evaluations,
             A=A,
             compute_time_s=time.perf_counter() - t0,
+            operator_speed_scale=self._speed_scale,
+            urgent=selection.urgent,
         )
+
+    def _lookahead(
+        self,
+        inp: EvaluationInput,
+        candidates: dict[str, _CandidateIndices],
+        T_means: Array,
+        horizon_pred_s: float,
+    ) -> dict[str, list[TroubleForecast]]:
+        """Per robot, one :class:`TroubleForecast` per candidate grasp (:mod:`robots.selection.time_to_trouble`):
+        the active robot's time to trouble, the others' grasp windows, along the predicted motion extrapolated
+        as a constant body twist. Empty when the look-ahead is off, the object is held still or not moving."""
+        c = self._cell.method.selection
+        if c.lookahead_horizon_s <= 0.0 or inp.object_held or horizon_pred_s <= 0.0:
+            return {}
+        v_b, w_b = body_twist(T_means[0], T_means[-1], horizon_pred_s)
+        if float(np.linalg.norm(v_b)) < 1e-4 and float(np.linalg.norm(w_b)) < 1e-3:  # [m/s], [rad/s]: still
+            return {}
+        times = np.arange(1, int(c.lookahead_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
+        poses = extrapolate_poses(T_means[0], v_b, w_b, times)
+        dex = self._cell.method.dexterity
+        out: dict[str, list[TroubleForecast]] = {}
+        robots = {r.robot_id: r for r in inp.robots}
+        for rid, cand in candidates.items():
+            r = robots[rid]
+            rows = [j for j in range(len(cand.grasps)) if bool(cand.reachable_now[j])]
+            forecasts = [TroubleForecast(0.0, "unreachable")] * len(cand.grasps)
+            if rows:
+                # the active robot from its measured joints; another from its IK at the object's pose now
+                q_start = np.stack([r.q if rid == inp.active_id else cand.q_now[j] for j in rows])
+                got = time_to_trouble(
+                    self._arms[rid],
+                    self.T_tool_object[[cand.grasps[j] for j in rows]],
+                    q_start,
+                    poses,
+                    times,
+                    sigma_threshold=dex.sigma_threshold,
+                    characteristic_length_m=dex.characteristic_length,
+                )
+                for j, f in zip(rows, got, strict=True):
+                    forecasts[j] = f
+            out[rid] = forecasts
+        return out
 
     def _check_input(self, inp: EvaluationInput) -> None:
         """Bad input raises before anything is learnt from it: every robot known, its measured joints (6,)
@@ -985,6 +1047,7 @@ class Evaluator:
         t_imp_top: float,
         t_imp_active: float,
         T_now: Array,
+        forecast: list[TroubleForecast] | None = None,
     ) -> RobotEvaluation:
         if cand is None:
             why = f"faulted: {r.fault_reason or 'backend fault'}" if r.faulted else "no free grasp"
@@ -999,7 +1062,17 @@ class Evaluator:
         Reval = [rj * phi * cr for rj, phi, cr in zip(RJ, Phi, CR, strict=True)]  # Eq. (11)
         # best grasp: highest Reval among those that can be taken over in time, then among all (the first on ties)
         score = [rv if av >= 0.0 else -1.0 + rv * 1e-3 for rv, av in zip(Reval, Av, strict=True)]
-        j = max(range(len(score)), key=score.__getitem__)
+        if forecast is None:
+            j = max(range(len(score)), key=score.__getitem__)
+        else:
+            # look-ahead: among the grasps that can be taken over in time, the one whose window lasts longest
+            # along the extrapolated motion keeps the chain going (windows within a look-ahead step are equal)
+            step = self._cell.method.selection.lookahead_step_s
+            horizon = self._cell.method.selection.lookahead_horizon_s
+            window = [
+                min(f.time_s, horizon) // step if rv > 0.0 else -1.0 for f, rv in zip(forecast, Reval, strict=True)
+            ]
+            j = max(range(len(score)), key=lambda i: (score[i] > 0.0, window[i], score[i]))
         reason: str | None = None
         if not cand.reachable_now[j]:
             reason = "unreachable"
@@ -1035,6 +1108,8 @@ class Evaluator:
             ellipsoid=ellipsoid,
             min_distance_m=float(cand.min_distance[j]),
             nearest_obstacle=cand.nearest[j],
+            time_to_trouble_s=math.inf if forecast is None else forecast[j].time_s,
+            trouble=None if forecast is None else forecast[j].reason,
         )
 
 

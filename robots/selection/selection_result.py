@@ -134,6 +134,12 @@ class RobotEvaluation:
     idle_path: Array | None = None
     """(m, 6) collision-free joint waypoints [rad] from its joints now to its idle posture, planned for an idle
     robot whose straight joint line there is blocked (:mod:`robots.planning.idle_path`); None otherwise."""
+    time_to_trouble_s: float = float("inf")
+    """Look-ahead (:mod:`robots.selection.time_to_trouble`): the active robot's time until it meets a joint
+    limit, a singularity or the end of its reach along the extrapolated motion; another robot's time until its
+    ``grasp``'s window closes [s]; inf when none within the horizon."""
+    trouble: str | None = None
+    """What it meets then ("joint limit J6", "singularity", "unreachable")."""
 
 
 @dataclass(frozen=True)
@@ -149,3 +155,8 @@ class SelectionResult:
     """The A of Eq. (12) used this cycle (B = 1 − A)."""
     compute_time_s: float = 0.0
     """Time the evaluation took [s]."""
+    operator_speed_scale: float = 1.0
+    """Fraction of the operator's speed the target may move at (1: not slowed): below 1 when no other robot
+    can take over before the active one meets trouble at full speed (:mod:`robots.selection.time_to_trouble`)."""
+    urgent: bool = False
+    """The selection was forced by the urgency or look-ahead rule, over the hysteresis."""

@@ -75,6 +75,9 @@ class OperatorTarget:
         self.version = 0
         """Increments on every accepted change of the target (a refused command leaves it alone)."""
         self._unsent_since_s: float | None = None
+        self.speed_scale = 1.0
+        """Fraction of the operator's speed the target moves at (the selection's ``operator_speed_scale``:
+        below 1 while the Virtual Robot slows the operator down so that a handover fits)."""
 
     # ------------------------------------------------------------------ state
 
@@ -177,9 +180,10 @@ class OperatorTarget:
         # a zero twist tries no move (no reach check, and the edge flag keeps telling about the last move tried)
         moving = bool(np.any(self._linear != 0.0) or np.any(self._angular != 0.0))
         if dt > 0.0 and moving:
-            p = self._position + self._linear * dt
+            dt_scaled = dt * self.speed_scale  # the twist as the Virtual Robot lets it move [s]
+            p = self._position + self._linear * dt_scaled
             # world-frame angular velocity: q(t + dt) = exp(ω dt) ⊗ q(t)
-            q = quat_normalize(quat_multiply(quat_exp(self._angular * dt), self._orientation))
+            q = quat_normalize(quat_multiply(quat_exp(self._angular * dt_scaled), self._orientation))
             if self._reachable(pose_matrix(p, q)):
                 self._position, self._orientation = p, q
                 self.at_workspace_edge = False

@@ -18,6 +18,7 @@ from robots.selection.decision_function import (
     SelectionInputError,
     accel_weights,
     decision_value,
+    operator_speed_scale,
     reval_slope,
     select_robot,
 )
@@ -224,3 +225,62 @@ def test_auto_hysteresis_raises_k_on_fast_transfers_and_decays_back() -> None:
     for i in range(50):
         tuner.note_transfer(200.0 + 0.144 * i)
     assert tuner.k(200.0 + 0.144 * 49) <= 3.0 + 1e-12
+
+
+# ---------------------------------------------------------------- look-ahead rule and operator slowdown
+
+
+def _c(rid: str, *, trouble: float = math.inf, t_transf: float = 0.0, reval: float = 0.1, available: bool = True):
+    return SelectionCandidate(rid, reval, 0.0, available=available, time_to_trouble_s=trouble, t_transf_s=t_transf)
+
+
+def test_lookahead_hands_over_before_the_active_arm_meets_trouble_despite_the_hysteresis() -> None:
+    # R1 (active) is far better by Eq. (12) but meets a joint limit in 1.0 s; R2 needs 0.8 s + 0.5 s margin
+    cands = [_c("R1", trouble=1.0, reval=0.5), _c("R2", trouble=6.0, t_transf=0.8, reval=0.05)]
+    sel = select_robot(cands, active_id="R1", A=0.9, hysteresis_k=1.3, lookahead_margin_s=0.5)
+    assert sel.selected == "R2"
+    assert sel.urgent
+    # with time to spare (trouble in 3 s), Eq. (13) and the hysteresis keep R1
+    cands[0] = _c("R1", trouble=3.0, reval=0.5)
+    assert select_robot(cands, active_id="R1", A=0.9, hysteresis_k=1.3, lookahead_margin_s=0.5).selected == "R1"
+    # off: the paper's rule alone
+    cands[0] = _c("R1", trouble=1.0, reval=0.5)
+    assert select_robot(cands, active_id="R1", A=0.9, hysteresis_k=1.3).selected == "R1"
+
+
+def test_lookahead_takes_the_successor_whose_window_lasts_longest_and_never_a_shorter_one() -> None:
+    cands = [
+        _c("R1", trouble=1.0),
+        _c("R2", trouble=0.9, t_transf=0.5),  # its window closes before R1's trouble: no successor
+        _c("R3", trouble=2.0, t_transf=0.6),
+        _c("R4", trouble=5.0, t_transf=0.7),
+        _c("R5", trouble=9.0, t_transf=0.7, available=False),
+    ]
+    assert select_robot(cands, active_id="R1", A=0.9, hysteresis_k=1.3, lookahead_margin_s=0.5).selected == "R4"
+    only_shorter = [_c("R1", trouble=1.0), _c("R2", trouble=0.9, t_transf=0.5, reval=0.9)]
+    sel = select_robot(only_shorter, active_id="R1", A=0.9, hysteresis_k=1.3, lookahead_margin_s=0.5)
+    assert sel.selected == "R2"  # Eq. (13) itself (R2's Q beats k·Q of R1), not the look-ahead
+    assert not sel.urgent
+
+
+def test_operator_is_slowed_so_that_the_handover_fits_and_recovers_gradually() -> None:
+    cands = [_c("R1", trouble=0.65), _c("R2", trouble=8.0, t_transf=0.8)]
+    s = operator_speed_scale(cands, active_id="R1", margin_s=0.5, previous=1.0, minimum=0.2)
+    assert s == pytest.approx(0.65 / 1.3)
+    # observed at the slowed speed the trouble is twice as far: the scale stays where it fits
+    cands[0] = _c("R1", trouble=1.3 * 0.99)
+    assert operator_speed_scale(cands, active_id="R1", margin_s=0.5, previous=s, minimum=0.2) == pytest.approx(
+        s * 0.99
+    )
+    # never below the minimum
+    cands[0] = _c("R1", trouble=0.01)
+    assert operator_speed_scale(cands, active_id="R1", margin_s=0.5, previous=1.0, minimum=0.2) == 0.2
+    # trouble gone: back up by at most 1.25× a cycle, never above 1
+    clear = [_c("R1"), _c("R2", t_transf=0.8)]
+    assert operator_speed_scale(clear, active_id="R1", margin_s=0.5, previous=0.4, minimum=0.2) == pytest.approx(
+        0.5
+    )
+    assert operator_speed_scale(clear, active_id="R1", margin_s=0.5, previous=0.9, minimum=0.2) == 1.0
+    # nobody to hand over to: slowing would only delay the hold
+    alone = [_c("R1", trouble=0.3), _c("R2", trouble=0.2, t_transf=0.8)]
+    assert operator_speed_scale(alone, active_id="R1", margin_s=0.5, previous=1.0, minimum=0.2) == 1.0
