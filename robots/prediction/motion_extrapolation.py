@@ -1,14 +1,18 @@
-"""The operator's motion carried past the predictor's horizon: a constant body twist (beyond the paper).
+"""The operator's motion carried past the predictor's horizon (beyond the paper).
 
 The predictor (§III-A) looks k·T_s ahead (0.72 s by default); a handover needs longer than that. The look-ahead
-of :mod:`robots.selection.time_to_trouble` therefore extrapolates the predicted motion as the constant *body*
-twist ξ = (v_b, ω_b) that takes the object from the predicted mean at step 0 to the one at step k::
+of :mod:`robots.selection.time_to_trouble` therefore extrapolates the predicted means as the simplest motion
+that passes through them and that an operator holds steady:
 
-    ξ·Δt = log(T_0⁻¹ · T_k),    T(t) = T_0 · exp(ξ·t)      (SE(3) exponential, body frame)
+- the orientation turns at the constant world angular velocity that takes the first predicted orientation to the
+  last, ``R(t) = exp([ω]× t)·R_0``, ``ω = log(R_k·R_0ᵀ) / (t_k − t_0)``;
+- the position moves on the circle through the first, middle and last predicted points, at the angular rate
+  that covers their arc in their time (an orbit, with or without the orientation turning along), or on the
+  straight line through the first and last when the three are collinear (a carry; a turn in place is a line
+  of zero length).
 
-A constant body twist is exact for the motions an operator holds steady: a turn about an axis through the
-object (v_b = 0), a straight carry (ω_b = 0), and an orbit whose orientation turns with it (a screw). An orbit
-with the orientation held fixed is carried on along its tangent.
+Exact for a turn about an axis, a straight carry and an orbit at constant rate, whichever way the object's
+orientation goes meanwhile.
 """
 
 from __future__ import annotations
@@ -19,12 +23,15 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.errors import InvalidInputError
-from robots.geometry.se3 import pose_inverse
 
 Array = npt.NDArray[np.float64]
 
 _SMALL_ANGLE_RAD = 1e-6
-"""Below this rotation angle the series forms of the SE(3) exp/log are used."""
+"""Below this rotation angle the series forms of the rotation exp/log are used."""
+_COLLINEAR = 1e-3
+"""Three points whose triangle is flatter than this (|a×b| / (|a|·|b|), the sine of its angle) are a line."""
+MAX_RADIUS_M = 10.0
+"""A circle larger than this is taken as the straight line it is near [m]."""
 
 
 def _hat(w: Array) -> Array:
@@ -56,44 +63,63 @@ def _rotation_log(R: Array) -> Array:
     return theta / (2.0 * math.sin(theta)) * axis
 
 
-def _left_jacobian(w: Array) -> Array:
-    """(3, 3) V(w) with exp([ξ]) = [[exp([w]×), V·v], [0, 1]] (the SE(3) exponential's translation part)."""
-    theta = float(np.linalg.norm(w))
-    W = _hat(w)
-    if theta < _SMALL_ANGLE_RAD:
-        return np.eye(3) + 0.5 * W + W @ W / 6.0
-    return np.eye(3) + (1.0 - math.cos(theta)) / theta**2 * W + (theta - math.sin(theta)) / theta**3 * W @ W
+def _circle(p0: Array, p1: Array, p2: Array) -> tuple[Array, Array] | None:
+    """(centre (3,), unit axis (3,)) of the circle through three points, None when they are (nearly) collinear
+    or the circle is larger than :data:`MAX_RADIUS_M`."""
+    a, b = p1 - p0, p2 - p0
+    w = np.cross(a, b)
+    ww = float(w @ w)
+    if ww <= (_COLLINEAR * float(np.linalg.norm(a)) * float(np.linalg.norm(b))) ** 2 or ww == 0.0:
+        return None
+    centre = p0 + (float(a @ a) * np.cross(b, w) + float(b @ b) * np.cross(w, a)) / (2.0 * ww)
+    if float(np.linalg.norm(centre - p0)) > MAX_RADIUS_M:
+        return None
+    return centre, w / math.sqrt(ww)
 
 
-def body_twist(T_world_a: npt.ArrayLike, T_world_b: npt.ArrayLike, dt_s: float) -> tuple[Array, Array]:
-    """The constant body twist taking pose a to pose b in ``dt_s`` [s]: ``(v_b (3,) [m/s], ω_b (3,) [rad/s])``,
-    both in a's own frame."""
-    if not (math.isfinite(dt_s) and dt_s > 0.0):
-        raise InvalidInputError("dt_s", f"must be a positive time [s], got {dt_s}")
-    D = pose_inverse(np.asarray(T_world_a, dtype=np.float64)) @ np.asarray(T_world_b, dtype=np.float64)
-    w = _rotation_log(D[:3, :3])
-    v = np.linalg.solve(_left_jacobian(w), D[:3, 3])
-    return v / dt_s, w / dt_s
-
-
-def extrapolate_poses(
-    T_world_object: npt.ArrayLike, v_body: npt.ArrayLike, w_body: npt.ArrayLike, times_s: npt.ArrayLike
+def extrapolate_motion(
+    positions: npt.ArrayLike, orientations: npt.ArrayLike, times_s: npt.ArrayLike, ahead_s: npt.ArrayLike
 ) -> Array:
-    """``T_world_object(t) = T_0 · exp(ξ·t)`` (n, 4, 4) at ``times_s`` (n,) [s] from now, for the body twist
-    ``v_body`` (3,) [m/s], ``w_body`` (3,) [rad/s] (see module)."""
-    T0 = np.asarray(T_world_object, dtype=np.float64)
-    v = np.asarray(v_body, dtype=np.float64)
-    w = np.asarray(w_body, dtype=np.float64)
+    """``T_world_object`` (n, 4, 4) at ``ahead_s`` (n,) [s] after ``times_s[0]`` (see module).
+
+    Args:
+        positions: (m, 3) predicted mean positions [m], m ≥ 2, the first one now.
+        orientations: (m, 3, 3) their rotation matrices.
+        times_s: (m,) their times [s], increasing.
+        ahead_s: (n,) times from the first one [s].
+    """
+    P = np.asarray(positions, dtype=np.float64)
+    R = np.asarray(orientations, dtype=np.float64)
     t = np.asarray(times_s, dtype=np.float64).ravel()
-    if T0.shape != (4, 4) or v.shape != (3,) or w.shape != (3,) or not np.all(np.isfinite(t)):
-        raise InvalidInputError("extrapolate_poses", "expected a (4, 4) pose, (3,) v and ω and finite times")
-    out = np.empty((t.size, 4, 4))
-    for i, ti in enumerate(t.tolist()):
-        E = np.eye(4)
-        E[:3, :3] = _rotation_exp(w * ti)
-        E[:3, 3] = _left_jacobian(w * ti) @ (v * ti)
-        out[i] = T0 @ E
+    ahead = np.asarray(ahead_s, dtype=np.float64).ravel()
+    m = P.shape[0]
+    if (
+        m < 2
+        or P.shape != (m, 3)
+        or R.shape != (m, 3, 3)
+        or t.shape != (m,)
+        or not (np.all(np.isfinite(P)) and np.all(np.isfinite(R)) and np.all(np.isfinite(ahead)))
+        or not np.all(np.diff(t) > 0.0)
+    ):
+        raise InvalidInputError("extrapolate_motion", "expected m ≥ 2 finite poses at increasing times")
+    span = float(t[-1] - t[0])
+    w = _rotation_log(R[-1] @ R[0].T) / span  # world angular velocity [rad/s]
+    circle = _circle(P[0], P[m // 2], P[-1]) if m >= 3 else None
+    out = np.zeros((ahead.size, 4, 4))
+    out[:, 3, 3] = 1.0
+    if circle is not None:
+        centre, axis = circle
+        r0, r2 = P[0] - centre, P[-1] - centre
+        rate = math.atan2(float(np.cross(r0, r2) @ axis), float(r0 @ r2)) / span  # [rad/s] about axis
+    else:
+        v = (P[-1] - P[0]) / span  # [m/s]
+    for i, ti in enumerate(ahead.tolist()):
+        out[i, :3, :3] = _rotation_exp(w * ti) @ R[0]
+        if circle is not None:
+            out[i, :3, 3] = centre + _rotation_exp(axis * (rate * ti)) @ r0
+        else:
+            out[i, :3, 3] = P[0] + v * ti
     return out
 
 
-__all__ = ["body_twist", "extrapolate_poses"]
+__all__ = ["MAX_RADIUS_M", "extrapolate_motion"]

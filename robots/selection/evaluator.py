@@ -85,7 +85,7 @@ from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
 from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
-from robots.prediction.motion_extrapolation import body_twist, extrapolate_poses
+from robots.prediction.motion_extrapolation import extrapolate_motion
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
@@ -313,7 +313,7 @@ class Evaluator:
                 continue
             todo.append((r, grasps))
         candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
-        forecasts = self._lookahead(inp, candidates, T_means, float(pred.times_s[-1] - pred.times_s[0]))
+        forecasts = self._lookahead(inp, candidates, T_means, pred.times_s)
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
@@ -405,19 +405,22 @@ class Evaluator:
         inp: EvaluationInput,
         candidates: dict[str, _CandidateIndices],
         T_means: Array,
-        horizon_pred_s: float,
+        times_s: Array,
     ) -> dict[str, list[TroubleForecast]]:
         """Per robot, one :class:`TroubleForecast` per candidate grasp (:mod:`robots.selection.time_to_trouble`):
-        the active robot's time to trouble, the others' grasp windows, along the predicted motion extrapolated
-        as a constant body twist. Empty when the look-ahead is off, the object is held still or not moving."""
+        the active robot's time to trouble, the others' grasp windows, along the predicted means (``T_means``
+        (k+1, 4, 4) at ``times_s``) extrapolated (:mod:`robots.prediction.motion_extrapolation`). Empty when
+        the look-ahead is off, the object is held still or does not move."""
         c = self._cell.method.selection
-        if c.lookahead_horizon_s <= 0.0 or inp.object_held or horizon_pred_s <= 0.0:
+        if c.lookahead_horizon_s <= 0.0 or inp.object_held or T_means.shape[0] < 2:
             return {}
-        v_b, w_b = body_twist(T_means[0], T_means[-1], horizon_pred_s)
-        if float(np.linalg.norm(v_b)) < 1e-4 and float(np.linalg.norm(w_b)) < 1e-3:  # [m/s], [rad/s]: still
+        span_s = float(times_s[-1] - times_s[0])
+        moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
+        turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
+        if moved_m < 1e-4 * span_s and turned < 1e-3 * span_s:  # slower than 0.1 mm/s and ~1 mrad/s: still
             return {}
         times = np.arange(1, int(c.lookahead_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
-        poses = extrapolate_poses(T_means[0], v_b, w_b, times)
+        poses = extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)
         dex = self._cell.method.dexterity
         out: dict[str, list[TroubleForecast]] = {}
         robots = {r.robot_id: r for r in inp.robots}
