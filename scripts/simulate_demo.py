@@ -1,8 +1,10 @@
 """Play a built-in demo against the real service objects on SIMULATED time, as fast as the CPU allows.
 
-The service's command tick (T_c) and selection tick (T_s) run in order on a fake monotonic clock; the sim
-backends are stepped by T_c; the evaluator runs in this process. This is the same code path as the running
-service minus the event loop and the worker process, so a scenario can be diagnosed in seconds:
+The service's command tick (T_c) and selection tick (T_s) run in order on a simulated clock
+(:class:`server.simulation.simulated_session.SimulatedSession`, the one harness of the task table and of
+``vrobot replay`` too); the sim backends are stepped by T_c; the evaluator runs in this process. This is the
+same code path as the running service minus the event loop and the worker process, so a scenario can be
+diagnosed in seconds:
 
     python -m scripts.simulate_demo pipe --seconds 60
     python -m scripts.simulate_demo inspection --seconds 30 --verbose
@@ -14,42 +16,19 @@ not held, the smallest link distance seen, the smallest arm–arm distance).
 from __future__ import annotations
 
 import argparse
-import asyncio
 import itertools
 import logging
 import math
-import types
 from typing import Any
 
 import numpy as np
 
-import server.backends.sim_backend as sim_backend_module
-import server.demo.demo_player as demo_module
-import server.virtual_robot_service as service_module
 from config.loader import load_cell
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.segment_distance import capsule_pair_distances
 from robots.geometry.se3 import pose_error
 from robots.kinematics.arm_model import ArmModel
-from server.backends.sim_backend import SimBackend
-from server.demo.demo_player import DemoPlayer
-from server.virtual_robot_service import VirtualRobotService
-
-
-class FakeClock:
-    """A monotonic clock advanced by hand [s]."""
-
-    def __init__(self) -> None:
-        self.now = 1000.0
-
-    def monotonic(self) -> float:
-        return self.now
-
-
-def _install_clock(clock: FakeClock) -> None:
-    fake_time = types.SimpleNamespace(monotonic=clock.monotonic, perf_counter=clock.monotonic)
-    for module in (service_module, sim_backend_module, demo_module):
-        module.time = fake_time  # type: ignore[attr-defined]
+from server.simulation.simulated_session import SimulatedSession
 
 
 def arm_arm_distance(arms: dict[str, ArmModel], state: dict[str, Any], size: float) -> float:
@@ -64,31 +43,6 @@ def arm_arm_distance(arms: dict[str, ArmModel], state: dict[str, Any], size: flo
     return float(D.min())
 
 
-async def _delayed_selection_tick(
-    svc: VirtualRobotService, now: float, pending: list[Any], delay_ticks: int
-) -> None:
-    """The service's selection tick, with its result reaching the controller ``delay_ticks`` command ticks
-    later (the worker's compute and planning time in the live service); see ``_deliver``."""
-    svc.cycle += 1
-    svc._trajectory.append((now, svc.target.position, svc.target.orientation_wxyz))
-    assert svc.core is not None
-    active = getattr(svc.last_output, "active_id", None)
-    result = await svc._evaluate(now)
-    if result is not None:
-        pending.append([delay_ticks, result, now, active])
-
-
-def _deliver(svc: VirtualRobotService, pending: list[Any]) -> None:
-    """Count the pending results down one command tick; apply those that are due."""
-    assert svc.core is not None
-    for item in list(pending):
-        item[0] -= 1
-        if item[0] <= 0:
-            pending.remove(item)
-            svc.core.controller.on_selection(item[1], time_s=item[2], computed_for_active=item[3])
-            svc.last_result = item[1]
-
-
 def run(
     name: str,
     seconds: float,
@@ -99,105 +53,75 @@ def run(
     stall_probability: float = 0.0,
     seed: int = 0,
 ) -> dict[str, Any]:
-    clock = FakeClock()
-    _install_clock(clock)
     cell = load_cell(name)
-    svc = VirtualRobotService(cell, token="sim", selection_worker=False)
+    session = SimulatedSession(
+        cell,
+        seed=seed,
+        selection_offset=selection_offset,
+        result_delay_ticks=result_delay_ticks,
+        stall_probability=stall_probability,
+        demo=name,
+    )
+    svc = session.service
     assert svc.core is not None
+    assert session.demo is not None
+    player = session.demo
     arms = svc.core.arms
     scene = CollisionScene(cell)
-    player = DemoPlayer.for_cell(svc, name)
-    svc.claim_operator(player)
-    for b in svc.backends.values():
-        assert isinstance(b, SimBackend)
-        b.gripper._clock = clock.monotonic  # type: ignore[attr-defined]
-        b._publish(clock.now)
-    svc.resume()
-    tc, ts = svc.comm_period_s, svc.selection_period_s
-    per = round(ts / tc)
     states: list[dict[str, Any]] = []
     worst_track = 0.0
     min_obst = math.inf
     min_arms = math.inf
     last_key: tuple[Any, ...] | None = None
-    pending: list[Any] = []
-
-    async def main() -> None:
-        nonlocal worst_track, min_obst, min_arms, last_key
-        n_ticks = int(seconds / tc)
-        rng = np.random.default_rng(seed)
-        for k in range(n_ticks):
-            clock.now += tc
-            if rng.random() < stall_probability:  # the whole process stalls 50-150 ms, as this VM does
-                stall = float(rng.uniform(0.05, 0.15))
-                clock.now += stall
-                for b in svc.backends.values():
-                    assert isinstance(b, SimBackend)
-                    b.step(stall)
-            for b in svc.backends.values():
-                assert isinstance(b, SimBackend)
-                b.step(tc)
-                b._publish(clock.now)
-            if player.ending is None:
-                player.play_period()  # the service's own demo player, one period per T_c
-            _deliver(svc, pending)
-            await svc._command_tick()
-            if k % per == (per - 1 + selection_offset) % per:
-                if result_delay_ticks > 0:
-                    await _delayed_selection_tick(svc, clock.now, pending, result_delay_ticks)
-                    svc.last_state = svc.state_message(clock.now)
-                else:
-                    await svc._selection_tick(clock.now)
-                s = svc.last_state
-                assert s is not None
-                states.append(s)
-                if not s["held"]:
-                    dp, dr = pose_error(svc.T_world_object, svc.target.T_world_target)
-                    worst_track = max(worst_track, float(dp))
-                    if dp > 0.005 or dr > math.radians(2.0):
-                        print(
-                            f"  TRACK t={s['time']:.2f} {1000 * dp:.1f} mm {math.degrees(dr):.1f} deg "
-                            f"object {np.round(s['object']['position'], 3)} "
-                            f"target {np.round(s['target']['position'], 3)}"
-                        )
-                for r in s["robots"]:
-                    arm = arms[r["id"]]
-                    moving = [i for i, c in enumerate(arm.capsules) if c.name != "base_link"]
-                    fingers = [
-                        moving.index(i) for i, c in enumerate(arm.capsules) if c.name.startswith("gripper_finger")
-                    ]
-                    seg = arm.capsule_segments(
-                        np.asarray(r["q"])[None], jaw_width=cell.object.size if r["holding"] else None
-                    )[:, moving]
-                    T = np.eye(4)
-                    T[:3, 3] = s["object"]["position"]
-                    d = scene.link_distances(
-                        seg,
-                        arm.capsule_radii[moving],
-                        T_world_object=T[None],
-                        exclude_links_from_los=fingers if r["holding"] else (),
-                    )
-                    min_obst = min(min_obst, float(d.min_distance[0]))
-                    if float(d.min_distance[0]) < cell.method.collision.safety_distance - 1e-3:
-                        print(
-                            f"  VIOLATION t={s['time']:.2f} {r['id']} holding={r['holding']} "
-                            f"{1000 * float(d.min_distance[0]):.1f} mm phase={s['transfer']}"
-                        )
-                min_arms = min(min_arms, arm_arm_distance(arms, s, cell.object.size))
-                key = (s["active"], s["transfer"]["phase"], s["held"], s["reason"])
-                if verbose or key != last_key:
-                    robots = " ".join(
-                        f"{r['id']}:{'H' if r['holding'] else '-'}{'A' if r['available'] else 'x'}"
-                        f"({r['reason'] or ''} Q={r['Q'] or 0:.3f})"
-                        for r in s["robots"]
-                    )
-                    print(
-                        f"t={s['time']:6.2f} demo={player.t:6.2f} active={s['active']} "
-                        f"ph={s['transfer']['phase']:8s} held={s['held']!s:5s} {robots} reason={s['reason']}"
-                    )
-                    last_key = key
-
-    asyncio.run(main())
+    for _ in range(int(seconds / session.comm_period_s)):
+        s = session.step()
+        if s is None:
+            continue
+        states.append(s)
+        if not s["held"]:
+            dp, dr = pose_error(svc.T_world_object, svc.target.T_world_target)
+            worst_track = max(worst_track, float(dp))
+            if dp > 0.005 or dr > math.radians(2.0):
+                print(
+                    f"  TRACK t={s['time']:.2f} {1000 * dp:.1f} mm {math.degrees(dr):.1f} deg "
+                    f"object {np.round(s['object']['position'], 3)} "
+                    f"target {np.round(s['target']['position'], 3)}"
+                )
+        for r in s["robots"]:
+            arm = arms[r["id"]]
+            moving = [i for i, c in enumerate(arm.capsules) if c.name != "base_link"]
+            fingers = [moving.index(i) for i, c in enumerate(arm.capsules) if c.name.startswith("gripper_finger")]
+            seg = arm.capsule_segments(
+                np.asarray(r["q"])[None], jaw_width=cell.object.size if r["holding"] else None
+            )[:, moving]
+            T = np.eye(4)
+            T[:3, 3] = s["object"]["position"]
+            d = scene.link_distances(
+                seg,
+                arm.capsule_radii[moving],
+                T_world_object=T[None],
+                exclude_links_from_los=fingers if r["holding"] else (),
+            )
+            min_obst = min(min_obst, float(d.min_distance[0]))
+            if float(d.min_distance[0]) < cell.method.collision.safety_distance - 1e-3:
+                print(
+                    f"  VIOLATION t={s['time']:.2f} {r['id']} holding={r['holding']} "
+                    f"{1000 * float(d.min_distance[0]):.1f} mm phase={s['transfer']}"
+                )
+        min_arms = min(min_arms, arm_arm_distance(arms, s, cell.object.size))
+        key = (s["active"], s["transfer"]["phase"], s["held"], s["reason"])
+        if verbose or key != last_key:
+            robots = " ".join(
+                f"{r['id']}:{'H' if r['holding'] else '-'}{'A' if r['available'] else 'x'}"
+                f"({r['reason'] or ''} Q={r['Q'] or 0:.3f})"
+                for r in s["robots"]
+            )
+            print(
+                f"t={s['time']:6.2f} demo={player.t:6.2f} active={s['active']} "
+                f"ph={s['transfer']['phase']:8s} held={s['held']!s:5s} {robots} reason={s['reason']}"
+            )
+            last_key = key
+    session.close()
     centre = next((np.asarray(o.pose.position) for o in cell.obstacles if o.name == "pipe"), np.zeros(3))
     p = np.array([s["object"]["position"] for s in states]) - centre
     angle = float(abs(np.unwrap(np.arctan2(p[:, 2], p[:, 1]))[-1] - np.arctan2(p[0, 2], p[0, 1])))

@@ -29,6 +29,7 @@ import json
 import logging
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -129,8 +130,12 @@ class VirtualRobotService:
         core: Core | None = None,
         load: bool = True,
         selection_worker: bool = True,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.cell = cell
+        self.clock = clock
+        """The service's monotonic clock [s]: every tick, timestamp and timeout reads it (simulated time in
+        :class:`~server.simulation.simulated_session.SimulatedSession`); the backends it builds share it."""
         self.token = token
         timing = cell.method.timing
         self.comm_period_s = timing.comm_period_s
@@ -169,6 +174,7 @@ class VirtualRobotService:
                 self.comm_period_s,
                 gripper_closed=(r.id == holder),
                 q_initial=q_start.get(r.id),
+                clock=clock,
             )
             for r in cell.robots
         }
@@ -209,7 +215,7 @@ class VirtualRobotService:
         self._tasks: list[asyncio.Task[None]] = []
         self._command_tick_done = asyncio.Event()
         """Set (and replaced) after every command tick: the selection loop applies its result then."""
-        self.started_at_s = time.monotonic()
+        self.started_at_s = self.clock()
         if self.core_error is not None:
             self._latch_hold(self.core_error)
 
@@ -296,7 +302,7 @@ class VirtualRobotService:
 
     def handle_command(self, msg: OperatorCommand) -> None:
         """Apply one validated operator command; raise :class:`ProtocolError` (nothing changes) if refused."""
-        now = time.monotonic()
+        now = self.clock()
         if isinstance(msg, PoseCommand):
             self._refuse_if_held()
             self.target.set_pose(msg.position, msg.orientation, now_s=now)
@@ -326,7 +332,7 @@ class VirtualRobotService:
                 "faulted: " + ", ".join(f"{r}: {self.faults[r]}" for r in (faulted_holders or self.faults)),
             )
         self._hold_reason = None
-        self.target.resume(self.T_world_object, now_s=time.monotonic())
+        self.target.resume(self.T_world_object, now_s=self.clock())
         self.core.controller.resume()
         logger.info("resumed")
 
@@ -510,7 +516,7 @@ class VirtualRobotService:
 
     def _set_fault(self, rid: str, reason: str) -> None:
         self.faults[rid] = reason
-        self.fault_log.append(FaultEvent(time.monotonic(), rid, reason, cleared=False))
+        self.fault_log.append(FaultEvent(self.clock(), rid, reason, cleared=False))
 
     async def _command_loop(self) -> None:
         while True:
@@ -525,7 +531,7 @@ class VirtualRobotService:
             self._command_tick_done = asyncio.Event()
 
     async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
-        now = time.monotonic()
+        now = self.clock()
         cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
         self.target.step(now)
         unsent_since = self.target.take_unsent_since()  # the operator commands this tick's target carries
@@ -562,7 +568,7 @@ class VirtualRobotService:
                 await self.backends[rid].gripper.set_closed(bool(closed))
         if unsent_since is not None and out.commands:
             # message in → joint command out, from the oldest operator command this tick carries
-            self.metrics.latency_s.append(time.monotonic() - unsent_since)
+            self.metrics.latency_s.append(self.clock() - unsent_since)
 
     # ------------------------------------------------------------------ selection loop (T_s)
 
@@ -618,7 +624,7 @@ class VirtualRobotService:
             if self.core.selection_scene is not None:  # between two evaluations: the thread is not running
                 self.core.selection_scene.set_obstacle_pose(name, T)
         inp = self._evaluation_input(now)
-        t0 = time.monotonic()
+        t0 = self.clock()
         try:
             if worker is None:
                 self._pending_obstacles.clear()
@@ -634,7 +640,7 @@ class VirtualRobotService:
             self._latch_hold(e.reason)
             self._restart_worker()
             return None
-        self.metrics.selection_compute_s.append(time.monotonic() - t0)
+        self.metrics.selection_compute_s.append(self.clock() - t0)
         return result
 
     def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
@@ -707,7 +713,7 @@ class VirtualRobotService:
 
     def state_message(self, now: float | None = None) -> dict[str, Any]:
         """The ``state`` message of docs/teleop-protocol.md."""
-        now = time.monotonic() if now is None else now
+        now = self.clock() if now is None else now
         out = self.last_output
         result = self.last_result
         holders = self._holders()
@@ -770,12 +776,12 @@ class VirtualRobotService:
                 "connected": st.connected,
                 "faulted": st.faulted,
                 "reason": st.reason,
-                "feedback_age_s": None if fb is None else time.monotonic() - fb.time_s,
+                "feedback_age_s": None if fb is None else self.clock() - fb.time_s,
                 "in_motion": st.in_motion,
             },
             "fault": self.faults.get(rid),
             "fault_log": [
-                {"age_s": time.monotonic() - e.time_s, "reason": e.reason, "cleared": e.cleared}
+                {"age_s": self.clock() - e.time_s, "reason": e.reason, "cleared": e.cleared}
                 for e in self.fault_log
                 if e.robot_id == rid
             ],

@@ -6,6 +6,8 @@
 from __future__ import annotations
 
 import importlib
+import time
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -26,12 +28,14 @@ def make_backend(
     *,
     gripper_closed: bool = False,
     q_initial: npt.ArrayLike | None = None,
+    clock: Callable[[], float] = time.monotonic,
 ) -> ArmBackend:
     """The backend for ``robot``: ``sim`` → :class:`SimBackend`, ``val3`` → ``Val3Backend`` (imported lazily).
 
     ``arm`` supplies the limits (an ``ArmModel`` or a :class:`JointLimits`); ``gripper_closed`` starts the
     simulated gripper closed (the robot holding the object at start-up); ``q_initial`` (6,) [rad] is where a
-    simulated arm starts (default ``robot.home_q``; a real arm is where it is).
+    simulated arm starts (default ``robot.home_q``; a real arm is where it is); ``clock`` [s] is a simulated
+    arm's and its gripper's monotonic clock (a real arm's backend keeps the wall clock of its link).
     """
     cfg = robot.backend
     if isinstance(cfg, SimBackendConfig):
@@ -45,6 +49,7 @@ def make_backend(
             gripper=gripper,
             comm_period_s=comm_period_s,
             gripper_closed=gripper_closed,
+            clock=clock,
         )
     if isinstance(cfg, Val3BackendConfig):
         module = importlib.import_module("server.backends.val3.val3_backend")

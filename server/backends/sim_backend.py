@@ -17,6 +17,7 @@ import contextlib
 import logging
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -49,8 +50,11 @@ class SimBackend(ArmBackend):
         gripper: GripperConfig,
         comm_period_s: float,
         gripper_closed: bool = False,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.robot_id = robot_id
+        self.clock = clock
+        """Monotonic clock [s] of the arm's loop and of its gripper's stroke."""
         self.config = config
         self.q_lower: Array = np.asarray(q_lower, dtype=np.float64).copy()
         self.q_upper: Array = np.asarray(q_upper, dtype=np.float64).copy()
@@ -60,7 +64,7 @@ class SimBackend(ArmBackend):
         self.comm_period_s = comm_period_s
         self.feedback_period_s = config.feedback_period_s
         self.gripper = TimedGripper(
-            close_time_s=gripper.close_time_s, open_time_s=gripper.open_time_s, closed=gripper_closed
+            close_time_s=gripper.close_time_s, open_time_s=gripper.open_time_s, closed=gripper_closed, clock=clock
         )
         self._q: Array = q0.copy()
         """Simulated joint positions (6,) [rad]."""
@@ -81,7 +85,7 @@ class SimBackend(ArmBackend):
     async def start(self) -> None:
         if self._task is not None:
             return
-        self._last_step_s = time.monotonic()
+        self._last_step_s = self.clock()
         self._publish(self._last_step_s)
         self._task = asyncio.create_task(self._run(), name=f"sim-backend-{self.robot_id}")
 
@@ -101,7 +105,7 @@ class SimBackend(ArmBackend):
             return
         self._q_command = q.copy()
         self.commands_received += 1
-        self.last_command_time_s = time.monotonic()
+        self.last_command_time_s = self.clock()
 
     async def hold(self) -> None:
         self._q_command = self._q.copy()
@@ -178,15 +182,24 @@ class SimBackend(ArmBackend):
         scale = min(1.0, float(np.min(max_step / np.maximum(np.abs(error), 1e-12))))
         self._q = np.clip(self._q + scale * error, self.q_lower, self.q_upper)
 
+    def simulate_period(self, dt_s: float) -> None:
+        """One feedback period on simulated time, as the arm's own loop does it: move for ``dt_s`` [s], then
+        publish the joints stamped with the clock's reading (a lost link neither moves nor publishes, a
+        frozen one moves silently). For a session that runs without the event loop's task (not started)."""
+        if self._connected:
+            self.step(dt_s)
+            if not self._frozen:
+                self._publish(self.clock())
+
     def _publish(self, now_s: float) -> None:
         self._feedback = JointFeedback(q=self._q.copy(), time_s=now_s)
 
     async def _run(self) -> None:
         period = self.feedback_period_s
-        next_s = time.monotonic() + period
+        next_s = self.clock() + period
         while True:
-            await asyncio.sleep(max(0.0, next_s - time.monotonic()))
-            now = time.monotonic()
+            await asyncio.sleep(max(0.0, next_s - self.clock()))
+            now = self.clock()
             assert self._last_step_s is not None
             if self._connected:
                 self.step(now - self._last_step_s)

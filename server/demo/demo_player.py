@@ -36,7 +36,6 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -169,8 +168,11 @@ class DemoPlayer:
         *,
         turn_back: TurnBack | None = None,
         done: Callable[[], bool] | None = None,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self.service = service
+        self.clock: Callable[[], float] = service.clock if clock is None else clock
+        """The monotonic clock :meth:`run` paces on [s] (default: the service's, itself ``time.monotonic``)."""
         self.done = done
         """Called once per period; True ends the demo (None: it ends after ``duration_s`` of its clock)."""
         self.twist_at = twist_at
@@ -320,10 +322,10 @@ class DemoPlayer:
         try:
             if self.service.held and self.service.core is not None:
                 self.service.resume()
-            t0 = time.monotonic()
+            t0 = self.clock()
             k = 0
             while self.play_period():
                 k += 1
-                await asyncio.sleep(max(0.0, t0 + k * period - time.monotonic()))
+                await asyncio.sleep(max(0.0, t0 + k * period - self.clock()))
         finally:
             self.service.release_operator(self, reason=self.ending or f"demo {self.name} stopped")
