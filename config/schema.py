@@ -369,13 +369,21 @@ class ServerConfig(StrictModel):
     token: str | None = None
     """Operator token; ``VROBOT_TOKEN`` overrides it; when both are unset one is generated at start-up."""
     max_step_m: float = Field(0.05, gt=0.0)
-    """A pose command farther than this from the current target is a jump and is refused [m]."""
+    """A pose command farther than this from the client's previous pose (and from the current target) is a
+    jump and is refused [m]."""
     max_step_rad: float = Field(0.5, gt=0.0)
-    """A pose command rotated more than this from the current target is a jump and is refused [rad]."""
+    """A pose command rotated more than this from the client's previous pose (and from the current target) is
+    a jump and is refused [rad]."""
     max_linear_speed: float = Field(0.25, gt=0.0)
-    """Twist commands are refused above this linear speed [m/s]."""
+    """Twist commands are refused above this linear speed; the target moves toward a pose command at most this
+    fast [m/s]."""
     max_angular_speed: float = Field(1.0, gt=0.0)
-    """Twist commands are refused above this angular speed [rad/s]."""
+    """Twist commands are refused above this angular speed; the target turns toward a pose command at most
+    this fast [rad/s]."""
+    max_lead_m: float = Field(0.05, gt=0.0)
+    """The operator's target never runs farther than this ahead of the object: it waits for the arms [m]."""
+    max_lead_rad: float = Field(0.5, gt=0.0)
+    """... nor rotated more than this from it [rad]."""
 
 
 class CellConfig(StrictModel):

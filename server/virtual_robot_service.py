@@ -533,7 +533,7 @@ class VirtualRobotService:
     async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
         now = self.clock()
         cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
-        self.target.step(now)
+        self.target.step(now, T_world_object=self.T_world_object)
         unsent_since = self.target.take_unsent_since()  # the operator commands this tick's target carries
         if self.core is None:
             return

@@ -2,13 +2,25 @@
 
 Two ways to move it (docs/teleop-protocol.md):
 
-- absolute pose commands, refused as a jump when farther than ``server.max_step_m`` [m] or rotated more
-  than ``server.max_step_rad`` [rad] from the current target, and refused when no available arm reaches the
-  pose with any free grasp (the reachability check the service supplies: IK of each arm with each grasp);
+- absolute pose commands: a stream of poses (a device sampled at its own rate). An accepted pose is the
+  target's *goal*; every T_c :meth:`OperatorTarget.step` moves the target toward it along the straight line
+  (position linear, orientation the short-arc slerp) no faster than ``server.max_linear_speed`` [m/s] and
+  ``max_angular_speed`` [rad/s]: a pose farther than one step saturates, it is not refused. A pose is refused
+  as a ``jump`` when it is farther than ``server.max_step_m`` [m] or rotated more than ``max_step_rad`` [rad]
+  from the client's own previous pose (a discontinuity of its stream) and from the current target; the first
+  pose of a stream (after a resume or a twist) is measured from the target. A pose no available arm reaches
+  with a free grasp (the reachability check the service supplies: IK of each arm with each grasp) is refused
+  as ``unreachable``: the target goes on to the stream's last reachable pose and stops there; the refused pose
+  still counts as the stream's previous pose, so the stream goes on as soon as its poses come back within
+  reach;
 - twist commands (linear [m/s], angular [rad/s], world frame, about the object's origin), integrated every
   T_c by :meth:`OperatorTarget.step`, refused above ``server.max_linear_speed`` / ``max_angular_speed``, and
   expiring ``timing.twist_timeout_s`` after the last one (deadman). A twist step that would leave the
   reachable workspace is not taken (the target stops at the edge).
+
+Either way the target never runs more than ``server.max_lead_m`` / ``max_lead_rad`` ahead of the object
+(the pose the service passes to :meth:`OperatorTarget.step`): a step that would take it farther waits for the
+arms (:attr:`OperatorTarget.waiting_for_object`), so a target the arms cannot follow is never far from them.
 
 ``hold`` freezes the target and refuses motion commands until ``resume``, which restarts from the object's
 actual pose so that resuming never jumps.
@@ -27,7 +39,9 @@ from robots.geometry.se3 import (
     pose_matrix,
     pose_to_position_quat,
     quat_angle_between,
+    quat_conjugate,
     quat_exp,
+    quat_log,
     quat_multiply,
     quat_normalize,
 )
@@ -72,6 +86,15 @@ class OperatorTarget:
         self._hold_reason: str | None = None
         self.at_workspace_edge = False
         """The last twist step was not taken because the pose would be unreachable."""
+        self.waiting_for_object = False
+        """The last step was not taken because the target would have run more than the lead bound ahead of
+        the object."""
+        self._goal: tuple[Array, Array] | None = None
+        """The pose (position (3,) [m], wxyz (4,)) the target moves toward (the last accepted pose command)."""
+        self._stream_pose: tuple[Array, Array] | None = None
+        """The client's previous pose command, accepted or unreachable (None: no pose stream going on)."""
+        self._T_world_object: Array | None = None
+        """The object's pose (4, 4) at the last :meth:`step` (None: no lead bound, the caller gave none)."""
         self.version = 0
         """Increments on every accepted change of the target (a refused command leaves it alone)."""
         self._unsent_since_s: float | None = None
@@ -103,25 +126,40 @@ class OperatorTarget:
     def twist_active(self) -> bool:
         return self._twist_time_s is not None
 
+    @property
+    def goal_active(self) -> bool:
+        """A pose command's goal is still ahead of the target."""
+        return self._goal is not None
+
     # ------------------------------------------------------------------ commands
 
     def set_pose(self, position: npt.ArrayLike, orientation_wxyz: npt.ArrayLike, *, now_s: float) -> None:
-        """Accept an absolute target or raise :class:`ProtocolError` (held, jump, unreachable)."""
+        """Make a pose the target's goal, or raise :class:`ProtocolError` (held, jump, unreachable); see the
+        module. The target moves toward the goal in :meth:`step`, at the speed caps."""
         self._refuse_if_held()
         p = np.asarray(position, dtype=np.float64)
         q = quat_normalize(orientation_wxyz)
-        step_m = float(np.linalg.norm(p - self._position))
-        step_rad = float(quat_angle_between(q, self._orientation))
-        if step_m > self._server.max_step_m or step_rad > self._server.max_step_rad:
+        srv = self._server
+        step_m, step_rad = self._distance(p, q, self._position, self._orientation)
+        if self._stream_pose is not None and (step_m > srv.max_step_m or step_rad > srv.max_step_rad):
+            # a continuous stream whose target lags (saturated, waiting for the arms, stopped out of reach) is
+            # measured from its own previous pose, never from the stale target
+            step_m, step_rad = self._distance(p, q, *self._stream_pose)
+            what = "your previous pose"
+        else:
+            what = "the current target"
+        if step_m > srv.max_step_m or step_rad > srv.max_step_rad:
             raise ProtocolError(
                 ErrorCode.JUMP,
-                f"pose is {step_m * 1000:.0f} mm / {np.degrees(step_rad):.0f} deg from the current target; "
-                f"the largest step is {self._server.max_step_m * 1000:.0f} mm / "
-                f"{np.degrees(self._server.max_step_rad):.0f} deg",
+                f"pose is {step_m * 1000:.0f} mm / {np.degrees(step_rad):.0f} deg from {what}; "
+                f"the largest step is {srv.max_step_m * 1000:.0f} mm / {np.degrees(srv.max_step_rad):.0f} deg",
             )
+        self._stream_pose = (p, q)
         if not self._reachable(pose_matrix(p, q)):
+            # the goal stays the stream's last reachable pose: the target stops there; the next pose within
+            # reach goes on from it
             raise ProtocolError(ErrorCode.UNREACHABLE, "no available arm reaches that pose with a free grasp")
-        self._position, self._orientation = p, q
+        self._goal = (p, q)
         self._linear[:] = 0.0
         self._angular[:] = 0.0
         self._twist_time_s = None
@@ -141,6 +179,8 @@ class OperatorTarget:
                 f"{self._server.max_linear_speed} m/s, {self._server.max_angular_speed} rad/s",
             )
         self.step(now_s)  # integrate the previous twist up to now before switching
+        self._goal = None  # a twist takes over from a pose stream
+        self._stream_pose = None
         self._linear, self._angular = v.copy(), w.copy()
         self._twist_time_s = now_s
         self._changed(now_s)
@@ -150,6 +190,8 @@ class OperatorTarget:
         self._linear[:] = 0.0
         self._angular[:] = 0.0
         self._twist_time_s = None
+        self._goal = None
+        self._stream_pose = None
         if self._hold_reason is None:
             logger.info("operator target held: %s", reason)
         self._hold_reason = reason
@@ -158,17 +200,31 @@ class OperatorTarget:
         """Release the hold; the target restarts from the object's actual pose (4, 4)."""
         T = np.asarray(T_world_object, dtype=np.float64)
         self._position, self._orientation = pose_to_position_quat(T)
+        self._goal = None
+        self._stream_pose = None
         self._hold_reason = None
         self._last_step_s = now_s
         self._changed(now_s)
 
     # ------------------------------------------------------------------ integration
 
-    def step(self, now_s: float) -> None:
-        """Integrate the active twist up to ``now_s`` [s] (every T_c); expire it after the deadman time."""
+    def step(self, now_s: float, *, T_world_object: npt.ArrayLike | None = None) -> None:
+        """Move the target up to ``now_s`` [s] (every T_c): integrate the active twist (expiring it after the
+        deadman time) or move toward the pose goal at the speed caps; ``T_world_object`` (4, 4): where the
+        object is, for the lead bound (None: the last one given, if any)."""
+        if T_world_object is not None:
+            self._T_world_object = np.asarray(T_world_object, dtype=np.float64)
         last = self._last_step_s
         self._last_step_s = now_s
-        if self._twist_time_s is None or last is None or self.held:
+        if last is None or self.held:
+            return
+        if self._goal is not None:
+            # at most MAX_STEP_PERIODS of motion per step, as for a twist (after a stall of this process)
+            dt = min(now_s - last, MAX_STEP_PERIODS * self._timing.comm_period_s)
+            if dt > 0.0:
+                self._step_toward_goal(dt)
+            return
+        if self._twist_time_s is None:
             return
         end_s = min(now_s, self._twist_time_s + self._timing.twist_timeout_s)
         # at most MAX_STEP_PERIODS of motion per step: after a stall of this process (the arms were not
@@ -180,18 +236,67 @@ class OperatorTarget:
             p = self._position + self._linear * dt
             # world-frame angular velocity: q(t + dt) = exp(ω dt) ⊗ q(t)
             q = quat_normalize(quat_multiply(quat_exp(self._angular * dt), self._orientation))
-            if self._reachable(pose_matrix(p, q)):
-                self._position, self._orientation = p, q
-                self.at_workspace_edge = False
-            else:
-                self.at_workspace_edge = True
+            self._try_move(p, q)
         if now_s >= self._twist_time_s + self._timing.twist_timeout_s:
             logger.debug("twist expired (deadman %.3f s)", self._timing.twist_timeout_s)
             self._linear[:] = 0.0
             self._angular[:] = 0.0
             self._twist_time_s = None
 
+    def _step_toward_goal(self, dt_s: float) -> None:
+        """One step of ``dt_s`` [s] along the straight line to the goal, the same fraction of the way in
+        position and in orientation, neither faster than its cap; the goal is dropped once reached."""
+        assert self._goal is not None
+        p_goal, q_goal = self._goal
+        srv = self._server
+        # world-frame rotation from the target to the goal, short arc: q_goal = exp(r) ⊗ q
+        q_rel = quat_multiply(q_goal, quat_conjugate(self._orientation))
+        if q_rel[0] < 0.0:
+            q_rel = -q_rel
+        rotvec = quat_log(q_rel)
+        d = p_goal - self._position
+        dist_m, angle_rad = float(np.linalg.norm(d)), float(np.linalg.norm(rotvec))
+        fraction = min(
+            1.0,
+            srv.max_linear_speed * dt_s / max(dist_m, 1e-12),
+            srv.max_angular_speed * dt_s / max(angle_rad, 1e-12),
+        )
+        if fraction >= 1.0:
+            p, q = p_goal.copy(), q_goal.copy()
+        else:
+            p = self._position + fraction * d
+            q = quat_normalize(quat_multiply(quat_exp(fraction * rotvec), self._orientation))
+        if self._try_move(p, q) and fraction >= 1.0:
+            self._goal = None
+
+    def _try_move(self, p: Array, q: Array) -> bool:
+        """Move the target to (p (3,) [m], q wxyz) unless that runs beyond the lead bound (and farther than it
+        is now: a target already beyond it, after a resume or a hold of the arms, may come back) or out of
+        reach; True when moved."""
+        T_object = self._T_world_object
+        if T_object is not None:
+            p_obj, q_obj = pose_to_position_quat(T_object)
+            lead_m, lead_rad = self._distance(p, q, p_obj, q_obj)
+            now_m, now_rad = self._distance(self._position, self._orientation, p_obj, q_obj)
+            srv = self._server
+            too_far_m = lead_m > srv.max_lead_m and lead_m > now_m
+            if too_far_m or (lead_rad > srv.max_lead_rad and lead_rad > now_rad):
+                self.waiting_for_object = True
+                return False
+        self.waiting_for_object = False
+        if not self._reachable(pose_matrix(p, q)):
+            self.at_workspace_edge = True
+            return False
+        self._position, self._orientation = p, q
+        self.at_workspace_edge = False
+        return True
+
     # ------------------------------------------------------------------ helpers
+
+    @staticmethod
+    def _distance(p_a: Array, q_a: Array, p_b: Array, q_b: Array) -> tuple[float, float]:
+        """(distance [m], rotation angle [rad]) between two poses given as position (3,) and wxyz (4,)."""
+        return float(np.linalg.norm(p_a - p_b)), float(quat_angle_between(q_a, q_b))
 
     def _refuse_if_held(self) -> None:
         if self._hold_reason is not None:
