@@ -34,6 +34,12 @@ REPLY_TIMEOUT_S = 2.0
 """How long a control waits for the service to apply a command [s]."""
 
 
+def operator_speed_text(state: Mapping[str, Any]) -> str:
+    """The operator-speed line: 1.0 (or absent) is full speed, less is the Virtual Robot slowing the operator."""
+    scale = float(state.get("operator_speed_scale") or 1.0)
+    return "**operator speed:** full" if scale >= 1.0 else f"**operator speed: slowed to {100 * scale:.0f} %**"
+
+
 def status_markdown(state: Mapping[str, Any] | None, view: ServiceView) -> str:
     """The status panel's text: active arm, transfer phase, hold reason, backends and connections."""
     st = view.status()
@@ -49,6 +55,7 @@ def status_markdown(state: Mapping[str, Any] | None, view: ServiceView) -> str:
         else:
             lines.append("**transfer:** none")
         lines.append(f"**HELD:** {state.get('reason')}" if state.get("held") else "**running**")
+        lines.append(operator_speed_text(state))
         for r in state.get("robots", ()):
             if r.get("reason"):
                 lines.append(f"- {r['id']}: {r['reason']}")

@@ -17,7 +17,7 @@ from typing import Any
 import viser
 
 from console.cell_scene import CellScene
-from console.controls import OperatorControls
+from console.controls import OperatorControls, operator_speed_text
 from console.ellipsoids import EllipsoidLayer
 from console.index_graphs import IndexGraphs, IndexHistory
 from console.prediction_layer import PredictionLayer
@@ -96,6 +96,8 @@ class Console:
             text = f"**active: {state.get('active') or '—'}** · transfer: {phase}"
             if phase != "none":
                 text += f" ({transfer.get('from')} → {transfer.get('to')})"
+            if float(state.get("operator_speed_scale") or 1.0) < 1.0:
+                text += f"  \n{operator_speed_text(state)}"
             if state.get("held"):
                 text += f"  \n**HELD — {state.get('reason')}**"
             self.phase_text.content = text

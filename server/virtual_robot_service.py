@@ -533,7 +533,8 @@ class VirtualRobotService:
     async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
         now = self.clock()
         cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
-        self.target.step(now, T_world_object=self.T_world_object)
+        # the controller's operator-speed scale of the previous tick (1.0: the operator is not slowed)
+        self.target.step(now, T_world_object=self.T_world_object, speed_scale=self.operator_speed_scale)
         unsent_since = self.target.take_unsent_since()  # the operator commands this tick's target carries
         if self.core is None:
             return
@@ -711,6 +712,12 @@ class VirtualRobotService:
 
     # ------------------------------------------------------------------ state
 
+    @property
+    def operator_speed_scale(self) -> float:
+        """The controller's last operator-speed scale in (0, 1] (1.0: not slowed; before the first tick)."""
+        scale = float(getattr(self.last_output, "operator_speed_scale", 1.0))
+        return min(1.0, scale) if np.isfinite(scale) and scale > 0.0 else 1.0
+
     def state_message(self, now: float | None = None) -> dict[str, Any]:
         """The ``state`` message of docs/teleop-protocol.md."""
         now = self.clock() if now is None else now
@@ -753,6 +760,7 @@ class VirtualRobotService:
             },
             "held": held,
             "reason": reason,
+            "operator_speed_scale": self.operator_speed_scale,
             "object": _pose_dict(self.T_world_object),
             "target": _pose_dict(self.target.T_world_target),
             "robots": robots,

@@ -92,6 +92,9 @@ function showState(s) {
   $("active").textContent = s.active ?? "—";
   $("phase").textContent = s.transfer?.phase ?? "none";
   $("reason").textContent = s.reason ? "hold: " + s.reason : "";
+  const scale = s.operator_speed_scale ?? 1.0;
+  $("speed").textContent = scale < 1.0 ? `slowed to ${Math.round(100 * scale)} %` : "full speed";
+  $("speed").className = "badge " + (scale < 1.0 ? "warn" : "ok");
   $("object").textContent = s.object.position.map((v) => v.toFixed(3)).join(", ") + " m";
   const rows = s.robots.map(
     (r) => `<tr><td>${r.id}${r.id === s.active ? " ★" : ""}</td><td>${fmt(r.RJ)}</td><td>${fmt(r.Phi)}</td>` +

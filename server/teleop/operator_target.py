@@ -208,10 +208,13 @@ class OperatorTarget:
 
     # ------------------------------------------------------------------ integration
 
-    def step(self, now_s: float, *, T_world_object: npt.ArrayLike | None = None) -> None:
+    def step(self, now_s: float, *, T_world_object: npt.ArrayLike | None = None, speed_scale: float = 1.0) -> None:
         """Move the target up to ``now_s`` [s] (every T_c): integrate the active twist (expiring it after the
         deadman time) or move toward the pose goal at the speed caps; ``T_world_object`` (4, 4): where the
-        object is, for the lead bound (None: the last one given, if any)."""
+        object is, for the lead bound (None: the last one given, if any); ``speed_scale`` in (0, 1]: the
+        Virtual Robot slows the operator down, the target moves that fraction of the way (the twist's deadman
+        still runs on the real clock)."""
+        scale = min(1.0, max(0.0, float(speed_scale)))
         if T_world_object is not None:
             self._T_world_object = np.asarray(T_world_object, dtype=np.float64)
         last = self._last_step_s
@@ -220,7 +223,7 @@ class OperatorTarget:
             return
         if self._goal is not None:
             # at most MAX_STEP_PERIODS of motion per step, as for a twist (after a stall of this process)
-            dt = min(now_s - last, MAX_STEP_PERIODS * self._timing.comm_period_s)
+            dt = min(now_s - last, MAX_STEP_PERIODS * self._timing.comm_period_s) * scale
             if dt > 0.0:
                 self._step_toward_goal(dt)
             return
@@ -229,7 +232,7 @@ class OperatorTarget:
         end_s = min(now_s, self._twist_time_s + self._timing.twist_timeout_s)
         # at most MAX_STEP_PERIODS of motion per step: after a stall of this process (the arms were not
         # commanded either) the target resumes from where it was instead of jumping ahead of the object
-        dt = min(end_s - max(last, self._twist_time_s), MAX_STEP_PERIODS * self._timing.comm_period_s)
+        dt = min(end_s - max(last, self._twist_time_s), MAX_STEP_PERIODS * self._timing.comm_period_s) * scale
         # a zero twist tries no move (no reach check, and the edge flag keeps telling about the last move tried)
         moving = bool(np.any(self._linear != 0.0) or np.any(self._angular != 0.0))
         if dt > 0.0 and moving:
