@@ -533,8 +533,7 @@ class VirtualRobotService:
     async def _command_tick(self, *, readers_had_turn: bool = True) -> None:
         now = self.clock()
         cleared = self._check_backends(now, readers_had_turn=readers_had_turn)
-        # the controller's operator-speed scale of the previous tick (1.0: the operator is not slowed)
-        self.target.step(now, T_world_object=self.T_world_object, speed_scale=self.operator_speed_scale)
+        self.target.step(now, T_world_object=self.T_world_object)
         unsent_since = self.target.take_unsent_since()  # the operator commands this tick's target carries
         if self.core is None:
             return
@@ -714,8 +713,9 @@ class VirtualRobotService:
 
     @property
     def operator_speed_scale(self) -> float:
-        """The controller's last operator-speed scale in (0, 1] (1.0: not slowed; before the first tick)."""
-        scale = float(getattr(self.last_output, "operator_speed_scale", 1.0))
+        """How fast the target may move, as a fraction of the operator's speed, in (0, 1] (1.0: not slowed):
+        the selection sets :attr:`OperatorTarget.speed_scale`."""
+        scale = float(self.target.speed_scale)
         return min(1.0, scale) if np.isfinite(scale) and scale > 0.0 else 1.0
 
     def state_message(self, now: float | None = None) -> dict[str, Any]:

@@ -87,10 +87,6 @@ class ControllerOutput:
     """The robot executing the task."""
     refusals: dict[str, str] = field(default_factory=dict)
     """Guard refusals of this tick by robot id."""
-    operator_speed_scale: float = 1.0
-    """How fast the operator's target may move, as a fraction of the operator's own speed (1.0: not slowed,
-    0 < scale ≤ 1): the service scales the target's motion (twist and pose streams) by it, the state message
-    and the console show it (issue 11, item 5: slow the operator down rather than stop)."""
 
 
 class CellController:

@@ -86,6 +86,10 @@ class OperatorTarget:
         self._hold_reason: str | None = None
         self.at_workspace_edge = False
         """The last twist step was not taken because the pose would be unreachable."""
+        self.speed_scale = 1.0
+        """Fraction of the operator's speed the target moves at, in (0, 1] (1: not slowed): the selection's
+        ``operator_speed_scale``, below 1 while the Virtual Robot slows the operator down so that a handover
+        fits (issue 11, item 5). Scales twists and the approach of a pose goal alike."""
         self.waiting_for_object = False
         """The last step was not taken because the target would have run more than the lead bound ahead of
         the object."""
@@ -208,13 +212,12 @@ class OperatorTarget:
 
     # ------------------------------------------------------------------ integration
 
-    def step(self, now_s: float, *, T_world_object: npt.ArrayLike | None = None, speed_scale: float = 1.0) -> None:
+    def step(self, now_s: float, *, T_world_object: npt.ArrayLike | None = None) -> None:
         """Move the target up to ``now_s`` [s] (every T_c): integrate the active twist (expiring it after the
-        deadman time) or move toward the pose goal at the speed caps; ``T_world_object`` (4, 4): where the
-        object is, for the lead bound (None: the last one given, if any); ``speed_scale`` in (0, 1]: the
-        Virtual Robot slows the operator down, the target moves that fraction of the way (the twist's deadman
-        still runs on the real clock)."""
-        scale = min(1.0, max(0.0, float(speed_scale)))
+        deadman time) or move toward the pose goal at the speed caps, both times :attr:`speed_scale` (the
+        twist's deadman still runs on the real clock); ``T_world_object`` (4, 4): where the object is, for the
+        lead bound (None: the last one given, if any)."""
+        scale = min(1.0, max(0.0, float(self.speed_scale)))
         if T_world_object is not None:
             self._T_world_object = np.asarray(T_world_object, dtype=np.float64)
         last = self._last_step_s

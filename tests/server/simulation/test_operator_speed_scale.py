@@ -1,12 +1,10 @@
-"""The operator-speed scale (issue 11, item 5): the controller's output sets it, the target moves that fraction
+"""The operator-speed scale (issue 11, item 5): the selection sets it, the target moves that fraction
 of the operator's speed, the state message and the console show it."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
-from typing import Any
 
 import pytest
 
@@ -31,13 +29,7 @@ def test_a_scale_below_one_slows_the_operator_and_is_in_the_state() -> None:
         assert session.state()["operator_speed_scale"] == 1.0
         full = _turn(session, 1.0, 0.2)
         assert full == pytest.approx(0.2, abs=0.01)
-        controller = session.service.core.controller  # type: ignore[union-attr]
-        tick = controller.tick
-
-        def slowed(*args: Any, **kwargs: Any) -> Any:
-            return dataclasses.replace(tick(*args, **kwargs), operator_speed_scale=0.5)
-
-        controller.tick = slowed  # type: ignore[method-assign]
+        session.service.target.speed_scale = 0.5  # what the selection sets when no handover fits in time
         half = _turn(session, 1.0, 0.2)
         assert half == pytest.approx(0.5 * full, abs=0.01)
         assert session.state()["operator_speed_scale"] == 0.5
