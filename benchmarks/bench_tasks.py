@@ -1,0 +1,115 @@
+"""The task table (issue 11, item 8): what the Virtual Robot does against a single arm, on simulated time.
+
+Every task of :mod:`server.simulation.tasks` (720° turns about ±x, ±y, ±z at 0.25 rad/s; two pipe orbits at
+0.3 rad/s both ways, the orientation fixed or turning with the orbit; a carry from one arm's side to the
+other's and back; seeded smooth random 6-dof trajectories) runs with the pair and with each arm alone, in the
+service's own ticks on simulated time (:class:`~server.simulation.simulated_session.SimulatedSession`): no
+sockets, no sleeps, the evaluator in-process. The operator is never paced (it sends its trajectory every 18 ms
+and never waits for the arms; the Virtual Robot may slow it down, counted as slowdown). A checker counts every
+violation of the README's guarantees on every tick of every run (joint limits, joint speed per T_c, guard
+margins recomputed with robots.collision, a release while no other arm holds the object, the object drifting
+from its holder's gripper): it must print 0.
+
+    python -m benchmarks.bench_tasks                      # every task, pair and single arms
+    python -m benchmarks.bench_tasks --tasks turn_+z carry --json
+    python -m benchmarks.bench_tasks --tasks turn_+z --seconds 30 --no-single
+
+Per task: the oracle's limit (``n/a`` until a feasibility oracle is on this branch), each arm alone (progress),
+and the pair: progress, holds / time held, transfers, slowdown (time taken for the progress made over the time
+at the operator's speed; the smallest speed scale the state showed), the smallest link clearance to obstacles
+and the line of sight, the arm–arm clearance, handover phase durations (median / p90: approach start →
+released, and approach, grasp, release, retreat), the violations. All times are simulated: no host floor
+applies (the wall time of each run is printed for the reader's patience only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+
+import numpy as np
+
+from config.loader import load_cell
+from server.simulation.task_runner import TaskResult, run_task
+from server.simulation.tasks import TASKS
+
+ORACLE_LIMIT = "n/a"
+"""The feasibility oracle's limit per task: no oracle on this branch yet (issue 11, item 7)."""
+
+
+def _median_p90(values: list[float]) -> str:
+    if not values:
+        return "—"
+    a = np.asarray(values)
+    return f"{np.median(a):.2f}/{np.percentile(a, 90):.2f}"
+
+
+def _mm(x: float) -> str:
+    return "—" if x == float("inf") else f"{x:.1f}"
+
+
+def _row(pair: TaskResult, singles: list[TaskResult]) -> str:
+    alone = " ".join(f"{s.arms.split()[0]}:{s.progress_text}" for s in singles) or "—"
+    slow = "—" if pair.slowdown is None else f"{pair.slowdown:.2f}"
+    return (
+        f"{pair.task:22s} {ORACLE_LIMIT:>6s} {alone:>18s} | "
+        f"{pair.progress_text:>6s} {'done' if pair.done else '':4s} "
+        f"{pair.holds:3d} {pair.held_s:6.1f} {pair.transfers:3d} {slow:>5s} {pair.min_scale:5.2f} "
+        f"{_mm(pair.min_clearance_mm):>6s} {_mm(pair.min_arm_arm_mm):>6s} "
+        f"{_median_p90(pair.phases.get('handover', [])):>9s} {_median_p90(pair.phases.get('approach', [])):>9s} "
+        f"{_median_p90(pair.phases.get('grasp', [])):>9s} {_median_p90(pair.phases.get('release', [])):>9s} "
+        f"{_median_p90(pair.phases.get('retreat', [])):>9s} {pair.violation_summary}"
+    )
+
+
+HEADER = (
+    f"{'task':22s} {'oracle':>6s} {'single arm':>18s} | {'pair':>6s} {'':4s} {'hld':>3s} {'held s':>6s} "
+    f"{'trf':>3s} {'slow':>5s} {'scale':>5s} {'clr mm':>6s} {'arm mm':>6s} {'handover':>9s} {'approach':>9s} "
+    f"{'grasp':>9s} {'release':>9s} {'retreat':>9s} violations"
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", choices=sorted(TASKS), metavar="NAME", help="default: all")
+    parser.add_argument("--seconds", type=float, default=None, help="time limit per run [s] (default 2×nominal+5)")
+    parser.add_argument("--no-single", action="store_true", help="skip the single-arm runs")
+    parser.add_argument("--json", action="store_true", help="one JSON object per run on stdout instead")
+    parser.add_argument("--log", default="ERROR")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=args.log, format="%(name)s %(levelname)s %(message)s")
+    names = args.tasks or list(TASKS)
+    if not args.json:
+        print("times in seconds of simulated time; phases median/p90; progress along the task's path")
+        print(HEADER)
+    total_violations = 0
+    wall0 = time.perf_counter()
+    for name in names:
+        task = TASKS[name]
+        pair = run_task(task, seconds=args.seconds)
+        singles = []
+        if not args.no_single:
+            singles = [run_task(task, arm=r.id, seconds=args.seconds) for r in load_cell(task.cell_name).robots]
+        total_violations += pair.violations + sum(s.violations for s in singles)
+        if args.json:
+            for r in (pair, *singles):
+                print(json.dumps({**r.as_dict(), "oracle_limit": None}), flush=True)
+        else:
+            print(_row(pair, singles), flush=True)
+            detail = f"    ended: {pair.end}; refusals {pair.refusals or 0}; wall {pair.wall_s:.0f} s"
+            if pair.aborted_transfers:
+                detail += f"; {pair.aborted_transfers} aborted transfers"
+            print(detail)
+            for v in pair.first_violations + [v for s in singles for v in s.first_violations]:
+                print(f"    VIOLATION {v}")
+    if not args.json:
+        print(f"violations of the README's guarantees, all runs: {total_violations}")
+        print(f"wall time {time.perf_counter() - wall0:.0f} s")
+    return 1 if total_violations else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
