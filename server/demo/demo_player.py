@@ -9,19 +9,22 @@ T_c with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket oper
   keeping its orientation (like a tape roll carried around the pipe): v = ω × (p − c), ω = −rate·a (a the
   pipe axis, c its centre), no angular velocity. The cell is laid out so that each arm covers its own side
   and the arcs above and below the pipe (tests/cells/test_cells_need_both_arms.py);
-- ``inspection``: the cube turns in place about the world z axis, +π/2 then back to −π/2 and so on, in front
-  of the camera.
+- ``inspection``: the cube turns continuously about the world z axis in front of the camera, two full turns
+  (720°, counted by the target's angle about z), never turning back: when the arms cannot follow, the object
+  stops and the service holds it, or slows the operator down (``OperatorTarget.speed_scale``), in plain view.
 
 Rates are chosen so that every handover window of the shipped cells (the arc where both arms can hold the
 object) lasts at least ~2.5 s: 0.3 rad/s about the pipe, 0.25 rad/s for the inspection turn.
 
-Like a human operator watching the state, the player paces itself on the object: while the Virtual Robot
-holds the object still, or the object lags the target by more than ``LAG_M`` / ``LAG_RAD``, it sends a zero
-twist (the target waits for the object instead of running away along the path); while the target is stuck at
-the edge of what the free arms reach it keeps pushing the same twist. The demo's clock is the time it
-actually moved, so "two full turns" are two turns of the object; ``MAX_WAIT_S`` in a row without the target
-moving gives up (short waits along the way, a loaded host's lag, do not add up to giving up). How the demo
-ended is the reason of the hold it leaves behind (``demo pipe finished …`` / ``demo pipe gave up …``).
+The inspection demo is not paced (issue 11): it sends its twist every period whatever the arms do; the only
+pacing is the service's own (the target never runs more than the lead bound ahead of the object, the speed
+scale). The pipe demo is still paced like a human operator watching the state: while the Virtual Robot holds
+the object still, or the object lags the target by more than ``LAG_M`` / ``LAG_RAD``, it sends a zero twist
+(``paced=False`` plays it unpaced, as the task table's pipe orbits do). Either way, while the target is stuck at
+the edge of what the free arms reach the player keeps pushing the same twist; the demo's clock is the time its
+twists moved the target, and ``MAX_WAIT_S`` in a row without the target moving gives up (short waits along the
+way, a loaded host's lag, do not add up to giving up). How the demo ended is the reason of the hold it leaves
+behind (``demo pipe finished …`` / ``demo pipe gave up …``).
 
 Also like that operator, it presses *resume* after a hold for a feedback silence that is over: when the
 service has been held for ``RESUME_AFTER_S`` because an arm's feedback went silent, and no arm is faulted any
@@ -42,8 +45,8 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CylinderObstacle
-from robots.geometry.se3 import matrix_to_quat, pose_error, poses_differ, quat_to_matrix
-from server.teleop.messages import PoseCommand, ProtocolError, TwistCommand
+from robots.geometry.se3 import pose_error, poses_differ, quat_conjugate, quat_log, quat_multiply, quat_to_matrix
+from server.teleop.messages import ProtocolError, TwistCommand
 from server.virtual_robot_service import VirtualRobotService
 
 logger = logging.getLogger(__name__)
@@ -51,8 +54,6 @@ logger = logging.getLogger(__name__)
 Array = npt.NDArray[np.float64]
 TwistAt = Callable[[float, Array], tuple[Array, Array]]
 """(time since start [s], object position (3,) [m]) -> (linear [m/s], angular [rad/s]); empty when done."""
-TurnBack = Callable[[float], float]
-"""Demo time [s] -> the demo time at which the trajectory passes the same pose the other way."""
 
 DEMOS = ("pipe", "inspection")
 PIPE_ORBIT_RATE = 0.3
@@ -63,9 +64,8 @@ LAG_M = 0.004
 """The player waits while the object is farther than this from the target [m]."""
 LAG_RAD = 0.03
 """... or rotated more than this from it [rad]."""
-TURN_BACK_AFTER_S = 1.5
-"""A sweep whose object has not followed for this long while the service is not held (the Virtual Robot holds
-it: no arm can go further that way) turns back, like an operator would [s]."""
+INSPECTION_TURNS = 2.0
+"""The inspection demo turns the cube this many times about z [1]."""
 MAX_WAIT_S = 30.0
 """A demo whose target has not moved for this long in a row gives up (the service holds; the reason is in its
 state) [s]."""
@@ -130,30 +130,37 @@ class OrbitAngle:
         return abs(self.angle_rad) >= self.goal_rad
 
 
-def inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[TwistAt, float]:
-    """Turn the cube about world z: 0 → +π/2 → −π/2 → … (twist function, duration [s])."""
-    twist, duration, _turn = _inspection_sweep(service, sweeps=sweeps)
-    return twist, duration
-
-
-def _inspection_sweep(service: VirtualRobotService, *, sweeps: int = 4) -> tuple[TwistAt, float, TurnBack]:
-    """:func:`inspection_sweep` and its turn-back: the demo time mirrored about the next turning point."""
+def inspection_turn(service: VirtualRobotService, *, turns: float = INSPECTION_TURNS) -> tuple[TwistAt, float]:
+    """Turn the cube about world z at ``INSPECTION_TURN_RATE``, never back: (twist function, duration [s])."""
     rate = min(INSPECTION_TURN_RATE, 0.5 * service.cell.server.max_angular_speed)
-    quarter = (math.pi / 2.0) / rate
+    linear, angular = np.zeros(3), np.array([0.0, 0.0, rate])
 
-    def turn_back(t: float) -> float:
-        # the triangle wave turns at t = quarter + 2·quarter·n; mirroring t about the next turn gives the same
-        # angle, moving the other way
-        n = max(0, math.ceil((t - quarter) / (2.0 * quarter)))
-        return 2.0 * (quarter + 2.0 * quarter * n) - t
+    def twist(_t: float, _p: Array) -> tuple[Array, Array]:
+        return linear, angular
 
-    def twist(t: float, _p: Array) -> tuple[Array, Array]:
-        # triangle wave: +rate for one quarter, then alternate −rate / +rate over half turns
-        phase = (t - quarter) / (2.0 * quarter)
-        sign = 1.0 if t < quarter or math.floor(phase) % 2 == 1 else -1.0
-        return np.zeros(3), np.array([0.0, 0.0, sign * rate])
+    return twist, turns * 2.0 * math.pi / rate
 
-    return twist, quarter + sweeps * 2.0 * quarter, turn_back
+
+class TurnAngle:
+    """How far the operator's target has turned about a world axis [rad], accumulated (signed) at each call;
+    the inspection demo is done after ``turns`` full turns of it, whatever its clock says."""
+
+    def __init__(self, service: VirtualRobotService, axis: Array, *, turns: float = INSPECTION_TURNS) -> None:
+        self._service = service
+        self._axis = np.asarray(axis, dtype=np.float64) / float(np.linalg.norm(axis))
+        self.goal_rad = turns * 2.0 * math.pi
+        self.angle_rad = 0.0
+        self._last = service.target.orientation_wxyz
+
+    def __call__(self) -> bool:
+        q = self._service.target.orientation_wxyz
+        # world-frame rotation since the last call, short arc: q = exp(r) ⊗ q_last
+        rel = quat_multiply(q, quat_conjugate(self._last))
+        if rel[0] < 0.0:
+            rel = -rel
+        self.angle_rad += float(quat_log(rel) @ self._axis)
+        self._last = q
+        return abs(self.angle_rad) >= self.goal_rad
 
 
 class DemoPlayer:
@@ -166,7 +173,7 @@ class DemoPlayer:
         duration_s: float,
         name: str,
         *,
-        turn_back: TurnBack | None = None,
+        paced: bool = True,
         done: Callable[[], bool] | None = None,
         clock: Callable[[], float] | None = None,
     ) -> None:
@@ -178,8 +185,9 @@ class DemoPlayer:
         self.twist_at = twist_at
         self.duration_s = duration_s
         self.name = name
-        self.turn_back = turn_back
-        """None: the trajectory only waits for the object (the pipe orbit)."""
+        self.paced = paced
+        """Send a zero twist while the object is held or lags (a human watching the state); False: the twist
+        of the trajectory every period, whatever the arms do."""
         self.t = 0.0
         """Demo time [s]: advances only for periods in which the twist it sent moved the target."""
         self.waited_s = 0.0
@@ -188,7 +196,6 @@ class DemoPlayer:
         self.ending: str | None = None
         """How the demo ended (None while it plays): the reason of the hold it leaves behind."""
         self._held_for_s = 0.0
-        self._stuck_s = 0.0
         self._sent_from: Array | None = None  # the target when the last twist was sent
         self._still_part = False
 
@@ -198,36 +205,11 @@ class DemoPlayer:
             twist, duration = pipe_orbit(service)
             return cls(service, twist, duration, name, done=OrbitAngle(service))
         elif name == "inspection":
-            twist, duration, turn = _inspection_sweep(service)
-            return cls(service, twist, duration, name, turn_back=turn)
+            twist, duration = inspection_turn(service)
+            return cls(service, twist, duration, name, paced=False, done=TurnAngle(service, np.array([0, 0, 1.0])))
         else:
             raise ValueError(f"unknown demo {name!r}; built-in: {', '.join(DEMOS)}")
         return cls(service, twist, duration, name)
-
-    def step_time(self, t: float, stuck_s: float) -> float:
-        """The demo time to continue from after the object has not followed for ``stuck_s`` [s] (see
-        ``TURN_BACK_AFTER_S``): mirrored by :attr:`turn_back` once (the caller resets ``stuck_s``), else ``t``.
-        The target is put back on the object first (a pose command, as an operator's device would), so that
-        the object can follow the turned sweep at once."""
-        svc = self.service
-        if self.turn_back is None or stuck_s < TURN_BACK_AFTER_S or svc.held:
-            return t
-        p = svc.T_world_object[:3, 3]
-        q = matrix_to_quat(svc.T_world_object[:3, :3])
-        try:
-            svc.handle_command(PoseCommand(type="pose", position=tuple(p), orientation=tuple(q)))
-        except ProtocolError as e:
-            logger.debug("demo %s: target reset refused: %s", self.name, e.message)
-            return t
-        t_new = self.turn_back(t)
-        logger.warning(
-            "demo %s turns back at %.1f s: the object has not followed for %.1f s (%s)",
-            self.name,
-            t,
-            stuck_s,
-            getattr(svc.last_output, "hold_reason", None),
-        )
-        return t_new
 
     def _object_follows(self) -> bool:
         """The Virtual Robot is not holding the object still and the object is with the target."""
@@ -278,22 +260,17 @@ class DemoPlayer:
             self._sent_from is not None and poses_differ(self._sent_from, T_target, tol=1e-12)
         ):
             self.t += period
-            self._stuck_s = 0.0
             self.waited_s = 0.0
         else:
             self.waited_s += period
             self.waited_total_s += period
         self._sent_from, self._still_part = None, False
-        if self._object_follows():
+        if not self.paced or self._object_follows():
             linear, angular = self.twist_at(self.t, self.service.target.position)
             self._still_part = not (np.any(linear) or np.any(angular))  # a still part of the trajectory
             self._sent_from = T_target
         else:
             linear, angular = np.zeros(3), np.zeros(3)
-            self._stuck_s += period
-            t_turned = self.step_time(self.t, self._stuck_s)
-            if t_turned != self.t:
-                self.t, self._stuck_s = t_turned, 0.0
         try:
             self.service.handle_command(TwistCommand(type="twist", linear=tuple(linear), angular=tuple(angular)))
         except ProtocolError as e:

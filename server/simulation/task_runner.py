@@ -22,6 +22,7 @@ import numpy.typing as npt
 from config.loader import load_cell
 from config.schema import CellConfig
 from robots.geometry.se3 import pose_error
+from robots.planning.cell_controller import ControllerError
 from server.simulation.guarantee_checker import GuaranteeChecker
 from server.simulation.simulated_session import SimulatedSession
 from server.simulation.tasks import Task
@@ -185,7 +186,27 @@ def run_task(
     last_reason: str | None = None
     t_progress = 0.0
     end = "time limit"
-    with SimulatedSession(cell, method_overrides=method_overrides, seed=seed) as session:
+    try:
+        session = SimulatedSession(cell, method_overrides=method_overrides, seed=seed)
+    except ControllerError as e:  # e.g. one arm alone that cannot hold the object where the task starts
+        return TaskResult(
+            task=task.name,
+            arms="pair" if arm is None else f"{arm} alone",
+            progress=0.0,
+            progress_text=f"{task.describe_progress(0.0)} (start)",
+            done=False,
+            end=f"cannot start: {e}",
+            sim_s=0.0,
+            nominal_s=task.nominal_s,
+            slowdown=None,
+            holds=0,
+            held_s=0.0,
+            transfers=0,
+            aborted_transfers=0,
+            min_scale=1.0,
+            wall_s=time.perf_counter() - wall0,
+        )
+    with session:
         svc = session.service
         checker = GuaranteeChecker(session)
         operator = task.operator(cell)

@@ -75,6 +75,7 @@ def _play(svc: VirtualRobotService, *, duration_s: float) -> None:
 
     player = _player(svc)
     player.duration_s = duration_s
+    player.done = None  # ended by its clock, not after its two turns
     asyncio.run(player.run())
 
 
@@ -140,3 +141,24 @@ def test_the_pipe_demo_ends_after_two_turns_of_the_target_about_the_pipe() -> No
     assert not any(ended), "two turns are not done before the overshoot"
     assert not go_to(a0 - 4.0 * math.pi + 0.3)  # a step back is not progress
     assert go_to(a0 - 4.0 * math.pi - 1.1 * demo_module.ORBIT_OVERSHOOT_RAD)
+
+
+def test_the_inspection_demo_turns_on_without_turning_back_and_ends_after_two_turns() -> None:
+    """Unpaced: the same +z twist every period, whatever the arms do; done by the target's angle about z."""
+    svc = VirtualRobotService(load_cell("inspection"), token="t", selection_worker=False)
+    player = DemoPlayer.for_cell(svc, "inspection")
+    assert not player.paced
+    sent: list[Any] = []
+    svc.handle_command = sent.append  # type: ignore[method-assign]
+    svc.last_output = type("Held", (), {"held": True})()  # the arms hold the object still: no pacing on it
+    for _ in range(20):
+        assert player.play_period()
+    assert {tuple(m.angular) for m in sent} == {(0.0, 0.0, demo_module.INSPECTION_TURN_RATE)}
+    done = demo_module.TurnAngle(svc, np.array([0.0, 0.0, 1.0]))
+    for k in range(1, 90):  # 8° steps: 712° is not two turns, 720° is
+        svc.target._orientation = np.array(
+            [math.cos(math.radians(4 * k)), 0.0, 0.0, math.sin(math.radians(4 * k))]
+        )
+        assert not done()
+    svc.target._orientation = np.array([1.0, 0.0, 0.0, 0.0])
+    assert done()

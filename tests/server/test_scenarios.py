@@ -160,15 +160,16 @@ def test_the_pair_orbits_the_pipe_twice(pipe_orbit: Checker) -> None:
 
 
 @pytest.mark.slow
-def test_inspection_sweep_hands_over_before_the_line_of_sight() -> None:
+def test_inspection_turn_hands_over_before_the_line_of_sight() -> None:
+    """The demo turns the cube on about z, unpaced: R1 hands it to R2 before its gripper enters the camera's
+    view (every state checked). How far the pair gets is the task table's ``turn_+z`` (today ~67°, then the
+    Virtual Robot holds; issue 11 is about going on)."""
     cell = load_cell("inspection")
     checker = Checker(cell)
     with running_service(cell, demo="inspection") as (url, _app):
         asyncio.run(_observe(url, checker, until=lambda s: False, timeout_s=30.0))
     actives = {s["active"] for s in checker.states}
-    assert actives == {"R1", "R2"}, "no transfer happened during the sweep"
-    transfers = sum(1 for a, b in itertools.pairwise(checker.states) if a["active"] != b["active"])
-    assert transfers >= 2, "the cube was not handed back to R1 (the demo sweeps back and forth)"
+    assert actives == {"R1", "R2"}, "no transfer happened during the turn"
 
 
 def test_operator_disconnect_holds() -> None:
