@@ -25,16 +25,34 @@ applies (the wall time of each run is printed for the reader's patience only).
 from __future__ import annotations
 
 import argparse
+import asyncio
+import itertools
 import json
 import logging
+import math
 import sys
 import time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import websockets
 
 from config.loader import load_cell
-from server.simulation.task_runner import TaskResult, run_task
-from server.simulation.tasks import TASKS
+from robots.geometry.se3 import pose_matrix
+from server.app import create_app
+from server.http_server import serve_in_thread
+from server.simulation.task_runner import (
+    STUCK_S,
+    TIME_LIMIT_EXTRA_S,
+    TIME_LIMIT_FACTOR,
+    PathProgress,
+    TaskResult,
+    run_task,
+)
+from server.simulation.tasks import TASKS, Task
+
+TOKEN = "bench-tasks"
 
 ORACLE_LIMIT = "n/a"
 """The feasibility oracle's limit per task: no oracle on this branch yet (issue 11, item 7)."""
@@ -72,12 +90,108 @@ HEADER = (
 )
 
 
+@dataclass
+class LiveResult:
+    """A task against the running service over the WebSocket (real time, the selection worker process)."""
+
+    task: str
+    progress_text: str
+    done: bool
+    end: str
+    holds: int
+    held_s: float
+    transfers: int
+    slowdown: float | None
+    states: int
+    refusals: dict[str, int]
+    late_sends: int
+    """Operator periods whose message left more than one T_c late (the host's stalls, not the service)."""
+
+
+async def _live(task: Task, limit_s: float) -> LiveResult:
+    cell = load_cell(task.cell_name)
+    app = create_app(cell, token=TOKEN, viewer=False)  # as vrobot serve: the selection worker process
+    dt = cell.method.timing.comm_period_s
+    ticks_per_state = round(cell.method.timing.selection_period_s / dt)
+    progress = PathProgress(task.path(cell), window=task.progress_window * ticks_per_state)
+    operator = task.operator(cell)
+    states: list[dict[str, Any]] = []
+    refusals: dict[str, int] = {}
+    with serve_in_thread(app) as port:
+        async with websockets.connect(f"ws://127.0.0.1:{port}/ws/teleop") as ws:
+            await ws.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
+            await ws.send(json.dumps({"type": "resume"}))
+
+            async def receive() -> None:
+                async for text in ws:
+                    msg = json.loads(text)
+                    if msg["type"] == "state":
+                        states.append(msg)
+                    elif msg["type"] == "error":
+                        refusals[msg["code"]] = refusals.get(msg["code"], 0) + 1
+
+            receiver = asyncio.create_task(receive())
+            t0 = time.monotonic()
+            t_progress, end, late = 0.0, "time limit", 0
+            seen = 0
+            for k in range(math.ceil(limit_s / dt)):
+                delay = t0 + k * dt - time.monotonic()
+                if delay > 0:
+                    await asyncio.sleep(delay)
+                elif delay < -dt:
+                    late += 1
+                text = operator.message(None, states[-1] if states else None)
+                if text is not None:
+                    await ws.send(text)
+                for st in states[seen:]:
+                    T = pose_matrix(st["object"]["position"], st["object"]["orientation"])
+                    if progress.update(T):
+                        t_progress = time.monotonic() - t0
+                seen = len(states)
+                if progress.u >= 1.0:
+                    end = "done"
+                    break
+                if time.monotonic() - t0 - t_progress > STUCK_S:
+                    reason = next((st["reason"] for st in reversed(states) if st["held"]), None)
+                    end = f"stuck {STUCK_S:.0f} s: {reason or 'the object does not follow'}"
+                    break
+            receiver.cancel()
+    period = cell.method.timing.selection_period_s
+    live = [st for st in states if st["cycle"] > 1]
+    held = [bool(st["held"]) for st in live]
+    u = progress.u
+    return LiveResult(
+        task=task.name,
+        progress_text=task.describe_progress(u),
+        done=end == "done",
+        end=end,
+        holds=sum(1 for a, b in zip([False, *held], held, strict=False) if b and not a),
+        held_s=period * sum(held),
+        transfers=sum(1 for a, b in itertools.pairwise(live) if a["active"] != b["active"]),
+        slowdown=t_progress / (u * task.nominal_s) if u > 0 else None,
+        states=len(states),
+        refusals=refusals,
+        late_sends=late,
+    )
+
+
+def run_live(task: Task, *, seconds: float | None = None) -> LiveResult:
+    """``task`` against the real service on loopback (uvicorn, WebSocket, worker process), on real time."""
+    limit_s = TIME_LIMIT_FACTOR * task.nominal_s + TIME_LIMIT_EXTRA_S if seconds is None else seconds
+    return asyncio.run(_live(task, limit_s))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", choices=sorted(TASKS), metavar="NAME", help="default: all")
     parser.add_argument("--seconds", type=float, default=None, help="time limit per run [s] (default 2×nominal+5)")
     parser.add_argument("--no-single", action="store_true", help="skip the single-arm runs")
     parser.add_argument("--json", action="store_true", help="one JSON object per run on stdout instead")
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="also run the tasks against the service over the WebSocket, on real time (pair only; not carry)",
+    )
     parser.add_argument("--log", default="ERROR")
     args = parser.parse_args(argv)
     logging.basicConfig(level=args.log, format="%(name)s %(levelname)s %(message)s")
@@ -108,6 +222,25 @@ def main(argv: list[str] | None = None) -> int:
     if not args.json:
         print(f"violations of the README's guarantees, all runs: {total_violations}")
         print(f"wall time {time.perf_counter() - wall0:.0f} s")
+    if args.live:
+        if not args.json:
+            print("live, against the service over the WebSocket (real time; hold counts per 144 ms state):")
+            print(f"{'task':22s} {'pair':>6s} {'':4s} {'hld':>3s} {'held s':>6s} {'trf':>3s} {'slow':>5s} end")
+        for name in names:
+            task = TASKS[name]
+            if not task.operator(load_cell(task.cell_name)).live:
+                continue
+            lr = run_live(task, seconds=args.seconds)
+            if args.json:
+                print(json.dumps({"live": True, **lr.__dict__}), flush=True)
+            else:
+                slow = "—" if lr.slowdown is None else f"{lr.slowdown:.2f}"
+                print(
+                    f"{lr.task:22s} {lr.progress_text:>6s} {'done' if lr.done else '':4s} {lr.holds:3d} "
+                    f"{lr.held_s:6.1f} {lr.transfers:3d} {slow:>5s} {lr.end}; refusals {lr.refusals or 0}; "
+                    f"{lr.late_sends} operator periods sent late (host)",
+                    flush=True,
+                )
     return 1 if total_violations else 0
 
 

@@ -83,9 +83,21 @@ def _pose(T: Array) -> str:
 class Operator(ABC):
     """An operator that sends one message per T_c on its own clock (never waits for the arms)."""
 
+    live = True
+    """It can also drive the service over the WebSocket, from the state messages alone (``session`` None)."""
+
     @abstractmethod
-    def message(self, session: SimulatedSession, state: dict[str, Any] | None) -> str | None:
-        """This period's message (None: send nothing); ``state`` is the last state message received."""
+    def message(self, session: SimulatedSession | None, state: dict[str, Any] | None) -> str | None:
+        """This period's message (None: send nothing); ``state`` is the last state message received;
+        ``session`` the simulated session (None: live, the operator knows what the states tell it)."""
+
+
+def _target_position(session: SimulatedSession | None, state: dict[str, Any] | None) -> Array:
+    """The operator target's position (3,) [m]: exact on simulated time, the last state's when live."""
+    if session is not None:
+        return session.service.target.position
+    assert state is not None
+    return np.asarray(state["target"]["position"], dtype=np.float64)
 
 
 class Task(ABC):
@@ -128,7 +140,7 @@ class _ConstantTwist(Operator):
     def __init__(self, linear: Array, angular: Array) -> None:
         self._text = _twist(linear, angular)
 
-    def message(self, session: SimulatedSession, state: dict[str, Any] | None) -> str | None:
+    def message(self, session: SimulatedSession | None, state: dict[str, Any] | None) -> str | None:
         return self._text
 
 
@@ -179,8 +191,8 @@ class _OrbitOperator(Operator):
     def __init__(self, centre: Array, axis: Array, omega: Array, radius_m: float, turning: bool) -> None:
         self._c, self._a, self._w, self._r, self._turning = centre, axis, omega, radius_m, turning
 
-    def message(self, session: SimulatedSession, state: dict[str, Any] | None) -> str | None:
-        r = session.service.target.position - self._c
+    def message(self, session: SimulatedSession | None, state: dict[str, Any] | None) -> str | None:
+        r = _target_position(session, state) - self._c
         r_perp = r - self._a * float(self._a @ r)
         dist = float(np.linalg.norm(r_perp))
         v = np.cross(self._w, r_perp)
@@ -237,11 +249,13 @@ class OrbitTask(Task):
 class _WaypointOperator(Operator):
     """A twist toward the next waypoint from the target's position at ``speed``; the next once there."""
 
+    live = False  # it steers on the target's exact position: a state 144 ms old would overshoot the waypoints
+
     def __init__(self, waypoints: Array, speed_m_s: float, period_s: float) -> None:
         self._w, self._v, self._dt, self._i = waypoints, speed_m_s, period_s, 1
 
-    def message(self, session: SimulatedSession, state: dict[str, Any] | None) -> str | None:
-        p = session.service.target.position
+    def message(self, session: SimulatedSession | None, state: dict[str, Any] | None) -> str | None:
+        p = _target_position(session, state)
         while self._i < len(self._w) and float(np.linalg.norm(self._w[self._i] - p)) < 2e-4:
             self._i += 1
         if self._i >= len(self._w):
@@ -296,7 +310,7 @@ class _PoseStreamOperator(Operator):
         self._task, self._cell, self.s = task, cell, 0.0
         self._dt = cell.method.timing.comm_period_s
 
-    def message(self, session: SimulatedSession, state: dict[str, Any] | None) -> str | None:
+    def message(self, session: SimulatedSession | None, state: dict[str, Any] | None) -> str | None:
         if self.s >= self._task.nominal_s:
             return None
         scale = float(state.get("operator_speed_scale", 1.0)) if state is not None else 1.0
