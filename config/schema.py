@@ -345,12 +345,12 @@ class TimingConfig(StrictModel):
 class PlanningConfig(StrictModel):
     """§G (beyond the paper): handover and idle-arm parameters."""
 
-    approach_speed: float = Field(0.3, gt=0.0)
+    approach_speed: float = Field(0.5, gt=0.0)
     """Straight approach/retreat speed along the face normal [m/s] (the RX60's Cartesian maximum is 1.8 m/s;
     every step is still within the joint speed limits and guard-checked)."""
     contact_speed: float = Field(0.1, gt=0.0)
     """Approach speed over the last ``contact_distance`` before the jaws reach their grasp [m/s]."""
-    contact_distance: float = Field(0.015, ge=0.0)
+    contact_distance: float = Field(0.01, ge=0.0)
     """The slow end of the approach leg [m]."""
     both_hold_s: float | None = Field(None, ge=0.0)
     """Both grippers hold the object together at least this long before the outgoing one opens [s]; None:
