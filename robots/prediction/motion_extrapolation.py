@@ -48,6 +48,26 @@ def _rotation_exp(w: Array) -> Array:
     return np.eye(3) + math.sin(theta) / theta * W + (1.0 - math.cos(theta)) / theta**2 * W @ W
 
 
+def _cross(a: Array, b: Array) -> Array:
+    """a × b of two (3,) vectors (np.cross costs ~15× more for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _rotations_exp(w: Array, times: Array) -> Array:
+    """(n, 3, 3) Rodrigues for the rotation vectors ``w·t`` (w (3,) [rad/s], times (n,) [s]), in one pass."""
+    speed = float(np.linalg.norm(w))
+    n = times.shape[0]
+    if speed * float(np.max(np.abs(times), initial=0.0)) < _SMALL_ANGLE_RAD:
+        return np.repeat(np.eye(3)[None], n, axis=0) + (times[:, None, None] * _hat(w))[None].reshape(n, 3, 3)
+    K = _hat(w / speed)
+    theta = speed * times
+    return (
+        np.eye(3)[None]
+        + np.sin(theta)[:, None, None] * K[None]
+        + (1.0 - np.cos(theta))[:, None, None] * (K @ K)[None]
+    )
+
+
 def _rotation_log(R: Array) -> Array:
     """(3,) the rotation vector [rad] of a rotation matrix (angle in [0, π])."""
     c = min(1.0, max(-1.0, 0.5 * (float(np.trace(R)) - 1.0)))
@@ -67,11 +87,11 @@ def _circle(p0: Array, p1: Array, p2: Array) -> tuple[Array, Array] | None:
     """(centre (3,), unit axis (3,)) of the circle through three points, None when they are (nearly) collinear
     or the circle is larger than :data:`MAX_RADIUS_M`."""
     a, b = p1 - p0, p2 - p0
-    w = np.cross(a, b)
+    w = _cross(a, b)
     ww = float(w @ w)
     if ww <= (_COLLINEAR * float(np.linalg.norm(a)) * float(np.linalg.norm(b))) ** 2 or ww == 0.0:
         return None
-    centre = p0 + (float(a @ a) * np.cross(b, w) + float(b @ b) * np.cross(w, a)) / (2.0 * ww)
+    centre = p0 + (float(a @ a) * _cross(b, w) + float(b @ b) * _cross(w, a)) / (2.0 * ww)
     if float(np.linalg.norm(centre - p0)) > MAX_RADIUS_M:
         return None
     return centre, w / math.sqrt(ww)
@@ -107,18 +127,14 @@ def extrapolate_motion(
     circle = _circle(P[0], P[m // 2], P[-1]) if m >= 3 else None
     out = np.zeros((ahead.size, 4, 4))
     out[:, 3, 3] = 1.0
+    out[:, :3, :3] = _rotations_exp(w, ahead) @ R[0]
     if circle is not None:
         centre, axis = circle
         r0, r2 = P[0] - centre, P[-1] - centre
-        rate = math.atan2(float(np.cross(r0, r2) @ axis), float(r0 @ r2)) / span  # [rad/s] about axis
+        rate = math.atan2(float(_cross(r0, r2) @ axis), float(r0 @ r2)) / span  # [rad/s] about axis
+        out[:, :3, 3] = centre + _rotations_exp(axis * rate, ahead) @ r0
     else:
-        v = (P[-1] - P[0]) / span  # [m/s]
-    for i, ti in enumerate(ahead.tolist()):
-        out[i, :3, :3] = _rotation_exp(w * ti) @ R[0]
-        if circle is not None:
-            out[i, :3, 3] = centre + _rotation_exp(axis * (rate * ti)) @ r0
-        else:
-            out[i, :3, 3] = P[0] + v * ti
+        out[:, :3, 3] = P[0] + np.outer(ahead, (P[-1] - P[0]) / span)
     return out
 
 

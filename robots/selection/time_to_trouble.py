@@ -110,7 +110,8 @@ def time_to_trouble(
     # σ_min along each followed prefix (rows v then ω, rotation rows scaled by L, §III-C)
     J = np.array(arm.object_jacobians(Q.reshape(G * n, 6), np.repeat(T_to, n, axis=0)), dtype=np.float64)
     J[:, 3:, :] *= characteristic_length_m
-    sigma_min = np.linalg.svd(J, compute_uv=False)[:, -1].reshape(G, n)
+    # σ_min² is the smallest eigenvalue of J·Jᵀ (6×6, symmetric): eigvalsh costs half the batched SVD
+    sigma_min = np.sqrt(np.maximum(np.linalg.eigvalsh(J @ J.transpose(0, 2, 1))[:, 0], 0.0)).reshape(G, n)
     out: list[TroubleForecast] = []
     for g in range(G):
         k = int(fail[g])
