@@ -27,7 +27,7 @@ evaluator = Evaluator(cell, arms, CollisionScene(cell))
 
 # one second of the operator's trajectory, sampled every T_s: the cube turning about world z in place
 T_s = cell.method.timing.selection_period_s
-times = np.arange(8) * T_s
+times = np.arange(8, dtype=np.float64) * T_s
 p0, q0 = np.asarray(cell.object.initial_pose.position), np.asarray(cell.object.initial_pose.orientation)
 quats = np.stack([quat_multiply(quat_exp(np.array([0.0, 0.0, 0.25 * t])), q0) for t in times])
 T_now = pose_matrix(p0, quats[-1])
