@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from config.loader import load_cell
 from config.schema import CellConfig, CylinderObstacle
 from robots.geometry.se3 import (
     pose_matrix,
@@ -276,7 +277,8 @@ class CarryTask(Task):
 
     def _waypoints(self, cell: CellConfig) -> Array:
         p0 = np.asarray(cell.object.initial_pose.position, dtype=np.float64)
-        bases = [np.asarray(r.base.position, dtype=np.float64) for r in cell.robots[:2]]
+        # the pair's bases, also when ``cell`` is one arm alone (task_runner.single_arm_cell)
+        bases = [np.asarray(r.base.position, dtype=np.float64) for r in load_cell(self.cell_name).robots[:2]]
         across = bases[1] - bases[0]
         across[2] = 0.0
         u = across / np.linalg.norm(across)  # from R1's side to R2's
