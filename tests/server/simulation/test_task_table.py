@@ -72,3 +72,12 @@ def test_a_single_arm_cell_keeps_only_that_arm_holding_the_object() -> None:
         assert state["active"] == "R2"
         assert not state["held"]
         assert np.allclose(state["object"]["position"], cell.object.initial_pose.position)
+
+
+def test_every_task_has_the_same_path_for_one_arm_alone_as_for_the_pair() -> None:
+    """The single-arm column runs the very task of the pair's column."""
+    for task in TASKS.values():
+        cell = load_cell(task.cell_name)
+        pair = task.path(cell)
+        for r in cell.robots:
+            np.testing.assert_array_equal(task.path(single_arm_cell(cell, r.id)), pair)
