@@ -60,9 +60,9 @@ CARRY_SPEED = 0.06
 CARRY_SIDE_M = 0.2
 """The carry goes this far toward each arm's base from the middle [m]."""
 RANDOM_DURATION_S = 40.0
-RANDOM_AMPLITUDE_M = (0.06, 0.15, 0.06)
+RANDOM_AMPLITUDE_M = (0.06, 0.2, 0.06)
 """Largest excursion of the random trajectories from the initial pose along world x, y, z [m]."""
-RANDOM_AMPLITUDE_RAD = (0.35, 0.35, 0.6)
+RANDOM_AMPLITUDE_RAD = (0.4, 0.4, 1.0)
 """Largest rotation of the random trajectories about world x, y, z [rad]."""
 RANDOM_FREQUENCY_HZ = (0.03, 0.08)
 """Range of the random trajectories' sinusoid frequencies [Hz]."""
