@@ -283,8 +283,12 @@ class DemoPlayer:
             ending = f"demo {self.name} finished: {self.t:.1f} s of motion, {self.waited_total_s:.1f} s waiting"
             logger.info("%s", ending)
             return ending
-        why = self.service.hold_reason or (
-            "the target is at the edge of the workspace" if self.service.target.at_workspace_edge else None
+        target = self.service.target
+        why = (
+            self.service.hold_reason
+            or getattr(self.service.last_output, "hold_reason", None)  # the Virtual Robot holds the object still
+            or ("the target is at the edge of the workspace" if target.at_workspace_edge else None)
+            or ("the target waits for the object (the arms do not follow)" if target.waiting_for_object else None)
         )
         ending = f"demo {self.name} gave up after {self.waited_s:.1f} s without the target moving: {why}"
         logger.warning("%s", ending)
