@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from config.loader import load_cell
 from config.schema import CellConfig, CylinderObstacle
 from robots.geometry.se3 import (
     pose_matrix,
@@ -59,9 +60,9 @@ CARRY_SPEED = 0.06
 CARRY_SIDE_M = 0.2
 """The carry goes this far toward each arm's base from the middle [m]."""
 RANDOM_DURATION_S = 40.0
-RANDOM_AMPLITUDE_M = (0.06, 0.15, 0.06)
+RANDOM_AMPLITUDE_M = (0.06, 0.2, 0.06)
 """Largest excursion of the random trajectories from the initial pose along world x, y, z [m]."""
-RANDOM_AMPLITUDE_RAD = (0.35, 0.35, 0.6)
+RANDOM_AMPLITUDE_RAD = (0.4, 0.4, 1.0)
 """Largest rotation of the random trajectories about world x, y, z [rad]."""
 RANDOM_FREQUENCY_HZ = (0.03, 0.08)
 """Range of the random trajectories' sinusoid frequencies [Hz]."""
@@ -276,7 +277,8 @@ class CarryTask(Task):
 
     def _waypoints(self, cell: CellConfig) -> Array:
         p0 = np.asarray(cell.object.initial_pose.position, dtype=np.float64)
-        bases = [np.asarray(r.base.position, dtype=np.float64) for r in cell.robots[:2]]
+        # the pair's bases, also when ``cell`` is one arm alone (task_runner.single_arm_cell)
+        bases = [np.asarray(r.base.position, dtype=np.float64) for r in load_cell(self.cell_name).robots[:2]]
         across = bases[1] - bases[0]
         across[2] = 0.0
         u = across / np.linalg.norm(across)  # from R1's side to R2's
