@@ -14,6 +14,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "server.backends.val3.controller_emulator_cli",
         "emulate a CS8 controller running staubli_val3_driver (simple_message on TCP)",
     ),
+    "feasibility": (
+        "server.feasibility_command",
+        "the feasibility oracle: each arm's hold and grasp windows along a task, and how far handovers get",
+    ),
 }
 
 

@@ -1,0 +1,209 @@
+"""The chain search: how far along a task chained handovers can carry the object at a given rate.
+
+The object starts with the cell's initial holder on any hold window (:class:`BranchTrack`) that contains the
+task's start (only ``object.initial_grasp`` when the cell sets one). A handover from a holder on track ``T``
+(arm A) to another arm B on track ``T'`` (a grasp on another face), started at sample ``s0``, takes the
+phases of :class:`HandoverTiming` at the task's rate, in samples ``n_in`` (approach + grasp), ``n_both``,
+``n_out`` (release + retreat):
+
+- B can grasp on ``T'`` over ``[s0, s_g]``, ``s_g = s0 + n_in``, and holds on ``T'`` from then on;
+- A holds on ``T`` until ``s_r = s_g + n_both`` and can release on ``T`` over ``[s_r, s_end]``,
+  ``s_end = s_r + n_out`` (release, and the retreat when it follows the moving object as the handover code
+  does it now: :attr:`HandoverTiming.retreat_coupled`);
+- the two arms keep their margins from each other over ``[s0, s_end]`` (gripper–gripper pairs the handover
+  margin, every other pair the safety distance; B's jaws open until ``s_g``, A's from ``s_r``), both measured
+  at their grasp configurations.
+
+B is then the holder; the next handover can start once the retreat is over (``s_r + n_end``). A holder on a
+track reaching sample ``i`` carries the object to ``i``; holding longer on a track is never worse, so the
+search keeps the earliest entry into each track (Dijkstra over tracks). The limit is the farthest sample any
+reachable track reaches.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from robots.collision.segment_distance import capsule_surface_distances
+from robots.feasibility.branch_tracks import BranchTrack
+from robots.feasibility.handover_timing import HandoverTiming
+from robots.kinematics.arm_model import ArmModel
+from robots.safety.command_guard import GRIPPER_CAPSULE_PREFIX
+
+Array = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class ChainLink:
+    """One hold of the chain: an arm on a track from ``entry`` (sample) until the next handover or the end."""
+
+    track: int
+    """Index into the searched tracks."""
+    entry: int
+    """Sample from which this arm alone holds (0 for the first)."""
+    handover_start: int | None
+    """Sample at which the handover that brought the object to this track started (None for the first)."""
+
+
+@dataclass(frozen=True)
+class ChainResult:
+    """The farthest chain found."""
+
+    reach: int
+    """Last sample reached (the limit is ``progress[reach]``); −1: the initial holder cannot hold at all."""
+    links: tuple[ChainLink, ...]
+    """The holds of that chain in order."""
+    complete: bool
+    """The chain reaches the task's last sample."""
+
+
+def handover_samples(timing: HandoverTiming, *, rate: float, step: float) -> tuple[int, int, int, int]:
+    """(n_in, n_both, n_out, n_end) samples of a handover's phases at ``rate`` [unit/s], samples ``step``
+    apart: approach + grasp, both hold, what the outgoing arm must follow with its jaws open (release, and the
+    retreat when coupled), release + retreat (after which the next handover can start)."""
+
+    def n(t_s: float) -> int:
+        return max(1, math.ceil(rate * t_s / step - 1e-9))
+
+    return (
+        n(timing.incoming_open_s),
+        n(timing.both_hold_s),
+        n(timing.outgoing_open_s),
+        n(timing.release_s + timing.retreat_s),
+    )
+
+
+class _Clearance:
+    """Whether two arms on two tracks keep their margins from each other, per sample and jaw state."""
+
+    def __init__(
+        self, tracks: Sequence[BranchTrack], arms: dict[str, ArmModel], *, object_size: float,
+        safety_distance: float, handover_safety_distance: float,
+    ) -> None:  # fmt: skip
+        self._tracks = tracks
+        self._arms = arms
+        self._size = object_size
+        self._safety = safety_distance
+        self._handover = handover_safety_distance
+        self._segments: dict[tuple[int, bool], Array] = {}
+
+    def segments(self, t: int, jaws_open: bool) -> Array:
+        key = (t, jaws_open)
+        s = self._segments.get(key)
+        if s is None:
+            tr = self._tracks[t]
+            arm = self._arms[tr.robot_id]
+            s = arm.capsule_segments(tr.q) if jaws_open else arm.capsule_segments(tr.q, jaw_width=self._size)
+            self._segments[key] = s
+        return s
+
+    def ok(self, ta: int, a_open: bool, tb: int, b_open: bool, lo: int, hi: int) -> BoolArray:
+        """(hi − lo + 1,) samples lo..hi (inclusive) where track ``ta``'s arm and track ``tb``'s keep margins."""
+        A, B = self._tracks[ta], self._tracks[tb]
+        arm_a, arm_b = self._arms[A.robot_id], self._arms[B.robot_id]
+        sa = self.segments(ta, a_open)[lo - A.start : hi - A.start + 1]
+        sb = self.segments(tb, b_open)[lo - B.start : hi - B.start + 1]
+        d = capsule_surface_distances(
+            sa[:, :, None], arm_a.capsule_radii[None, :, None], sb[:, None, :], arm_b.capsule_radii[None, None, :]
+        )  # (m, ca, cb)
+        ga = np.array([str(getattr(c, "name", c)).startswith(GRIPPER_CAPSULE_PREFIX) for c in arm_a.capsules])
+        gb = np.array([str(getattr(c, "name", c)).startswith(GRIPPER_CAPSULE_PREFIX) for c in arm_b.capsules])
+        margin = np.where(ga[:, None] & gb[None, :], self._handover, self._safety)
+        return np.asarray(np.all(d >= margin[None], axis=(1, 2)))
+
+
+def _runs_all(flags: BoolArray) -> Array:
+    """Prefix sums (len + 1,) of ``flags``: all of flags[a..b] ⇔ c[b + 1] − c[a] == b − a + 1."""
+    return np.concatenate([[0], np.cumsum(flags.astype(np.int64))])
+
+
+def chain_search(
+    tracks: Sequence[BranchTrack],
+    arms: dict[str, ArmModel],
+    *,
+    face_of_grasp: Sequence[int],
+    n_samples: int,
+    phases: tuple[int, int, int, int],
+    initial_holder: str,
+    initial_grasp: int | None,
+    object_size: float,
+    safety_distance: float,
+    handover_safety_distance: float,
+) -> ChainResult:
+    """The farthest chain of handovers over ``tracks`` (see the module doc).
+
+    ``face_of_grasp[g]``: the cube face of grasp g (two arms never share a face); ``n_samples``: samples of
+    the task; ``phases``: :func:`handover_samples`.
+    """
+    n_in, n_both, n_out, n_end = phases
+    n_total = n_in + n_both + n_out
+    n_next = n_in + n_both + max(n_out, n_end)  # handover start → the next one may start
+    clearance = _Clearance(
+        tracks, arms, object_size=object_size, safety_distance=safety_distance,
+        handover_safety_distance=handover_safety_distance,
+    )  # fmt: skip
+    grasp_sums = [_runs_all(t.grasp_release) for t in tracks]
+    entry: dict[int, int] = {}
+    came_from: dict[int, tuple[int, int]] = {}
+    heap: list[tuple[int, int]] = []
+    for k, t in enumerate(tracks):
+        if t.start == 0 and t.robot_id == initial_holder and initial_grasp in (None, t.grasp):
+            entry[k] = 0
+            heapq.heappush(heap, (0, k))
+    best, best_k = -1, -1
+    done: set[int] = set()
+    while heap:
+        e, k = heapq.heappop(heap)
+        if k in done or e != entry[k]:
+            continue
+        done.add(k)
+        T = tracks[k]
+        if T.stop > best:
+            best, best_k = T.stop, k
+        for k2, T2 in enumerate(tracks):
+            if T2.robot_id == T.robot_id or face_of_grasp[T2.grasp] == face_of_grasp[T.grasp] or k2 in done:
+                continue
+            lo = max(e, T.start, T2.start)
+            hi = min(T.stop, T2.stop) - n_total  # the last s0
+            if hi < lo or entry.get(k2, n_samples) <= lo + n_next:
+                continue
+            s0 = np.arange(lo, hi + 1)
+            sg, sr = s0 + n_in, s0 + n_in + n_both
+            send = sr + n_out
+            c2, c1 = grasp_sums[k2], grasp_sums[k]
+            ok = (c2[sg - T2.start + 1] - c2[s0 - T2.start]) == n_in + 1  # B grasps over [s0, s_g]
+            ok &= (c1[send - T.start + 1] - c1[sr - T.start]) == n_out + 1  # A releases over [s_r, s_end]
+            if not ok.any():
+                continue
+            span_lo, span_hi = lo, hi + n_total
+            # margins between the two arms: B open & A closed, both closed, B closed & A open
+            c_in = _runs_all(clearance.ok(k, False, k2, True, span_lo, span_hi))
+            c_both = _runs_all(clearance.ok(k, False, k2, False, span_lo, span_hi))
+            c_out = _runs_all(clearance.ok(k, True, k2, False, span_lo, span_hi))
+            o = span_lo
+            ok &= (c_in[sg - o] - c_in[s0 - o]) == n_in  # [s0, s_g)
+            ok &= (c_both[sr - o] - c_both[sg - o]) == n_both  # [s_g, s_r)
+            ok &= (c_out[send + 1 - o] - c_out[sr - o]) == n_out + 1  # [s_r, s_end]
+            if not ok.any():
+                continue
+            first = int(s0[np.argmax(ok)])
+            new_entry = first + n_next
+            if new_entry < entry.get(k2, n_samples):
+                entry[k2] = new_entry
+                came_from[k2] = (k, first)
+                heapq.heappush(heap, (new_entry, k2))
+    links: list[ChainLink] = []
+    k = best_k
+    while k >= 0:
+        prev = came_from.get(k)
+        links.append(ChainLink(k, entry[k], None if prev is None else prev[1]))
+        k = -1 if prev is None else prev[0]
+    links.reverse()
+    return ChainResult(best, tuple(links), best == n_samples - 1)
