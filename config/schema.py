@@ -139,17 +139,31 @@ class ObjectConfig(StrictModel):
     """The object's pose in the world at start-up."""
     initial_holder: str | None = None
     """Robot holding the object at start-up (default: the first robot)."""
-    initial_grasp: int | None = Field(None, ge=0, le=5)
-    """Grasp (face index 0..5: +x, −x, +y, −y, +z, −z of the object) at start-up; default: the best."""
+    initial_grasp: int | None = Field(None, ge=0)
+    """Grasp at start-up (``6·k + face``, face 0..5: +x, −x, +y, −y, +z, −z of the object, k the jaw angle's
+    index in ``jaw_angles_deg``); default: the best."""
     pregrasp_standoff: float = Field(0.08, gt=0.0)
     """Pre-grasp distance along the face normal [m]."""
     grasp_depth: float = Field(0.021, gt=0.0)
     """How far the jaw tips reach over a face [m] (≤ size/2): the TCP is this far inside the face."""
 
+    jaw_angles_deg: tuple[float, ...] = Field((0.0,), min_length=1, max_length=4)
+    """Each face is offered at these jaw angles about its normal [deg], the first 0 (the paper's grasp):
+    ``(0, 90)`` doubles the grasps to 12 (see ``robots/kinematics/cube_grasps.py`` and the README)."""
+
     @model_validator(mode="after")
     def _depth_within_cube(self) -> ObjectConfig:
         if self.grasp_depth > 0.5 * self.size:
             raise ValueError("grasp_depth must not exceed half the cube size")
+        a = self.jaw_angles_deg
+        if a[0] != 0.0:
+            raise ValueError("jaw_angles_deg must start with 0 (grasps 0..5 are the paper's)")
+        if not all(math.isfinite(x) and -360.0 < x < 360.0 for x in a):
+            raise ValueError("jaw_angles_deg must be finite, within (−360, 360)")
+        if len({round(x % 360.0, 6) for x in a}) != len(a):
+            raise ValueError("jaw_angles_deg must be distinct modulo 360°")
+        if self.initial_grasp is not None and self.initial_grasp >= 6 * len(a):
+            raise ValueError(f"initial_grasp must be below {6 * len(a)} (6 faces × {len(a)} jaw angles)")
         return self
 
 

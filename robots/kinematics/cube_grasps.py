@@ -1,7 +1,9 @@
-"""The six grasps of the cube (one per face, §V of the paper) and their pre-grasp poses.
+"""The grasps of the cube (one per face and jaw angle, §V of the paper) and their pre-grasp poses.
 
-Grasp ``g`` (face order +x, −x, +y, −y, +z, −z of the object frame) is the pose ``T_object_tool`` of the
-gripper's TCP in the object frame:
+The paper grasps each face one way (six grasps). Here each face may be offered at several jaw angles about
+its normal (``object.jaw_angles_deg``, default ``(0,)``: the paper's six): grasp ``g = 6·k + f`` is face ``f``
+at the ``k``-th angle, so grasps 0..5 are always the six at 0°. Face ``f`` (order +x, −x, +y, −y, +z, −z of
+the object frame) at 0° is the pose ``T_object_tool`` of the gripper's TCP in the object frame:
 
 - the tool origin (TCP, between the jaw tips) is ``grasp_depth`` inside the face, on its centre line
   (``(size/2 − grasp_depth)·n`` from the cube's centre): the jaws cover only the outer part of the cube, so
@@ -14,10 +16,15 @@ gripper's TCP in the object frame:
   object +z, faces ±z along object +x (``y_tool = +e_{(k+1) mod 3}`` for a face normal along axis ``k``);
 - ``x_tool = y_tool × z_tool`` (a proper rotation).
 
+At angle ``α`` the tool is turned about its own z (the face normal): ``T_object_tool(f, α) = T_object_tool(f,
+0)·Rot_z(α)``, so the jaws close along another axis in the face (at 90°: faces ±x close along object z).
+
 The jaws closed on the cube are ``size`` apart (``ArmModel.capsule_segments(..., jaw_width=size)``).
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 import numpy as np
 import numpy.typing as npt
@@ -37,7 +44,10 @@ FACE_NORMALS_OBJECT: Array = np.array(
 """(6, 3) outward unit normal of each face in the object frame."""
 FACE_NORMALS_OBJECT.flags.writeable = False
 
-N_GRASPS = 6
+N_FACES = 6
+"""Faces of the cube."""
+N_GRASPS = N_FACES
+"""Grasps per jaw angle (one per face); a cell offers ``N_FACES · len(object.jaw_angles_deg)``."""
 
 
 def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
@@ -65,9 +75,53 @@ def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
     return T
 
 
+def jaw_rotated_grasps(T_object_tool: npt.ArrayLike, angles_rad: npt.ArrayLike) -> Array:
+    """``T_object_tool`` (6·a, 4, 4) of the grasps (6, 4, 4) turned about their tool z by each of the ``a``
+    angles [rad] in turn: row ``6·k + f`` is face ``f`` at ``angles_rad[k]``."""
+    T = np.asarray(T_object_tool, dtype=np.float64)
+    out = []
+    for a in np.asarray(angles_rad, dtype=np.float64).reshape(-1):
+        Rz = np.eye(4)
+        c, s = np.cos(a), np.sin(a)
+        Rz[:2, :2] = [[c, -s], [s, c]]
+        out.append(T @ Rz)
+    return np.concatenate(out, axis=0)
+
+
 def object_grasps(obj: ObjectConfig) -> Array:
-    """The cell object's six grasps ``T_object_tool`` (6, 4, 4): every module takes them from here."""
-    return cube_grasps(obj.size, obj.grasp_depth)
+    """The cell object's grasps ``T_object_tool`` (6·len(jaw_angles_deg), 4, 4): every module takes them from
+    here (grasp ``6·k + f``: face ``f`` at ``jaw_angles_deg[k]``; see the module doc)."""
+    base = cube_grasps(obj.size, obj.grasp_depth)
+    angles = tuple(obj.jaw_angles_deg)
+    if angles == (0.0,):
+        return base
+    return jaw_rotated_grasps(base, np.radians(angles))
+
+
+def n_grasps(obj: ObjectConfig) -> int:
+    """How many grasps ``object_grasps(obj)`` offers."""
+    return N_FACES * len(obj.jaw_angles_deg)
+
+
+def grasp_faces(obj: ObjectConfig) -> tuple[int, ...]:
+    """The cube face (0..5: +x, −x, +y, −y, +z, −z) of each of ``object_grasps(obj)``: two arms never hold
+    grasps of the same face."""
+    return tuple(g % N_FACES for g in range(n_grasps(obj)))
+
+
+def grasp_name(obj: ObjectConfig, grasp: int) -> str:
+    """``"+x"`` for a grasp at 0°, ``"+x@90"`` at another jaw angle [deg]."""
+    if not 0 <= grasp < n_grasps(obj):
+        raise InvalidInputError("grasp", f"must be in [0, {n_grasps(obj)}), got {grasp}")
+    face, k = FACE_NAMES[grasp % N_FACES], grasp // N_FACES
+    angle = obj.jaw_angles_deg[k]
+    return face if angle == 0.0 else f"{face}@{angle:g}"
+
+
+def same_face_grasps(obj: ObjectConfig, grasps: Iterable[int]) -> frozenset[int]:
+    """Every grasp on a face of one of ``grasps``: what a holder of those grasps makes busy for the others."""
+    faces = {g % N_FACES for g in grasps}
+    return frozenset(g for g in range(n_grasps(obj)) if g % N_FACES in faces)
 
 
 def T_tool_object(T_object_tool: npt.ArrayLike) -> Array:
