@@ -1,14 +1,15 @@
 """One full selection cycle (§III–IV, ``Evaluator.evaluate``) on the inspection cell: median and p99.
 
-Issue #3: 2 arms, 6 grasps each, k = 5, N = M = 16; goal p99 ≤ 5 ms on this machine (the paper's budget is
-T_s = 144 ms). In the same run: the plain per-sample loop of the same equations
+Issue #3: 2 arms, 6 grasps each (12 since the inspection cell offers each face at two jaw angles), k = 5,
+N = M = 16; goal p99 ≤ 5 ms on this machine (the paper's budget is T_s = 144 ms). In the same run: the plain
+per-sample loop of the same equations
 (``robots.selection.evaluator_reference``) and the floor, bare pinocchio ``forwardKinematics`` +
 ``computeFrameJacobian`` for as many configurations as the cycle solves (every IK target of every
 candidate); both ratios. Then how the cost grows with robots (1–4, a synthetic cell), grasps (1–6), k (1–10)
 and N = M (4–32).
 
 Two cases of the main cell: "holding" (R1 holds the cube: 1 candidate for R1 + 5 free grasps for R2, the
-steady state) and "all grasps" (nobody holds: every robot on all 6 grasps, 12 candidates, the worst case).
+steady state) and "all grasps" (nobody holds: every robot on all its grasps, 2 × 12 candidates, the worst case).
 The operator's trajectory moves every cycle (a slow circle and a turn about z), so nothing is cached by
 accident. The machine is shared: the load average is printed with the numbers.
 
@@ -44,6 +45,7 @@ from robots.collision.collision_scene import CollisionScene
 from robots.compiled import warm_up
 from robots.geometry.se3 import pose_matrix, quat_exp
 from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.cube_grasps import n_grasps
 from robots.kinematics.ik_solution import IkSolution
 from robots.selection.evaluator import Evaluator
 from robots.selection.evaluator_reference import evaluate_reference
@@ -73,6 +75,7 @@ class CycleRig:
     """An evaluator on a cell and a moving operator, producing one EvaluationInput per cycle."""
 
     def __init__(self, cell: CellConfig, *, holding: bool, n_grasps: int = 6) -> None:
+        """``n_grasps``: the cube faces left free (0..5 first), each at every jaw angle of the cell."""
         self.cell = cell
         self.arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
         self.ev = Evaluator(cell, self.arms, CollisionScene(cell))
@@ -84,7 +87,7 @@ class CycleRig:
         self.q_home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
         T0 = self._pose(0.0)
         arm = self.arms[self.holder]
-        for g in range(6):
+        for g in range(self.ev.T_tool_object.shape[0]):
             s = arm.ik(T0, self.ev.T_tool_object[g], self.q_home[self.holder])
             if s.reachable[0]:
                 self.grasp, self.q_hold = g, s.q[0]
@@ -322,7 +325,9 @@ def main(argv: list[str] | None = None) -> None:
         f"{'case':<22}{'cand.':>6}{'configs':>8}{'median ms':>11}{'p99 ms':>9}{'cpu med':>9}{'cpu p99':>9}"
         f"{'loop ms':>10}{'floor ms':>10}{'loop/cycle':>11}{'cycle/floor':>12}"
     )
-    for label, holding in (("holding (1 + 5)", True), ("all grasps (6 + 6)", False)):
+    n_g = n_grasps(load_cell("inspection").object)
+    free = n_g - n_g // 6  # R2's grasps off the holder's face
+    for label, holding in ((f"holding (1 + {free})", True), (f"all grasps ({n_g} + {n_g})", False)):
         rig = CycleRig(load_cell("inspection"), holding=holding)
         ts, cs = time_cycles(rig, main_cycles)
         med, p99 = _stats(ts)

@@ -134,7 +134,8 @@ class CellController:
         # initial holder and grasp, placed at object.initial_pose by IK
         holder = cell.object.initial_holder or ids[0]
         T0 = pose_matrix(cell.object.initial_pose.position, cell.object.initial_pose.orientation)
-        grasps = [cell.object.initial_grasp] if cell.object.initial_grasp is not None else list(range(6))
+        n_grasps = self.T_object_tool.shape[0]
+        grasps = [cell.object.initial_grasp] if cell.object.initial_grasp is not None else list(range(n_grasps))
         q0: Array | None = None
         chosen = None
         best = np.inf
@@ -201,7 +202,8 @@ class CellController:
 
     @property
     def committed_grasps(self) -> dict[str, int]:
-        """Grasp (cube face 0..5) per robot that holds the object or is taking it over (or backing off it)."""
+        """Grasp (``6·k + face``, see ``cube_grasps``) per robot that holds the object or is taking it over (or
+        backing off it)."""
         out = {rid: g for rid, g in self.grasp.items() if g is not None}
         if self._handover is not None:
             out[self._handover.to_id] = self._handover.grasp

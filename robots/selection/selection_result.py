@@ -24,7 +24,8 @@ class RobotInput:
     holding: bool
     """Its gripper holds the object (closed on it)."""
     grasp: int | None
-    """Grasp (cube face 0..5) it holds or is committed to; None when free."""
+    """Grasp (``6·k + face``: face 0..5 at the k-th jaw angle, ``cube_grasps``) it holds or is committed to;
+    None when free."""
     faulted: bool = False
     """The backend is faulted or disconnected: the robot is never selected."""
     fault_reason: str | None = None
@@ -53,7 +54,8 @@ class EvaluationInput:
     T_world_object: Array
     """(4, 4) the object's pose now (where the holding arm has it)."""
     busy_grasps: frozenset[int] = frozenset()
-    """Grasps taken by a holding arm: not free for candidates (the active one keeps its own)."""
+    """Grasps taken by a holding arm: their faces are not free for candidates at any jaw angle (the active one
+    keeps its own)."""
     object_held: bool = False
     """The Virtual Robot holds the object still (a hold, or the active arm stopped by the guard): Eq. (9)
     then takes the active robot's t'_imp of a non-moving object (T_max, 0 at contact)."""

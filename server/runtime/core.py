@@ -50,7 +50,8 @@ class Core:
     controller: Any
     """``CellController``: ``tick(...) -> ControllerOutput``, ``on_selection``, ``hold``, ``resume``."""
     T_tool_object: Array
-    """(6, 4, 4) the object in the tool frame for each grasp (cube face +x, −x, +y, −y, +z, −z)."""
+    """(6·a, 4, 4) the object in the tool frame for each grasp (``6·k + face``, face +x, −x, +y, −y, +z, −z at
+    the k-th of the a ``object.jaw_angles_deg``: ``robots.kinematics.cube_grasps.object_grasps``)."""
 
 
 def _import(module: str, name: str) -> Any:
