@@ -131,7 +131,7 @@ class GripperConfig(StrictModel):
 
 
 class ObjectConfig(StrictModel):
-    """The manipulated object: a cube with one grasp point per face (6 grasps)."""
+    """The manipulated object: a cube with one grasp point per face, each face at one or more jaw angles."""
 
     size: float = Field(0.06, gt=0.0, le=0.3)
     """Edge length of the cube [m]."""

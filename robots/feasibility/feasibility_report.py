@@ -164,8 +164,11 @@ def max_feasible_rate(
     tolerance: float = 0.005,
 ) -> float | None:
     """The fastest rate in [low, high] [task unit / s] at which the chain completes the whole task, to
-    ``tolerance`` (bisection: a slower operator never makes a task infeasible here, since windows only
-    lengthen and handovers shorten in progress); None when it does not complete even at ``low``."""
+    ``tolerance``; None when it does not complete even at ``low``.
+
+    A bisection: it takes feasibility as monotonic in the rate (slower, the hold windows only lengthen and a
+    handover spans less of the task), which holds but for a handover whose release would then fall earlier,
+    outside the holder's release window; the rate returned is always one at which the chain completes."""
     if not report_at(geometry, low, timing).chain.complete:
         return None
     if report_at(geometry, high, timing).chain.complete:

@@ -36,7 +36,7 @@ from robots.geometry.se3 import pose_inverse
 Array = npt.NDArray[np.float64]
 
 FACE_NAMES: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
-"""Face of each grasp index 0..5, in the object frame."""
+"""Name of each face 0..5, in the object frame (grasp ``g`` is on face ``g % 6``)."""
 
 FACE_NORMALS_OBJECT: Array = np.array(
     [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
