@@ -1,6 +1,6 @@
 """One full selection cycle (§III–IV, ``Evaluator.evaluate``) on the inspection cell: median and p99.
 
-Issue #3: 2 arms, 6 grasps each (12 since the inspection cell offers each face at two jaw angles), k = 5,
+Issue #3: 2 arms, 6 grasps each (8 since the inspection cell also offers ±x at 90°), k = 5,
 N = M = 16; goal p99 ≤ 5 ms on this machine (the paper's budget is T_s = 144 ms). In the same run: the plain
 per-sample loop of the same equations
 (``robots.selection.evaluator_reference``) and the floor, bare pinocchio ``forwardKinematics`` +
@@ -45,7 +45,7 @@ from robots.collision.collision_scene import CollisionScene
 from robots.compiled import warm_up
 from robots.geometry.se3 import pose_matrix, quat_exp
 from robots.kinematics.arm_model import ArmModel
-from robots.kinematics.cube_grasps import n_grasps
+from robots.kinematics.cube_grasps import n_grasps, same_face_grasps
 from robots.kinematics.ik_solution import IkSolution
 from robots.selection.evaluator import Evaluator
 from robots.selection.evaluator_reference import evaluate_reference
@@ -325,8 +325,9 @@ def main(argv: list[str] | None = None) -> None:
         f"{'case':<22}{'cand.':>6}{'configs':>8}{'median ms':>11}{'p99 ms':>9}{'cpu med':>9}{'cpu p99':>9}"
         f"{'loop ms':>10}{'floor ms':>10}{'loop/cycle':>11}{'cycle/floor':>12}"
     )
-    n_g = n_grasps(load_cell("inspection").object)
-    free = n_g - n_g // 6  # R2's grasps off the holder's face
+    obj = load_cell("inspection").object
+    n_g = n_grasps(obj)
+    free = n_g - len(same_face_grasps(obj, [CycleRig(load_cell("inspection"), holding=True).grasp]))
     for label, holding in ((f"holding (1 + {free})", True), (f"all grasps ({n_g} + {n_g})", False)):
         rig = CycleRig(load_cell("inspection"), holding=holding)
         ts, cs = time_cycles(rig, main_cycles)

@@ -21,10 +21,11 @@ object:
   initial_pose: { position: [0.0, 0.0, 0.45], orientation: [1.0, 0.0, 0.0, 0.0] }
   initial_holder: R1
   pregrasp_standoff: 0.08
-  # each face also with the jaws turned 90° about its normal: with the six fixed grasps a z-turn stops at
-  # +29.5° / −119.5° (the ±x faces' open fingers enter the line of sight's margin); with these 720° both ways
-  # (`vrobot feasibility inspection turn+z`, README "Grasps")
+  # faces ±x also with the jaws turned 90° about their normal (grasps 6, 7): with the six fixed grasps a
+  # z-turn stops at +29.5° / −119.5° (the ±x faces' open fingers enter the line of sight's margin); with these
+  # 720° both ways (`vrobot feasibility inspection turn-z`, README "Grasps"). The other faces gain nothing at 90°.
   jaw_angles_deg: [0.0, 90.0]
+  jaw_angle_faces: ["+x", "-x"]
 obstacles:
   - kind: box
     name: table

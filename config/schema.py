@@ -140,16 +140,19 @@ class ObjectConfig(StrictModel):
     initial_holder: str | None = None
     """Robot holding the object at start-up (default: the first robot)."""
     initial_grasp: int | None = Field(None, ge=0)
-    """Grasp at start-up (``6·k + face``, face 0..5: +x, −x, +y, −y, +z, −z of the object, k the jaw angle's
-    index in ``jaw_angles_deg``); default: the best."""
+    """Grasp at start-up (0..5: faces +x, −x, +y, −y, +z, −z of the object at 0°, then the further jaw angles:
+    ``cube_grasps.grasp_table``); default: the best."""
     pregrasp_standoff: float = Field(0.08, gt=0.0)
     """Pre-grasp distance along the face normal [m]."""
     grasp_depth: float = Field(0.021, gt=0.0)
     """How far the jaw tips reach over a face [m] (≤ size/2): the TCP is this far inside the face."""
 
     jaw_angles_deg: tuple[float, ...] = Field((0.0,), min_length=1, max_length=4)
-    """Each face is offered at these jaw angles about its normal [deg], the first 0 (the paper's grasp):
-    ``(0, 90)`` doubles the grasps to 12 (see ``robots/kinematics/cube_grasps.py`` and the README)."""
+    """Faces are offered at these jaw angles about their normal [deg], the first 0 (the paper's grasp): every
+    face at 0°, the faces of ``jaw_angle_faces`` also at the others (``robots/kinematics/cube_grasps.py``,
+    README "Grasps"). Each grasp costs selection-cycle time."""
+    jaw_angle_faces: tuple[Literal["+x", "-x", "+y", "-y", "+z", "-z"], ...] | None = None
+    """The faces offered at the further jaw angles (None: all six)."""
 
     @model_validator(mode="after")
     def _depth_within_cube(self) -> ObjectConfig:
@@ -162,8 +165,12 @@ class ObjectConfig(StrictModel):
             raise ValueError("jaw_angles_deg must be finite, within (−360, 360)")
         if len({round(x % 360.0, 6) for x in a}) != len(a):
             raise ValueError("jaw_angles_deg must be distinct modulo 360°")
-        if self.initial_grasp is not None and self.initial_grasp >= 6 * len(a):
-            raise ValueError(f"initial_grasp must be below {6 * len(a)} (6 faces × {len(a)} jaw angles)")
+        faces = self.jaw_angle_faces
+        if faces is not None and (not faces or len(set(faces)) != len(faces)):
+            raise ValueError("jaw_angle_faces must name distinct faces (or be left out for all six)")
+        n = 6 + (len(a) - 1) * (6 if faces is None else len(faces))
+        if self.initial_grasp is not None and self.initial_grasp >= n:
+            raise ValueError(f"initial_grasp must be below {n} (the cell's grasps)")
         return self
 
 

@@ -31,6 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--jaw-angles", default=None, help="override the cell's object.jaw_angles_deg, e.g. 0,90 (comma-separated)"
     )
     parser.add_argument(
+        "--jaw-faces",
+        default=None,
+        help="override object.jaw_angle_faces: +x,-x,... or all (the further angles' faces)",
+    )
+    parser.add_argument(
         "--retreat",
         choices=("coupled", "decoupled"),
         default="coupled",
@@ -48,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         cell = load_cell(args.cell)
+        if args.jaw_faces is not None:
+            faces = None if args.jaw_faces == "all" else tuple(args.jaw_faces.split(","))
+            cell.object.jaw_angle_faces = faces  # validated by pydantic on assignment
         if args.jaw_angles is not None:
             cell.object.jaw_angles_deg = tuple(float(a) for a in args.jaw_angles.split(","))
         task = named_task(

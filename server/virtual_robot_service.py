@@ -38,7 +38,7 @@ import numpy.typing as npt
 from config.schema import CellConfig, Pose
 from robots.collision.obstacle import validated_pose
 from robots.geometry.se3 import pose_matrix, pose_to_position_quat
-from robots.kinematics.cube_grasps import N_FACES
+from robots.kinematics.cube_grasps import grasp_faces
 from robots.selection.selection_result import (
     EvaluationInput,
     OperatorTrajectory,
@@ -381,8 +381,8 @@ class VirtualRobotService:
             return False
         validated_pose(T_world_object, what="T_world_object")
         holders = self._holders()
-        busy_faces = {g % N_FACES for g in self._committed_grasps().values()}  # every jaw angle of a held face
-        n_grasps = self.core.T_tool_object.shape[0]
+        faces = grasp_faces(self.cell.object)
+        busy_faces = {faces[g] for g in self._committed_grasps().values()}  # every jaw angle of a held face
         # the holders first (their own grasp usually answers), each arm's grasps in ONE batched IK call:
         # this runs every command tick while a twist streams
         order = sorted(self.core.arms, key=lambda rid: holders.get(rid) is None)
@@ -393,7 +393,7 @@ class VirtualRobotService:
             fb = self.backends[rid].feedback()
             q_ref = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
             own = holders.get(rid)
-            grasps = [own] if own is not None else [g for g in range(n_grasps) if g % N_FACES not in busy_faces]
+            grasps = [own] if own is not None else [g for g, f in enumerate(faces) if f not in busy_faces]
             if not grasps:
                 continue
             T = np.broadcast_to(T_world_object, (len(grasps), 4, 4))

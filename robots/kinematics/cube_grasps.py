@@ -1,8 +1,9 @@
 """The grasps of the cube (one per face and jaw angle, §V of the paper) and their pre-grasp poses.
 
-The paper grasps each face one way (six grasps). Here each face may be offered at several jaw angles about
-its normal (``object.jaw_angles_deg``, default ``(0,)``: the paper's six): grasp ``g = 6·k + f`` is face ``f``
-at the ``k``-th angle, so grasps 0..5 are always the six at 0°. Face ``f`` (order +x, −x, +y, −y, +z, −z of
+The paper grasps each face one way (six grasps). Here a face may also be offered at further jaw angles about
+its normal (``object.jaw_angles_deg``, default ``(0,)``: the paper's six; ``object.jaw_angle_faces``: which
+faces, default all): grasps 0..5 are always the six faces at 0°, then each further angle on each of those faces
+(:func:`grasp_table`). Face ``f`` (order +x, −x, +y, −y, +z, −z of
 the object frame) at 0° is the pose ``T_object_tool`` of the gripper's TCP in the object frame:
 
 - the tool origin (TCP, between the jaw tips) is ``grasp_depth`` inside the face, on its centre line
@@ -47,7 +48,7 @@ FACE_NORMALS_OBJECT.flags.writeable = False
 N_FACES = 6
 """Faces of the cube."""
 N_GRASPS = N_FACES
-"""Grasps per jaw angle (one per face); a cell offers ``N_FACES · len(object.jaw_angles_deg)``."""
+"""Grasps at 0° (one per face); a cell offers ``n_grasps(obj)``."""
 
 
 def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
@@ -75,53 +76,62 @@ def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
     return T
 
 
-def jaw_rotated_grasps(T_object_tool: npt.ArrayLike, angles_rad: npt.ArrayLike) -> Array:
-    """``T_object_tool`` (6·a, 4, 4) of the grasps (6, 4, 4) turned about their tool z by each of the ``a``
-    angles [rad] in turn: row ``6·k + f`` is face ``f`` at ``angles_rad[k]``."""
-    T = np.asarray(T_object_tool, dtype=np.float64)
-    out = []
-    for a in np.asarray(angles_rad, dtype=np.float64).reshape(-1):
-        Rz = np.eye(4)
-        c, s = np.cos(a), np.sin(a)
-        Rz[:2, :2] = [[c, -s], [s, c]]
-        out.append(T @ Rz)
-    return np.concatenate(out, axis=0)
+def grasp_table(obj: ObjectConfig) -> tuple[tuple[int, float], ...]:
+    """(face 0..5, jaw angle [deg]) of each grasp of ``obj``: the six faces at 0° first (the paper's grasps
+    0..5), then for each further angle of ``jaw_angles_deg`` each face of ``jaw_angle_faces`` (all when None),
+    in face order."""
+    faces = obj.jaw_angle_faces
+    extra = range(N_FACES) if faces is None else sorted(FACE_NAMES.index(f) for f in faces)
+    table = [(f, 0.0) for f in range(N_FACES)]
+    for a in obj.jaw_angles_deg[1:]:
+        table.extend((f, float(a)) for f in extra)
+    return tuple(table)
+
+
+def jaw_rotated(T_object_tool: npt.ArrayLike, angle_rad: float) -> Array:
+    """A grasp ``T_object_tool`` (4, 4) turned about its own tool z (the face normal) by ``angle_rad``:
+    ``T_object_tool·Rot_z(angle)``."""
+    Rz = np.eye(4)
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    Rz[:2, :2] = [[c, -s], [s, c]]
+    return np.asarray(T_object_tool, dtype=np.float64) @ Rz
 
 
 def object_grasps(obj: ObjectConfig) -> Array:
-    """The cell object's grasps ``T_object_tool`` (6·len(jaw_angles_deg), 4, 4): every module takes them from
-    here (grasp ``6·k + f``: face ``f`` at ``jaw_angles_deg[k]``; see the module doc)."""
+    """The cell object's grasps ``T_object_tool`` (n, 4, 4), in the order of :func:`grasp_table`: every module
+    takes them from here."""
     base = cube_grasps(obj.size, obj.grasp_depth)
-    angles = tuple(obj.jaw_angles_deg)
-    if angles == (0.0,):
+    table = grasp_table(obj)
+    if len(table) == N_FACES:
         return base
-    return jaw_rotated_grasps(base, np.radians(angles))
+    return np.stack([base[f] if a == 0.0 else jaw_rotated(base[f], np.radians(a)) for f, a in table])
 
 
 def n_grasps(obj: ObjectConfig) -> int:
     """How many grasps ``object_grasps(obj)`` offers."""
-    return N_FACES * len(obj.jaw_angles_deg)
+    return len(grasp_table(obj))
 
 
 def grasp_faces(obj: ObjectConfig) -> tuple[int, ...]:
     """The cube face (0..5: +x, −x, +y, −y, +z, −z) of each of ``object_grasps(obj)``: two arms never hold
     grasps of the same face."""
-    return tuple(g % N_FACES for g in range(n_grasps(obj)))
+    return tuple(f for f, _ in grasp_table(obj))
 
 
 def grasp_name(obj: ObjectConfig, grasp: int) -> str:
     """``"+x"`` for a grasp at 0°, ``"+x@90"`` at another jaw angle [deg]."""
-    if not 0 <= grasp < n_grasps(obj):
-        raise InvalidInputError("grasp", f"must be in [0, {n_grasps(obj)}), got {grasp}")
-    face, k = FACE_NAMES[grasp % N_FACES], grasp // N_FACES
-    angle = obj.jaw_angles_deg[k]
-    return face if angle == 0.0 else f"{face}@{angle:g}"
+    table = grasp_table(obj)
+    if not 0 <= grasp < len(table):
+        raise InvalidInputError("grasp", f"must be in [0, {len(table)}), got {grasp}")
+    face, angle = table[grasp]
+    return FACE_NAMES[face] if angle == 0.0 else f"{FACE_NAMES[face]}@{angle:g}"
 
 
 def same_face_grasps(obj: ObjectConfig, grasps: Iterable[int]) -> frozenset[int]:
     """Every grasp on a face of one of ``grasps``: what a holder of those grasps makes busy for the others."""
-    faces = {g % N_FACES for g in grasps}
-    return frozenset(g for g in range(n_grasps(obj)) if g % N_FACES in faces)
+    faces_of = grasp_faces(obj)
+    faces = {faces_of[g] for g in grasps}
+    return frozenset(g for g, f in enumerate(faces_of) if f in faces)
 
 
 def T_tool_object(T_object_tool: npt.ArrayLike) -> Array:

@@ -202,7 +202,7 @@ class CellController:
 
     @property
     def committed_grasps(self) -> dict[str, int]:
-        """Grasp (``6·k + face``, see ``cube_grasps``) per robot that holds the object or is taking it over (or
+        """Grasp (index into ``cube_grasps.grasp_table``) per robot that holds the object or is taking it over (or
         backing off it)."""
         out = {rid: g for rid, g in self.grasp.items() if g is not None}
         if self._handover is not None:

@@ -78,7 +78,7 @@ class TransferState:
     to_id: str | None = None
     """The arm taking it over."""
     grasp: int | None = None
-    """The incoming arm's grasp (``6·k + face``, see ``robots.kinematics.cube_grasps``)."""
+    """The incoming arm's grasp (index into ``robots.kinematics.cube_grasps.grasp_table``)."""
     aborted: bool = False
     """The transfer is being undone (the incoming arm backs off; ``from_id`` keeps the object)."""
     reason: str | None = None
@@ -111,7 +111,7 @@ class Handover:
 
     Args:
         from_id, to_id: the outgoing and incoming robot ids.
-        grasp: the incoming arm's grasp (``6·k + face``, see ``robots.kinematics.cube_grasps``).
+        grasp: the incoming arm's grasp (index into ``robots.kinematics.cube_grasps.grasp_table``).
         T_object_tool_to: (4, 4) that grasp's tool pose in the object frame.
         from_grasp: the outgoing arm's grasp; T_object_tool_from: (4, 4) its tool pose in the object frame.
         standoff_m: pre-grasp distance along the face normal [m] (``object.pregrasp_standoff``).

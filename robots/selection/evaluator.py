@@ -81,7 +81,7 @@ from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms_indexed
-from robots.kinematics.cube_grasps import N_FACES, object_grasps, pregrasp_pose
+from robots.kinematics.cube_grasps import grasp_faces, object_grasps, pregrasp_pose
 from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
@@ -184,7 +184,8 @@ class Evaluator:
         self._M = m.dexterity.samples_current
         self._guard_mode = singularity_guard_mode(cell, singularity_guard)
         self.T_object_tool = object_grasps(cell.object)
-        """(6·a, 4, 4) the grasps (``object_grasps``: a jaw angles per face)."""
+        """(n, 4, 4) the grasps (``object_grasps``: every face at 0°, some also at further jaw angles)."""
+        self._grasp_faces = grasp_faces(cell.object)
         self.T_tool_object = pose_inverse(self.T_object_tool)
         self.predictor = TrajectoryPredictor(m.prediction, selection_period_s=self._T_s)
         self.joint_deviation = JointPredictionDeviation(m.prediction, step_s=self._T_s)
@@ -453,8 +454,8 @@ class Evaluator:
         if r.grasp is not None:  # the incoming robot of a transfer (approaching or holding) keeps its grasp
             return (r.grasp,)
         # a face another arm holds is busy at every jaw angle (two grippers never share a face)
-        busy_faces = {g % N_FACES for g in inp.busy_grasps}
-        return tuple(g for g in range(self.T_object_tool.shape[0]) if g % N_FACES not in busy_faces)
+        busy_faces = {self._grasp_faces[g] for g in inp.busy_grasps}
+        return tuple(g for g, f in enumerate(self._grasp_faces) if f not in busy_faces)
 
     def _evaluate_robots(
         self,

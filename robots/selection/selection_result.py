@@ -24,8 +24,8 @@ class RobotInput:
     holding: bool
     """Its gripper holds the object (closed on it)."""
     grasp: int | None
-    """Grasp (``6·k + face``: face 0..5 at the k-th jaw angle, ``cube_grasps``) it holds or is committed to;
-    None when free."""
+    """Grasp (index into ``cube_grasps.grasp_table``: 0..5 the faces at 0°) it holds or is committed to; None
+    when free."""
     faulted: bool = False
     """The backend is faulted or disconnected: the robot is never selected."""
     fault_reason: str | None = None

@@ -50,8 +50,8 @@ class Core:
     controller: Any
     """``CellController``: ``tick(...) -> ControllerOutput``, ``on_selection``, ``hold``, ``resume``."""
     T_tool_object: Array
-    """(6·a, 4, 4) the object in the tool frame for each grasp (``6·k + face``, face +x, −x, +y, −y, +z, −z at
-    the k-th of the a ``object.jaw_angles_deg``: ``robots.kinematics.cube_grasps.object_grasps``)."""
+    """(n, 4, 4) the object in the tool frame for each grasp (``robots.kinematics.cube_grasps.object_grasps``:
+    faces +x, −x, +y, −y, +z, −z at 0°, then the cell's further jaw angles)."""
 
 
 def _import(module: str, name: str) -> Any:

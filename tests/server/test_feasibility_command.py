@@ -18,7 +18,7 @@ def test_json_report_of_a_quarter_turn(capsys: pytest.CaptureFixture[str]) -> No
     assert d["task"] == "turn-z"
     assert d["unit"] == "deg"
     assert d["length"] == pytest.approx(90.0)
-    assert d["grasps"] == 12
+    assert d["grasps"] == 8  # six faces at 0°, ±x also at 90°
     assert d["handover_s"]["total"] == pytest.approx(0.8 + 0.25 + 0.144 + 0.2 + 0.8)
     assert d["chain"][0]["robot"] == "R1"
     assert d["chain"][0]["handover_start"] is None

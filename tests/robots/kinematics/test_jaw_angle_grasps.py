@@ -13,6 +13,7 @@ from robots.kinematics.cube_grasps import (
     cube_grasps,
     grasp_faces,
     grasp_name,
+    grasp_table,
     n_grasps,
     object_grasps,
     same_face_grasps,
@@ -48,8 +49,12 @@ def test_a_90_degree_grasp_keeps_its_face_and_tcp_but_closes_the_jaws_along_anot
     assert same_face_grasps(obj, [3]) == frozenset({3, 9})
 
 
-def test_the_inspection_cell_offers_twelve_grasps_and_the_pipe_cell_six():
-    assert n_grasps(load_cell("inspection").object) == 12
+def test_the_inspection_cell_offers_the_x_faces_also_at_90_degrees_and_the_pipe_cell_six_grasps():
+    obj = load_cell("inspection").object
+    assert n_grasps(obj) == 8
+    assert [grasp_name(obj, g) for g in range(8)] == ["+x", "-x", "+y", "-y", "+z", "-z", "+x@90", "-x@90"]
+    assert grasp_table(obj)[6:] == ((0, 90.0), (1, 90.0))
+    assert same_face_grasps(obj, [1]) == frozenset({1, 7})
     assert n_grasps(load_cell("pipe").object) == 6
 
 
@@ -61,6 +66,9 @@ def test_the_inspection_cell_offers_twelve_grasps_and_the_pipe_cell_six():
         ({"jaw_angles_deg": (0.0, 90.0, -270.0)}, "distinct"),
         ({"jaw_angles_deg": ()}, "at least 1"),
         ({"initial_grasp": 6}, "below 6"),
+        ({"jaw_angles_deg": (0.0, 90.0), "jaw_angle_faces": ("+x", "+x")}, "distinct faces"),
+        ({"jaw_angles_deg": (0.0, 90.0), "jaw_angle_faces": ("+x",), "initial_grasp": 7}, "below 7"),
+        ({"jaw_angle_faces": ("+w",)}, "jaw_angle_faces"),
     ],
 )
 def test_bad_jaw_angles_or_initial_grasp_are_clear_errors(kwargs: dict[str, object], message: str) -> None:
