@@ -1,7 +1,10 @@
-"""The six grasps of the cube (one per face, §V of the paper) and their pre-grasp poses.
+"""The grasps of the cube (one per face and jaw angle, §V of the paper) and their pre-grasp poses.
 
-Grasp ``g`` (face order +x, −x, +y, −y, +z, −z of the object frame) is the pose ``T_object_tool`` of the
-gripper's TCP in the object frame:
+The paper grasps each face one way (six grasps). Here a face may also be offered at further jaw angles about
+its normal (``object.jaw_angles_deg``, default ``(0,)``: the paper's six; ``object.jaw_angle_faces``: which
+faces, default all): grasps 0..5 are always the six faces at 0°, then each further angle on each of those faces
+(:func:`grasp_table`). Face ``f`` (order +x, −x, +y, −y, +z, −z of
+the object frame) at 0° is the pose ``T_object_tool`` of the gripper's TCP in the object frame:
 
 - the tool origin (TCP, between the jaw tips) is ``grasp_depth`` inside the face, on its centre line
   (``(size/2 − grasp_depth)·n`` from the cube's centre): the jaws cover only the outer part of the cube, so
@@ -14,10 +17,15 @@ gripper's TCP in the object frame:
   object +z, faces ±z along object +x (``y_tool = +e_{(k+1) mod 3}`` for a face normal along axis ``k``);
 - ``x_tool = y_tool × z_tool`` (a proper rotation).
 
+At angle ``α`` the tool is turned about its own z (the face normal): ``T_object_tool(f, α) = T_object_tool(f,
+0)·Rot_z(α)``, so the jaws close along another axis in the face (at 90°: faces ±x close along object z).
+
 The jaws closed on the cube are ``size`` apart (``ArmModel.capsule_segments(..., jaw_width=size)``).
 """
 
 from __future__ import annotations
+
+from collections.abc import Iterable
 
 import numpy as np
 import numpy.typing as npt
@@ -29,7 +37,7 @@ from robots.geometry.se3 import pose_inverse
 Array = npt.NDArray[np.float64]
 
 FACE_NAMES: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
-"""Face of each grasp index 0..5, in the object frame."""
+"""Name of each face 0..5, in the object frame (grasp ``g`` is on face ``g % 6``)."""
 
 FACE_NORMALS_OBJECT: Array = np.array(
     [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
@@ -37,7 +45,10 @@ FACE_NORMALS_OBJECT: Array = np.array(
 """(6, 3) outward unit normal of each face in the object frame."""
 FACE_NORMALS_OBJECT.flags.writeable = False
 
-N_GRASPS = 6
+N_FACES = 6
+"""Faces of the cube."""
+N_GRASPS = N_FACES
+"""Grasps at 0° (one per face); a cell offers ``n_grasps(obj)``."""
 
 
 def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
@@ -65,9 +76,62 @@ def cube_grasps(size: float, grasp_depth: float | None = None) -> Array:
     return T
 
 
+def grasp_table(obj: ObjectConfig) -> tuple[tuple[int, float], ...]:
+    """(face 0..5, jaw angle [deg]) of each grasp of ``obj``: the six faces at 0° first (the paper's grasps
+    0..5), then for each further angle of ``jaw_angles_deg`` each face of ``jaw_angle_faces`` (all when None),
+    in face order."""
+    faces = obj.jaw_angle_faces
+    extra = range(N_FACES) if faces is None else sorted(FACE_NAMES.index(f) for f in faces)
+    table = [(f, 0.0) for f in range(N_FACES)]
+    for a in obj.jaw_angles_deg[1:]:
+        table.extend((f, float(a)) for f in extra)
+    return tuple(table)
+
+
+def jaw_rotated(T_object_tool: npt.ArrayLike, angle_rad: float) -> Array:
+    """A grasp ``T_object_tool`` (4, 4) turned about its own tool z (the face normal) by ``angle_rad``:
+    ``T_object_tool·Rot_z(angle)``."""
+    Rz = np.eye(4)
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    Rz[:2, :2] = [[c, -s], [s, c]]
+    return np.asarray(T_object_tool, dtype=np.float64) @ Rz
+
+
 def object_grasps(obj: ObjectConfig) -> Array:
-    """The cell object's six grasps ``T_object_tool`` (6, 4, 4): every module takes them from here."""
-    return cube_grasps(obj.size, obj.grasp_depth)
+    """The cell object's grasps ``T_object_tool`` (n, 4, 4), in the order of :func:`grasp_table`: every module
+    takes them from here."""
+    base = cube_grasps(obj.size, obj.grasp_depth)
+    table = grasp_table(obj)
+    if len(table) == N_FACES:
+        return base
+    return np.stack([base[f] if a == 0.0 else jaw_rotated(base[f], np.radians(a)) for f, a in table])
+
+
+def n_grasps(obj: ObjectConfig) -> int:
+    """How many grasps ``object_grasps(obj)`` offers."""
+    return len(grasp_table(obj))
+
+
+def grasp_faces(obj: ObjectConfig) -> tuple[int, ...]:
+    """The cube face (0..5: +x, −x, +y, −y, +z, −z) of each of ``object_grasps(obj)``: two arms never hold
+    grasps of the same face."""
+    return tuple(f for f, _ in grasp_table(obj))
+
+
+def grasp_name(obj: ObjectConfig, grasp: int) -> str:
+    """``"+x"`` for a grasp at 0°, ``"+x@90"`` at another jaw angle [deg]."""
+    table = grasp_table(obj)
+    if not 0 <= grasp < len(table):
+        raise InvalidInputError("grasp", f"must be in [0, {len(table)}), got {grasp}")
+    face, angle = table[grasp]
+    return FACE_NAMES[face] if angle == 0.0 else f"{FACE_NAMES[face]}@{angle:g}"
+
+
+def same_face_grasps(obj: ObjectConfig, grasps: Iterable[int]) -> frozenset[int]:
+    """Every grasp on a face of one of ``grasps``: what a holder of those grasps makes busy for the others."""
+    faces_of = grasp_faces(obj)
+    faces = {faces_of[g] for g in grasps}
+    return frozenset(g for g, f in enumerate(faces_of) if f in faces)
 
 
 def T_tool_object(T_object_tool: npt.ArrayLike) -> Array:

@@ -50,7 +50,8 @@ class Core:
     controller: Any
     """``CellController``: ``tick(...) -> ControllerOutput``, ``on_selection``, ``hold``, ``resume``."""
     T_tool_object: Array
-    """(6, 4, 4) the object in the tool frame for each grasp (cube face +x, −x, +y, −y, +z, −z)."""
+    """(n, 4, 4) the object in the tool frame for each grasp (``robots.kinematics.cube_grasps.object_grasps``:
+    faces +x, −x, +y, −y, +z, −z at 0°, then the cell's further jaw angles)."""
 
 
 def _import(module: str, name: str) -> Any:
