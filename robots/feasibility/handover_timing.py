@@ -3,12 +3,13 @@
 The phases of :mod:`robots.planning.handover` (the joint leg to the pre-grasp is left out: the oracle assumes
 the incoming arm waits at its pre-grasp, as an idle arm near it does):
 
-- approach: the Cartesian leg along the face normal, ``pregrasp_standoff / approach_speed``;
+- approach: the Cartesian leg along the face normal at ``approach_speed``, its last ``contact_distance`` at
+  ``contact_speed`` (:class:`robots.planning.handover.HandoverMotion`, the controller's own numbers);
 - grasp: the incoming gripper closes, ``gripper.close_time_s``;
-- both hold: ``selection_period_s`` (``CellController`` passes T_s as the Handover's ``both_hold_s``);
+- both hold: ``planning.both_hold_s`` (default two communication periods);
 - release: the outgoing gripper opens, ``gripper.open_time_s``;
-- retreat: the outgoing arm backs off along its normal, ``pregrasp_standoff / approach_speed``; coupled to the
-  moving object (``retreat_coupled``, as the handover code does it: the outgoing arm must follow the object,
+- retreat: the outgoing arm backs off along its normal to ``retreat_clearance`` at ``approach_speed``; coupled
+  to the moving object (``retreat_coupled``, as the handover code does it: the outgoing arm must follow the object,
   jaws open, until it is off) or not (it backs off on its own once its jaws are open: only the release itself
   needs the object where the arm can open its jaws).
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from config.schema import CellConfig
+from robots.planning.handover import HandoverMotion
 
 
 @dataclass(frozen=True)
@@ -46,13 +48,13 @@ class HandoverTiming:
     @classmethod
     def from_cell(cls, cell: CellConfig, *, retreat_coupled: bool = True) -> HandoverTiming:
         """The durations the service's handover takes in ``cell`` (see the module doc)."""
-        leg_s = cell.object.pregrasp_standoff / cell.method.planning.approach_speed
+        motion = HandoverMotion.of_cell(cell)
         return cls(
-            approach_s=leg_s,
+            approach_s=motion.approach_leg_s,
             grasp_s=cell.gripper.close_time_s,
-            both_hold_s=cell.method.timing.selection_period_s,
+            both_hold_s=motion.both_hold_s,
             release_s=cell.gripper.open_time_s,
-            retreat_s=leg_s,
+            retreat_s=motion.retreat_leg_s,
             retreat_coupled=retreat_coupled,
         )
 

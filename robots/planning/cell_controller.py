@@ -34,7 +34,7 @@ from robots.kinematics.cube_grasps import object_grasps
 from robots.kinematics.ik_solution import IkSolution
 from robots.planning.arm_ik import arm_ik
 from robots.planning.coupled_motion import CoupledArm, coupled_step
-from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverPhase, TransferState
+from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverMotion, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
@@ -123,17 +123,8 @@ class CellController:
             self.planning.approach_speed if approach_speed_mps is None else float(approach_speed_mps)
         )
         self.guard = CommandGuard.for_cell(cell, self.arms, scene)
-        self.both_hold_s = (
-            2.0 * self.comm_period_s if self.planning.both_hold_s is None else self.planning.both_hold_s
-        )
-        """Both grippers on the object at least this long before the outgoing one opens [s]."""
-        self.retreat_clearance_m = min(
-            self.standoff_m,
-            cell.object.grasp_depth + 0.01
-            if self.planning.retreat_clearance is None
-            else self.planning.retreat_clearance,
-        )
-        """The retreating gripper's distance from its grasp at which a transfer ends [m]."""
+        self.handover_motion = HandoverMotion.of_cell(cell)
+        """The handovers' speeds and times (approach, contact, both-hold, retreat clearance)."""
         # the same grasps as the evaluator and the collision checks: the TCP grasp_depth inside each face
         self.T_object_tool = object_grasps(cell.object)
         self._T_tool_object_of = [pose_inverse(T) for T in self.T_object_tool]
@@ -292,11 +283,11 @@ class CellController:
                     standoff_m=self.standoff_m,
                     start_time_s=now,
                     approach_speed_mps=self.approach_speed_mps,
-                    contact_speed_mps=min(self.planning.contact_speed, self.approach_speed_mps),
-                    contact_distance_m=self.planning.contact_distance,
-                    retreat_clearance_m=self.retreat_clearance_m,
+                    contact_speed_mps=min(self.handover_motion.contact_speed_mps, self.approach_speed_mps),
+                    contact_distance_m=self.handover_motion.contact_distance_m,
+                    retreat_clearance_m=self.handover_motion.retreat_clearance_m,
                     grasp_timeout_s=max(self.planning.grasp_timeout_s, 4.0 * self.cell.gripper.close_time_s),
-                    both_hold_s=self.both_hold_s,
+                    both_hold_s=self.handover_motion.both_hold_s,
                     stall_timeout_s=self.planning.stall_timeout_s,
                     approach_path=ev.approach_path,
                 )

@@ -50,6 +50,7 @@ from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
 
 if TYPE_CHECKING:
+    from config.schema import CellConfig
     from robots.kinematics.arm_model import ArmModel
     from robots.safety.command_guard import CommandGuard
 
@@ -63,6 +64,50 @@ GRIPPER_CLOSED = "closed"
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
+
+
+@dataclass(frozen=True)
+class HandoverMotion:
+    """The speeds and times of a cell's handovers (the one derivation of them from the cell file: the controller
+    builds its :class:`Handover` from it, the feasibility oracle times its chains with it)."""
+
+    standoff_m: float
+    """Pre-grasp distance along the face normal [m] (``object.pregrasp_standoff``)."""
+    approach_speed_mps: float
+    """Straight leg's speed [m/s] (``planning.approach_speed``)."""
+    contact_speed_mps: float
+    """Its last ``contact_distance_m`` at this [m/s] (at most the approach speed)."""
+    contact_distance_m: float
+    both_hold_s: float
+    """Both grippers hold before the outgoing one opens [s] (``planning.both_hold_s``; default 2·T_c)."""
+    retreat_clearance_m: float
+    """The retreat ends this far from the grasp [m] (default ``grasp_depth`` + 10 mm, at most the standoff)."""
+
+    @classmethod
+    def of_cell(cls, cell: CellConfig) -> HandoverMotion:
+        p = cell.method.planning
+        standoff = cell.object.pregrasp_standoff
+        return cls(
+            standoff_m=standoff,
+            approach_speed_mps=p.approach_speed,
+            contact_speed_mps=min(p.contact_speed, p.approach_speed),
+            contact_distance_m=min(p.contact_distance, standoff),
+            both_hold_s=2.0 * cell.method.timing.comm_period_s if p.both_hold_s is None else p.both_hold_s,
+            retreat_clearance_m=min(
+                standoff, cell.object.grasp_depth + 0.01 if p.retreat_clearance is None else p.retreat_clearance
+            ),
+        )
+
+    @property
+    def approach_leg_s(self) -> float:
+        """The straight leg, pre-grasp → grasp [s]."""
+        fast_m = self.standoff_m - self.contact_distance_m
+        return fast_m / self.approach_speed_mps + self.contact_distance_m / self.contact_speed_mps
+
+    @property
+    def retreat_leg_s(self) -> float:
+        """The retreat, grasp → ``retreat_clearance_m`` [s] (coupled to the object all along)."""
+        return self.retreat_clearance_m / self.approach_speed_mps
 
 
 class HandoverPhase(enum.StrEnum):

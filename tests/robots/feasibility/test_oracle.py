@@ -112,6 +112,7 @@ def test_a_longer_handover_shortens_the_chain() -> None:
     cell = _cell((0.0, 90.0))
     g = sample_task(cell, named_task(cell, "turn-z"))
     base = HandoverTiming.from_cell(cell)
-    slow = HandoverTiming(base.approach_s * 3, base.grasp_s, base.both_hold_s, base.release_s, base.retreat_s * 3)
+    # three times the legs of the handover before issue 11 (0.08 m at 0.1 m/s each way, both holding for T_s)
+    slow = HandoverTiming(2.4, base.grasp_s, 0.144, base.release_s, 2.4)
     assert report_at(g, 0.25, base).chain.complete
     assert report_at(g, 0.25, slow).limit < report_at(g, 0.25, base).limit
