@@ -44,7 +44,7 @@ from robots.collision.collision_scene import CollisionScene
 from robots.compiled import warm_up
 from robots.geometry.se3 import pose_matrix, quat_exp
 from robots.kinematics.arm_model import ArmModel
-from robots.kinematics.ik_solution import IkSolution
+from robots.kinematics.ik_solution import OpwSolutions
 from robots.selection.evaluator import Evaluator
 from robots.selection.evaluator_reference import evaluate_reference
 from robots.selection.selection_result import EvaluationInput, OperatorTrajectory, RobotInput
@@ -133,7 +133,7 @@ class CycleRig:
         candidate now, at the k means and the pre-grasp; those that reach the object now also at the k·N
         target samples (and (k−1)·M sources when M ≠ N)."""
         counted = [0]
-        original = evaluator_module.ik_arms_indexed
+        original = evaluator_module.ik_arms_indexed_all
 
         def counting(
             arms: Sequence[ArmModel],
@@ -141,16 +141,15 @@ class CycleRig:
             object_index: Sequence[npt.NDArray[np.int64]],
             T_tool_object: Sequence[Array],
             grasp_index: Sequence[npt.NDArray[np.int64]],
-            q_ref: Sequence[Array],
-        ) -> list[IkSolution]:
+        ) -> list[OpwSolutions]:
             counted[0] += sum(int(np.shape(idx)[0]) for idx in object_index)
-            return original(arms, T_world_object, object_index, T_tool_object, grasp_index, q_ref)
+            return original(arms, T_world_object, object_index, T_tool_object, grasp_index)
 
-        evaluator_module.ik_arms_indexed = counting
+        evaluator_module.ik_arms_indexed_all = counting
         try:
             self.ev.evaluate(inp)
         finally:
-            evaluator_module.ik_arms_indexed = original
+            evaluator_module.ik_arms_indexed_all = original
         return counted[0]
 
 
@@ -219,7 +218,7 @@ SECTIONS: tuple[tuple[str, str, str], ...] = (
     ("    sample_distribution", "robots.selection.evaluator", "sample_distribution"),
     ("    step_directions", "robots.selection.evaluator", "step_directions"),
     ("  _evaluate_robots", "robots.selection.evaluator", "Evaluator._evaluate_robots"),
-    ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms_indexed"),
+    ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms_indexed_all"),
     ("    _dexterity", "robots.selection.evaluator", "Evaluator._dexterity"),
     ("      chain_frames (FK)", "robots.kinematics.arm_model", "ArmModel.chain_frames"),
     ("      object_jacobians_indexed", "robots.kinematics.arm_model", "ArmModel.object_jacobians_indexed"),

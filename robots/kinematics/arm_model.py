@@ -615,6 +615,55 @@ def ik_arms_indexed(
     ModelError as :meth:`ArmModel.ik` does; a non-finite ``q_ref`` InvalidJointInputError.
     """
     out: list[IkSolution | None] = [None] * len(arms)
+    refs = [np.asarray(r, dtype=np.float64) for r in q_ref]
+    for members, sol, base_idx, sizes in _solve_indexed_groups(
+        arms, T_world_object, object_index, T_tool_object, grasp_index, refs
+    ):
+        refs_a = np.array([refs[i] for i in members], dtype=np.float64).reshape(len(members), 6)
+        ik = nearest_solution_unchecked(sol, refs_a[base_idx])
+        start = 0
+        for i, n_i in zip(members, sizes, strict=True):
+            out[i] = IkSolution(
+                q=ik.q[start : start + n_i],
+                reachable=ik.reachable[start : start + n_i],
+                branch=ik.branch[start : start + n_i],
+            )
+            start += n_i
+    return [s for s in out if s is not None]
+
+
+def ik_arms_indexed_all(
+    arms: Sequence[ArmModel],
+    T_world_object: Sequence[Array],
+    object_index: Sequence[npt.NDArray[np.int64]],
+    T_tool_object: Sequence[Array],
+    grasp_index: Sequence[npt.NDArray[np.int64]],
+) -> list[OpwSolutions]:
+    """Every branch within limits of the rows of :func:`ik_arms_indexed` (same arguments but ``q_ref``):
+    one ``OpwSolutions(q (n_i, 8, 6) [rad], valid (n_i, 8))`` per arm, for a caller that picks the branch
+    itself (the per-cycle evaluator follows the branch each arm is on: robots.kinematics.ik_branch)."""
+    out: list[OpwSolutions | None] = [None] * len(arms)
+    for members, sol, _, sizes in _solve_indexed_groups(
+        arms, T_world_object, object_index, T_tool_object, grasp_index
+    ):
+        start = 0
+        for i, n_i in zip(members, sizes, strict=True):
+            out[i] = OpwSolutions(q=sol.q[start : start + n_i], valid=sol.valid[start : start + n_i])
+            start += n_i
+    return [s for s in out if s is not None]
+
+
+def _solve_indexed_groups(
+    arms: Sequence[ArmModel],
+    T_world_object: Sequence[Array],
+    object_index: Sequence[npt.NDArray[np.int64]],
+    T_tool_object: Sequence[Array],
+    grasp_index: Sequence[npt.NDArray[np.int64]],
+    q_ref: Sequence[Array] | None = None,
+) -> list[tuple[list[int], OpwSolutions, npt.NDArray[np.int64], list[int]]]:
+    """The arms grouped by OPW parameters and limits, each group's rows solved in one kernel call:
+    (members, their rows' branches within limits (members' rows in order), each row's index into members,
+    each member's row count). ``q_ref`` (when given) is checked finite first (InvalidJointInputError)."""
     groups: dict[int, list[int]] = {}
     for i, arm in enumerate(arms):
         if arm._ik_mismatch is not None:
@@ -626,13 +675,15 @@ def ik_arms_indexed(
                 break
         else:
             groups[i] = [i]
+    solved = []
     for members in groups.values():
         lead = arms[members[0]]
         sizes = [int(object_index[i].shape[0]) for i in members]
         n = sum(sizes)
-        refs_a = np.array([q_ref[i] for i in members], dtype=np.float64).reshape(len(members), 6)
-        if not np.isfinite(refs_a).all():  # the robots' measured joints: a clear error, as nearest_solution gives
-            raise InvalidJointInputError("q_ref has non-finite entries")
+        if q_ref is not None:
+            refs_a = np.array([q_ref[i] for i in members], dtype=np.float64).reshape(len(members), 6)
+            if not np.isfinite(refs_a).all():  # the robots' measured joints: a clear error, as nearest_solution
+                raise InvalidJointInputError("q_ref has non-finite entries")
         T_bw = np.empty((len(members), 4, 4))
         base_idx = np.empty(n, dtype=np.int64)
         obj_idx = np.empty(n, dtype=np.int64)
@@ -664,13 +715,5 @@ def ik_arms_indexed(
             T_bf,
         )
         sol = opw_inverse_kinematics_within_limits(T_bf, lead.opw_params, lead.q_lower, lead.q_upper)
-        ik = nearest_solution_unchecked(sol, refs_a[base_idx])
-        start = 0
-        for i, n_i in zip(members, sizes, strict=True):
-            out[i] = IkSolution(
-                q=ik.q[start : start + n_i],
-                reachable=ik.reachable[start : start + n_i],
-                branch=ik.branch[start : start + n_i],
-            )
-            start += n_i
-    return [s for s in out if s is not None]
+        solved.append((members, sol, base_idx, sizes))
+    return solved

@@ -10,7 +10,8 @@ Per cycle (EQUATIONS.md §A–F):
    where the object is now (the holding arm's pose, d_0 = 0); points 1..k are the prediction.
 2. For each robot, its candidate grasps: the active robot its current grasp, every other robot every free
    grasp. A first batched IK per robot solves, for every candidate, the object now, the k predicted means and
-   the pre-grasp. The candidates that reach the object now get a second batched IK of the N samples of each
+   the pre-grasp (every branch within limits, then each candidate's own branch: see the decisions below).
+   The candidates that reach the object now get a second batched IK of the N samples of each
    Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
    step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
    t'_imp = 0, so their samples are not solved. The candidates that reached the object last cycle have their
@@ -42,6 +43,10 @@ Decisions of this module (beyond EQUATIONS.md):
 - Gripper–gripper distances (two grippers on the shared cube) use ``handover_safety_distance``; every other
   distance ``safety_distance``. A holding arm's fingers are not measured against the line of sight (they
   touch the object the camera looks at; the line of sight stops short of it).
+- Every pose of a candidate (the k means, the pre-grasp, the samples of Ω) is solved on ONE IK branch: the
+  branch of the robot's measured joints when it is on the object, else the branch its approach to that grasp
+  ends on (robots.kinematics.ik_branch). A pose that branch does not reach within limits is unreachable
+  (J_eval = 0, ψ = 0), never solved on a branch the arm could only reach by a flip.
 - The joint deviations d' are learnt from the active robot (its IK along the predicted means vs. the joints
   it then measured) and shared by all robots of the same model.
 """
@@ -80,9 +85,10 @@ from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
-from robots.kinematics.arm_model import ArmModel, ik_arms_indexed
+from robots.kinematics.arm_model import ArmModel, ik_arms_indexed_all
 from robots.kinematics.cube_grasps import N_GRASPS, object_grasps, pregrasp_pose
-from robots.kinematics.ik_solution import IkSolution
+from robots.kinematics.ik_branch import approach_branches, measured_branches, on_branch
+from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
@@ -496,10 +502,16 @@ class Evaluator:
             obj_b = np.tile(np.arange(k + 1 + C, k + 1 + C + P, dtype=np.int64), len(g))
             obj_all.append(np.concatenate([obj_a.reshape(-1), obj_b]))
             grasp_all.append(np.concatenate([np.repeat(np.arange(C, dtype=np.int64), k + 2), np.repeat(g, P)]))
-        iks_ab = ik_arms_indexed(
-            arms, T_o_all, obj_all, T_to_all, grasp_all, [r.q for r, _ in todo]
-        )  # rigid by construction
-        iks = [_ik_rows(ik, 0, len(grasps) * (k + 2)) for ik, (_, grasps) in zip(iks_ab, todo, strict=True)]
+        sols_ab = ik_arms_indexed_all(arms, T_o_all, obj_all, T_to_all, grasp_all)  # rigid by construction
+        # every pose of a candidate on the branch its robot is on (or will be after its approach), never on a
+        # branch it cannot reach without a flip (robots.kinematics.ik_branch)
+        branches = [
+            self._branches(r, active, sol, len(grasps)) for (r, grasps), sol in zip(todo, sols_ab, strict=True)
+        ]
+        iks = [
+            _branch_rows(sol, 0, len(grasps) * (k + 2), np.repeat(b, k + 2))
+            for sol, b, (_, grasps) in zip(sols_ab, branches, todo, strict=True)
+        ]
 
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
@@ -553,7 +565,7 @@ class Evaluator:
 
         # stage B: the P sample poses of every live candidate (those that reach the object now), from the
         # speculative rows of the first call, the missed ones in a second call
-        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, iks_ab, T_b)
+        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, sols_ab, branches, T_b)
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
@@ -751,24 +763,25 @@ class Evaluator:
         T_to_all: list[Array],
         live: list[IntArray],
         guessed: list[list[int]],
-        iks_ab: list[IkSolution],
+        sols_ab: list[OpwSolutions],
+        branches: list[IntArray],
         T_b: Array,
     ) -> list[IkSolution | None]:
         """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
-        live-major (None without live candidates): the rows the first call solved for the ``guessed``
-        candidates (after their (C, k+2) stage-A rows), the others solved now in one call. Remembers who is
-        live for the next cycle's guess. The same numbers as one call per robot (IK is per pose)."""
+        live-major (None without live candidates), each candidate on its branch (``branches[i]`` (C,)): the
+        rows the first call solved for the ``guessed`` candidates (after their (C, k+2) stage-A rows), the
+        others solved now in one call. Remembers who is live for the next cycle's guess. The same numbers as
+        one call per robot (IK is per pose)."""
         k, P = self._k, T_b.shape[0]
         missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
         todo_m = [i for i, mi in enumerate(missing) if mi]
         extra_iks = (
-            ik_arms_indexed(
+            ik_arms_indexed_all(
                 [arms[i] for i in todo_m],
                 [T_b] * len(todo_m),
                 [np.tile(np.arange(P, dtype=np.int64), len(missing[i])) for i in todo_m],
                 [T_to_all[i] for i in todo_m],
                 [np.repeat(np.asarray(missing[i], dtype=np.int64), P) for i in todo_m],
-                [todo[i][0].q for i in todo_m],
             )
             if todo_m
             else []
@@ -780,17 +793,18 @@ class Evaluator:
                 out.append(None)
                 continue
             base = len(grasps) * (k + 2)
+            b = branches[i]
             if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
-                out.append(_ik_rows(iks_ab[i], base, base + len(g) * P))
+                out.append(_branch_rows(sols_ab[i], base, base + len(g) * P, np.repeat(b[lv], P)))
                 continue
             parts = []
             for c in lv.tolist():
                 if c in g:
                     start = base + g.index(c) * P
-                    parts.append(_ik_rows(iks_ab[i], start, start + P))
+                    parts.append(_branch_rows(sols_ab[i], start, start + P, np.full(P, b[c])))
                 else:
                     start = missing[i].index(c) * P
-                    parts.append(_ik_rows(extra_iks[todo_m.index(i)], start, start + P))
+                    parts.append(_branch_rows(extra_iks[todo_m.index(i)], start, start + P, np.full(P, b[c])))
             out.append(
                 IkSolution(
                     q=np.concatenate([s.q for s in parts]),
@@ -799,6 +813,19 @@ class Evaluator:
                 )
             )
         return out
+
+    def _branches(self, r: RobotInput, active: RobotInput | None, sol: OpwSolutions, C: int) -> IntArray:
+        """(C,) the IK branch of each of robot ``r``'s C candidates (robots.kinematics.ik_branch), from its
+        stage-A rows ``sol`` ((C, k+2) rows first: the object now, the k means, the pre-grasp): the branch of
+        its measured joints when it is on the object (active, or holding), else the branch its approach to
+        each grasp ends on."""
+        k = self._k
+        q = sol.q[: C * (k + 2)].reshape(C, k + 2, 8, 6)
+        valid = sol.valid[: C * (k + 2)].reshape(C, k + 2, 8)
+        now = OpwSolutions(q=q[:, 0], valid=valid[:, 0])
+        if r is active or r.holding:
+            return measured_branches(now, r.q)
+        return approach_branches(OpwSolutions(q=q[:, k + 1], valid=valid[:, k + 1]), now, r.q)
 
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
@@ -1060,9 +1087,9 @@ def _sample_poses(samples: _CycleSamples) -> Array:
     return np.concatenate(blocks)
 
 
-def _ik_rows(ik: IkSolution, start: int, stop: int) -> IkSolution:
-    """Rows ``start:stop`` of an IK solution."""
-    return IkSolution(q=ik.q[start:stop], reachable=ik.reachable[start:stop], branch=ik.branch[start:stop])
+def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray) -> IkSolution:
+    """Rows ``start:stop`` of the branches ``sol``, each on its ``branch`` (stop − start,) (−1: none)."""
+    return on_branch(OpwSolutions(q=sol.q[start:stop], valid=sol.valid[start:stop]), branch)
 
 
 def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:

@@ -24,6 +24,7 @@ from robots.indices.collision_risk import transfer_time
 from robots.indices.dexterity_index import DexterityStep, dexterity_index_reference, guard_core
 from robots.indices.distribution_sampling import sample_distribution
 from robots.kinematics.cube_grasps import pregrasp_pose
+from robots.kinematics.ik_solution import OpwSolutions
 from robots.selection.decision_function import accel_weights, decision_value
 from robots.selection.evaluator import Evaluator
 from robots.selection.selection_result import EvaluationInput, RobotInput
@@ -209,9 +210,17 @@ def _candidate(
     T_to = ev.T_tool_object[g]
     is_active = r.robot_id == inp.active_id
 
+    # the branch the robot is on (on the object) or will be on after its approach (robots.kinematics.ik_branch)
+    T_pre = pregrasp_pose(T_means[0], ev.T_object_tool[g], cell.object.pregrasp_standoff) @ T_to
+    branch = _branch_of(
+        arm.ik_all(T_means[0], T_to), arm.ik_all(T_pre, T_to), r.q, on_object=is_active or r.holding
+    )
+
     def solve(T: Array) -> tuple[Array, bool]:
-        s = arm.ik(T, T_to, r.q)
-        return s.q[0], bool(s.reachable[0])
+        s = arm.ik_all(T, T_to)
+        if branch < 0 or not s.valid[0, branch]:
+            return np.full(6, np.nan), False
+        return s.q[0, branch].copy(), True
 
     def jac(q: Array, ok: bool) -> Array:
         return arm.object_jacobian(q if ok else np.zeros(6), T_to)
@@ -293,7 +302,6 @@ def _candidate(
     if is_active:
         t_transf = 0.0
     else:
-        T_pre = pregrasp_pose(T_means[0], ev.T_object_tool[g], cell.object.pregrasp_standoff) @ T_to
         q_pre, ok_pre = solve(T_pre)
         if ok_pre and means[0][1] and r.grasp is None and not r.holding:
             # the approach with open jaws: pre-grasp and grasp, fingers against the line of sight too
@@ -318,6 +326,27 @@ def _candidate(
         t_imp=float(t_imp),
         t_transf=float(t_transf),
     )
+
+
+def _branch_of(now: OpwSolutions, pre: OpwSolutions, q: Array, *, on_object: bool) -> int:
+    """The branch (0..7, −1: none) of one candidate, one branch at a time: on the object, the valid branch
+    nearest the measured ``q`` now; free, the branch valid at both the pre-grasp and the grasp whose
+    pre-grasp is nearest ``q`` (without one, the branch nearest ``q`` at the grasp)."""
+
+    def nearest(ok: list[bool], qs: Array) -> int:
+        best, best_d = -1, math.inf
+        for b in range(8):
+            if ok[b]:
+                d_b = float(np.sum((qs[b] - q) ** 2))
+                if d_b < best_d:
+                    best, best_d = b, d_b
+        return best
+
+    grasp_ok = [bool(v) for v in now.valid[0]]
+    if on_object:
+        return nearest(grasp_ok, now.q[0])
+    b = nearest([grasp_ok[i] and bool(pre.valid[0, i]) for i in range(8)], pre.q[0])
+    return b if b >= 0 else nearest(grasp_ok, now.q[0])
 
 
 def _scaled(J: Array, L: float, translation_only: bool) -> Array:
