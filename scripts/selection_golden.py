@@ -9,6 +9,7 @@ else (names, reasons, the selected robot, bools, shapes) exactly.
 
     python -m scripts.selection_golden record /tmp/golden.pkl    # before
     python -m scripts.selection_golden check /tmp/golden.pkl     # after each change
+    python -m scripts.selection_golden check /tmp/golden.pkl --summary   # which fields differ, per variant
 """
 
 from __future__ import annotations
@@ -93,21 +94,30 @@ def _same(a: object, b: object) -> bool:
     return type(a) is type(b) and a == b
 
 
-def check(path: Path) -> int:
-    """Number of fields that differ from the recording at ``path`` (printed, the first 20)."""
+def check(path: Path, *, summary: bool = False) -> int:
+    """Number of fields that differ from the recording at ``path`` (printed, the first 20).
+
+    ``summary``: also, per variant, how many cycles differ and in which fields (a field path without its
+    cycle), to explain an intended change field by field."""
     with path.open("rb") as f:
         reference: dict[tuple[str, int], dict[str, object]] = pickle.load(f)
     now = run()
     bad = 0
+    by_field: dict[tuple[str, str], set[int]] = {}
     for key, fields in reference.items():
         got = now.get(key, {})
         for name in sorted(fields.keys() | got.keys()):
             if name not in fields or name not in got or not _same(got[name], fields[name]):
                 bad += 1
+                by_field.setdefault((key[0], name), set()).add(key[1])
                 if bad <= 20:
                     print(f"{key} {name}: recorded {fields.get(name)!r}, now {got.get(name)!r}")
     total = sum(len(v) for v in reference.values())
     print(f"{len(reference)} cycles, {total} fields: " + (f"{bad} differ" if bad else "all identical"))
+    if summary:
+        cycles = {name: sum(1 for k in reference if k[0] == name) for name, _ in reference}
+        for (variant, name), which in sorted(by_field.items()):
+            print(f"  {variant:20s} {name:40s} {len(which):3d}/{cycles[variant]} cycles (first {min(which)})")
     return bad
 
 
@@ -115,6 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("mode", choices=("record", "check"))
     parser.add_argument("path", type=Path)
+    parser.add_argument("--summary", action="store_true", help="check: the differing fields per variant")
     args = parser.parse_args(argv)
     if args.mode == "record":
         results = run()
@@ -122,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
             pickle.dump(results, f)
         print(f"recorded {len(results)} cycles to {args.path}")
         return 0
-    return 1 if check(args.path) else 0
+    return 1 if check(args.path, summary=args.summary) else 0
 
 
 if __name__ == "__main__":
