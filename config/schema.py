@@ -234,6 +234,10 @@ class PredictionConfig(StrictModel):
     """Prior per-step joint deviation d' [rad]."""
     min_error_samples: int = Field(5, ge=1)
     """Observed errors needed at a horizon step before they replace the prior."""
+    deviation_floor_fraction: float = Field(0.5, ge=0.0, le=1.0)
+    """The learnt d_i and d'_i (i ≥ 1) never fall below this fraction of their prior: a still operator
+    would otherwise shrink them to 0 and Φ with them (robots/prediction/prediction_deviation.py). 0: the
+    unfloored running RMS of EQUATIONS.md §A."""
 
     @model_validator(mode="after")
     def _window_order(self) -> PredictionConfig:

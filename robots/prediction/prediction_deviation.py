@@ -27,6 +27,14 @@ Two kinds:
 
 Step i = 0 is the current point: its error is zero by construction; its deviation is ``floor_std``.
 
+**Floor** (issue 11, item 9): at i ≥ 1 a learnt deviation never falls below ``deviation_floor_fraction`` of
+its prior (``PredictionConfig``, default 0.5). Without it a still operator drives every error, hence every
+d_i, to exactly 0 within ``min_error_samples`` cycles: Ω collapses onto its mean, the step from a pose to
+the same pose has no direction and Eq. (4) scores it with σ_min, so Φ fell 0.154 → 0.067 in five cycles at
+a fixed pose and jumped back to 0.171 when the operator moved again (a spurious dReval/dt of −0.07 then
++0.09 per second). Standing still for a second says little about how the next second's motion may
+deviate; the prior (what an operator's motion deviates by) stays the scale of that uncertainty.
+
 The bookkeeping is compiled (robots.compiled: every cycle scores ~k points of ~k pending predictions, a few
 numbers each): pending predictions live in a ring of arrays, :func:`_observe_kernel` matches, interpolates,
 scores and stores the errors, :func:`_std_kernel` takes the RMS. The formulas are the ones above (for the
@@ -77,6 +85,7 @@ class PredictionDeviation:
         min_error_samples: int,
         max_error_samples: int = 200,
         floor_std: float = 0.0,
+        prior_floor_fraction: float = 0.0,
         max_gap_s: float | None = None,
         width: int | None = None,
     ) -> None:
@@ -88,6 +97,8 @@ class PredictionDeviation:
             min_error_samples: errors needed at a step before they replace the prior.
             max_error_samples: sliding window of errors per step.
             floor_std: smallest deviation reported (also the value at i = 0).
+            prior_floor_fraction: at i ≥ 1 no deviation falls below this fraction of its prior, in [0, 1]
+                (``PredictionConfig.deviation_floor_fraction``: see its docstring).
             max_gap_s: two observed samples farther apart than this are not interpolated between
                 (default 2·step_s) [s].
             width: values per point (default: dims).
@@ -101,6 +112,8 @@ class PredictionDeviation:
             )
         if floor_std < 0.0:
             raise DeviationInputError(f"floor_std must be ≥ 0, got {floor_std}")
+        if not 0.0 <= prior_floor_fraction <= 1.0:
+            raise DeviationInputError(f"prior_floor_fraction must be in [0, 1], got {prior_floor_fraction}")
         self.dims = prior.size
         self.width = self.dims if width is None else width
         self.horizon_steps = horizon_steps
@@ -109,6 +122,8 @@ class PredictionDeviation:
         self.floor_std = float(floor_std)
         self.max_gap_s = 2.0 * self.step_s if max_gap_s is None else float(max_gap_s)
         self._prior = prior
+        self._floor = np.maximum(self.floor_std, prior_floor_fraction * prior)
+        """(dims,) the least deviation at i ≥ 1: floor_std, or the fraction of the prior when larger."""
         K = horizon_steps + 1
         # the last max_error_samples errors of each step as rows, oldest first, and how many each step holds
         # (std() sums every row: the rows past a step's count stay zero)
@@ -217,9 +232,12 @@ class PredictionDeviation:
     def std(self) -> Array:
         """(k+1, dims) deviation d_i: RMS of the observed errors at step i, or the prior with too few.
 
-        Row 0 (the current point) is ``floor_std``; every value is at least ``floor_std``.
+        Row 0 (the current point) is ``floor_std``; every other value is at least ``floor_std`` and
+        ``prior_floor_fraction`` × its prior.
         """
-        return _std_kernel(self._error_rows, self._counts, self._prior, self.min_error_samples, self.floor_std)
+        return _std_kernel(
+            self._error_rows, self._counts, self._prior, self.min_error_samples, self.floor_std, self._floor
+        )
 
     def reset(self) -> None:
         """Forget every error and pending prediction (the prior applies again)."""
@@ -254,6 +272,7 @@ class CartesianPredictionDeviation(PredictionDeviation):
             min_error_samples=config.min_error_samples,
             max_error_samples=max_error_samples,
             floor_std=floor_std,
+            prior_floor_fraction=config.deviation_floor_fraction,
             width=7,
         )
 
@@ -277,6 +296,7 @@ class JointPredictionDeviation(PredictionDeviation):
             min_error_samples=config.min_error_samples,
             max_error_samples=max_error_samples,
             floor_std=floor_std,
+            prior_floor_fraction=config.deviation_floor_fraction,
         )
 
 
@@ -447,9 +467,11 @@ def _observe_kernel(
 
 
 @kernel
-def _std_kernel(rows: Array, counts: npt.NDArray[np.int64], prior: Array, min_samples: int, floor: float) -> Array:
+def _std_kernel(
+    rows: Array, counts: npt.NDArray[np.int64], prior: Array, min_samples: int, floor: float, least: Array
+) -> Array:
     """(K, dims) d_i = sqrt(mean(e²)) per dimension (the rows in order), the prior below ``min_samples``
-    errors, ``floor`` at i = 0 and as the least value."""
+    errors, ``floor`` at i = 0, at least ``least`` (dims,) at i ≥ 1."""
     K, n_max, D = rows.shape
     out = np.empty((K, D))
     for i in range(K):
@@ -464,7 +486,7 @@ def _std_kernel(rows: Array, counts: npt.NDArray[np.int64], prior: Array, min_sa
                 d = math.sqrt(sq / counts[i])
             else:
                 d = prior[j]
-            out[i, j] = max(d, floor)
+            out[i, j] = max(d, least[j])
     return out
 
 

@@ -14,7 +14,7 @@ from robots.geometry.se3 import quat_conjugate, quat_exp, quat_log, quat_multipl
 from robots.prediction.prediction_deviation import CartesianPredictionDeviation, JointPredictionDeviation
 
 T_S = 0.144
-CFG = PredictionConfig(horizon_steps=4, min_error_samples=1)
+CFG = PredictionConfig(horizon_steps=4, min_error_samples=1, deviation_floor_fraction=0.0)  # the plain RMS
 
 
 def _pose_rows(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -14,7 +14,36 @@ from robots.prediction.prediction_deviation import (
 )
 
 T_S = 0.144
-CFG = PredictionConfig(horizon_steps=4, min_error_samples=5, prior_joint_std=0.02)
+CFG = PredictionConfig(horizon_steps=4, min_error_samples=5, prior_joint_std=0.02, deviation_floor_fraction=0.0)
+"""The unfloored running RMS (EQUATIONS.md §A); the floor has its own tests below."""
+
+
+@pytest.mark.parametrize("fraction", [0.0, 0.5, 1.0])
+def test_a_still_operator_drives_the_deviations_to_the_floor_not_to_zero(fraction: float) -> None:
+    """Errors of exactly 0 (the object held still, predicted still): d_i falls to ``fraction`` × prior at
+    every step i ≥ 1 (0 without a floor), row 0 stays 0; errors above the floor are the plain RMS."""
+    cfg = CFG.model_copy(update={"deviation_floor_fraction": fraction})
+    dev = CartesianPredictionDeviation(cfg, step_s=T_S)
+    prior = np.r_[np.full(3, cfg.prior_position_std), np.full(3, cfg.prior_orientation_std)]
+    for step in range(1, cfg.horizon_steps + 1):
+        for _ in range(cfg.min_error_samples):
+            dev.add_error(step, np.zeros(6))
+    std = dev.std()
+    np.testing.assert_allclose(std[0], 0.0)
+    np.testing.assert_allclose(std[1:], np.broadcast_to(fraction * prior, (cfg.horizon_steps, 6)))
+    big = 2.0 * prior
+    for _ in range(200):  # the window fills with errors of twice the prior: the floor does not bind
+        dev.add_error(1, big)
+    np.testing.assert_allclose(dev.std()[1], big)
+
+
+def test_the_floor_fraction_must_lie_in_0_1() -> None:
+    with pytest.raises(ValueError, match="deviation_floor_fraction"):
+        PredictionConfig(deviation_floor_fraction=1.5)
+    with pytest.raises(DeviationInputError, match="prior_floor_fraction"):
+        JointPredictionDeviation.__mro__[1](
+            np.ones(6), horizon_steps=3, step_s=T_S, min_error_samples=1, prior_floor_fraction=-0.1
+        )
 
 
 def test_joint_deviation_uses_the_prior_until_enough_errors() -> None:

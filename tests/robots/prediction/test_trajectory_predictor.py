@@ -14,7 +14,8 @@ from robots.prediction.trajectory_predictor import TrajectoryInputError, Traject
 from robots.selection.selection_result import OperatorTrajectory
 
 T_S = 0.144
-CFG = PredictionConfig(horizon_steps=5, window_min=4, window_max=20, window_gain=2.0)
+CFG = PredictionConfig(horizon_steps=5, window_min=4, window_max=20, window_gain=2.0, deviation_floor_fraction=0.0)
+"""The learnt deviations as the plain running RMS (the floor: test_prediction_deviation.py)."""
 
 
 def _traj(t: np.ndarray, p: np.ndarray, q: np.ndarray | None = None) -> OperatorTrajectory:

@@ -82,6 +82,7 @@ def test_deviation_window_rows_follow_the_errors_oldest_first_when_full() -> Non
 
     cell = load_cell("inspection")
     cell.method.prediction.min_error_samples = 2
+    cell.method.prediction.deviation_floor_fraction = 0.0  # the window's plain RMS
     dev = JointPredictionDeviation(cell.method.prediction, step_s=0.144, max_error_samples=5)
     rng = np.random.default_rng(0)
     errors = rng.normal(scale=0.01, size=(12, 6))
