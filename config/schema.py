@@ -290,6 +290,9 @@ class CollisionConfig(StrictModel):
     """Fixed transfer time as in the paper [s]; ``None`` estimates it from the approach motion."""
     t_transf_overhead_s: float = Field(0.3, ge=0.0)
     """Added to the estimated approach time (settling, confirmation) [s]."""
+    cr_scale: Literal["horizon", "best_available"] = "horizon"
+    """Eq. (10)'s denominator: T_max (default) or the paper's max_j t'_imp over the robots that could take the
+    task (robots/indices/impact_time_scale.py says why the default departs from it)."""
 
 
 class SelectionConfig(StrictModel):

@@ -40,6 +40,8 @@ Decisions of this module (beyond EQUATIONS.md):
 
 - Distances exclude the arm's ``base_link`` capsule (it cannot move: its contact with the table it is
   mounted on is structural); the other arms' capsules, base included, are obstacles.
+- Eq. (10)'s denominator is T_max by default, or the paper's best t'_imp among the candidates that could take
+  the task on every other test (``method.collision.cr_scale``, robots.indices.impact_time_scale says why).
 - Gripper–gripper distances (two grippers on the shared cube) use ``handover_safety_distance``; every other
   distance ``safety_distance``. A holding arm's fingers are not measured against the line of sight (they
   touch the object the camera looks at; the line of sight stops short of it).
@@ -83,6 +85,7 @@ from robots.indices.dexterity_index import (
 from robots.indices.dexterity_kernel import dexterity_kernel
 from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.gram_factors import scaled_gram_factors
+from robots.indices.impact_time_scale import impact_time_scale
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel, ik_arms_indexed_all
@@ -317,8 +320,6 @@ class Evaluator:
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
-        all_t_imp = [c.t_imp for c in candidates.values()]
-        t_imp_top = float(max((float(np.max(t)) for t in all_t_imp if t.size), default=0.0))
         t_imp_active = (
             float(candidates[active.robot_id].t_imp[0])
             if active is not None and active.robot_id in candidates
@@ -330,6 +331,13 @@ class Evaluator:
         if inp.object_held and t_imp_active > 0.0:
             # held still, the active arm does not approach anything: no impact within the horizon (Eq. 9)
             t_imp_active = T_max
+        # Eq. (10)'s denominator: T_max, or the best t'_imp of the candidates that could take the task
+        # (robots.indices.impact_time_scale)
+        t_imp_top = impact_time_scale(
+            ((c.t_imp, self._eligible(c, rid == inp.active_id, t_imp_active)) for rid, c in candidates.items()),
+            mode=m.collision.cr_scale,
+            t_max_s=T_max,
+        )
         A, _B = accel_weights(pred.acceleration, m.selection)
         evaluations: dict[str, RobotEvaluation] = {}
         sel_candidates: list[SelectionCandidate] = []
@@ -1004,6 +1012,13 @@ class Evaluator:
             start += n
         return out, open_d
 
+    @staticmethod
+    def _eligible(cand: _CandidateIndices, is_active: bool, t_imp_active: float) -> BoolArray:
+        """(C,) the candidates that pass every test of the selection but CR: reachable now, RJ > 0, Φ > 0 and
+        able to take over in time (Av ≥ 0, Eq. (9))."""
+        Av = np.array(availability_of(cand.t_transf.tolist(), t_imp_active, is_active=is_active))
+        return np.asarray(cand.reachable_now & (cand.RJ > 0.0) & (cand.Phi > 0.0) & (Av >= 0.0), dtype=bool)
+
     def _robot_evaluation(
         self,
         r: RobotInput,
@@ -1018,7 +1033,7 @@ class Evaluator:
             return _unavailable(r.robot_id, why)
         is_active = r.robot_id == inp.active_id
         # plain floats for the C ≤ 6 candidates (a loop beats a dozen numpy calls on arrays this small)
-        CR = collision_risk_of(cand.t_imp.tolist(), t_imp_top)  # Eq. (10)
+        CR = [min(cr, 1.0) for cr in collision_risk_of(cand.t_imp.tolist(), t_imp_top)]  # Eq. (10)
         # Eq. (9); a grasp whose approach cannot be solved has no finite t_transf: Av = −1 (JSON-safe)
         t_transf = cand.t_transf.tolist()
         Av = availability_of(t_transf, t_imp_active, is_active=is_active)

@@ -127,9 +127,30 @@ def evaluate_reference(ev: Evaluator, inp: EvaluationInput) -> ReferenceResult:
             ]
 
     T_max = m.collision.t_max_s
-    t_imp_top = max((c.t_imp for cands in per_robot.values() for c in cands), default=0.0)
     active_id = inp.active_id
     t_imp_active = per_robot[active_id][0].t_imp if active_id in per_robot else T_max
+
+    def availability(c: _Candidate, is_active: bool) -> float:
+        if not math.isfinite(c.t_transf):
+            return -1.0
+        if is_active:
+            return 1.0
+        if t_imp_active > 0.0:
+            return max(1.0 - c.t_transf / t_imp_active, -1.0)  # Eq. (9)
+        return -1.0 if c.t_transf > 0.0 else 1.0
+
+    # Eq. (10)'s denominator: T_max, or the largest t'_imp of the candidates that pass every other test (else of
+    # all)
+    every = [c.t_imp for cands in per_robot.values() for c in cands]
+    eligible = [
+        c.t_imp
+        for rid, cands in per_robot.items()
+        for c in cands
+        if c.reachable_now and c.RJ > 0.0 and c.Phi > 0.0 and availability(c, rid == active_id) >= 0.0
+    ]
+    t_imp_top = max(eligible) if eligible else max(every, default=0.0)
+    if m.collision.cr_scale == "horizon":
+        t_imp_top = T_max
     A, _ = accel_weights(pred.acceleration, m.selection)
     histories = copy.deepcopy(ev.reval_histories)
     out: dict[str, ReferenceRobot] = {}
@@ -142,15 +163,8 @@ def evaluate_reference(ev: Evaluator, inp: EvaluationInput) -> ReferenceResult:
         is_active = r.robot_id == active_id
         best: tuple[float, int, float, float, float] | None = None
         for j, c in enumerate(cands):
-            CR = c.t_imp / t_imp_top if t_imp_top > 0.0 else 0.0  # Eq. (10)
-            if not math.isfinite(c.t_transf):
-                Av = -1.0
-            elif is_active:
-                Av = 1.0
-            elif t_imp_active > 0.0:
-                Av = max(1.0 - c.t_transf / t_imp_active, -1.0)  # Eq. (9)
-            else:
-                Av = -1.0 if c.t_transf > 0.0 else 1.0
+            CR = min(c.t_imp / t_imp_top, 1.0) if t_imp_top > 0.0 else 0.0  # Eq. (10)
+            Av = availability(c, is_active)
             Reval = c.RJ * c.Phi * CR  # Eq. (11)
             score = Reval if Av >= 0.0 else -1.0 + Reval * 1e-3
             if best is None or score > best[0]:

@@ -224,9 +224,20 @@ def _compare(ev: Evaluator, inp: EvaluationInput) -> None:
         assert (e.reason is None) == (r.reason is None)
 
 
-@pytest.mark.parametrize(("cell_name", "samples_current"), [("inspection", 16), ("pipe", 16), ("inspection", 7)])
-def test_batched_evaluator_equals_a_plain_per_sample_loop(cell_name: str, samples_current: int) -> None:
+@pytest.mark.parametrize(
+    ("cell_name", "samples_current", "cr_scale"),
+    [
+        ("inspection", 16, "horizon"),
+        ("pipe", 16, "horizon"),
+        ("inspection", 7, "horizon"),
+        ("pipe", 16, "best_available"),
+    ],
+)
+def test_batched_evaluator_equals_a_plain_per_sample_loop(
+    cell_name: str, samples_current: int, cr_scale: str
+) -> None:
     cell = load_cell(cell_name)
+    cell.method.collision.cr_scale = cr_scale  # type: ignore[assignment]
     cell.method.dexterity.samples_next = 6  # keep the slow loop short; M ≠ N exercises separate sources
     cell.method.dexterity.samples_current = samples_current if samples_current != 16 else 6
     ev = make_evaluator(cell)
