@@ -268,8 +268,9 @@ class DexterityConfig(StrictModel):
     """Use the 3-D (translation) ellipsoid only, as drawn in the paper's Fig. 7."""
     sigma_threshold: float = Field(0.02, ge=0.0)
     """σ_threshold: any sample with σ_min below it makes Φ = 0 (singularity guard) [m/s per rad/s]."""
-    horizon_weights: Literal["inverse_step", "inverse_deviation"] = "inverse_step"
-    """ω_i ∝ 1/(i+1) (default) or the paper's literal reading (∝ 1/deviation)."""
+    horizon_weights: Literal["inverse_step", "deviation", "inverse_deviation"] = "inverse_step"
+    """ω_i ∝ 1/(i+1) (default), ∝ the deviation of Ω(p_{i+1}) (``deviation``: the paper's literal reading) or
+    ∝ 1/deviation (``inverse_deviation``; before issue 11 it was mislabelled as the paper's reading)."""
     singularity_guard: Literal["core", "every_sample"] = "core"
     """Which samples the singularity guard (Eqs. 5–8) looks at: those in the 68 % core of each predicted
     distribution (default) or every sample of the ±c·d box (the paper's literal reading)."""

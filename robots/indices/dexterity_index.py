@@ -11,7 +11,10 @@ For each horizon step i = 0..k−1 the object moves from Ω(p_i, d_i) toward Ω(
   (M_0 = 1: the current pose).
 - ``Φ = Π_i (Φ_{i,i+1}/ψ_ref)^{ω_i}``, ``Σ ω_i = 1`` (weighted geometric mean), each factor and Φ
   clipped to [0, 1].
-  ``ω_i ∝ 1/(i+1)`` (default, like Eq. (2)) or ``∝ 1/deviation`` of Ω(p_{i+1}) (the paper's literal reading).
+  ``ω_i ∝ 1/(i+1)`` (``inverse_step``, default, like Eq. (2)), ``∝ ‖d_{i+1}‖`` (``deviation``: the paper's
+  literal reading, "proportional to the deviation of their probability distribution": the later, less certain
+  steps weigh more) or ``∝ 1/‖d_{i+1}‖`` (``inverse_deviation``: the more certain steps weigh more; not the
+  paper's words, kept because earlier versions of this module offered it, mislabelled as the paper's).
 
 Decisions made here:
 
@@ -56,7 +59,7 @@ from robots.kernel_arrays import as_kernel_array, as_kernel_bools
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
-HorizonWeights = Literal["inverse_step", "inverse_deviation"]
+HorizonWeights = Literal["inverse_step", "deviation", "inverse_deviation"]
 
 _ZERO_MOTION = 1e-12
 """A (Δp, L·Δθ) shorter than this [m] has no direction."""
@@ -151,7 +154,7 @@ class DexterityStep:
     """(C, N) σ_min of the scaled Jacobian at p_{i+1,k} (see :func:`guard_sigma_min`), for the guard;
     any value where ``next_valid`` is False."""
     next_std: Array
-    """(6,) d_{i+1}: 3 position [m], 3 orientation [rad]; used by the ``inverse_deviation`` weights."""
+    """(6,) d_{i+1}: 3 position [m], 3 orientation [rad]; used by the deviation-based horizon weights."""
     guard: BoolArray | None = None
     """(M_i,) the sources inside the singularity guard's core (:func:`guard_core`); None: every sample."""
     next_guard: BoolArray | None = None
@@ -208,20 +211,26 @@ def psi_reference_from_jacobians(
 def horizon_weights(
     next_std: npt.ArrayLike, *, L: float, mode: HorizonWeights, translation_only: bool = False
 ) -> Array:
-    """ω_i (k,), Σ ω = 1: ``∝ 1/(i+1)`` (``inverse_step``) or ``∝ 1/‖(d_pos, L·d_rot)‖`` of d_{i+1}.
+    """ω_i (k,), Σ ω = 1: ``∝ 1/(i+1)`` (``inverse_step``), ``∝ ‖(d_pos, L·d_rot)‖`` of d_{i+1}
+    (``deviation``, the paper's literal reading) or ``∝ 1/‖(d_pos, L·d_rot)‖`` (``inverse_deviation``).
 
     Args:
         next_std: (k, 6) d_{i+1} of each step's target distribution.
+
+    ``deviation`` with every d_{i+1} = 0 (no spread at all) gives equal weights.
     """
     d = np.asarray(next_std, dtype=np.float64)
     k = d.shape[0]
     if mode == "inverse_step":
         w = 1.0 / (np.arange(k) + 1.0)
-    elif mode == "inverse_deviation":
+    elif mode in ("deviation", "inverse_deviation"):
         dev_sq = np.sum(d[:, :3] ** 2, axis=-1)
         if not translation_only:
             dev_sq = dev_sq + L**2 * np.sum(d[:, 3:] ** 2, axis=-1)
-        w = 1.0 / np.maximum(np.sqrt(dev_sq), 1e-12)
+        dev = np.sqrt(dev_sq)  # ‖(d_pos, L·d_rot)‖ of each step's target distribution
+        w = 1.0 / np.maximum(dev, 1e-12) if mode == "inverse_deviation" else dev
+        if not np.sum(w) > 0.0:  # ``deviation`` with no spread at all
+            w = np.ones(k)
     else:
         raise IndexInputError("mode", f"unknown horizon weighting {mode!r}")
     return w / np.sum(w)
@@ -310,7 +319,7 @@ def dexterity_index(
         psi_ref: ψ_ref [m/s per rad/s] (:func:`psi_reference_from_jacobians`).
         sigma_threshold: singularity guard [m/s per rad/s].
         translation_only: use the 3-D translational ellipsoid.
-        weights: ``inverse_step`` or ``inverse_deviation`` horizon weights ω_i.
+        weights: ``inverse_step``, ``deviation`` or ``inverse_deviation`` horizon weights ω_i.
     """
     C = _check_options(steps, psi_ref, sigma_threshold)
     k = len(steps)

@@ -89,7 +89,7 @@ def _jacobian_with_singular_values(sigma: np.ndarray, U: np.ndarray, seed: int) 
     N=st.integers(1, 6),
     M=st.integers(1, 5),
     translation_only=st.booleans(),
-    mode=st.sampled_from(["inverse_step", "inverse_deviation"]),
+    mode=st.sampled_from(["inverse_step", "deviation", "inverse_deviation"]),
 )
 def test_batched_equals_plain_loop(
     seed: int, C: int, k: int, N: int, M: int, translation_only: bool, mode: str
@@ -192,6 +192,11 @@ def test_horizon_weights() -> None:
     d = np.stack([STD, 2 * STD, 4 * STD])
     w = horizon_weights(d, L=L, mode="inverse_deviation")
     np.testing.assert_allclose(w, np.array([1, 0.5, 0.25]) / 1.75)
+    # the paper's words: "proportional to the deviation of their probability distribution"
+    w = horizon_weights(d, L=L, mode="deviation")
+    np.testing.assert_allclose(w, np.array([1, 2, 4]) / 7.0)
+    assert np.all(np.diff(w) > 0.0)  # the later, less certain steps weigh more
+    np.testing.assert_allclose(horizon_weights(np.zeros((4, 6)), L=L, mode="deviation"), 0.25)
 
 
 def test_psi_reference_is_a_percentile_of_sigma_max() -> None:

@@ -100,7 +100,7 @@ def _stacked(steps: list[DexterityStep], tr: bool) -> dict[str, np.ndarray]:
     N=st.integers(1, 6),
     M=st.integers(1, 5),
     tr=st.booleans(),
-    mode=st.sampled_from(["inverse_step", "inverse_deviation"]),
+    mode=st.sampled_from(["inverse_step", "deviation", "inverse_deviation"]),
 )
 def test_stacked_equals_plain_loop(seed: int, C: int, k: int, N: int, M: int, tr: bool, mode: str) -> None:
     steps = _steps(np.random.default_rng(seed), C, k, N, M, tr)
