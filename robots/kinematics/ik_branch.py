@@ -18,7 +18,14 @@ So the indices of §III-B and §III-C (θ_t = IK(p_t)) solve every predicted pos
   the branch nearest q at the grasp: its pre-grasp is then unreachable and so is the transfer, t_transf = ∞).
 
 A predicted pose that branch does not reach within the joint limits is unreachable there (J_eval = 0 in
-Eq. (1), ψ = 0 in Eq. (5)), never solved on another branch the arm cannot get to without a flip. Before this,
+Eq. (1), ψ = 0 in Eq. (5)), never solved on another branch the arm cannot get to without a flip.
+
+A branch's label alone is not continuity: a joint is wrapped into its limits by ±2π, so a wrist turning J6
+past +3.18 rad shows up on its own branch at −3.1 + … (within the ±3.1 limits), a full turn away. Every
+limit range of the RX60 is narrower than 2π, so the configuration an arm reaches continuously from a
+reference lies within π of it, joint by joint (any other representative is outside the limits): a pose
+whose branch configuration is farther than π from the reference in some joint is unreachable too
+(:func:`on_branch`'s ``q_ref``: the arm's configuration now). Before this,
 the nearest branch within limits was taken for every pose: a wrist running into J6's limit was scored on its
 flipped twin (J6 mid-range), so RJ *rose* as the arm neared the limit (issue 11).
 """
@@ -34,7 +41,7 @@ from robots.kinematics.opw_inverse_kinematics import nearest_solution_unchecked
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-__all__ = ["approach_branches", "measured_branches", "on_branch"]
+__all__ = ["approach_branches", "follow_branch", "measured_branches", "on_branch"]
 
 
 def measured_branches(now: OpwSolutions, q_measured: npt.ArrayLike) -> IntArray:
@@ -68,20 +75,54 @@ def approach_branches(pregrasp: OpwSolutions, grasp: OpwSolutions, q_measured: n
     return b
 
 
-def on_branch(sol: OpwSolutions, branch: npt.ArrayLike) -> IkSolution:
+def on_branch(sol: OpwSolutions, branch: npt.ArrayLike, q_ref: npt.ArrayLike | None = None) -> IkSolution:
     """Each pose's configuration on a given branch: IkSolution(q (n, 6) [rad], reachable (n,), branch (n,)).
 
     Args:
         sol: (n, 8, 6) the branches within limits of n poses.
         branch: (n,) the branch of each row (−1: none; the row is unreachable).
+        q_ref: (n, 6) or (6,) [rad], the configuration each row is reached from continuously (NaN: none), or
+            None (no continuity check).
 
-    A row whose branch is not valid (out of the limits, or no solution there) is unreachable: NaN, branch −1,
-    even when another branch would reach the pose.
+    A row whose branch is not valid (out of the limits, or no solution there), or (with ``q_ref``) whose
+    configuration is more than π from ``q_ref`` in some joint (the branch wrapped a joint by 2π: a full turn
+    away, see the module docstring), is unreachable: NaN, branch −1, even when another branch would reach
+    the pose.
     """
     b = np.asarray(branch, dtype=np.int64)
     n = sol.q.shape[0]
     rows = np.arange(n)
     pick = np.maximum(b, 0)
     ok = sol.valid[rows, pick] & (b >= 0)
-    q = np.where(ok[:, None], sol.q[rows, pick], np.nan)
+    q = sol.q[rows, pick]
+    if q_ref is not None:
+        with np.errstate(invalid="ignore"):
+            ok &= np.all(np.abs(q - np.asarray(q_ref, dtype=np.float64)) <= np.pi, axis=-1)
+    q = np.where(ok[:, None], q, np.nan)
     return IkSolution(q=q, reachable=ok, branch=np.where(ok, b, -1))
+
+
+def follow_branch(sol: OpwSolutions, branch: int, q_start: npt.ArrayLike) -> IkSolution:
+    """The configurations along a path of n poses on one branch, each reached continuously from the
+    previous one (from ``q_start`` (6,) [rad] for the first), until the branch is lost.
+
+    Args:
+        sol: (n, 8, 6) the branches within limits of the path's poses, in order.
+        branch: the branch to follow (0..7).
+
+    Returns:
+        IkSolution (n rows): the path's configurations on ``branch`` (each within π of the previous one
+        joint by joint, see :func:`on_branch`); from the first pose the branch does not reach on, every row
+        is unreachable (the arm stops there: it cannot continue without a flip).
+    """
+    n = sol.q.shape[0]
+    q = np.full((n, 6), np.nan)
+    ok = np.zeros(n, dtype=bool)
+    ref = np.asarray(q_start, dtype=np.float64)
+    for i in range(n):
+        step = on_branch(OpwSolutions(q=sol.q[i : i + 1], valid=sol.valid[i : i + 1]), [branch], ref)
+        if not step.reachable[0]:
+            break
+        q[i] = ref = step.q[0]
+        ok[i] = True
+    return IkSolution(q=q, reachable=ok, branch=np.where(ok, branch, -1))

@@ -517,8 +517,8 @@ class Evaluator:
             self._branches(r, active, sol, len(grasps)) for (r, grasps), sol in zip(todo, sols_ab, strict=True)
         ]
         iks = [
-            _branch_rows(sol, 0, len(grasps) * (k + 2), np.repeat(b, k + 2))
-            for sol, b, (_, grasps) in zip(sols_ab, branches, todo, strict=True)
+            _branch_rows(sol, 0, len(grasps) * (k + 2), np.repeat(b, k + 2), np.repeat(ref, k + 2, axis=0))
+            for sol, (b, ref), (_, grasps) in zip(sols_ab, branches, todo, strict=True)
         ]
 
         d_prime = self.joint_deviation.std()
@@ -772,11 +772,12 @@ class Evaluator:
         live: list[IntArray],
         guessed: list[list[int]],
         sols_ab: list[OpwSolutions],
-        branches: list[IntArray],
+        branches: list[tuple[IntArray, Array]],
         T_b: Array,
     ) -> list[IkSolution | None]:
         """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
-        live-major (None without live candidates), each candidate on its branch (``branches[i]`` (C,)): the
+        live-major (None without live candidates), each candidate on its branch (``branches[i]``: (C,) and the
+        configurations (C, 6) its poses are reached from, see :meth:`_branches`): the
         rows the first call solved for the ``guessed`` candidates (after their (C, k+2) stage-A rows), the
         others solved now in one call. Remembers who is live for the next cycle's guess. The same numbers as
         one call per robot (IK is per pose)."""
@@ -801,18 +802,20 @@ class Evaluator:
                 out.append(None)
                 continue
             base = len(grasps) * (k + 2)
-            b = branches[i]
+            b, ref = branches[i]
             if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
-                out.append(_branch_rows(sols_ab[i], base, base + len(g) * P, np.repeat(b[lv], P)))
+                rows_b, rows_ref = np.repeat(b[lv], P), np.repeat(ref[lv], P, axis=0)
+                out.append(_branch_rows(sols_ab[i], base, base + len(g) * P, rows_b, rows_ref))
                 continue
             parts = []
             for c in lv.tolist():
                 if c in g:
                     start = base + g.index(c) * P
-                    parts.append(_branch_rows(sols_ab[i], start, start + P, np.full(P, b[c])))
+                    parts.append(_branch_rows(sols_ab[i], start, start + P, np.full(P, b[c]), ref[c]))
                 else:
                     start = missing[i].index(c) * P
-                    parts.append(_branch_rows(extra_iks[todo_m.index(i)], start, start + P, np.full(P, b[c])))
+                    sol_m = extra_iks[todo_m.index(i)]
+                    parts.append(_branch_rows(sol_m, start, start + P, np.full(P, b[c]), ref[c]))
             out.append(
                 IkSolution(
                     q=np.concatenate([s.q for s in parts]),
@@ -822,18 +825,22 @@ class Evaluator:
             )
         return out
 
-    def _branches(self, r: RobotInput, active: RobotInput | None, sol: OpwSolutions, C: int) -> IntArray:
-        """(C,) the IK branch of each of robot ``r``'s C candidates (robots.kinematics.ik_branch), from its
-        stage-A rows ``sol`` ((C, k+2) rows first: the object now, the k means, the pre-grasp): the branch of
-        its measured joints when it is on the object (active, or holding), else the branch its approach to
-        each grasp ends on."""
+    def _branches(
+        self, r: RobotInput, active: RobotInput | None, sol: OpwSolutions, C: int
+    ) -> tuple[IntArray, Array]:
+        """The IK branch (C,) of each of robot ``r``'s C candidates (robots.kinematics.ik_branch) and the
+        configuration (C, 6) [rad] its poses are reached from continuously (NaN: none), from its stage-A rows
+        ``sol`` ((C, k+2) rows first: the object now, the k means, the pre-grasp): on the object (active, or
+        holding), the branch of its measured joints and those joints; else the branch its approach to each
+        grasp ends on and its grasp configuration there."""
         k = self._k
         q = sol.q[: C * (k + 2)].reshape(C, k + 2, 8, 6)
         valid = sol.valid[: C * (k + 2)].reshape(C, k + 2, 8)
         now = OpwSolutions(q=q[:, 0], valid=valid[:, 0])
         if r is active or r.holding:
-            return measured_branches(now, r.q)
-        return approach_branches(OpwSolutions(q=q[:, k + 1], valid=valid[:, k + 1]), now, r.q)
+            return measured_branches(now, r.q), np.broadcast_to(r.q, (C, 6))
+        b = approach_branches(OpwSolutions(q=q[:, k + 1], valid=valid[:, k + 1]), now, r.q)
+        return b, on_branch(now, b).q
 
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
@@ -1102,9 +1109,10 @@ def _sample_poses(samples: _CycleSamples) -> Array:
     return np.concatenate(blocks)
 
 
-def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray) -> IkSolution:
-    """Rows ``start:stop`` of the branches ``sol``, each on its ``branch`` (stop − start,) (−1: none)."""
-    return on_branch(OpwSolutions(q=sol.q[start:stop], valid=sol.valid[start:stop]), branch)
+def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray, q_ref: Array) -> IkSolution:
+    """Rows ``start:stop`` of the branches ``sol``, each on its ``branch`` (stop − start,) (−1: none) and
+    reached continuously from ``q_ref`` (stop − start, 6) or (6,) [rad] (:func:`on_branch`)."""
+    return on_branch(OpwSolutions(q=sol.q[start:stop], valid=sol.valid[start:stop]), branch, q_ref)
 
 
 def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:

@@ -230,11 +230,18 @@ def _candidate(
         arm.ik_all(T_means[0], T_to), arm.ik_all(T_pre, T_to), r.q, on_object=is_active or r.holding
     )
 
+    on_object = is_active or r.holding
+    q_from = np.asarray(r.q, dtype=np.float64) if on_object else arm.ik_all(T_means[0], T_to).q[0, max(branch, 0)]
+
     def solve(T: Array) -> tuple[Array, bool]:
+        """On the branch, reached continuously from ``q_from`` (within π of it joint by joint)."""
         s = arm.ik_all(T, T_to)
         if branch < 0 or not s.valid[0, branch]:
             return np.full(6, np.nan), False
-        return s.q[0, branch].copy(), True
+        q = s.q[0, branch].copy()
+        if not all(abs(float(a) - float(b)) <= math.pi for a, b in zip(q, q_from, strict=True)):
+            return np.full(6, np.nan), False
+        return q, True
 
     def jac(q: Array, ok: bool) -> Array:
         return arm.object_jacobian(q if ok else np.zeros(6), T_to)

@@ -9,7 +9,7 @@ from config.loader import load_cell
 from robots.geometry.se3 import pose_inverse, translation
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import object_grasps
-from robots.kinematics.ik_branch import approach_branches, measured_branches, on_branch
+from robots.kinematics.ik_branch import approach_branches, follow_branch, measured_branches, on_branch
 from robots.kinematics.ik_solution import OpwSolutions
 from robots.planning.arm_ik import approach_branch
 
@@ -98,3 +98,37 @@ def test_without_a_branch_valid_at_both_ends_the_nearest_at_the_grasp_is_kept() 
     valid_pre[0, 5] = True  # row 0: only branch 5 reaches both; row 1: no branch reaches the pre-grasp
     b = approach_branches(OpwSolutions(q, valid_pre), OpwSolutions(q, valid_grasp), np.zeros(6))
     assert b.tolist() == [5, 2]
+
+
+def test_a_joint_wrapped_by_a_full_turn_on_its_branch_is_not_reached_continuously() -> None:
+    """J6 at −3.05 turned 0.3 rad further needs −3.35: on its branch that pose shows up wrapped at
+    −3.35 + 2π = 2.93, inside the ±3.1 limits but a full turn away. Only the continuity check refuses it."""
+    q_m = np.array([0.0, 0.3, 1.2, 1.0, 1.0, -3.05])
+    q_past = q_m + np.array([0.0, 0.0, 0.0, 0.0, 0.0, -0.3])
+    T_to = T_TOOL_OBJECT[0]
+    b = measured_branches(ARM.ik_all(ARM.object_pose(q_m, T_to), T_to), q_m)
+    past = ARM.ik_all(ARM.object_pose(q_past, T_to), T_to)
+    label_only = on_branch(past, b)
+    assert label_only.reachable[0]
+    assert label_only.q[0, 5] == pytest.approx(q_past[5] + 2.0 * np.pi, abs=1e-9)
+    assert not on_branch(past, b, q_m).reachable[0]
+    near = ARM.ik_all(ARM.object_pose(q_m + np.array([0, 0, 0, 0, 0, 0.3]), T_to), T_to)  # back from the limit
+    assert on_branch(near, b, q_m).reachable[0]
+
+
+def test_following_a_branch_stops_where_it_is_lost_for_good() -> None:
+    """J6 swept from −2.9 to −3.4 and back to −2.9 on one branch: the arm's branch is lost at the limit
+    (−3.1) and the path stops there, even where the wrapped twin (−3.4 + 2π) is back within limits."""
+    q6 = np.r_[np.linspace(-2.9, -3.4, 11), np.linspace(-3.4, -2.9, 11)[1:]]
+    Q = np.tile([0.0, 0.3, 1.2, 1.0, 1.0, 0.0], (q6.size, 1))
+    Q[:, 5] = q6
+    T_to = T_TOOL_OBJECT[0]
+    sol = ARM.ik_all(np.stack([ARM.object_pose(q, T_to) for q in Q]), np.broadcast_to(T_to, (q6.size, 4, 4)))
+    b = int(measured_branches(OpwSolutions(sol.q[:1], sol.valid[:1]), Q[0])[0])
+    path = follow_branch(sol, b, Q[0])
+    inside = q6 >= ARM.q_lower[5]
+    first_out = int(np.argmin(inside))
+    assert path.reachable[:first_out].all()
+    np.testing.assert_allclose(path.q[:first_out], Q[:first_out], atol=1e-9)
+    assert not path.reachable[first_out:].any()
+    assert inside[-1]  # the path comes back within limits: the arm on its branch does not get there
