@@ -34,6 +34,8 @@ from robots.indices.joint_limit_index import (  # noqa: E402
 from robots.indices.manipulability import velocity_ellipsoid  # noqa: E402
 from robots.kinematics.arm_model import ArmModel  # noqa: E402
 from robots.kinematics.cube_grasps import object_grasps  # noqa: E402
+from robots.kinematics.ik_branch import follow_branch, measured_branches  # noqa: E402
+from robots.kinematics.ik_solution import OpwSolutions  # noqa: E402
 
 DOCS_DIR = REPO_DIR / "docs"
 
@@ -77,16 +79,28 @@ def _inspection_arm() -> tuple[ArmModel, np.ndarray, np.ndarray, np.ndarray, int
     raise RuntimeError("R1 reaches the cube with no grasp")
 
 
-def _follow(arm: ArmModel, T_path: np.ndarray, T_tool_object: np.ndarray, q_start: np.ndarray) -> np.ndarray:
-    """IK along a path (n, 4, 4), each point's branch nearest the previous joints: (n, 6) [rad], NaN rows
-    where unreachable."""
-    Q = np.full((T_path.shape[0], 6), np.nan)
-    q_ref = q_start
-    for i, T in enumerate(T_path):
-        s = arm.ik(T, T_tool_object, q_ref)
-        if s.reachable[0]:
-            Q[i] = q_ref = s.q[0]
-    return Q
+def _follow(
+    arm: ArmModel, T_path: np.ndarray, T_tool_object: np.ndarray, q_start: np.ndarray, *, farthest: bool = False
+) -> np.ndarray:
+    """IK along a path (n, 4, 4) on ONE branch, as the arm moves (robots.kinematics.ik_branch.follow_branch):
+    (n, 6) [rad], NaN from the first pose that branch cannot reach continuously (a joint limit, the edge of
+    the workspace). The branch: at the first pose, the one nearest ``q_start`` (6,) [rad], or with
+    ``farthest`` the one that follows the path farthest (ties: nearest ``q_start``).
+
+    A nearest-branch IK pose by pose would jump to another branch where the arm's own runs out (an elbow or
+    wrist flip), which no arm can do while it follows the path: Fig. 6's kink at y ≈ 0.195 was one.
+    """
+    n = T_path.shape[0]
+    sol = arm.ik_all(T_path, np.broadcast_to(T_tool_object, (n, 4, 4)))
+    first = OpwSolutions(q=sol.q[:1], valid=sol.valid[:1])
+    options = np.flatnonzero(sol.valid[0]) if farthest else measured_branches(first, q_start)
+    best: tuple[int, float, np.ndarray] | None = None
+    for b in (int(x) for x in options if x >= 0):
+        path = follow_branch(sol, b, sol.q[0, b])
+        reach, dist = int(path.reachable.sum()), float(np.sum((sol.q[0, b] - q_start) ** 2))
+        if best is None or reach > best[0] or (reach == best[0] and dist < best[1]):
+            best = (reach, dist, path.q)
+    return best[2] if best is not None else np.full((n, 6), np.nan)
 
 
 def fig5_joint_limits_along_trajectory(
@@ -95,8 +109,9 @@ def fig5_joint_limits_along_trajectory(
     """Paper's Fig. 5: RX60 joint positions, per-joint J̄_eval (Eq. 2) and RJ along a polynomial trajectory.
 
     The object (held by R1 of the inspection cell) follows a cubic polynomial in position while turning
-    about the world z axis; the joints come from ArmModel's IK (branch nearest the previous point). At each
-    point J̄_eval averages Eq. (1) over that point and the next k ones with w_t = 1/(t+1) (d' = 0).
+    about the world z axis; the joints come from ArmModel's IK on the branch of the arm's start (nearest its
+    home joints), followed continuously (:func:`_follow`). At each point J̄_eval averages Eq. (1) over that
+    point and the next k ones with w_t = 1/(t+1) (d' = 0); a point past the end of the branch scores 0.
     """
     arm, T_to, p0, home, _g = _inspection_arm()
     n = 121
@@ -141,15 +156,17 @@ def fig6_manipulability_ellipsoid(
     """Paper's Fig. 6: the translational manipulability ellipsoid shrinking toward a singularity.
 
     R1 of the inspection cell carries the object along a straight line away from its base (+y), stretching
-    the arm out toward the elbow singularity at the edge of its reach. At ``points`` poses the ellipsoid of
-    the object Jacobian's linear rows is drawn: axes from its SVD, radii the singular values (scaled for
-    display); the right panel gives σ_1..σ_3 along the line.
+    the arm out toward the elbow singularity at the edge of its reach, on ONE IK branch: the one that follows
+    the line farthest (the wrist-flipped twin of the branch nearest its home joints, whose J6 reaches its
+    +3.1 rad limit at y ≈ 0.195: there a nearest-branch IK flipped the elbow, the old figure's kink). At
+    ``points`` poses the ellipsoid of the object Jacobian's linear rows is drawn: axes from its SVD, radii the
+    singular values (scaled for display); the right panel gives σ_1..σ_3 along the line.
     """
     arm, T_to, p0, home, _g = _inspection_arm()
     ys = np.linspace(-0.10, 0.26, 60)
     line = p0 + np.outer(ys, [0.0, 1.0, 0.0])
     quat = np.tile([1.0, 0.0, 0.0, 0.0], (ys.size, 1))
-    Q = _follow(arm, pose_matrix(line, quat), T_to, home)
+    Q = _follow(arm, pose_matrix(line, quat), T_to, home, farthest=True)
     ok = ~np.isnan(Q).any(axis=1)
     ys, line, Q = ys[ok], line[ok], Q[ok]
     J = arm.object_jacobians(Q, T_to)
