@@ -275,7 +275,8 @@ class DexterityConfig(StrictModel):
     """Which samples the singularity guard (Eqs. 5–8) looks at: those in the 68 % core of each predicted
     distribution (default) or every sample of the ±c·d box (the paper's literal reading)."""
     psi_ref_percentile: float = Field(95.0, gt=0.0, le=100.0)
-    """ψ_ref: this percentile of σ_max over random reachable configurations of the arm model."""
+    """ψ_ref: this percentile of σ_max over random reachable configurations of the arm model. Φ = ψ/ψ_ref
+    along the predicted motions then lives in about [0, 0.3], not [0, 1] (README, benchmarks/bench_phi_range)."""
 
 
 class CollisionConfig(StrictModel):

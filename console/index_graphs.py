@@ -30,8 +30,9 @@ TITLES = {
     "Q": "Q decision (Eq. 12)",
 }
 WINDOW_S = 30.0
-Y_RANGES = {"RJ": (0.0, 1.0), "Phi": (0.0, 1.0), "CR": (0.0, 1.0), "Reval": (0.0, 1.0), "Q": (-0.2, 1.4)}
-"""Fixed y ranges: the indices live in [0, 1]; Q = k·(A·Reval + B·dReval/dt) can leave it a little. Fixed,
+Y_RANGES = {"RJ": (0.0, 1.0), "Phi": (0.0, 0.4), "CR": (0.0, 1.0), "Reval": (0.0, 0.4), "Q": (-0.2, 1.4)}
+"""Fixed y ranges: the indices live in [0, 1], Φ (and so Reval = RJ·Φ·CR) in about [0, 0.3] (README: Φ is a
+fraction of the arm's best speed); Q = k·(A·Reval + B·dReval/dt) can leave [0, 1] a little. Fixed,
 because uPlot's automatic range turns NaN when a series is all gaps (no transfer marks yet), and then
 nothing is drawn."""
 

@@ -10,7 +10,8 @@ For each horizon step i = 0..k−1 the object moves from Ω(p_i, d_i) toward Ω(
 - Eqs. (7)–(8): ``Φ_{i,i+1} = Σ_m φ_{i,i+1}(p_{i,m})·P_m / Σ_m P_m`` over the M samples of Ω(p_i, d_i)
   (M_0 = 1: the current pose).
 - ``Φ = Π_i (Φ_{i,i+1}/ψ_ref)^{ω_i}``, ``Σ ω_i = 1`` (weighted geometric mean), each factor and Φ
-  clipped to [0, 1].
+  clipped to [0, 1]. With ψ_ref the 95th percentile of σ_max, Φ lives in about [0, 0.3] (the radius along
+  the predicted motions, not along the ellipsoid's major axis): ``benchmarks/bench_phi_range.py``.
   ``ω_i ∝ 1/(i+1)`` (``inverse_step``, default, like Eq. (2)), ``∝ ‖d_{i+1}‖`` (``deviation``: the paper's
   literal reading, "proportional to the deviation of their probability distribution": the later, less certain
   steps weigh more) or ``∝ 1/‖d_{i+1}‖`` (``inverse_deviation``: the more certain steps weigh more; not the
