@@ -32,9 +32,13 @@ flipped twin (J6 mid-range), so RJ *rose* as the arm neared the limit (issue 11)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
+from robots.compiled import kernel, register_warm_up
+from robots.kernel_arrays import as_kernel_array, as_kernel_bools, as_kernel_indices
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.opw_inverse_kinematics import nearest_solution_unchecked
 
@@ -89,17 +93,47 @@ def on_branch(sol: OpwSolutions, branch: npt.ArrayLike, q_ref: npt.ArrayLike | N
     away, see the module docstring), is unreachable: NaN, branch −1, even when another branch would reach
     the pose.
     """
-    b = np.asarray(branch, dtype=np.int64)
     n = sol.q.shape[0]
-    rows = np.arange(n)
-    pick = np.maximum(b, 0)
-    ok = sol.valid[rows, pick] & (b >= 0)
-    q = sol.q[rows, pick]
-    if q_ref is not None:
-        with np.errstate(invalid="ignore"):
-            ok &= np.all(np.abs(q - np.asarray(q_ref, dtype=np.float64)) <= np.pi, axis=-1)
-    q = np.where(ok[:, None], q, np.nan)
-    return IkSolution(q=q, reachable=ok, branch=np.where(ok, b, -1))
+    b = as_kernel_indices(np.broadcast_to(np.asarray(branch, dtype=np.int64), (n,)))
+    ref = _NO_REF if q_ref is None else as_kernel_array(np.asarray(q_ref, dtype=np.float64).reshape(-1, 6))
+    if ref.shape[0] not in (1, n):
+        raise ValueError(f"q_ref must have shape (6,) or ({n}, 6), got {ref.shape[0]} rows")
+    q = np.empty((n, 6))
+    ok = np.empty(n, dtype=np.bool_)
+    out_b = np.empty(n, dtype=np.int64)
+    _on_branch_kernel(as_kernel_array(sol.q), as_kernel_bools(sol.valid), b, ref, q_ref is not None, q, ok, out_b)
+    return IkSolution(q=q, reachable=ok, branch=out_b)
+
+
+_NO_REF = np.zeros((1, 6))
+
+
+@kernel
+def _on_branch_kernel(
+    q: Array,
+    valid: npt.NDArray[np.bool_],
+    branch: IntArray,
+    ref: Array,
+    use_ref: bool,
+    q_out: Array,
+    ok_out: npt.NDArray[np.bool_],
+    branch_out: IntArray,
+) -> None:
+    """:func:`on_branch` of q (n, 8, 6), valid (n, 8), branch (n,), ref (1 or n, 6) into q_out (n, 6),
+    ok_out (n,), branch_out (n,)."""
+    one = ref.shape[0] == 1
+    for i in range(q.shape[0]):
+        b = branch[i]
+        ok = b >= 0 and valid[i, b]
+        if ok and use_ref:
+            r = 0 if one else i
+            for j in range(6):
+                if not abs(q[i, b, j] - ref[r, j]) <= math.pi:  # NaN reference: not reached
+                    ok = False
+        ok_out[i] = ok
+        branch_out[i] = b if ok else -1
+        for j in range(6):
+            q_out[i, j] = q[i, b, j] if ok else np.nan
 
 
 def follow_branch(sol: OpwSolutions, branch: int, q_start: npt.ArrayLike) -> IkSolution:
@@ -126,3 +160,13 @@ def follow_branch(sol: OpwSolutions, branch: int, q_start: npt.ArrayLike) -> IkS
         q[i] = ref = step.q[0]
         ok[i] = True
     return IkSolution(q=q, reachable=ok, branch=np.where(ok, branch, -1))
+
+
+def _warm_up() -> None:
+    sol = OpwSolutions(q=np.zeros((2, 8, 6)), valid=np.ones((2, 8), dtype=bool))
+    on_branch(sol, np.array([0, -1]))
+    on_branch(sol, np.array([0, 1]), np.zeros(6))
+    on_branch(sol, np.array([0, 1]), np.zeros((2, 6)))
+
+
+register_warm_up(_warm_up)
