@@ -255,6 +255,10 @@ class PredictionConfig(StrictModel):
     """Prior per-step joint deviation d' [rad]."""
     min_error_samples: int = Field(5, ge=1)
     """Observed errors needed at a horizon step before they replace the prior."""
+    deviation_floor_fraction: float = Field(0.5, ge=0.0, le=1.0)
+    """The learnt d_i and d'_i (i ≥ 1) never fall below this fraction of their prior: a still operator
+    would otherwise shrink them to 0 and Φ with them (robots/prediction/prediction_deviation.py). 0: the
+    unfloored running RMS of EQUATIONS.md §A."""
 
     @model_validator(mode="after")
     def _window_order(self) -> PredictionConfig:
@@ -285,13 +289,15 @@ class DexterityConfig(StrictModel):
     """Use the 3-D (translation) ellipsoid only, as drawn in the paper's Fig. 7."""
     sigma_threshold: float = Field(0.02, ge=0.0)
     """σ_threshold: any sample with σ_min below it makes Φ = 0 (singularity guard) [m/s per rad/s]."""
-    horizon_weights: Literal["inverse_step", "inverse_deviation"] = "inverse_step"
-    """ω_i ∝ 1/(i+1) (default) or the paper's literal reading (∝ 1/deviation)."""
+    horizon_weights: Literal["inverse_step", "deviation", "inverse_deviation"] = "inverse_step"
+    """ω_i ∝ 1/(i+1) (default), ∝ the deviation of Ω(p_{i+1}) (``deviation``: the paper's literal reading) or
+    ∝ 1/deviation (``inverse_deviation``; before issue 11 it was mislabelled as the paper's reading)."""
     singularity_guard: Literal["core", "every_sample"] = "core"
     """Which samples the singularity guard (Eqs. 5–8) looks at: those in the 68 % core of each predicted
     distribution (default) or every sample of the ±c·d box (the paper's literal reading)."""
     psi_ref_percentile: float = Field(95.0, gt=0.0, le=100.0)
-    """ψ_ref: this percentile of σ_max over random reachable configurations of the arm model."""
+    """ψ_ref: this percentile of σ_max over random reachable configurations of the arm model. Φ = ψ/ψ_ref
+    along the predicted motions then lives in about [0, 0.3], not [0, 1] (README, benchmarks/bench_phi_range)."""
 
 
 class CollisionConfig(StrictModel):
@@ -307,6 +313,9 @@ class CollisionConfig(StrictModel):
     """Fixed transfer time as in the paper [s]; ``None`` estimates it from the approach motion."""
     t_transf_overhead_s: float = Field(0.3, ge=0.0)
     """Added to the estimated approach time (settling, confirmation) [s]."""
+    cr_scale: Literal["horizon", "best_available"] = "horizon"
+    """Eq. (10)'s denominator: T_max (default) or the paper's max_j t'_imp over the robots that could take the
+    task (robots/indices/impact_time_scale.py says why the default departs from it)."""
 
 
 class SelectionConfig(StrictModel):

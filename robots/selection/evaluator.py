@@ -10,7 +10,8 @@ Per cycle (EQUATIONS.md §A–F):
    where the object is now (the holding arm's pose, d_0 = 0); points 1..k are the prediction.
 2. For each robot, its candidate grasps: the active robot its current grasp, every other robot every free
    grasp. A first batched IK per robot solves, for every candidate, the object now, the k predicted means and
-   the pre-grasp. The candidates that reach the object now get a second batched IK of the N samples of each
+   the pre-grasp (every branch within limits, then each candidate's own branch: see the decisions below).
+   The candidates that reach the object now get a second batched IK of the N samples of each
    Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
    step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
    t'_imp = 0, so their samples are not solved. The candidates that reached the object last cycle have their
@@ -39,9 +40,15 @@ Decisions of this module (beyond EQUATIONS.md):
 
 - Distances exclude the arm's ``base_link`` capsule (it cannot move: its contact with the table it is
   mounted on is structural); the other arms' capsules, base included, are obstacles.
+- Eq. (10)'s denominator is T_max by default, or the paper's best t'_imp among the candidates that could take
+  the task on every other test (``method.collision.cr_scale``, robots.indices.impact_time_scale says why).
 - Gripper–gripper distances (two grippers on the shared cube) use ``handover_safety_distance``; every other
   distance ``safety_distance``. A holding arm's fingers are not measured against the line of sight (they
   touch the object the camera looks at; the line of sight stops short of it).
+- Every pose of a candidate (the k means, the pre-grasp, the samples of Ω) is solved on ONE IK branch: the
+  branch of the robot's measured joints when it is on the object, else the branch its approach to that grasp
+  ends on (robots.kinematics.ik_branch). A pose that branch does not reach within limits is unreachable
+  (J_eval = 0, ψ = 0), never solved on a branch the arm could only reach by a flip.
 - The joint deviations d' are learnt from the active robot (its IK along the predicted means vs. the joints
   it then measured) and shared by all robots of the same model.
 """
@@ -78,11 +85,13 @@ from robots.indices.dexterity_index import (
 from robots.indices.dexterity_kernel import dexterity_kernel
 from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.gram_factors import scaled_gram_factors
+from robots.indices.impact_time_scale import impact_time_scale
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
-from robots.kinematics.arm_model import ArmModel, ik_arms_indexed
+from robots.kinematics.arm_model import ArmModel, ik_arms_indexed_all
 from robots.kinematics.cube_grasps import grasp_faces, object_grasps, pregrasp_pose
-from robots.kinematics.ik_solution import IkSolution
+from robots.kinematics.ik_branch import approach_branches, measured_branches, on_branch
+from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.motion_extrapolation import extrapolate_motion
@@ -318,8 +327,6 @@ class Evaluator:
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
-        all_t_imp = [c.t_imp for c in candidates.values()]
-        t_imp_top = float(max((float(np.max(t)) for t in all_t_imp if t.size), default=0.0))
         t_imp_active = (
             float(candidates[active.robot_id].t_imp[0])
             if active is not None and active.robot_id in candidates
@@ -331,6 +338,13 @@ class Evaluator:
         if inp.object_held and t_imp_active > 0.0:
             # held still, the active arm does not approach anything: no impact within the horizon (Eq. 9)
             t_imp_active = T_max
+        # Eq. (10)'s denominator: T_max, or the best t'_imp of the candidates that could take the task
+        # (robots.indices.impact_time_scale)
+        t_imp_top = impact_time_scale(
+            ((c.t_imp, self._eligible(c, rid == inp.active_id, t_imp_active)) for rid, c in candidates.items()),
+            mode=m.collision.cr_scale,
+            t_max_s=T_max,
+        )
         A, _B = accel_weights(pred.acceleration, m.selection)
         evaluations: dict[str, RobotEvaluation] = {}
         sel_candidates: list[SelectionCandidate] = []
@@ -564,10 +578,16 @@ class Evaluator:
             obj_b = np.tile(np.arange(k + 1 + C, k + 1 + C + P, dtype=np.int64), len(g))
             obj_all.append(np.concatenate([obj_a.reshape(-1), obj_b]))
             grasp_all.append(np.concatenate([np.repeat(np.arange(C, dtype=np.int64), k + 2), np.repeat(g, P)]))
-        iks_ab = ik_arms_indexed(
-            arms, T_o_all, obj_all, T_to_all, grasp_all, [r.q for r, _ in todo]
-        )  # rigid by construction
-        iks = [_ik_rows(ik, 0, len(grasps) * (k + 2)) for ik, (_, grasps) in zip(iks_ab, todo, strict=True)]
+        sols_ab = ik_arms_indexed_all(arms, T_o_all, obj_all, T_to_all, grasp_all)  # rigid by construction
+        # every pose of a candidate on the branch its robot is on (or will be after its approach), never on a
+        # branch it cannot reach without a flip (robots.kinematics.ik_branch)
+        branches = [
+            self._branches(r, active, sol, len(grasps)) for (r, grasps), sol in zip(todo, sols_ab, strict=True)
+        ]
+        iks = [
+            _branch_rows(sol, 0, len(grasps) * (k + 2), np.repeat(b, k + 2), np.repeat(ref, k + 2, axis=0))
+            for sol, (b, ref), (_, grasps) in zip(sols_ab, branches, todo, strict=True)
+        ]
 
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
@@ -621,7 +641,7 @@ class Evaluator:
 
         # stage B: the P sample poses of every live candidate (those that reach the object now), from the
         # speculative rows of the first call, the missed ones in a second call
-        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, iks_ab, T_b)
+        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, sols_ab, branches, T_b)
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
@@ -819,24 +839,26 @@ class Evaluator:
         T_to_all: list[Array],
         live: list[IntArray],
         guessed: list[list[int]],
-        iks_ab: list[IkSolution],
+        sols_ab: list[OpwSolutions],
+        branches: list[tuple[IntArray, Array]],
         T_b: Array,
     ) -> list[IkSolution | None]:
         """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
-        live-major (None without live candidates): the rows the first call solved for the ``guessed``
-        candidates (after their (C, k+2) stage-A rows), the others solved now in one call. Remembers who is
-        live for the next cycle's guess. The same numbers as one call per robot (IK is per pose)."""
+        live-major (None without live candidates), each candidate on its branch (``branches[i]``: (C,) and the
+        configurations (C, 6) its poses are reached from, see :meth:`_branches`): the
+        rows the first call solved for the ``guessed`` candidates (after their (C, k+2) stage-A rows), the
+        others solved now in one call. Remembers who is live for the next cycle's guess. The same numbers as
+        one call per robot (IK is per pose)."""
         k, P = self._k, T_b.shape[0]
         missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
         todo_m = [i for i, mi in enumerate(missing) if mi]
         extra_iks = (
-            ik_arms_indexed(
+            ik_arms_indexed_all(
                 [arms[i] for i in todo_m],
                 [T_b] * len(todo_m),
                 [np.tile(np.arange(P, dtype=np.int64), len(missing[i])) for i in todo_m],
                 [T_to_all[i] for i in todo_m],
                 [np.repeat(np.asarray(missing[i], dtype=np.int64), P) for i in todo_m],
-                [todo[i][0].q for i in todo_m],
             )
             if todo_m
             else []
@@ -848,17 +870,20 @@ class Evaluator:
                 out.append(None)
                 continue
             base = len(grasps) * (k + 2)
+            b, ref = branches[i]
             if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
-                out.append(_ik_rows(iks_ab[i], base, base + len(g) * P))
+                rows_b, rows_ref = np.repeat(b[lv], P), np.repeat(ref[lv], P, axis=0)
+                out.append(_branch_rows(sols_ab[i], base, base + len(g) * P, rows_b, rows_ref))
                 continue
             parts = []
             for c in lv.tolist():
                 if c in g:
                     start = base + g.index(c) * P
-                    parts.append(_ik_rows(iks_ab[i], start, start + P))
+                    parts.append(_branch_rows(sols_ab[i], start, start + P, np.full(P, b[c]), ref[c]))
                 else:
                     start = missing[i].index(c) * P
-                    parts.append(_ik_rows(extra_iks[todo_m.index(i)], start, start + P))
+                    sol_m = extra_iks[todo_m.index(i)]
+                    parts.append(_branch_rows(sol_m, start, start + P, np.full(P, b[c]), ref[c]))
             out.append(
                 IkSolution(
                     q=np.concatenate([s.q for s in parts]),
@@ -867,6 +892,23 @@ class Evaluator:
                 )
             )
         return out
+
+    def _branches(
+        self, r: RobotInput, active: RobotInput | None, sol: OpwSolutions, C: int
+    ) -> tuple[IntArray, Array]:
+        """The IK branch (C,) of each of robot ``r``'s C candidates (robots.kinematics.ik_branch) and the
+        configuration (C, 6) [rad] its poses are reached from continuously (NaN: none), from its stage-A rows
+        ``sol`` ((C, k+2) rows first: the object now, the k means, the pre-grasp): on the object (active, or
+        holding), the branch of its measured joints and those joints; else the branch its approach to each
+        grasp ends on and its grasp configuration there."""
+        k = self._k
+        q = sol.q[: C * (k + 2)].reshape(C, k + 2, 8, 6)
+        valid = sol.valid[: C * (k + 2)].reshape(C, k + 2, 8)
+        now = OpwSolutions(q=q[:, 0], valid=valid[:, 0])
+        if r is active or r.holding:
+            return measured_branches(now, r.q), np.broadcast_to(r.q, (C, 6))
+        b = approach_branches(OpwSolutions(q=q[:, k + 1], valid=valid[:, k + 1]), now, r.q)
+        return b, on_branch(now, b).q
 
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
@@ -1045,6 +1087,13 @@ class Evaluator:
             start += n
         return out, open_d
 
+    @staticmethod
+    def _eligible(cand: _CandidateIndices, is_active: bool, t_imp_active: float) -> BoolArray:
+        """(C,) the candidates that pass every test of the selection but CR: reachable now, RJ > 0, Φ > 0 and
+        able to take over in time (Av ≥ 0, Eq. (9))."""
+        Av = np.array(availability_of(cand.t_transf.tolist(), t_imp_active, is_active=is_active))
+        return np.asarray(cand.reachable_now & (cand.RJ > 0.0) & (cand.Phi > 0.0) & (Av >= 0.0), dtype=bool)
+
     def _robot_evaluation(
         self,
         r: RobotInput,
@@ -1060,7 +1109,7 @@ class Evaluator:
             return _unavailable(r.robot_id, why)
         is_active = r.robot_id == inp.active_id
         # plain floats for the C ≤ 6 candidates (a loop beats a dozen numpy calls on arrays this small)
-        CR = collision_risk_of(cand.t_imp.tolist(), t_imp_top)  # Eq. (10)
+        CR = [min(cr, 1.0) for cr in collision_risk_of(cand.t_imp.tolist(), t_imp_top)]  # Eq. (10)
         # Eq. (9); a grasp whose approach cannot be solved has no finite t_transf: Av = −1 (JSON-safe)
         t_transf = cand.t_transf.tolist()
         Av = availability_of(t_transf, t_imp_active, is_active=is_active)
@@ -1141,9 +1190,10 @@ def _sample_poses(samples: _CycleSamples) -> Array:
     return np.concatenate(blocks)
 
 
-def _ik_rows(ik: IkSolution, start: int, stop: int) -> IkSolution:
-    """Rows ``start:stop`` of an IK solution."""
-    return IkSolution(q=ik.q[start:stop], reachable=ik.reachable[start:stop], branch=ik.branch[start:stop])
+def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray, q_ref: Array) -> IkSolution:
+    """Rows ``start:stop`` of the branches ``sol``, each on its ``branch`` (stop − start,) (−1: none) and
+    reached continuously from ``q_ref`` (stop − start, 6) or (6,) [rad] (:func:`on_branch`)."""
+    return on_branch(OpwSolutions(q=sol.q[start:stop], valid=sol.valid[start:stop]), branch, q_ref)
 
 
 def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:

@@ -24,6 +24,7 @@ from robots.indices.collision_risk import transfer_time
 from robots.indices.dexterity_index import DexterityStep, dexterity_index_reference, guard_core
 from robots.indices.distribution_sampling import sample_distribution
 from robots.kinematics.cube_grasps import pregrasp_pose
+from robots.kinematics.ik_solution import OpwSolutions
 from robots.selection.decision_function import accel_weights, decision_value
 from robots.selection.evaluator import Evaluator
 from robots.selection.selection_result import EvaluationInput, RobotInput
@@ -126,9 +127,30 @@ def evaluate_reference(ev: Evaluator, inp: EvaluationInput) -> ReferenceResult:
             ]
 
     T_max = m.collision.t_max_s
-    t_imp_top = max((c.t_imp for cands in per_robot.values() for c in cands), default=0.0)
     active_id = inp.active_id
     t_imp_active = per_robot[active_id][0].t_imp if active_id in per_robot else T_max
+
+    def availability(c: _Candidate, is_active: bool) -> float:
+        if not math.isfinite(c.t_transf):
+            return -1.0
+        if is_active:
+            return 1.0
+        if t_imp_active > 0.0:
+            return max(1.0 - c.t_transf / t_imp_active, -1.0)  # Eq. (9)
+        return -1.0 if c.t_transf > 0.0 else 1.0
+
+    # Eq. (10)'s denominator: T_max, or the largest t'_imp of the candidates that pass every other test (else of
+    # all)
+    every = [c.t_imp for cands in per_robot.values() for c in cands]
+    eligible = [
+        c.t_imp
+        for rid, cands in per_robot.items()
+        for c in cands
+        if c.reachable_now and c.RJ > 0.0 and c.Phi > 0.0 and availability(c, rid == active_id) >= 0.0
+    ]
+    t_imp_top = max(eligible) if eligible else max(every, default=0.0)
+    if m.collision.cr_scale == "horizon":
+        t_imp_top = T_max
     A, _ = accel_weights(pred.acceleration, m.selection)
     histories = copy.deepcopy(ev.reval_histories)
     out: dict[str, ReferenceRobot] = {}
@@ -141,15 +163,8 @@ def evaluate_reference(ev: Evaluator, inp: EvaluationInput) -> ReferenceResult:
         is_active = r.robot_id == active_id
         best: tuple[float, int, float, float, float] | None = None
         for j, c in enumerate(cands):
-            CR = c.t_imp / t_imp_top if t_imp_top > 0.0 else 0.0  # Eq. (10)
-            if not math.isfinite(c.t_transf):
-                Av = -1.0
-            elif is_active:
-                Av = 1.0
-            elif t_imp_active > 0.0:
-                Av = max(1.0 - c.t_transf / t_imp_active, -1.0)  # Eq. (9)
-            else:
-                Av = -1.0 if c.t_transf > 0.0 else 1.0
+            CR = min(c.t_imp / t_imp_top, 1.0) if t_imp_top > 0.0 else 0.0  # Eq. (10)
+            Av = availability(c, is_active)
             Reval = c.RJ * c.Phi * CR  # Eq. (11)
             score = Reval if Av >= 0.0 else -1.0 + Reval * 1e-3
             if best is None or score > best[0]:
@@ -209,9 +224,24 @@ def _candidate(
     T_to = ev.T_tool_object[g]
     is_active = r.robot_id == inp.active_id
 
+    # the branch the robot is on (on the object) or will be on after its approach (robots.kinematics.ik_branch)
+    T_pre = pregrasp_pose(T_means[0], ev.T_object_tool[g], cell.object.pregrasp_standoff) @ T_to
+    branch = _branch_of(
+        arm.ik_all(T_means[0], T_to), arm.ik_all(T_pre, T_to), r.q, on_object=is_active or r.holding
+    )
+
+    on_object = is_active or r.holding
+    q_from = np.asarray(r.q, dtype=np.float64) if on_object else arm.ik_all(T_means[0], T_to).q[0, max(branch, 0)]
+
     def solve(T: Array) -> tuple[Array, bool]:
-        s = arm.ik(T, T_to, r.q)
-        return s.q[0], bool(s.reachable[0])
+        """On the branch, reached continuously from ``q_from`` (within π of it joint by joint)."""
+        s = arm.ik_all(T, T_to)
+        if branch < 0 or not s.valid[0, branch]:
+            return np.full(6, np.nan), False
+        q = s.q[0, branch].copy()
+        if not all(abs(float(a) - float(b)) <= math.pi for a, b in zip(q, q_from, strict=True)):
+            return np.full(6, np.nan), False
+        return q, True
 
     def jac(q: Array, ok: bool) -> Array:
         return arm.object_jacobian(q if ok else np.zeros(6), T_to)
@@ -293,7 +323,6 @@ def _candidate(
     if is_active:
         t_transf = 0.0
     else:
-        T_pre = pregrasp_pose(T_means[0], ev.T_object_tool[g], cell.object.pregrasp_standoff) @ T_to
         q_pre, ok_pre = solve(T_pre)
         if ok_pre and means[0][1] and r.grasp is None and not r.holding:
             # the approach with open jaws: pre-grasp and grasp, fingers against the line of sight too
@@ -318,6 +347,27 @@ def _candidate(
         t_imp=float(t_imp),
         t_transf=float(t_transf),
     )
+
+
+def _branch_of(now: OpwSolutions, pre: OpwSolutions, q: Array, *, on_object: bool) -> int:
+    """The branch (0..7, −1: none) of one candidate, one branch at a time: on the object, the valid branch
+    nearest the measured ``q`` now; free, the branch valid at both the pre-grasp and the grasp whose
+    pre-grasp is nearest ``q`` (without one, the branch nearest ``q`` at the grasp)."""
+
+    def nearest(ok: list[bool], qs: Array) -> int:
+        best, best_d = -1, math.inf
+        for b in range(8):
+            if ok[b]:
+                d_b = float(np.sum((qs[b] - q) ** 2))
+                if d_b < best_d:
+                    best, best_d = b, d_b
+        return best
+
+    grasp_ok = [bool(v) for v in now.valid[0]]
+    if on_object:
+        return nearest(grasp_ok, now.q[0])
+    b = nearest([grasp_ok[i] and bool(pre.valid[0, i]) for i in range(8)], pre.q[0])
+    return b if b >= 0 else nearest(grasp_ok, now.q[0])
 
 
 def _scaled(J: Array, L: float, translation_only: bool) -> Array:
