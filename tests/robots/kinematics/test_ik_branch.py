@@ -62,20 +62,21 @@ def test_approach_branches_are_those_the_handover_approaches_on() -> None:
     arm = ArmModel(CELL.robots[1], CELL.gripper)
     standoff = CELL.object.pregrasp_standoff
     legs = np.linspace(standoff, 0.0, 9)
+    G = T_TOOL_OBJECT.shape[0]  # the cell's grasps (every face, at each of its jaw angles)
     compared = differ_from_nearest = 0
     for _ in range(40):
         T = np.eye(4)
         T[:3, 3] = np.array([0.0, 0.0, 0.45]) + rng.uniform(-0.05, 0.05, 3)
         yaw = rng.uniform(-0.8, 0.8)
         T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-        now = arm.ik_all(np.broadcast_to(T, (6, 4, 4)), T_TOOL_OBJECT)
+        now = arm.ik_all(np.broadcast_to(T, (G, 4, 4)), T_TOOL_OBJECT)
         T_pre = np.stack(
-            [T @ T_OBJECT_TOOL[g] @ translation(0.0, 0.0, -standoff) @ T_TOOL_OBJECT[g] for g in range(6)]
+            [T @ T_OBJECT_TOOL[g] @ translation(0.0, 0.0, -standoff) @ T_TOOL_OBJECT[g] for g in range(G)]
         )
         pre = arm.ik_all(T_pre, T_TOOL_OBJECT)
         b = approach_branches(pre, now, q_arm)
-        nearest = arm.ik(np.broadcast_to(T, (6, 4, 4)), T_TOOL_OBJECT, q_arm)
-        for g in range(6):
+        nearest = arm.ik(np.broadcast_to(T, (G, 4, 4)), T_TOOL_OBJECT, q_arm)
+        for g in range(G):
             T_tos = np.stack([pose_inverse(T_OBJECT_TOOL[g] @ translation(0.0, 0.0, -d)) for d in legs])
             path = approach_branch(arm, T, T_tos, q_arm)
             if path is None:

@@ -105,9 +105,14 @@ def test_kernel_limits_and_nearest_branch_equal_the_numpy_solver(
     w = np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.2])
     nearest_new = nearest_solution_unchecked(new, q_ref[None], w)
     nearest_old = ref.nearest(old, q_ref[None], w)
-    np.testing.assert_array_equal(nearest_new.branch, nearest_old.branch)
     np.testing.assert_array_equal(nearest_new.reachable, nearest_old.reachable)
-    np.testing.assert_allclose(nearest_new.q, nearest_old.q, rtol=1e-12, atol=1e-12)
+    # the same weighted distance to q_ref; the same branch unless two branches tie to rounding (then either
+    # is "the nearest": hypothesis found a pose whose two wrist branches are 1e-12 apart in cost)
+    cost_new = np.sqrt(np.sum(w * (nearest_new.q - q_ref) ** 2, axis=1))
+    cost_old = np.sqrt(np.sum(w * (nearest_old.q - q_ref) ** 2, axis=1))
+    np.testing.assert_allclose(cost_new, cost_old, rtol=1e-9, atol=1e-9)
+    same = nearest_new.branch == nearest_old.branch
+    np.testing.assert_allclose(nearest_new.q[same], nearest_old.q[same], rtol=1e-12, atol=1e-12)
 
 
 @settings(max_examples=40, deadline=None)
