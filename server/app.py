@@ -14,7 +14,8 @@ from config.schema import CellConfig
 from console import start_console
 from console.page_routes import router as page_router
 from server.api.routes import cell as cell_routes
-from server.api.routes import control, health, obstacles, robots, state
+from server.api.routes import control, health, obstacles, recordings, robots, state
+from server.recording.session_recorder import SessionRecorder
 from server.teleop import websocket
 from server.virtual_robot_service import VirtualRobotService
 
@@ -37,13 +38,15 @@ def create_app(
     viewer: bool = False,
     viewer_host: str = "127.0.0.1",
     selection_worker: bool = True,
+    recorder: SessionRecorder | None = None,
 ) -> FastAPI:
     """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the console;
-    ``selection_worker`` runs the evaluator in its own process (False: in a thread of the service)."""
+    ``selection_worker`` runs the evaluator in its own process (False: in a thread of the service);
+    ``recorder`` records the session (None: not recorded)."""
     resolved, generated = resolve_token(cell, token)
     if generated:
         logger.warning("no operator token configured; generated one for this run")
-    service = VirtualRobotService(cell, token=resolved, selection_worker=selection_worker)
+    service = VirtualRobotService(cell, token=resolved, selection_worker=selection_worker, recorder=recorder)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -69,7 +72,7 @@ def create_app(
     app.state.service = service
     app.state.token_generated = generated
     app.state.console = None
-    for module in (state, robots, cell_routes, control, obstacles, health):
+    for module in (state, robots, cell_routes, control, obstacles, health, recordings):
         app.include_router(module.router)
     app.include_router(websocket.router)
     app.include_router(page_router)

@@ -47,6 +47,8 @@ from robots.selection.selection_result import (
 from server.backends import make_backend
 from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
+from server.recording.service_recording import ServiceRecording
+from server.recording.session_recorder import SessionRecorder
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
@@ -129,8 +131,11 @@ class VirtualRobotService:
         core: Core | None = None,
         load: bool = True,
         selection_worker: bool = True,
+        recorder: SessionRecorder | None = None,
     ) -> None:
         self.cell = cell
+        self.recording = ServiceRecording(recorder)
+        """The session's MCAP recording (:mod:`server.recording`; off when ``recorder`` is None)."""
         self.token = token
         timing = cell.method.timing
         self.comm_period_s = timing.comm_period_s
@@ -216,6 +221,7 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ lifecycle
 
     async def start(self) -> None:
+        self.recording.start(self)
         if self.worker is not None:
             try:
                 await asyncio.to_thread(self.worker.start)
@@ -246,6 +252,7 @@ class VirtualRobotService:
                 await self._stop_task
         for backend in self.backends.values():
             await backend.stop()
+        await asyncio.to_thread(self.recording.stop)
 
     # ------------------------------------------------------------------ operator
 
@@ -286,16 +293,28 @@ class VirtualRobotService:
         if self.operator is not None:
             return False
         self.operator = client
+        self.recording.operator_session("claimed")
         return True
 
     def release_operator(self, client: object, *, reason: str = "operator disconnected") -> None:
         """The operator left: hold (within this comm cycle) until a new operator resumes."""
         if self.operator is client:
             self.operator = None
-            self.hold(reason)
+            self.recording.operator_session("released", reason)
+            self._latch_hold(reason)
 
-    def handle_command(self, msg: OperatorCommand) -> None:
-        """Apply one validated operator command; raise :class:`ProtocolError` (nothing changes) if refused."""
+    def handle_command(self, msg: OperatorCommand, *, raw: str | None = None, source: str = "demo") -> None:
+        """Apply one validated operator command; raise :class:`ProtocolError` (nothing changes) if refused.
+
+        ``raw``: the text it was parsed from (recorded as received; default: the command's JSON)."""
+        try:
+            self._apply_command(msg)
+        except ProtocolError as e:
+            self.recording.operator_input(source, raw or msg.model_dump_json(), str(e.code))
+            raise
+        self.recording.operator_input(source, raw or msg.model_dump_json(), None)
+
+    def _apply_command(self, msg: OperatorCommand) -> None:
         now = time.monotonic()
         if isinstance(msg, PoseCommand):
             self._refuse_if_held()
@@ -304,16 +323,25 @@ class VirtualRobotService:
             self._refuse_if_held()
             self.target.set_twist(msg.linear, msg.angular, now_s=now)
         elif isinstance(msg, HoldCommand):
-            self.hold("operator hold")
+            self._latch_hold("operator hold")
         elif isinstance(msg, ResumeCommand):
-            self.resume()
+            self._resume()
 
     def hold(self, reason: str) -> None:
-        """Hold the Virtual Robot: the target freezes and the controller stops the arms."""
+        """Hold the Virtual Robot: the target freezes and the controller stops the arms (REST, console)."""
+        self.recording.operator_input("api", '{"type":"hold"}', None)
         self._latch_hold(reason)
 
     def resume(self) -> None:
-        """Release a hold; raise :class:`ProtocolError` (cannot_resume) while it is unsafe."""
+        """Release a hold; raise :class:`ProtocolError` (cannot_resume) while it is unsafe (REST, demo)."""
+        try:
+            self._resume()
+        except ProtocolError as e:
+            self.recording.operator_input("api", '{"type":"resume"}', str(e.code))
+            raise
+        self.recording.operator_input("api", '{"type":"resume"}', None)
+
+    def _resume(self) -> None:
         if self.core is None:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, self.core_error or "algorithm core not loaded")
         if self.worker is not None and not self.worker.alive:
@@ -543,6 +571,7 @@ class VirtualRobotService:
             # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
             # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
             # was sent when the hold latched). The controller resumes from those commands after `resume`.
+            self.recording.command_tick(self, now, None)
             return
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
@@ -563,6 +592,7 @@ class VirtualRobotService:
         if unsent_since is not None and out.commands:
             # message in → joint command out, from the oldest operator command this tick carries
             self.metrics.latency_s.append(time.monotonic() - unsent_since)
+        self.recording.command_tick(self, now, out)
 
     # ------------------------------------------------------------------ selection loop (T_s)
 
@@ -586,6 +616,7 @@ class VirtualRobotService:
     async def _selection_tick(self, now: float) -> None:
         self.cycle += 1
         self._trajectory.append((now, self.target.position, self.target.orientation_wxyz))
+        result: SelectionResult | None = None
         if self.core is not None:
             # the active arm the evaluation's input is built with (see _evaluation_input)
             active_at_request = getattr(self.last_output, "active_id", None)
@@ -604,6 +635,7 @@ class VirtualRobotService:
                         )
         self.last_state = self.state_message(now)
         self._publish(self.last_state)
+        self.recording.selection_tick(self.cycle, now, result, self.last_state)
 
     async def _evaluate(self, now: float) -> SelectionResult | None:
         """One evaluation (worker process, or a thread); None when the worker failed (then held)."""

@@ -100,7 +100,13 @@ async def teleop(ws: WebSocket) -> None:
                     raise ProtocolError(ErrorCode.HELLO_REQUIRED, "hello only once, as the first message")
                 if role != "operator":
                     raise ProtocolError(ErrorCode.READ_ONLY, "observers cannot send commands")
-                service.handle_command(msg)
+            except ProtocolError as e:  # refused before the service saw it: recorded here, as received
+                if role == "operator":
+                    service.recording.operator_input("websocket", text, str(e.code))
+                await ws.send_json(e.to_message())
+                continue
+            try:
+                service.handle_command(msg, raw=text, source="websocket")  # records it, accepted or not
             except ProtocolError as e:
                 await ws.send_json(e.to_message())
     except (WebSocketDisconnect, RuntimeError):

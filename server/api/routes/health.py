@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -44,4 +45,5 @@ def health(service: ServiceDep) -> dict[str, Any]:
         "selection_compute_ms": compute,
         "latency_p99_ms": None if latency is None else latency["p99"],
         "latency_ms": latency,
+        "recording": asdict(service.recording.recorder.status),
     }
