@@ -86,9 +86,11 @@ class ServiceRecording:
 
     def start(self, service: VirtualRobotService, *, cell_source: str | None = None) -> None:
         """Open the file with the session's ``event/session`` message: the cell and every parameter."""
+        cell = service.cell.model_dump(mode="json")
+        cell["server"].pop("token", None)  # a recording is a file that travels: never the operator's token
         self.recorder.start(
             {
-                "cell": service.cell.model_dump(mode="json"),
+                "cell": cell,
                 "cell_source": cell_source,
                 "selection_in_worker": service.worker is not None,
             }

@@ -149,6 +149,7 @@ class SessionRecorder:
             stream = path.open("xb")
         except OSError as e:
             self._fail(f"cannot record into {self.directory}: {e.strerror or e}")
+            self._stopped = True  # every later message counts as dropped
             return
         self.status.path = str(path)
         self.status.parts.append(str(path))
@@ -175,11 +176,11 @@ class SessionRecorder:
             self.status.dropped += 1
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """Write what is queued, the final statistics and the MCAP summary; close the file."""
+        """Write what is queued, the final statistics and the MCAP summary; close the file (waits for the
+        writer: call it from a thread other than the event loop's)."""
         if self._thread is None or self._stopped:
             self._stopped = True
             return
-        self.record(channels.EVENT_RECORDING, self._statistics())
         self._stopped = True
         try:
             self._queue.put(_Stop(), timeout=timeout_s)
@@ -208,7 +209,7 @@ class SessionRecorder:
                 except queue.Empty:
                     item = None
                 if isinstance(item, _Stop):
-                    break
+                    break  # the final statistics are written below
                 if item is not None:
                     if self.status.error is not None:
                         self.status.dropped += 1
@@ -239,6 +240,9 @@ class SessionRecorder:
                     stats["time_s"] = self.time_s()
                     part.write(channels.EVENT_RECORDING, self._t0_ns + int(stats["time_s"] * 1e9), stats)
             if self.status.error is None:
+                stats = self._statistics()
+                stats["time_s"] = self.time_s()
+                part.write(channels.EVENT_RECORDING, self._t0_ns + int(stats["time_s"] * 1e9), stats)
                 part.finish()
                 finished = True
                 self.status.bytes = self._bytes_before + part.bytes
@@ -287,6 +291,7 @@ class _McapPart:
         self._writer = None
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
+        self._final_bytes = 0
         if stream is not None:
             self._writer = Writer(stream, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD)
             self._writer.start(profile="", library="vrobot session recorder")
@@ -294,7 +299,10 @@ class _McapPart:
 
     @property
     def bytes(self) -> int:
-        return 0 if self._stream is None else int(self._stream.tell())
+        """Bytes written to this part [bytes]."""
+        if self._stream is None or self._stream.closed:
+            return self._final_bytes
+        return int(self._stream.tell())
 
     def write(self, topic: str, log_time_ns: int, message: dict[str, Any]) -> None:
         if self._writer is None:
@@ -321,6 +329,7 @@ class _McapPart:
         if self._writer is not None and self._stream is not None:
             self._writer.finish()
             self._stream.flush()
+            self._final_bytes = int(self._stream.tell())
             self._stream.close()
             self._writer = None
 
