@@ -5,6 +5,7 @@ to download."""
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import os
 import signal
@@ -43,7 +44,7 @@ def test_the_session_is_recorded_and_served_with_the_token(tmp_path: Path) -> No
     recorder = SessionRecorder(tmp_path / "runs", name="session")
     texts = ["{nope", '{"type": "resume"}', '{"type":"twist","linear":[0.01,0,0],"angular":[0,0,0]}']
 
-    with running_service(load_cell("inspection"), recorder=recorder) as (url, app):
+    with running_service(load_cell("inspection"), recorder=recorder) as (url, _app):
 
         async def scenario() -> None:
             op = await _operator(url)
@@ -59,7 +60,9 @@ def test_the_session_is_recorded_and_served_with_the_token(tmp_path: Path) -> No
         asyncio.run(scenario())
         with httpx.Client(base_url=f"http://{url}") as c:
             health = c.get("/api/health").json()["recording"]
-            assert health["error"] is None and health["dropped"] == 0 and health["messages"] > 0
+            assert health["error"] is None
+            assert health["dropped"] == 0
+            assert health["messages"] > 0
             listing = c.get("/api/recordings").json()
             assert [f["name"] for f in listing["files"]] == ["session.mcap"]
             assert listing["files"][0]["recording"] is True
@@ -68,7 +71,8 @@ def test_the_session_is_recorded_and_served_with_the_token(tmp_path: Path) -> No
             auth = {"Authorization": f"Bearer {TOKEN}"}
             assert c.get("/api/recordings/other.mcap", headers=auth).status_code == 404
             got = c.get("/api/recordings/session.mcap", headers=auth)
-            assert got.status_code == 200 and got.content[:8] == b"\x89MCAP0\r\n"
+            assert got.status_code == 200
+            assert got.content[:8] == b"\x89MCAP0\r\n"
     r = read_recording(tmp_path / "runs" / "session.mcap")
     assert not r.truncated
     inputs = r.topic("operator/input")
@@ -77,12 +81,16 @@ def test_the_session_is_recorded_and_served_with_the_token(tmp_path: Path) -> No
     assert [m["event"] for m in r.topic("operator/session")] == ["claimed", "released"]
     assert "token" not in r.session["cell"]["server"]
     assert r.session["cell"]["method"]["selection"]["hysteresis_k"] >= 1.0
-    assert r.counts["joint/R1/measured"] > 10 and r.counts["command/R1/joint"] > 0
+    assert r.counts["joint/R1/measured"] > 10
+    assert r.counts["command/R1/joint"] > 0
     assert r.counts["selection/result"] >= 4
     robots = r.topic("selection/result")[-1]["robots"]
-    assert set(robots) == {"R1", "R2"} and {"RJ", "Phi", "CR", "Av", "Reval", "Q", "reason"} <= set(robots["R1"])
+    assert set(robots) == {"R1", "R2"}
+    assert {"RJ", "Phi", "CR", "Av", "Reval", "Q", "reason"} <= set(robots["R1"])
     holds = r.topic("event/hold")
-    assert holds[-1]["held"] and holds[-1]["latched"] and holds[-1]["reason"] == "operator disconnected"
+    assert holds[-1]["held"]
+    assert holds[-1]["latched"]
+    assert holds[-1]["reason"] == "operator disconnected"
     assert any(not h["held"] for h in holds)
 
 
@@ -171,4 +179,5 @@ def test_a_sigkilled_service_leaves_a_file_readable_up_to_its_last_chunk(tmp_pat
     assert sum(r.counts.values()) >= written
     assert r.session["cell"]["name"] == "inspection"
     t = [m["time_s"] for m in r.topic("joint/R1/measured")]
-    assert len(t) > 100 and all(b >= a for a, b in zip(t, t[1:], strict=False))
+    assert len(t) > 100
+    assert all(b >= a for a, b in itertools.pairwise(t))

@@ -35,7 +35,8 @@ def test_messages_read_back_with_their_channels_and_schemas(tmp_path: Path) -> N
     assert r.schemas["joint/R1/measured"] == "vrobot.JointState"
     assert r.session["cell"] == {"name": "test"}
     assert r.topic("event/recording")[-1]["dropped"] == 0
-    assert rec.status.messages == 1 + 1000 and rec.status.dropped == 0  # session + recorded (+ statistics)
+    assert rec.status.messages == 1 + 1000
+    assert rec.status.dropped == 0
 
 
 def test_a_full_queue_drops_and_counts_without_waiting(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -72,7 +73,8 @@ def test_an_unwritable_directory_is_an_error_not_an_exception(tmp_path: Path) ->
     blocker.write_text("not a directory")
     rec = SessionRecorder(blocker / "runs")
     rec.start(_session())  # logged, shown, never raised
-    assert rec.status.error is not None and "cannot record" in rec.status.error
+    assert rec.status.error is not None
+    assert "cannot record" in rec.status.error
     rec.record(channels.joint_measured("R1"), {"q": [0.0] * 6})
     assert rec.status.dropped == 1
     rec.stop()
