@@ -14,6 +14,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "server.backends.val3.controller_emulator_cli",
         "emulate a CS8 controller running staubli_val3_driver (simple_message on TCP)",
     ),
+    "replay": ("server.replay.replay_command", "re-drive a recorded session on simulated time; summary, compare"),
+    "analyze": (
+        "server.analysis.analyze_command",
+        "§V from a recording: spectra, highest frequency, selection period",
+    ),
+    "tune": ("server.tuning.tune_command", "tune the hysteresis k and Eq. 12's A/B map over recorded sessions"),
 }
 
 

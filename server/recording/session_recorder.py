@@ -80,7 +80,10 @@ class SessionRecorder:
         wall_clock_ns: Callable[[], int] = time.time_ns,
         queue_size: int = QUEUE_MESSAGES,
         name: str | None = None,
+        wait_when_full: bool = False,
     ) -> None:
+        """``wait_when_full``: a full queue makes :meth:`record` wait instead of dropping: only for a session
+        on simulated time (``vrobot replay``), which has no deadline and must record every message."""
         self.directory = Path(directory)
         self.limits = limits or RecordingLimits()
         self.clock = clock
@@ -92,7 +95,7 @@ class SessionRecorder:
         self._t0_ns = 0
         self._session: dict[str, Any] | None = None
         self.status = RecordingStatus(enabled=True)
-        self._lock = threading.Lock()
+        self._wait_when_full = wait_when_full
         self._stopped = False
 
     @classmethod
@@ -171,7 +174,11 @@ class SessionRecorder:
         t = (self.clock() if time_s is None else time_s) - self._t0_s
         message["time_s"] = t
         try:
-            self._queue.put_nowait((topic, self._t0_ns + max(0, int(t * 1e9)), message))
+            item = (topic, self._t0_ns + max(0, int(t * 1e9)), message)
+            if self._wait_when_full:
+                self._queue.put(item, timeout=60.0)
+            else:
+                self._queue.put_nowait(item)
         except queue.Full:
             self.status.dropped += 1
 

@@ -1,0 +1,111 @@
+"""``analyze``: §V from a session recording (:mod:`server.analysis.spectral_analysis` has the criterion).
+
+The signals: the object's trajectory (``operator/object``: linear and angular velocity, the operator's motion
+the object follows) and each arm's measured joints (``joint/<robot>/measured``), all resampled on the
+communication period recorded in the file's cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from robots.geometry.se3 import quat_conjugate, quat_log, quat_multiply, quat_normalize
+from server.analysis.spectral_analysis import (
+    STILL_ANGULAR_RADPS,
+    STILL_LINEAR_MPS,
+    Spectrum,
+    selection_period,
+    spectrum_of_velocity,
+    uniform_resample,
+    velocity_spectrum,
+)
+from server.recording import channels
+from server.recording.recording_reader import Recording
+
+
+@dataclass(frozen=True)
+class SessionAnalysis:
+    """The spectra of one recording and what they imply."""
+
+    object_linear: Spectrum | None
+    object_angular: Spectrum | None
+    joints: dict[str, Spectrum]
+    """robot id → its six joints' spectrum (reported, not used for the period: see the criterion)."""
+    comm_period_s: float
+    highest_frequency_hz: float | None
+    selection_period_s: float | None
+    recorded_selection_period_s: float
+
+    def as_json(self) -> dict[str, Any]:
+        def f(s: Spectrum | None) -> dict[str, Any] | None:
+            if s is None:
+                return None
+            return {"highest_frequency_hz": _r(s.highest_frequency_hz), "rms_speed": _r(s.rms_speed)}
+
+        return {
+            "highest_frequency_hz": _r(self.highest_frequency_hz),
+            "selection_period_s": _r(self.selection_period_s),
+            "comm_period_s": self.comm_period_s,
+            "recorded_selection_period_s": self.recorded_selection_period_s,
+            "object_linear": f(self.object_linear),
+            "object_angular": f(self.object_angular),
+            "joints": {rid: f(s) for rid, s in self.joints.items()},
+        }
+
+
+def _r(x: float | None) -> float | None:
+    return None if x is None else round(float(x), 4)
+
+
+def _angular_velocity(times_s: np.ndarray, quats_wxyz: np.ndarray, dt_s: float) -> np.ndarray:
+    """World-frame angular velocity (n-1, 3) [rad/s] from unit quaternions (n, 4), resampled every dt_s."""
+    q = np.asarray(quats_wxyz, dtype=np.float64)
+    for k in range(1, len(q)):  # one hemisphere: q and −q are the same rotation, interpolation needs one
+        if float(np.dot(q[k], q[k - 1])) < 0.0:
+            q[k] = -q[k]
+    _, qs = uniform_resample(times_s, q, dt_s)
+    qs = quat_normalize(qs)
+    dq = quat_multiply(qs[1:], quat_conjugate(qs[:-1]))  # q_{k+1} = dq · q_k
+    return np.asarray(quat_log(dq), dtype=np.float64) / dt_s
+
+
+def analyze(recording: Recording) -> SessionAnalysis:
+    """The spectra and the selection period they imply (see the module and the criterion)."""
+    timing = recording.session["cell"]["method"]["timing"]
+    dt = float(timing["comm_period_s"])
+    objects = recording.topic(channels.OPERATOR_OBJECT)
+    linear = angular = None
+    if len(objects) >= 8:
+        t = np.array([m["time_s"] for m in objects])
+        p = np.array([[m["pose"]["position"][k] for k in "xyz"] for m in objects])
+        o = np.array([[m["pose"]["orientation"][k] for k in "wxyz"] for m in objects])
+        linear = velocity_spectrum("object linear velocity", t, p, dt, still=STILL_LINEAR_MPS)
+        angular = spectrum_of_velocity(
+            "object angular velocity", _angular_velocity(t, o, dt), dt, still=STILL_ANGULAR_RADPS
+        )
+    joints: dict[str, Spectrum] = {}
+    for topic in sorted(recording.messages):
+        if topic.startswith("joint/") and topic.endswith("/measured"):
+            msgs = recording.topic(topic)
+            if len(msgs) >= 8:
+                rid = topic.split("/")[1]
+                t = np.array([m["time_s"] for m in msgs])
+                q = np.array([m["q"] for m in msgs])
+                joints[rid] = velocity_spectrum(f"{rid} joints", t, q, dt)
+    found = [s.highest_frequency_hz for s in (linear, angular) if s is not None and s.highest_frequency_hz]
+    f_max = max(found) if found else None
+    return SessionAnalysis(
+        object_linear=linear,
+        object_angular=angular,
+        joints=joints,
+        comm_period_s=dt,
+        highest_frequency_hz=f_max,
+        selection_period_s=selection_period(f_max, dt) if f_max else None,
+        recorded_selection_period_s=float(timing["selection_period_s"]),
+    )
+
+
+__all__ = ["SessionAnalysis", "analyze"]

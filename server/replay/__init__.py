@@ -1,0 +1,1 @@
+"""`vrobot replay`: recorded sessions re-driven on simulated time, and their summaries."""
