@@ -28,7 +28,16 @@ def _pyplot() -> Any:
 def plot_spectra(analysis: SessionAnalysis, path: str | Path, *, title: str) -> None:
     """The velocity power spectra (normalised), each signal's highest significant frequency marked."""
     plt = _pyplot()
-    spectra: list[Spectrum] = [s for s in (analysis.object_linear, analysis.object_angular) if s is not None]
+    spectra: list[Spectrum] = [
+        s
+        for s in (
+            analysis.operator_linear,
+            analysis.operator_angular,
+            analysis.object_linear,
+            analysis.object_angular,
+        )
+        if s is not None
+    ]
     spectra += list(analysis.joints.values())
     fig, axes = plt.subplots(len(spectra), 1, figsize=(8, 1.9 * len(spectra) + 0.6), sharex=True, squeeze=False)
     for ax, s in zip(axes[:, 0], spectra, strict=True):

@@ -50,14 +50,24 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(out, sort_keys=True))
     if not args.json:
         print(
-            f"{'file':40s} {'f_lin [Hz]':>10s} {'f_ang [Hz]':>10s} {'f_max [Hz]':>10s} {'T_s [s]':>8s} joints [Hz]"
+            "highest significant frequency [Hz] of the operator's linear / angular velocity (these set f_max),\n"
+            "and of the object's and the joints' (reported); T_s from f_max"
+        )
+        print(
+            f"{'file':34s} {'op lin':>7s} {'op ang':>7s} {'f_max':>7s} {'T_s [s]':>8s} "
+            f"{'obj lin':>7s} {'obj ang':>7s} joints"
         )
         for r in rows:
-            lin = (r["object_linear"] or {}).get("highest_frequency_hz")
-            ang = (r["object_angular"] or {}).get("highest_frequency_hz")
-            joints = ", ".join(f"{rid} {v['highest_frequency_hz']}" for rid, v in r["joints"].items())
+            joints = ", ".join(f"{rid} {_hz(v)}" for rid, v in r["joints"].items())
+            f_max = "-" if r["highest_frequency_hz"] is None else f"{r['highest_frequency_hz']:.3f}"
             print(
-                f"{Path(r['file']).name:40s} {lin!s:>10s} {ang!s:>10s} {r['highest_frequency_hz']!s:>10s} "
-                f"{r['selection_period_s']!s:>8s} {joints}"
+                f"{Path(r['file']).name:34s} {_hz(r['operator_linear']):>7s} {_hz(r['operator_angular']):>7s} "
+                f"{f_max:>7s} {r['selection_period_s']!s:>8s} {_hz(r['object_linear']):>7s} "
+                f"{_hz(r['object_angular']):>7s} {joints}"
             )
     return 0
+
+
+def _hz(x: dict[str, float] | None) -> str:
+    v = (x or {}).get("highest_frequency_hz")
+    return "-" if v is None else f"{v:.3f}"

@@ -1,8 +1,8 @@
 """``analyze``: §V from a session recording (:mod:`server.analysis.spectral_analysis` has the criterion).
 
-The signals: the object's trajectory (``operator/object``: linear and angular velocity, the operator's motion
-the object follows) and each arm's measured joints (``joint/<robot>/measured``), all resampled on the
-communication period recorded in the file's cell.
+The signals: the operator's trajectory (``operator/target``: linear and angular velocity; it sets the
+period), the object's (``operator/object``) and each arm's measured joints (``joint/<robot>/measured``),
+reported beside it; all resampled on the communication period recorded in the file's cell.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ from server.recording.recording_reader import Recording
 class SessionAnalysis:
     """The spectra of one recording and what they imply."""
 
+    operator_linear: Spectrum | None
+    operator_angular: Spectrum | None
     object_linear: Spectrum | None
     object_angular: Spectrum | None
     joints: dict[str, Spectrum]
@@ -50,6 +52,8 @@ class SessionAnalysis:
             "selection_period_s": _r(self.selection_period_s),
             "comm_period_s": self.comm_period_s,
             "recorded_selection_period_s": self.recorded_selection_period_s,
+            "operator_linear": f(self.operator_linear),
+            "operator_angular": f(self.operator_angular),
             "object_linear": f(self.object_linear),
             "object_angular": f(self.object_angular),
             "joints": {rid: f(s) for rid, s in self.joints.items()},
@@ -72,20 +76,26 @@ def _angular_velocity(times_s: np.ndarray, quats_wxyz: np.ndarray, dt_s: float) 
     return np.asarray(quat_log(dq), dtype=np.float64) / dt_s
 
 
+def _pose_spectra(msgs: list[dict[str, Any]], what: str, dt: float) -> tuple[Spectrum | None, Spectrum | None]:
+    """(linear, angular) velocity spectra of a ``PoseInFrame`` topic (None when too short)."""
+    if len(msgs) < 8:
+        return None, None
+    t = np.array([m["time_s"] for m in msgs])
+    p = np.array([[m["pose"]["position"][k] for k in "xyz"] for m in msgs])
+    o = np.array([[m["pose"]["orientation"][k] for k in "wxyz"] for m in msgs])
+    linear = velocity_spectrum(f"{what} linear velocity", t, p, dt, still=STILL_LINEAR_MPS)
+    angular = spectrum_of_velocity(
+        f"{what} angular velocity", _angular_velocity(t, o, dt), dt, still=STILL_ANGULAR_RADPS
+    )
+    return linear, angular
+
+
 def analyze(recording: Recording) -> SessionAnalysis:
     """The spectra and the selection period they imply (see the module and the criterion)."""
     timing = recording.session["cell"]["method"]["timing"]
     dt = float(timing["comm_period_s"])
-    objects = recording.topic(channels.OPERATOR_OBJECT)
-    linear = angular = None
-    if len(objects) >= 8:
-        t = np.array([m["time_s"] for m in objects])
-        p = np.array([[m["pose"]["position"][k] for k in "xyz"] for m in objects])
-        o = np.array([[m["pose"]["orientation"][k] for k in "wxyz"] for m in objects])
-        linear = velocity_spectrum("object linear velocity", t, p, dt, still=STILL_LINEAR_MPS)
-        angular = spectrum_of_velocity(
-            "object angular velocity", _angular_velocity(t, o, dt), dt, still=STILL_ANGULAR_RADPS
-        )
+    op_linear, op_angular = _pose_spectra(recording.topic(channels.OPERATOR_TARGET), "operator", dt)
+    linear, angular = _pose_spectra(recording.topic(channels.OPERATOR_OBJECT), "object", dt)
     joints: dict[str, Spectrum] = {}
     for topic in sorted(recording.messages):
         if topic.startswith("joint/") and topic.endswith("/measured"):
@@ -95,9 +105,11 @@ def analyze(recording: Recording) -> SessionAnalysis:
                 t = np.array([m["time_s"] for m in msgs])
                 q = np.array([m["q"] for m in msgs])
                 joints[rid] = velocity_spectrum(f"{rid} joints", t, q, dt)
-    found = [s.highest_frequency_hz for s in (linear, angular) if s is not None and s.highest_frequency_hz]
+    found = [s.highest_frequency_hz for s in (op_linear, op_angular) if s is not None and s.highest_frequency_hz]
     f_max = max(found) if found else None
     return SessionAnalysis(
+        operator_linear=op_linear,
+        operator_angular=op_angular,
         object_linear=linear,
         object_angular=angular,
         joints=joints,

@@ -1,5 +1,5 @@
-"""The paper's §V from a recording: spectra of the operator's object trajectory and of the joints, the
-highest significant frequency, and the selection period it implies.
+"""The paper's §V from a recording: spectra of the operator's trajectory, of the object's and of the joints,
+the highest significant frequency, and the selection period it implies.
 
 §V: the recorded joint values and end-effector trajectories were Fourier-analysed; their highest significant
 frequency was 1.3 Hz; sampling it 5 times per period gives 6.5 Hz, a period of 0.154 s, taken down to 0.144 s,
@@ -10,11 +10,13 @@ recorded ticks), differentiated (the velocity: a position's constant offset and 
 information about how fast the operator moves), Hann-windowed, and its one-sided power spectrum |FFT|² taken.
 **Criterion**: the highest significant frequency of a signal is the smallest frequency below which
 ``POWER_FRACTION`` (95 %) of the velocity signal's power lies (summed over its components: x, y, z; or the
-three angular rates; or the six joints). The object's linear and angular velocities are two signals (their
-units differ); the session's highest significant frequency is the larger of the two (a signal whose motion
-is negligible, RMS speed below ``STILL_*``, has none). The joints' spectra are reported beside it, per arm,
-but do not set it: a handover moves an idle arm at its speed limits, which is the controller's motion, not
-the operator's, and the selection period samples the operator's trajectory (§III-A's prediction).
+three angular rates; or the six joints). The signal that sets the selection period is the operator's
+trajectory, the target pose the service integrates from the operator's input (``operator/target``): it is
+what the selection cycle samples and §III-A predicts. Its linear and angular velocities are two signals
+(their units differ); the session's highest significant frequency is the larger of the two (a signal whose
+motion is negligible, RMS speed below ``STILL_*``, has none). The object's (the end effector's) and the
+joints' spectra are reported beside it but do not set it: they add the product's own motion to the
+operator's (a guard stop and the catch-up after it, a handover moving an idle arm at its speed limits).
 
 Selection period: ``T_s = floor(1 / (SAMPLES_PER_PERIOD · f) / T_c) · T_c``, 5 samples per period of the
 highest significant frequency f, rounded down to a multiple of T_c (at least one T_c).

@@ -58,6 +58,14 @@ def recorded_cell(recording: Recording) -> CellConfig:
     return CellConfig.model_validate(recording.session["cell"])
 
 
+def record_simulated_session(session: SimulatedSession, out: Path, *, cell_source: str | None) -> None:
+    """Record ``session`` into ``out`` (an MCAP file) from now on; stop it with
+    ``session.service.recording.stop()``. On simulated time the recorder waits rather than drops."""
+    recorder = SessionRecorder(out.parent, name=out.stem, clock=session.clock, wait_when_full=True)
+    session.service.recording = ServiceRecording(recorder)
+    session.service.recording.start(session.service, cell_source=cell_source)
+
+
 def replay(
     recording: Recording,
     *,
@@ -80,9 +88,7 @@ def replay(
             out.unlink()
         with SimulatedSession(cell, method_overrides=overrides, resume=False) as session:
             svc = session.service
-            recorder = SessionRecorder(out.parent, name=out.stem, clock=session.clock, wait_when_full=True)
-            svc.recording = ServiceRecording(recorder)
-            svc.recording.start(svc, cell_source=f"replay of {recording.path}")
+            record_simulated_session(session, out, cell_source=f"replay of {recording.path}")
             pending = iter(events)
             upcoming = next(pending, None)
 
@@ -105,4 +111,4 @@ def replay(
     return result
 
 
-__all__ = ["parse_overrides", "recorded_cell", "replay"]
+__all__ = ["parse_overrides", "record_simulated_session", "recorded_cell", "replay"]
