@@ -39,7 +39,7 @@ def plot_spectra(analysis: SessionAnalysis, path: str | Path, *, title: str) -> 
         if s is not None
     ]
     spectra += list(analysis.joints.values())
-    fig, axes = plt.subplots(len(spectra), 1, figsize=(8, 1.9 * len(spectra) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(spectra), 1, figsize=(9, 1.7 * len(spectra) + 0.8), sharex=True, squeeze=False)
     for ax, s in zip(axes[:, 0], spectra, strict=True):
         top = float(s.power.max()) or 1.0
         ax.plot(s.frequencies_hz, s.power / top, lw=0.9)

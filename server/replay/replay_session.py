@@ -104,7 +104,7 @@ def replay(
                         svc.release_operator(svc.operator, reason=msg.get("reason") or "operator disconnected")
                     upcoming = next(pending, None)
 
-            while session.now_s < end_s:
+            while upcoming is not None or session.now_s < end_s:  # every input, and as long as the recording
                 session.step(before_command=feed)
             svc.recording.stop()
         result = read_recording(out)
