@@ -63,6 +63,7 @@ def status_markdown(state: Mapping[str, Any] | None, view: ServiceView) -> str:
         health = "faulted" if b.faulted else ("connected" if b.connected else "disconnected")
         lines.append(f"- {b.robot_id} ({b.kind}): {health}{f' — {b.reason}' if b.reason else ''}")
     lines.append(f"operator: {'connected' if st.operator_connected else 'none'} · clients: {st.clients}")
+    lines.append(f"recording: {st.recording}")
     return "  \n".join(lines)
 
 

@@ -128,7 +128,9 @@ class ServiceStatus:
     clients: int
     """WebSocket clients subscribed to states."""
     warnings: tuple[str, ...]
-    """Problems an operator must see (core not loaded, faults)."""
+    """Problems an operator must see (core not loaded, faults, a recording that stopped)."""
+    recording: str = "off"
+    """The session recording: its file, size and dropped messages, or why it stopped."""
 
 
 class ServiceView(Protocol):
@@ -219,11 +221,22 @@ class RuntimeServiceView:
         if getattr(s, "core_error", None):
             warnings.append(str(s.core_error))
         warnings.extend(f"{rid}: {why}" for rid, why in dict(getattr(s, "faults", {})).items())
+        recording = "off"
+        rec = getattr(getattr(s, "recording", None), "recorder", None)
+        if rec is not None and rec.status.enabled:
+            st_rec = rec.status
+            if st_rec.error is not None:
+                recording = f"stopped: {st_rec.error}"
+                warnings.append(f"recording stopped: {st_rec.error}")
+            else:
+                name = (st_rec.path or "").rsplit("/", 1)[-1]
+                recording = f"{name} · {st_rec.bytes / 1e6:.1f} MB · {st_rec.dropped} dropped"
         return ServiceStatus(
             backends=tuple(backends),
             operator_connected=getattr(s, "operator", None) is not None,
             clients=int(getattr(s, "client_count", 0)),
             warnings=tuple(warnings),
+            recording=recording,
         )
 
     def submit(self, command: ConsoleCommand) -> concurrent.futures.Future[None]:
