@@ -7,9 +7,14 @@ here). Goals (issue #4): latency p99 ≤ 20 ms, jitter p99 ≤ 2 ms,
 0 missed selection deadlines.
 
     python -m benchmarks.bench_service [--cell inspection] [--seconds 10] [--observers 20] [--selection both]
+                                       [--recording both]
 
 ``--selection process`` (the default service) runs the evaluator in its worker process, ``thread`` in a
-thread of the service process (the GIL comparison), ``both`` runs the two one after the other. The load
+thread of the service process (the GIL comparison), ``both`` runs the two one after the other.
+``--recording off|on|both``: the service with ``--no-record`` and/or recording its session (MCAP, issue 12)
+into a temporary directory, one after the other in the same run; with recording on, the recorder's
+messages, dropped messages and bytes per minute are printed, and with ``both`` a last line compares the
+jitter and latency p99 of the two (goal: within 10 % or 0.2 ms of each other). The load
 average of the host is printed with each run: the machine is shared, numbers are only comparable at a
 similar load.
 """
@@ -24,8 +29,10 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from multiprocessing.connection import Connection
+from typing import Any
 
 import httpx
 import numpy as np
@@ -75,7 +82,7 @@ def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
     out.send(deadline_timer_lateness_s(seconds, period_s=period_s, precise_tail_s=PRECISE_TAIL_S))
 
 
-def run_once(args: argparse.Namespace, selection: str) -> None:
+def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[str, Any]:
     # the service runs in its own process, as deployed, so the clients' Python does not share its GIL
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -83,6 +90,8 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
     cmd = [sys.executable, "-m", "server.serve_command", "--cell", args.cell, "--port", str(port)]
     if selection == "thread":
         cmd.append("--selection-in-thread")
+    record_dir = tempfile.TemporaryDirectory(prefix="bench-service-rec-")
+    cmd += ["--record-dir", record_dir.name] if recording else ["--no-record"]
     proc = subprocess.Popen([*cmd, "--no-viewer", "--token", TOKEN, "--log-level", "error"])
     base = f"http://127.0.0.1:{port}"
     try:
@@ -108,13 +117,15 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
     finally:
         proc.terminate()
         proc.wait(10.0)
+        record_dir.cleanup()
 
     def ms(x: float | None) -> str:
         return "     n/a" if x is None else f"{x:8.2f}"
 
     load = os.getloadavg()
     print(
-        f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers, selection in a {selection}; "
+        f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers, selection in a {selection}, "
+        f"recording {'on' if recording else 'off'}; "
         f"core: {h['core']}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores"
     )
 
@@ -135,6 +146,14 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
     print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])
     print(f"state messages received by observers: {states}")
+    rec = h.get("recording") or {}
+    if recording:
+        elapsed_min = (h["command_ticks"] * 0.018) / 60.0
+        print(
+            f"recording: {rec.get('messages')} messages, {rec.get('dropped')} dropped, {rec.get('bytes')} bytes "
+            f"({rec.get('bytes', 0) / max(elapsed_min, 1e-9) / 1e6:.2f} MB per minute), error: {rec.get('error')}"
+        )
+    return {"health": h, "floor": floor}
 
 
 def main() -> int:
@@ -143,11 +162,37 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--observers", type=int, default=20)
     parser.add_argument("--selection", choices=("process", "thread", "both"), default="both")
+    parser.add_argument("--recording", choices=("off", "on", "both"), default="both")
     args = parser.parse_args()
     for selection in ("process", "thread") if args.selection == "both" else (args.selection,):
-        run_once(args, selection)
-        print()
+        runs = {}
+        for recording in (False, True) if args.recording == "both" else (args.recording == "on",):
+            runs[recording] = run_once(args, selection, recording)
+            print()
+        if len(runs) == 2:
+            _compare(runs[False], runs[True])
+            print()
     return 0
+
+
+def _compare(off: dict[str, Any], on: dict[str, Any]) -> None:
+    """Recording on vs off: p99 of jitter and latency, within 10 % or 0.2 ms (the host floors beside them)."""
+    for key, name in (("command_jitter_ms", "jitter"), ("latency_ms", "latency")):
+        a = (off["health"][key] or {}).get("p99")
+        b = (on["health"][key] or {}).get("p99")
+        if a is None or b is None:
+            print(f"recording off vs on, {name} p99: n/a")
+            continue
+        ok = abs(b - a) <= max(0.2, 0.1 * a)
+        print(
+            f"recording off vs on, {name} p99: {a:.2f} vs {b:.2f} ms ({'within' if ok else 'NOT within'} 10 % "
+            f"or 0.2 ms)"
+        )
+    floors = [(r["floor"] or {}).get("p99") for r in (off, on)]
+    print(
+        "host floor p99 (idle 18 ms timer) in the two runs: "
+        + " vs ".join("n/a" if f is None else f"{f:.2f} ms" for f in floors)
+    )
 
 
 if __name__ == "__main__":

@@ -109,3 +109,17 @@ def test_retention_deletes_the_oldest_beyond_the_caps(tmp_path: Path) -> None:
     deleted = enforce_retention(tmp_path, RecordingLimits(keep_bytes=2500, keep_age_s=30 * 86400))
     assert [p.name for p in deleted] == ["r0.mcap", "r1.mcap"]  # too old, then the oldest beyond 2500 B
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "r2.mcap", "r3.mcap"]
+
+
+def test_the_mcap_packages_reader_lists_the_channels_and_counts(tmp_path: Path) -> None:
+    from server.recording.recording_info import channel_table
+
+    rec = SessionRecorder(tmp_path, name="run")
+    rec.start(_session())
+    for _ in range(7):
+        rec.record(channels.joint_command("R2"), {"q": [0.0] * 6})
+    rec.stop()
+    table = channel_table(str(tmp_path / "run.mcap"))
+    assert "finished file (mcap summary)" in table
+    line = next(x for x in table.splitlines() if "command/R2/joint" in x)
+    assert line.split()[1:] == ["vrobot.JointCommand", "7"]
