@@ -81,6 +81,8 @@ def run_worker(files: Sequence[str], storage: str, study_name: str, n_trials: in
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # every replay's guard refusals and holds are in its summary; the log would print thousands of them
+    logging.getLogger().setLevel(max(logging.getLogger().level, logging.ERROR))
     recordings = [read_recording(f) for f in files]
     study = optuna.load_study(study_name=study_name, storage=storage)
 

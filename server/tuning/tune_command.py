@@ -83,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
         if args.workers <= 1:
             run_worker(args.files, storage, args.study, args.trials)
         else:
+            # the cell's own values (the enqueued first trial) run here first: workers popping one enqueued
+            # trial together would both run it (optuna's SQLite storage has no row lock; optuna#4621)
+            run_worker(args.files, storage, args.study, 1)
             ctx = multiprocessing.get_context("spawn")
             procs = [
                 ctx.Process(target=run_worker, args=(args.files, storage, args.study, args.trials))
