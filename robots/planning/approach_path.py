@@ -134,8 +134,9 @@ class ApproachPlanning:
     ) -> SelectionResult:
         """``result`` with the approach path of ``result.selected`` when it would start a transfer.
 
-        ``deadline_s``: ``time.perf_counter()`` by which planning must stop (the selection period's budget);
-        less than ``MIN_PLANNING_TIME_S`` left → no path this cycle (the controller's straight line, guarded)."""
+        ``deadline_s``: the ``planning_clock()`` reading by which planning must stop (the selection period's
+        budget); less than ``MIN_PLANNING_TIME_S`` left → no path this cycle (the controller's straight line,
+        guarded)."""
         budget = remaining_budget(deadline_s, self._max_time_s)
         if budget is None:
             return result

@@ -126,7 +126,7 @@ class IdlePlanning:
     ) -> SelectionResult:
         """``result`` with an ``idle_path`` for every idle robot whose straight line to its posture is blocked.
 
-        ``deadline_s``: ``time.perf_counter()`` by which planning must stop (see
+        ``deadline_s``: the ``planning_clock()`` reading by which planning must stop (see
         :func:`~robots.planning.planning_budget.remaining_budget`); an arm left without budget keeps its
         straight line this cycle."""
         robots = {r.robot_id: r for r in inp.robots}

@@ -29,7 +29,6 @@ configuration in the pipe cell, so the planner counts calls as much as configura
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -40,6 +39,7 @@ from robots.errors import InvalidInputError
 from robots.planning.configuration_checker import ConfigurationChecker
 from robots.planning.joint_path import JointPath, path_length_rad
 from robots.planning.path_timing import time_parameterize
+from robots.planning.planning_budget import planning_clock
 
 if TYPE_CHECKING:
     from robots.collision.collision_scene import CollisionScene
@@ -253,7 +253,7 @@ class JointPathPlanner:
             InvalidInputError: a bad shape, a non-finite value, or a start outside the joint limits.
         """
         budget_s = self.max_time_s if max_time_s is None else float(max_time_s)
-        t0 = time.perf_counter()
+        t0 = planning_clock()
         deadline = t0 + budget_s
         qs = self._check_q(q_start, "q_start")
         qg = self._check_q(q_goal, "q_goal")
@@ -296,7 +296,7 @@ class JointPathPlanner:
     def _result(self, W: Array, t0: float) -> JointPath:
         W = np.array(W, dtype=np.float64)
         W.flags.writeable = False
-        return JointPath(waypoints=W, length_rad=path_length_rad(W), planning_time_s=time.perf_counter() - t0)
+        return JointPath(waypoints=W, length_rad=path_length_rad(W), planning_time_s=planning_clock() - t0)
 
     # ------------------------------------------------------------------------------------------------------
     # RRT-Connect
@@ -351,7 +351,7 @@ class JointPathPlanner:
         start_tree, goal_tree = _Tree(qs), _Tree(qg)
         lo, hi = self.arm.q_lower, self.arm.q_upper
         a, b = start_tree, goal_tree
-        while time.perf_counter() < deadline:
+        while planning_clock() < deadline:
             target = b.nodes[0].copy() if rng.random() < self.goal_bias else rng.uniform(lo, hi)
             i, q_to = self._toward(a, target, self.extend_step_rad)
             j = b.nearest(q_to)
@@ -437,7 +437,7 @@ class JointPathPlanner:
         """
         W = W.copy()
         remaining = self.shortcut_attempts
-        while remaining > 0 and W.shape[0] > 2 and time.perf_counter() < deadline:
+        while remaining > 0 and W.shape[0] > 2 and planning_clock() < deadline:
             k = min(self.shortcut_batch, remaining)
             remaining -= k
             cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(W, axis=0), axis=1))])

@@ -9,8 +9,9 @@ or release the operator slot (a release holds, as the operator's disconnection d
 like a live run (an MCAP file, every message: the recorder waits instead of dropping on simulated time) and
 summarised from that file by the same code as the live recording, so the two compare field by field.
 
-Deterministic: the simulated clock, the evaluator in this process, the planners' fixed seeds; the same file
-and overrides give the same summary.
+Deterministic: the simulated clock, the evaluator in this process, the planners' fixed seeds and their
+budgets counted in iterations (:class:`~robots.planning.planning_budget.CountingClock`, not the host's
+seconds); the same file and overrides give the same summary.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from config.schema import CellConfig
+from robots.planning.planning_budget import CountingClock, use_planning_clock
 from server.recording import channels
 from server.recording.recording_reader import Recording, read_recording
 from server.recording.service_recording import ServiceRecording
@@ -29,6 +31,11 @@ from server.recording.session_recorder import SessionRecorder
 from server.simulation.simulated_session import SimulatedSession
 
 logger = logging.getLogger(__name__)
+
+PLANNING_STEP_S = 0.001
+"""In a replay, each reading of the planners' clock counts as this much time [s] (about one RRT-Connect
+iteration here, ``bench_joint_path_planner``): a planning budget is a number of iterations, whatever the host's
+load, so that a replay is deterministic."""
 
 
 def parse_overrides(assignments: list[str]) -> dict[str, Any]:
@@ -81,6 +88,22 @@ def replay(
         key=lambda e: (e[0], e[1], e[2]),
     )
     end_s = max((m["time_s"] for m in recording.topic(channels.SELECTION_STATE)), default=recording.duration_s)
+    # the planners' budgets counted in iterations, not host seconds: the same on a loaded host as on an idle one
+    use_planning_clock(CountingClock(PLANNING_STEP_S))
+    try:
+        return _replay(recording, cell, events, end_s, overrides, record_to)
+    finally:
+        use_planning_clock(None)
+
+
+def _replay(
+    recording: Recording,
+    cell: CellConfig,
+    events: list[tuple[float, int, int, str, dict[str, Any]]],
+    end_s: float,
+    overrides: Mapping[str, Any] | None,
+    record_to: str | Path | None,
+) -> Recording:
     with tempfile.TemporaryDirectory(prefix="vrobot-replay-") as tmp:
         out = Path(record_to) if record_to is not None else Path(tmp) / "replay.mcap"
         out.parent.mkdir(parents=True, exist_ok=True)
