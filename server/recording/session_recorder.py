@@ -1,9 +1,11 @@
-"""``SessionRecorder``: one MCAP file per service run, written by its own thread from a bounded queue.
+"""``SessionRecorder``: one MCAP file per service run, written by its own thread from a bounded buffer.
 
 The service's loops call :meth:`SessionRecorder.record` (or the helpers of
-:mod:`server.recording.service_recording`), which only puts a small dict on a ``queue.Queue`` without waiting:
-a full queue drops the message and counts it (:attr:`RecordingStatus.dropped`); the 18 ms command loop never
-waits for a disk. The writer thread serialises each message to JSON, writes it with ``mcap.writer.Writer``
+:mod:`server.recording.service_recording`), which only appends a small dict to a bounded ``deque`` without
+waiting: a full buffer drops the message and counts it (:attr:`RecordingStatus.dropped`); the 18 ms command loop
+never waits for a disk. The writer thread is not woken per message (no condition variable: each wake-up
+would take the GIL from the loop); it polls every ``POLL_PERIOD_S``, runs niced, and gives the GIL back after
+each message it writes. The writer thread serialises each message to JSON, writes it with ``mcap.writer.Writer``
 (zstd chunks) and calls the writer's ``flush()`` (end the chunk, write it out) at least every
 ``FLUSH_PERIOD_S``: a process killed with SIGKILL leaves a file that
 :func:`server.recording.recording_reader.read_recording` reads up to its last flushed chunk (the summary at
@@ -23,9 +25,10 @@ import contextlib
 import json
 import logging
 import math
-import queue
+import os
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,12 +39,16 @@ from server.recording.retention import RecordingLimits, enforce_retention
 
 logger = logging.getLogger(__name__)
 
+POLL_PERIOD_S = 0.05
+"""The writer looks for new messages this often [s]."""
 QUEUE_MESSAGES = 20_000
 """Messages buffered for the writer thread: ~50 s of the cell's full stream (2 arms × 55 Hz × 4 topics)."""
 FLUSH_PERIOD_S = 1.0
 """The writer ends its chunk and writes it out at least this often [s]: what a SIGKILL can lose."""
 CHUNK_BYTES = 256 * 1024
 """MCAP chunk size before compression [bytes]."""
+WRITER_NICE = 10
+"""The writer thread's nice value (the service's loops keep theirs)."""
 STATISTICS_PERIOD_S = 10.0
 """An ``event/recording`` message with the counts this often [s]."""
 
@@ -64,10 +71,6 @@ class RecordingStatus:
     parts: list[str] = field(default_factory=list)
 
 
-class _Stop:
-    """The queue's end marker."""
-
-
 class SessionRecorder:
     """Records one run into ``directory`` (see module). ``clock`` is the service's monotonic clock [s]."""
 
@@ -88,7 +91,9 @@ class SessionRecorder:
         self.limits = limits or RecordingLimits()
         self.clock = clock
         self._wall_clock_ns = wall_clock_ns
-        self._queue: queue.Queue[tuple[str, int, dict[str, Any]] | _Stop] = queue.Queue(maxsize=queue_size)
+        self._buffer: deque[tuple[str, int, dict[str, Any]]] = deque()
+        self._capacity = int(queue_size)
+        self._stop_requested = False
         self._name = name
         self._thread: threading.Thread | None = None
         self._t0_s = 0.0
@@ -173,14 +178,13 @@ class SessionRecorder:
             return
         t = (self.clock() if time_s is None else time_s) - self._t0_s
         message["time_s"] = t
-        try:
-            item = (topic, self._t0_ns + max(0, int(t * 1e9)), message)
-            if self._wait_when_full:
-                self._queue.put(item, timeout=60.0)
-            else:
-                self._queue.put_nowait(item)
-        except queue.Full:
-            self.status.dropped += 1
+        if len(self._buffer) >= self._capacity:
+            if not self._wait_when_full:
+                self.status.dropped += 1
+                return
+            while len(self._buffer) >= self._capacity and self._thread.is_alive():
+                time.sleep(0.001)
+        self._buffer.append((topic, self._t0_ns + max(0, int(t * 1e9)), message))  # atomic: no lock, no wake-up
 
     def stop(self, timeout_s: float = 10.0) -> None:
         """Write what is queued, the final statistics and the MCAP summary; close the file (waits for the
@@ -189,11 +193,10 @@ class SessionRecorder:
             self._stopped = True
             return
         self._stopped = True
-        try:
-            self._queue.put(_Stop(), timeout=timeout_s)
-        except queue.Full:
-            logger.error("recording: the writer did not drain its queue within %.0f s", timeout_s)
+        self._stop_requested = True
         self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            logger.error("recording: the writer did not finish within %.0f s", timeout_s)
 
     # ------------------------------------------------------------------ writer thread
 
@@ -206,17 +209,22 @@ class SessionRecorder:
         return {"messages": self.status.messages, "dropped": self.status.dropped, "bytes": self.status.bytes}
 
     def _run(self, stream: BinaryIO) -> None:
+        # below the service's loops on the CPU (Linux: a thread is a task with its own nice value), as the
+        # selection worker process is
+        with contextlib.suppress(OSError, AttributeError):
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WRITER_NICE)
         part = _McapPart(stream)
         last_flush_s = last_stats_s = time.monotonic()
         finished = False
         try:
             while True:
                 try:
-                    item = self._queue.get(timeout=FLUSH_PERIOD_S / 2)
-                except queue.Empty:
+                    item: tuple[str, int, dict[str, Any]] | None = self._buffer.popleft()
+                except IndexError:
+                    if self._stop_requested:
+                        break  # drained; the final statistics are written below
                     item = None
-                if isinstance(item, _Stop):
-                    break  # the final statistics are written below
+                    time.sleep(POLL_PERIOD_S)
                 if item is not None:
                     if self.status.error is not None:
                         self.status.dropped += 1
@@ -225,6 +233,9 @@ class SessionRecorder:
                     try:
                         part.write(topic, log_time_ns, message)
                         self.status.messages += 1
+                        # give the GIL back after every message: a thread waiting for it (the command loop)
+                        # would otherwise wait up to the interpreter's switch interval (5 ms) behind a backlog
+                        time.sleep(0)
                     except OSError as e:
                         self._fail(f"writing {self.status.path}: {e.strerror or e}")
                         continue
@@ -232,7 +243,7 @@ class SessionRecorder:
                         self.status.dropped += 1
                         logger.warning("recording: %s message dropped: %s", topic, e)
                 now = time.monotonic()
-                if self.status.error is None and (item is None or now - last_flush_s >= FLUSH_PERIOD_S):
+                if self.status.error is None and now - last_flush_s >= FLUSH_PERIOD_S:
                     try:
                         part.flush()
                     except OSError as e:
