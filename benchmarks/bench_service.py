@@ -163,15 +163,19 @@ def main() -> int:
     parser.add_argument("--observers", type=int, default=20)
     parser.add_argument("--selection", choices=("process", "thread", "both"), default="both")
     parser.add_argument("--recording", choices=("off", "on", "both"), default="both")
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="pairs of runs (off, on alternating: the host's load drifts)"
+    )
     args = parser.parse_args()
     for selection in ("process", "thread") if args.selection == "both" else (args.selection,):
-        runs = {}
-        for recording in (False, True) if args.recording == "both" else (args.recording == "on",):
-            runs[recording] = run_once(args, selection, recording)
-            print()
-        if len(runs) == 2:
-            _compare(runs[False], runs[True])
-            print()
+        for _ in range(args.repeat):
+            runs = {}
+            for recording in (False, True) if args.recording == "both" else (args.recording == "on",):
+                runs[recording] = run_once(args, selection, recording)
+                print()
+            if len(runs) == 2:
+                _compare(runs[False], runs[True])
+                print()
     return 0
 
 
