@@ -40,6 +40,7 @@ _ROWS = (
     ("late_transfer_holds", "holds by a late transfer"),
     ("time_held_s", "time held [s]"),
     ("min_clearance_m", "min clearance [m]"),
+    ("min_arm_arm_m", "min arm-arm distance [m]"),
     ("min_av_selected", "min Av (selected)"),
 )
 

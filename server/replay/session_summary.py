@@ -8,7 +8,9 @@ Computed from the recorded messages only, so a live run and its replay are summa
   duration; ``late_transfer_holds``: those whose reason is the core's "no robot can continue safely" (the
   holder had to stop before another arm could take over: the hysteresis kept it too long);
 - time held [s]; operator slowdown (the share of time the operator's target was slowed, and the mean scale);
-- min clearance: the smallest link distance any arm's evaluation reported [m], and the margin;
+- min clearance: the smallest link distance any arm's evaluation reported to an obstacle or the camera's line
+  of sight [m], and the margin (``safety_distance``); the smallest arm–arm distance separately (two grippers
+  on the shared cube in a handover keep their own, smaller margin);
 - min Av (Eq. 9) of the arm selected; time active per arm [s];
 - object tracking error: object vs operator target while not held [m] (median, p95, max).
 """
@@ -100,11 +102,18 @@ def summarize(recording: Recording) -> dict[str, Any]:
     product_holds = [h for h in hold_list if not (h["latched"] and _operator_reason(h["reason"]))]
     late = [h for h in hold_list if (h["reason"] or "").startswith(LATE_TRANSFER_REASON)]
     results = recording.topic(channels.SELECTION_RESULT)
+    robot_ids = {rid for r in results for rid in r["robots"]}
     clearance = [
         ev["min_distance_m"]
         for r in results
         for ev in r["robots"].values()
-        if ev.get("min_distance_m") is not None
+        if ev.get("min_distance_m") is not None and ev.get("nearest_obstacle") not in robot_ids
+    ]
+    arm_arm = [
+        ev["min_distance_m"]
+        for r in results
+        for ev in r["robots"].values()
+        if ev.get("min_distance_m") is not None and ev.get("nearest_obstacle") in robot_ids
     ]
     av_selected = [
         r["robots"][r["selected"]]["Av"]
@@ -142,6 +151,7 @@ def summarize(recording: Recording) -> dict[str, Any]:
         },
         "min_clearance_m": _rounded(min(clearance, default=math.inf), 5),
         "clearance_margin_m": margin,
+        "min_arm_arm_m": _rounded(min(arm_arm, default=math.inf), 5),
         "min_av_selected": _rounded(min(av_selected, default=math.inf), 4),
         "time_active_s": {rid: _rounded(t, 3) for rid, t in sorted(active_s.items())},
         "tracking_error_mm": {
