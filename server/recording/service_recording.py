@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from robots.geometry.se3 import pose_to_position_quat
+from robots.geometry.se3_compiled import matrix_quaternion
 from server.recording import channels
 from server.recording.session_recorder import SessionRecorder, finite_or_none
 
@@ -24,12 +24,18 @@ if TYPE_CHECKING:
 
 
 def _floats(x: Any) -> list[float]:
-    return [float(v) for v in np.asarray(x, dtype=np.float64).ravel()]
+    values: list[float] = np.asarray(x, dtype=np.float64).ravel().tolist()
+    return values
 
 
 def pose_in_frame(T: Any, log_time_ns: int) -> dict[str, Any]:
     """A (4, 4) world pose as Foxglove's ``PoseInFrame`` (quaternion x, y, z, w)."""
-    p, q = pose_to_position_quat(np.asarray(T, dtype=np.float64))
+    T = np.asarray(T, dtype=np.float64)
+    return position_quat_in_frame(T[:3, 3], matrix_quaternion(T[:3, :3]), log_time_ns)
+
+
+def position_quat_in_frame(p: Any, q: Any, log_time_ns: int) -> dict[str, Any]:
+    """A world position [m] and wxyz quaternion as Foxglove's ``PoseInFrame`` (quaternion x, y, z, w)."""
     return {
         "timestamp": {"sec": log_time_ns // 1_000_000_000, "nsec": log_time_ns % 1_000_000_000},
         "frame_id": "world",
@@ -131,7 +137,10 @@ class ServiceRecording:
                     self._gripper[rid] = bool(closed)
                     rec.record(channels.gripper_command(rid), {"closed": bool(closed)}, now_s)
         t_ns = rec.log_time_ns(now_s)
-        rec.record(channels.OPERATOR_TARGET, pose_in_frame(service.target.T_world_target, t_ns), now_s)
+        target = service.target
+        rec.record(
+            channels.OPERATOR_TARGET, position_quat_in_frame(target.position, target.orientation_wxyz, t_ns), now_s
+        )
         rec.record(channels.OPERATOR_OBJECT, pose_in_frame(service.T_world_object, t_ns), now_s)
         self._events(service, now_s)
 
