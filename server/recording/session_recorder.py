@@ -188,13 +188,14 @@ class SessionRecorder:
 
     def stop(self, timeout_s: float = 10.0) -> None:
         """Write what is queued, the final statistics and the MCAP summary; close the file (waits for the
-        writer: call it from a thread other than the event loop's)."""
+        writer: call it from a thread other than the event loop's; at most ``timeout_s`` [s], without limit
+        for a ``wait_when_full`` recorder, whose every message must reach the file)."""
         if self._thread is None or self._stopped:
             self._stopped = True
             return
         self._stopped = True
         self._stop_requested = True
-        self._thread.join(timeout_s)
+        self._thread.join(None if self._wait_when_full else timeout_s)
         if self._thread.is_alive():
             logger.error("recording: the writer did not finish within %.0f s", timeout_s)
 
@@ -211,8 +212,9 @@ class SessionRecorder:
     def _run(self, stream: BinaryIO) -> None:
         # below the service's loops on the CPU (Linux: a thread is a task with its own nice value), as the
         # selection worker process is
-        with contextlib.suppress(OSError, AttributeError):
-            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WRITER_NICE)
+        if not self._wait_when_full:  # on simulated time there is no loop to protect
+            with contextlib.suppress(OSError, AttributeError):
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WRITER_NICE)
         part = _McapPart(stream)
         last_flush_s = last_stats_s = time.monotonic()
         finished = False
@@ -235,7 +237,8 @@ class SessionRecorder:
                         self.status.messages += 1
                         # give the GIL back after every message: a thread waiting for it (the command loop)
                         # would otherwise wait up to the interpreter's switch interval (5 ms) behind a backlog
-                        time.sleep(0)
+                        if not self._wait_when_full:
+                            time.sleep(0)
                     except OSError as e:
                         self._fail(f"writing {self.status.path}: {e.strerror or e}")
                         continue
