@@ -109,7 +109,20 @@ def _replay(
         out.parent.mkdir(parents=True, exist_ok=True)
         if out.exists():
             out.unlink()
-        with SimulatedSession(cell, method_overrides=overrides, resume=False) as session:
+        # the selection starts when the recorded one did (a live service's waits for its worker process), in
+        # the same phase of the command ticks
+        tc = cell.method.timing.comm_period_s
+        per = max(1, round(cell.method.timing.selection_period_s / tc))
+        first_s = min((m["time_s"] for m in recording.topic(channels.SELECTION_STATE)), default=0.0)
+        first_tick = max(0, round(first_s / tc) - 1)  # the tick whose step ends at first_s
+        offset = (first_tick - (per - 1)) % per
+        with SimulatedSession(
+            cell,
+            method_overrides=overrides,
+            resume=False,
+            selection_offset=offset,
+            selection_start_s=first_s - tc / 2,
+        ) as session:
             svc = session.service
             record_simulated_session(session, out, cell_source=f"replay of {recording.path}")
             pending = iter(events)

@@ -106,6 +106,7 @@ class SimulatedSession:
         method_overrides: Mapping[str, Any] | None = None,
         seed: int = 0,
         selection_offset: int = 0,
+        selection_start_s: float = 0.0,
         result_delay_ticks: int = 0,
         stall_probability: float = 0.0,
         resume: bool = True,
@@ -117,7 +118,11 @@ class SimulatedSession:
         the whole process stalls ``STALL_RANGE_S`` (the arms move on, the service does not), drawn from
         ``seed``; ``resume``: start resumed (the service starts held, waiting for an operator's resume); ``demo``:
         the built-in demo (``pipe``, ``inspection``) that is the operator, one period per :meth:`step` (then
-        :meth:`send` is refused as an observer's command would be)."""
+        :meth:`send` is refused as an observer's command would be).
+
+        ``selection_start_s``: no selection tick before this simulated time [s] (the live service's selection
+        loop starts once its worker process is up, seconds after the command loop; a replay starts it when the
+        recording's did)."""
         cell = with_method_overrides(cell, method_overrides)
         if any(r.backend.kind != "sim" for r in cell.robots):
             raise ValueError("a simulated session needs every robot on the sim backend")
@@ -136,6 +141,7 @@ class SimulatedSession:
         self.selection_period_s = self.service.selection_period_s
         self.ticks_per_selection = max(1, round(self.selection_period_s / self.comm_period_s))
         self.selection_offset = selection_offset
+        self.selection_start_s = selection_start_s
         self.result_delay_ticks = result_delay_ticks
         self.stall_probability = stall_probability
         self._rng = np.random.default_rng(seed)
@@ -187,7 +193,7 @@ class SimulatedSession:
         k = self.tick
         self.tick += 1
         per = self.ticks_per_selection
-        if k % per != (per - 1 + self.selection_offset) % per:
+        if k % per != (per - 1 + self.selection_offset) % per or self.now_s < self.selection_start_s - 1e-9:
             return None
         now = self.clock()
         if self.result_delay_ticks > 0:
