@@ -18,6 +18,12 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "server.feasibility_command",
         "the feasibility oracle: each arm's hold and grasp windows along a task, and how far handovers get",
     ),
+    "replay": ("server.replay.replay_command", "re-drive a recorded session on simulated time; summary, compare"),
+    "analyze": (
+        "server.analysis.analyze_command",
+        "§V from a recording: spectra, highest frequency, selection period",
+    ),
+    "tune": ("server.tuning.tune_command", "tune the hysteresis k and Eq. 12's A/B map over recorded sessions"),
 }
 
 

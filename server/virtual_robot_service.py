@@ -49,6 +49,8 @@ from robots.selection.selection_result import (
 from server.backends import make_backend
 from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
+from server.recording.service_recording import ServiceRecording
+from server.recording.session_recorder import SessionRecorder
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
@@ -132,11 +134,14 @@ class VirtualRobotService:
         load: bool = True,
         selection_worker: bool = True,
         clock: Callable[[], float] = time.monotonic,
+        recorder: SessionRecorder | None = None,
     ) -> None:
         self.cell = cell
         self.clock = clock
         """The service's monotonic clock [s]: every tick, timestamp and timeout reads it (simulated time in
         :class:`~server.simulation.simulated_session.SimulatedSession`); the backends it builds share it."""
+        self.recording = ServiceRecording(recorder)
+        """The session's MCAP recording (:mod:`server.recording`; off when ``recorder`` is None)."""
         self.token = token
         timing = cell.method.timing
         self.comm_period_s = timing.comm_period_s
@@ -223,6 +228,7 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ lifecycle
 
     async def start(self) -> None:
+        self.recording.start(self)
         if self.worker is not None:
             try:
                 await asyncio.to_thread(self.worker.start)
@@ -253,6 +259,7 @@ class VirtualRobotService:
                 await self._stop_task
         for backend in self.backends.values():
             await backend.stop()
+        await asyncio.to_thread(self.recording.stop)
 
     # ------------------------------------------------------------------ operator
 
@@ -293,16 +300,28 @@ class VirtualRobotService:
         if self.operator is not None:
             return False
         self.operator = client
+        self.recording.operator_session("claimed")
         return True
 
     def release_operator(self, client: object, *, reason: str = "operator disconnected") -> None:
         """The operator left: hold (within this comm cycle) until a new operator resumes."""
         if self.operator is client:
             self.operator = None
-            self.hold(reason)
+            self.recording.operator_session("released", reason)
+            self._latch_hold(reason)
 
-    def handle_command(self, msg: OperatorCommand) -> None:
-        """Apply one validated operator command; raise :class:`ProtocolError` (nothing changes) if refused."""
+    def handle_command(self, msg: OperatorCommand, *, raw: str | None = None, source: str = "demo") -> None:
+        """Apply one validated operator command; raise :class:`ProtocolError` (nothing changes) if refused.
+
+        ``raw``: the text it was parsed from (recorded as received; default: the command's JSON)."""
+        try:
+            self._apply_command(msg)
+        except ProtocolError as e:
+            self.recording.operator_input(source, raw or msg.model_dump_json(), str(e.code))
+            raise
+        self.recording.operator_input(source, raw or msg.model_dump_json(), None)
+
+    def _apply_command(self, msg: OperatorCommand) -> None:
         now = self.clock()
         if isinstance(msg, PoseCommand):
             self._refuse_if_held()
@@ -311,16 +330,25 @@ class VirtualRobotService:
             self._refuse_if_held()
             self.target.set_twist(msg.linear, msg.angular, now_s=now)
         elif isinstance(msg, HoldCommand):
-            self.hold("operator hold")
+            self._latch_hold("operator hold")
         elif isinstance(msg, ResumeCommand):
-            self.resume()
+            self._resume()
 
     def hold(self, reason: str) -> None:
-        """Hold the Virtual Robot: the target freezes and the controller stops the arms."""
+        """Hold the Virtual Robot: the target freezes and the controller stops the arms (REST, console)."""
+        self.recording.operator_input("api", '{"type":"hold"}', None)
         self._latch_hold(reason)
 
     def resume(self) -> None:
-        """Release a hold; raise :class:`ProtocolError` (cannot_resume) while it is unsafe."""
+        """Release a hold; raise :class:`ProtocolError` (cannot_resume) while it is unsafe (REST, demo)."""
+        try:
+            self._resume()
+        except ProtocolError as e:
+            self.recording.operator_input("api", '{"type":"resume"}', str(e.code))
+            raise
+        self.recording.operator_input("api", '{"type":"resume"}', None)
+
+    def _resume(self) -> None:
         if self.core is None:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, self.core_error or "algorithm core not loaded")
         if self.worker is not None and not self.worker.alive:
@@ -551,6 +579,7 @@ class VirtualRobotService:
             # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
             # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
             # was sent when the hold latched). The controller resumes from those commands after `resume`.
+            self.recording.command_tick(self, now, None)
             return
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
@@ -571,6 +600,7 @@ class VirtualRobotService:
         if unsent_since is not None and out.commands:
             # message in → joint command out, from the oldest operator command this tick carries
             self.metrics.latency_s.append(self.clock() - unsent_since)
+        self.recording.command_tick(self, now, out)
 
     # ------------------------------------------------------------------ selection loop (T_s)
 
@@ -594,6 +624,7 @@ class VirtualRobotService:
     async def _selection_tick(self, now: float) -> None:
         self.cycle += 1
         self._trajectory.append((now, self.target.position, self.target.orientation_wxyz))
+        result: SelectionResult | None = None
         if self.core is not None:
             # the active arm the evaluation's input is built with (see _evaluation_input)
             active_at_request = getattr(self.last_output, "active_id", None)
@@ -611,6 +642,7 @@ class VirtualRobotService:
                         )
         self.last_state = self.state_message(now)
         self._publish(self.last_state)
+        self.recording.selection_tick(self.cycle, now, result, self.last_state)
 
     def apply_selection(self, result: SelectionResult, *, time_s: float, computed_for_active: str | None) -> None:
         """Hand a selection result to the controller (a handover may start) and the operator target (its speed
