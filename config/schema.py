@@ -15,9 +15,19 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic.json_schema import JsonDict
 
-Vec3 = tuple[float, float, float]
-QuatWxyz = tuple[float, float, float, float]
+Number = Annotated[float, Field(strict=True)]
+"""A JSON/YAML number (an integer is one too); a boolean or a string is refused, never read as 0, 1 or a float."""
+Vec3 = tuple[Number, Number, Number]
+QuatWxyz = tuple[Number, Number, Number, Number]
+
+QUATERNION_MIN_COMPONENT = 1e-9
+"""A quaternion needs one component at least this large in magnitude (else it is "zero": no direction)."""
+NON_ZERO_QUATERNION_SCHEMA: JsonDict = {
+    "contains": {"anyOf": [{"minimum": QUATERNION_MIN_COMPONENT}, {"maximum": -QUATERNION_MIN_COMPONENT}]}
+}
+"""The same rule in the JSON Schema, so a schema-valid orientation is always accepted (schemathesis checks)."""
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 """Folder of this package: relative URDF paths are resolved against the repository root above it."""
@@ -35,7 +45,7 @@ class Pose(StrictModel):
 
     position: Vec3 = (0.0, 0.0, 0.0)
     """Position [m]."""
-    orientation: QuatWxyz = (1.0, 0.0, 0.0, 0.0)
+    orientation: QuatWxyz = Field((1.0, 0.0, 0.0, 0.0), json_schema_extra=NON_ZERO_QUATERNION_SCHEMA)
     """Orientation, unit quaternion in (w, x, y, z) order; normalised on load."""
 
     @field_validator("position")
@@ -50,10 +60,11 @@ class Pose(StrictModel):
     def _unit_quaternion(cls, v: QuatWxyz) -> QuatWxyz:
         if not all(math.isfinite(c) for c in v):
             raise ValueError("orientation must be finite")
-        n = math.sqrt(sum(c * c for c in v))
-        if n < 1e-9:
+        if max(abs(c) for c in v) < QUATERNION_MIN_COMPONENT:
             raise ValueError("orientation must be a non-zero quaternion (w, x, y, z)")
-        w, x, y, z = (c / n for c in v)
+        m = max(abs(c) for c in v)  # scaled first: components near 1e308 must not overflow the norm to inf
+        n = math.hypot(*(c / m for c in v))
+        w, x, y, z = (c / m / n for c in v)
         return (w, x, y, z)
 
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import FileResponse
+from pydantic import BaseModel
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 MEDIA_TYPES = {".html": "text/html", ".js": "text/javascript", ".css": "text/css"}
@@ -33,7 +34,14 @@ def static_file(name: str) -> FileResponse:
     return FileResponse(path, media_type=MEDIA_TYPES[path.suffix], headers={"Cache-Control": "no-cache"})
 
 
-@router.get("/console/info")
+class ConsoleInfo(BaseModel):
+    """``GET /console/info``."""
+
+    viewer_port: int | None
+    """The 3D view's port on this host, or null when no console runs."""
+
+
+@router.get("/console/info", response_model=ConsoleInfo)
 def console_info(request: Request) -> dict[str, Any]:
     """``viewer_port``: the 3D view's port on this host, or null when no console runs."""
     handle = getattr(request.app.state, "console", None)

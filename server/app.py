@@ -13,12 +13,16 @@ from fastapi import FastAPI
 from config.schema import CellConfig
 from console import start_console
 from console.page_routes import router as page_router
+from server.api.errors import install_error_handlers
 from server.api.routes import cell as cell_routes
-from server.api.routes import control, health, obstacles, robots, state
+from server.api.routes import control, health, metrics, obstacles, robots, state
 from server.teleop import websocket
 from server.virtual_robot_service import VirtualRobotService
 
 logger = logging.getLogger(__name__)
+
+
+APP_DESCRIPTION = "Two Staubli RX60 arms acting as one teleoperated arm (Hernansanz et al., ICAR 2009)."
 
 
 def resolve_token(cell: CellConfig, token: str | None = None) -> tuple[str, bool]:
@@ -27,6 +31,14 @@ def resolve_token(cell: CellConfig, token: str | None = None) -> tuple[str, bool
     if chosen:
         return chosen, False
     return secrets.token_urlsafe(18), True
+
+
+def include_routes(app: FastAPI) -> None:
+    """Every REST route, the teleop WebSocket and the operator page (also what ``vrobot schema openapi`` reads)."""
+    for module in (state, robots, cell_routes, control, obstacles, health, metrics):
+        app.include_router(module.router)
+    app.include_router(websocket.router)
+    app.include_router(page_router)
 
 
 def create_app(
@@ -62,15 +74,13 @@ def create_app(
 
     app = FastAPI(
         title="Virtual Robot",
-        description="Two Staubli RX60 arms acting as one teleoperated arm (Hernansanz et al., ICAR 2009).",
+        description=APP_DESCRIPTION,
         version="0.1.0",
         lifespan=lifespan,
     )
     app.state.service = service
     app.state.token_generated = generated
     app.state.console = None
-    for module in (state, robots, cell_routes, control, obstacles, health):
-        app.include_router(module.router)
-    app.include_router(websocket.router)
-    app.include_router(page_router)
+    install_error_handlers(app)
+    include_routes(app)
     return app

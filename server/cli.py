@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 # subcommand -> (module, function taking the parsed args, one-line help, module's parser-adder)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("server.serve_command", "run the Virtual Robot service (default: simulated inspection cell)"),
+    "schema": ("server.schema_command", "print the JSON Schema of the teleop protocol, the cell file or the API"),
     "emulate-controller": (
         "server.backends.val3.controller_emulator_cli",
         "emulate a CS8 controller running staubli_val3_driver (simple_message on TCP)",

@@ -49,6 +49,7 @@ from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
+from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
 from server.teleop.messages import (
     ErrorCode,
@@ -204,6 +205,8 @@ class VirtualRobotService:
         self.command_timer = DeadlineTimer(self.comm_period_s, precise_tail_s=PRECISE_TAIL_S)
         self.selection_timer = DeadlineTimer(self.selection_period_s)
         self.metrics = ServiceMetrics()
+        self.prometheus = ServicePrometheus(self._scrape_values)
+        """``GET /metrics``: the same figures as histograms and counters."""
         self._subscribers: set[asyncio.Queue[str]] = set()
         self.operator: object | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -229,6 +232,9 @@ class VirtualRobotService:
         ]
 
     async def stop(self) -> None:
+        """Hold (each backend stops where its arm is: val3 STOP), end the loops and the worker, stop backends."""
+        if self._tasks:
+            self._latch_hold("service shutting down")
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
@@ -342,6 +348,7 @@ class VirtualRobotService:
         if self._hold_reason is None:
             logger.warning("hold: %s", reason)
             self._hold_reason = reason
+            self.prometheus.hold(reason)
             self._stop_arms()
         self.target.hold(reason)
         if self.core is not None:
@@ -417,11 +424,15 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ obstacles
 
     def move_obstacle(self, name: str, pose: Pose) -> None:
-        """Move a named obstacle; applied to the collision scene between two selection cycles."""
+        """Move a named obstacle; applied to the collision scene between two selection cycles.
+
+        Raises KeyError (no such obstacle) or InvalidPoseError (not a rigid finite pose); nothing changes then."""
         if name not in self.obstacle_poses:
             raise KeyError(name)
+        # raises InvalidPoseError before anything changes: a pose the scene would refuse at the next cycle
+        T = validated_pose(pose_matrix(pose.position, pose.orientation), what=f"pose of obstacle {name!r}")
         self.obstacle_poses[name] = pose
-        self._pending_obstacles[name] = pose_matrix(pose.position, pose.orientation)
+        self._pending_obstacles[name] = T
 
     # ------------------------------------------------------------------ publishing
 
@@ -509,12 +520,15 @@ class VirtualRobotService:
         self._latch_hold(f"{rid} {reason}")
 
     def _set_fault(self, rid: str, reason: str) -> None:
+        if rid not in self.faults:
+            self.prometheus.fault(rid)
         self.faults[rid] = reason
         self.fault_log.append(FaultEvent(time.monotonic(), rid, reason, cleared=False))
 
     async def _command_loop(self) -> None:
         while True:
             await self.command_timer.wait()
+            self.prometheus.command_jitter_s.observe(self.command_timer.lateness_s[-1])
             try:
                 await self._command_tick(readers_had_turn=self.command_timer.slept)
             except Exception:  # a bug must not silently stop the arms' stream: hold and log
@@ -547,6 +561,7 @@ class VirtualRobotService:
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
         self.last_output = out
+        self.prometheus.active_arm(out.active_id)
         self.T_world_object = np.asarray(out.T_world_object, dtype=np.float64)
         for rid, q in out.commands.items():
             if rid in self.faults:
@@ -563,6 +578,7 @@ class VirtualRobotService:
         if unsent_since is not None and out.commands:
             # message in → joint command out, from the oldest operator command this tick carries
             self.metrics.latency_s.append(time.monotonic() - unsent_since)
+            self.prometheus.command_latency_s.observe(self.metrics.latency_s[-1])
 
     # ------------------------------------------------------------------ selection loop (T_s)
 
@@ -635,6 +651,7 @@ class VirtualRobotService:
             self._restart_worker()
             return None
         self.metrics.selection_compute_s.append(time.monotonic() - t0)
+        self.prometheus.selection_compute_s.observe(self.metrics.selection_compute_s[-1])
         return result
 
     def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
@@ -704,6 +721,17 @@ class VirtualRobotService:
         )
 
     # ------------------------------------------------------------------ state
+
+    def _scrape_values(self) -> dict[str, float]:
+        """The counts /metrics reads when it is scraped."""
+        return {
+            "command_missed": self.command_timer.missed,
+            "selection_missed": self.selection_timer.missed,
+            "commands": self.metrics.commands_sent,
+            "clients": self.client_count,
+            "operator": float(self.operator is not None),
+            "held": float(self.held),
+        }
 
     def state_message(self, now: float | None = None) -> dict[str, Any]:
         """The ``state`` message of docs/teleop-protocol.md."""

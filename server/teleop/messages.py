@@ -2,8 +2,10 @@
 
 Client → server messages are a discriminated union on ``"type"``; unknown fields are errors, floats must
 be finite JSON numbers (no strings, no booleans, no NaN/Infinity), vectors have exact lengths, and a
-quaternion must be non-zero (it is normalised, order w, x, y, z). Server → client messages are plain
-dicts built by the service (``state``) or the models here (``welcome``, ``error``).
+quaternion must be non-zero (it is normalised, order w, x, y, z). Server → client messages are the models
+here too (:class:`Welcome`, :class:`StateMessage`, :class:`ErrorMessage`): the service builds each message as
+its dict and the tests validate every one it sends against these models; ``vrobot schema`` writes their JSON
+Schema (:func:`protocol_json_schema`).
 """
 
 from __future__ import annotations
@@ -118,7 +120,8 @@ class ProtocolError(Exception):
 
 
 def error_message(code: ErrorCode, message: str) -> dict[str, Any]:
-    return {"type": "error", "code": str(code), "message": message}
+    """The ``error`` message (:class:`ErrorMessage`) as the JSON object sent."""
+    return ErrorMessage(code=code, message=message).model_dump(mode="json")
 
 
 def _reject_constant(name: str) -> float:
@@ -164,3 +167,102 @@ class Welcome(_Message):
     max_linear_speed: float
     max_angular_speed: float
     protocol: int = 1
+
+
+# ---------------------------------------------------------------------- server → client
+
+
+class ErrorMessage(_Message):
+    """A refused message or connection: nothing changed."""
+
+    type: Literal["error"] = "error"
+    code: ErrorCode
+    message: str
+    """What was wrong, for a person (field paths for invalid messages)."""
+
+
+class PoseOut(_Message):
+    """A pose in the world frame."""
+
+    position: tuple[float, float, float]
+    """[m]."""
+    orientation: tuple[float, float, float, float]
+    """Unit quaternion, w x y z."""
+
+
+class TransferOut(_Message):
+    """The handover in progress (phase ``none``: no transfer)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    phase: Literal["none", "approach", "grasp", "release", "retreat"]
+    from_id: str | None = Field(alias="from")
+    """The arm giving the object."""
+    to: str | None
+    """The arm taking it."""
+
+
+class RobotStateOut(_Message):
+    """One arm in a ``state`` message; the indices are null until the first evaluation (and when not finite)."""
+
+    id: str
+    q: tuple[float, float, float, float, float, float]
+    """Measured joints [rad] (URDF zero)."""
+    grasp: int | None = Field(ge=0, le=5)
+    """The cube face it holds or is evaluated on (+x, −x, +y, −y, +z, −z)."""
+    holding: bool
+    gripper: Literal["open", "closing", "closed", "opening", "unknown"]
+    available: bool
+    fault: str | None
+    RJ: float | None
+    """Joint-limit index, Eq. (2)."""
+    Phi: float | None
+    """Predictive dexterity, Eq. (8)."""
+    CR: float | None
+    """Collision risk index, Eq. (10)."""
+    Reval: float | None
+    """Eq. (11)."""
+    Q: float | None
+    """Decision value, Eq. (12)."""
+    reason: str | None
+    """Why it is not a candidate."""
+
+
+class StateMessage(_Message):
+    """Sent to every client every selection period (and by ``GET /api/state``)."""
+
+    type: Literal["state"] = "state"
+    cycle: int = Field(ge=0)
+    time: float
+    """Since the service started [s]."""
+    active: str | None
+    """The arm carrying the object."""
+    transfer: TransferOut
+    held: bool
+    reason: str | None
+    """Why it is held."""
+    object: PoseOut
+    target: PoseOut
+    robots: list[RobotStateOut]
+    operator_speed_scale: float | None = None
+    """The operator's speed scale, when the service reports it."""
+
+
+ServerMessage = Annotated[Welcome | StateMessage | ErrorMessage, Field(discriminator="type")]
+
+server_message_adapter: TypeAdapter[Welcome | StateMessage | ErrorMessage] = TypeAdapter(ServerMessage)
+"""Validates any message the server sends (tests, the client)."""
+
+
+def protocol_json_schema() -> dict[str, Any]:
+    """JSON Schema (draft 2020-12) of the /ws/teleop protocol: ``client`` and ``server`` message unions."""
+    client = _client_adapter.json_schema(ref_template="#/$defs/{model}")
+    server = server_message_adapter.json_schema(ref_template="#/$defs/{model}", mode="serialization")
+    defs = {**client.pop("$defs", {}), **server.pop("$defs", {})}
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "Virtual Robot /ws/teleop protocol",
+        "description": "docs/teleop-protocol.md; a message is a client or a server message.",
+        "$defs": {**defs, "ClientMessage": client, "ServerMessage": server},
+        "oneOf": [{"$ref": "#/$defs/ClientMessage"}, {"$ref": "#/$defs/ServerMessage"}],
+    }

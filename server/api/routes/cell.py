@@ -6,12 +6,13 @@ from typing import Any
 
 from fastapi import APIRouter
 
+from config.schema import CellConfig
 from server.api.deps import ServiceDep
 
 router = APIRouter(prefix="/api", tags=["cell"])
 
 
-@router.get("/cell")
+@router.get("/cell", response_model=CellConfig, response_model_exclude={"server": {"token"}})
 def get_cell(service: ServiceDep) -> dict[str, Any]:
     data = service.cell.model_dump(mode="json")
     data["server"].pop("token", None)

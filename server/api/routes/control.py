@@ -7,18 +7,19 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, status
 
 from server.api.deps import ServiceDep, TokenDep
+from server.api.schemas import CONFLICT, UNAUTHORIZED, HoldStateOut
 from server.teleop.messages import ProtocolError
 
 router = APIRouter(prefix="/api", tags=["control"])
 
 
-@router.post("/hold")
+@router.post("/hold", response_model=HoldStateOut, responses=UNAUTHORIZED)
 def hold(service: ServiceDep, _: TokenDep) -> dict[str, Any]:
     service.hold("hold requested over REST")
     return {"held": True, "reason": service.hold_reason}
 
 
-@router.post("/resume")
+@router.post("/resume", response_model=HoldStateOut, responses={**UNAUTHORIZED, **CONFLICT})
 def resume(service: ServiceDep, _: TokenDep) -> dict[str, Any]:
     try:
         service.resume()

@@ -8,6 +8,7 @@ import numpy as np
 from fastapi import APIRouter
 
 from server.api.deps import ServiceDep
+from server.api.schemas import HealthOut
 
 router = APIRouter(prefix="/api", tags=["health"])
 
@@ -21,7 +22,7 @@ def _percentiles_ms(samples: Any) -> dict[str, float] | None:
     return {"p50": float(p50), "p90": float(p90), "p99": float(p99)}
 
 
-@router.get("/health")
+@router.get("/health", response_model=HealthOut)
 def health(service: ServiceDep) -> dict[str, Any]:
     jitter = _percentiles_ms(service.command_timer.lateness_s)
     latency = _percentiles_ms(service.metrics.latency_s)
