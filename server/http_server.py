@@ -23,9 +23,13 @@ WS_MAX_SIZE_BYTES = 65536
 """The longest WebSocket frame uvicorn accepts [bytes]; 16× the protocol's longest message."""
 
 
-def server_config(app: Any, *, host: str, port: int, log_level: str = "info") -> uvicorn.Config:
-    """The uvicorn configuration of the service (``app``: the ASGI app of ``server.app.create_app``)."""
-    return uvicorn.Config(app, host=host, port=port, log_level=log_level, ws_max_size=WS_MAX_SIZE_BYTES)
+def server_config(
+    app: Any, *, host: str, port: int, log_level: str = "info", log_config: dict[str, Any] | None = None
+) -> uvicorn.Config:
+    """The uvicorn configuration of the service (``app``: the ASGI app of ``server.app.create_app``);
+    ``log_config``: uvicorn's logging configuration (default: its own)."""
+    extra: dict[str, Any] = {} if log_config is None else {"log_config": log_config}
+    return uvicorn.Config(app, host=host, port=port, log_level=log_level, ws_max_size=WS_MAX_SIZE_BYTES, **extra)
 
 
 @contextmanager

@@ -1,12 +1,23 @@
-"""``vrobot serve``: run the service (uvicorn) on a cell, optionally playing a demo trajectory."""
+"""``vrobot serve``: run the service (uvicorn) on a cell, optionally playing a demo trajectory.
+
+Clean stop: SIGINT (Ctrl-C) and SIGTERM end uvicorn's serving; the app's lifespan then holds the Virtual Robot
+(every arm's backend stops where it is: STOP to a val3 controller), stops the selection worker and the
+backends, and the command exits 0 without a traceback. A second SIGINT during that shutdown forces uvicorn to
+exit at once (still 0); the backends have already been told to hold by then.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
+from types import FrameType
 
 from config.loader import DEFAULT_CELL, CellConfigError, load_cell
+from server.log_format import LOG_FORMATS, configure_logging, uvicorn_log_config
+
+logger = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -17,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-viewer", action="store_true", help="do not start the viser console")
     parser.add_argument("--token", default=None, help="operator token (default: VROBOT_TOKEN, the cell's, or new)")
     parser.add_argument("--log-level", default="info", choices=("debug", "info", "warning", "error"))
+    parser.add_argument(
+        "--log-format", default="text", choices=LOG_FORMATS, help="log lines as text, or one JSON object each"
+    )
     parser.add_argument(
         "--selection-in-thread",
         action="store_true",
@@ -30,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from server.app import create_app, resolve_token
     from server.http_server import server_config
 
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    configure_logging(args.log_level, args.log_format)
     try:
         cell = load_cell(args.cell)
     except CellConfigError as e:
@@ -50,7 +64,24 @@ def run(args: argparse.Namespace) -> int:
     if generated:
         print(f"operator token (generated for this run): {token}")
     print(f"Virtual Robot on http://{host}:{port} (API docs /docs, teleop ws://{host}:{port}/ws/teleop)")
-    uvicorn.Server(server_config(app, host=host, port=port, log_level=args.log_level)).run()
+    config = server_config(
+        app, host=host, port=port, log_level=args.log_level, log_config=uvicorn_log_config(args.log_format)
+    )
+    stop_signals: list[int] = []
+
+    def note_stop_signal(signum: int, frame: FrameType | None) -> None:
+        # uvicorn handles the signal while it serves, then re-raises it to the handler it found (this one):
+        # the default ones would end the process with a KeyboardInterrupt traceback or status -15
+        stop_signals.append(signum)
+
+    previous = {sig: signal.signal(sig, note_stop_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        uvicorn.Server(config).run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if stop_signals:
+        logger.info("stopped by %s: arms held, service shut down", signal.Signals(stop_signals[0]).name)
     return 0
 
 
