@@ -28,6 +28,7 @@ from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.segment_distance import capsule_pair_distances
 from robots.kinematics.arm_model import ArmModel
+from server.teleop.client import TeleopClient
 from tests.server.service_harness import TOKEN, running_service
 
 
@@ -176,12 +177,9 @@ def test_operator_disconnect_holds() -> None:
         svc = app.state.service  # type: ignore[attr-defined]
 
         async def scenario() -> None:
-            op = await websockets.connect(f"ws://{url}/ws/teleop")
-            await op.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
-            await op.recv()
-            await op.send(json.dumps({"type": "resume"}))
-            await asyncio.sleep(0.3)
-            await op.close()
+            async with TeleopClient.connect(url, token=TOKEN) as op:
+                await op.resume()
+                await asyncio.sleep(0.3)
             t0 = time.monotonic()
             while not svc.held:
                 assert time.monotonic() - t0 < 1.0
@@ -197,16 +195,11 @@ def test_a_hold_freezes_every_arm_and_gripper() -> None:
         svc = app.state.service  # type: ignore[attr-defined]
 
         async def scenario() -> None:
-            async with websockets.connect(f"ws://{url}/ws/teleop") as op:
-                await op.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
-                await op.recv()
-                await op.send(json.dumps({"type": "resume"}))
+            async with TeleopClient.connect(url, token=TOKEN) as op:
+                await op.resume()
                 await asyncio.sleep(0.5)  # the idle arm heads for its posture, the holder tracks the target
-                await op.send(json.dumps({"type": "hold"}))
-                t0 = time.monotonic()
-                while not svc.held:
-                    assert time.monotonic() - t0 < 1.0
-                    await asyncio.sleep(0.005)
+                await op.hold(timeout_s=1.0)
+                assert svc.held
                 await asyncio.sleep(0.1)  # the last command in flight completes (≤ one comm period)
                 sent = {rid: b.commands_received for rid, b in svc.backends.items()}
                 grippers = {rid: b.gripper.commanded_closed for rid, b in svc.backends.items()}
