@@ -11,6 +11,8 @@ from collections.abc import Callable, Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("server.serve_command", "run the Virtual Robot service (default: simulated inspection cell)"),
     "schema": ("server.schema_command", "print the JSON Schema of the teleop protocol, the cell file or the API"),
+    "check-cell": ("server.check_cell_command", "validate a cell file; reach per arm and grasp (exit 1: invalid)"),
+    "indices": ("server.indices_command", "RJ, Phi, CR, Reval and Q of every arm and grasp for an object pose"),
     "emulate-controller": (
         "server.backends.val3.controller_emulator_cli",
         "emulate a CS8 controller running staubli_val3_driver (simple_message on TCP)",
