@@ -49,6 +49,7 @@ from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import JointLimits
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
+from server.runtime.following_error import FollowingErrorWatchdog
 from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
 from server.teleop.messages import (
@@ -181,6 +182,8 @@ class VirtualRobotService:
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
         self.faults: dict[str, str] = {}
+        self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
+        """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
         """The arms faulted now, with the reason (never selected nor commanded)."""
         self.fault_log: deque[FaultEvent] = deque(maxlen=FAULT_LOG_LEN)
         """Every fault and its clearing, latest last: a fault shorter than a client's polling period (a
@@ -325,13 +328,18 @@ class VirtualRobotService:
         if self.worker is not None and not self.worker.alive:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, "the selection worker is not running (restarting)")
         holders = self._holders()
-        faulted_holders = [r for r in holders if r in self.faults]
-        if faulted_holders or (not holders and self.faults):
+        # a following error is cleared by this resume (below): only the backends' own faults refuse it
+        faults = {r: f for r, f in self.faults.items() if f != self.following.fault(r)}
+        faulted_holders = [r for r in holders if r in faults]
+        if faulted_holders or (not holders and faults):
             raise ProtocolError(
                 ErrorCode.CANNOT_RESUME,
-                "faulted: " + ", ".join(f"{r}: {self.faults[r]}" for r in (faulted_holders or self.faults)),
+                "faulted: " + ", ".join(f"{r}: {faults[r]}" for r in (faulted_holders or faults)),
             )
         self._hold_reason = None
+        for rid in self.following.clear_faults():  # the operator saw the reason; a still blocked arm trips again
+            if rid in self.faults:
+                self.fault_log.append(FaultEvent(time.monotonic(), rid, self.faults.pop(rid), cleared=True))
         self.target.resume(self.T_world_object, now_s=time.monotonic())
         self.core.controller.resume()
         logger.info("resumed")
@@ -488,7 +496,9 @@ class VirtualRobotService:
             old = fb is None or (not backend.supervises_feedback and now - fb.time_s > stale_s)
             was_old = self._old_feedback.get(rid, False)
             self._old_feedback[rid] = old
-            if not st.connected:
+            if (following := self.following.fault(rid)) is not None:
+                reason = following  # latched until the operator resumes
+            elif not st.connected:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
@@ -553,7 +563,13 @@ class VirtualRobotService:
                 # its commands are not delivered: the controller continues from where the arm really is (on
                 # reconnection: from the fresh feedback), never from a command it did not execute
                 self.core.controller.resync(rid, fb.q)
+                self.following.reset(rid)
+            elif fb is not None and not self.held:
+                error = self.following.check(rid, fb.time_s, fb.q, now_s=now)
+                if error is not None:
+                    self._mark_faulted(rid, error)
         if self.held:
+            self.following.reset_all()  # STOP leaves the arms short of their last points: nothing to follow
             # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
             # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
             # was sent when the hold latched). The controller resumes from those commands after `resume`.
@@ -571,6 +587,7 @@ class VirtualRobotService:
             except BackendError as e:  # refused, nothing sent (not ready, out of limits): fault and hold
                 self._mark_faulted(rid, f"command refused: {e}")
                 continue
+            self.following.command_sent(rid, time.monotonic(), q, measured[rid])
             self.metrics.commands_sent += 1
         for rid, closed in out.gripper.items():
             if rid not in self.faults:

@@ -69,6 +69,7 @@ class SimBackend(ArmBackend):
         self._connected = True
         self._fault_reason: str | None = None
         self._frozen = False
+        self._blocked = False
         self._task: asyncio.Task[None] | None = None
         self._last_step_s: float | None = None
         self.commands_received = 0
@@ -138,11 +139,17 @@ class SimBackend(ArmBackend):
         self._q_command = self._q.copy()
         logger.warning("%s: simulated controller error: %s", self.robot_id, reason)
 
+    def block(self) -> None:
+        """The arm is blocked (an obstruction): commands are accepted, feedback flows, the joints do not move."""
+        self._blocked = True
+        logger.warning("%s: simulated blocked arm", self.robot_id)
+
     def clear_faults(self) -> None:
         """Back to normal: connected, not faulted, feedback flowing; the arm holds where it is."""
         self._connected = True
         self._fault_reason = None
         self._frozen = False
+        self._blocked = False
         self._q_command = self._q.copy()
 
     @property
@@ -170,6 +177,8 @@ class SimBackend(ArmBackend):
         controller's joint interpolation does: the joint that needs longest at its v_max sets the pace, every
         joint arrives together. (Clipping each joint separately would bend the path off the segment the
         command guard checked.)"""
+        if self._blocked:
+            return
         error = self._q_command - self._q
         lag = self.config.tracking_lag_s
         if lag > 0.0:

@@ -264,6 +264,8 @@ class TeleopClient:
     async def resume(self, timeout_s: float = 2.0) -> StateMessage:
         """Release a hold; return the first state not held, or raise the refusal (``cannot_resume``)."""
         self._drop_buffered_states()
+        # commands refused because of the hold this resume ends (a twist stream's, typically) are answered by it
+        self._errors = [e for e in self._errors if e.code != ErrorCode.HELD]
         await self._send({"type": "resume"})
         return await self._until(lambda s: not s.held, timeout_s)
 

@@ -29,7 +29,7 @@ def service() -> Iterator[tuple[str, Any]]:
 
 def _metric(url: str, name: str) -> float:
     for line in httpx.get(f"http://{url}/metrics").text.splitlines():
-        if line.startswith(name + " ") or line.startswith(name + "{") and line.split(" ")[0] == name:
+        if line.startswith(name + " ") or (line.startswith(name + "{") and line.split(" ")[0] == name):
             return float(line.rsplit(" ", 1)[1])
     return 0.0
 
@@ -57,8 +57,8 @@ def test_connect_twist_stream_hold_resume_and_typed_states(service: tuple[str, A
             held = await robot.hold()
             assert held.held
             assert held.reason == "operator hold"
+            await robot.twist((0.0, 0.01, 0.0), (0.0, 0.0, 0.0))
             with pytest.raises(CommandRefusedError) as refused:
-                await robot.twist((0.0, 0.01, 0.0), (0.0, 0.0, 0.0))
                 await robot.fresh_state()
             assert refused.value.code == "held"
             assert not (await robot.resume()).held
@@ -94,8 +94,8 @@ def test_refusals_are_exceptions(service: tuple[str, Any]) -> None:
                 assert second.welcome.role == "observer"
                 assert _metric(url, "vrobot_clients") == 2
             await op.next_state()
+            await op.pose((0.0, 0.0, 3.0), (1.0, 0.0, 0.0, 0.0))
             with pytest.raises(CommandRefusedError) as jump:
-                await op.pose((0.0, 0.0, 3.0), (1.0, 0.0, 0.0, 0.0))
                 await op.fresh_state()  # the refusal comes before the next state
             assert jump.value.code in {"jump", "held"}
 

@@ -134,6 +134,7 @@ class ControllerEmulator:
         self._e_stopped = False
         self._drives_powered = True
         self._failing = False
+        self._blocked = False
         self._motion_server: asyncio.Server | None = None
         self._state_server: asyncio.Server | None = None
         self._motion_writer: asyncio.StreamWriter | None = None
@@ -223,6 +224,10 @@ class ControllerEmulator:
         """Answer every motion point with FAILURE (STOP still succeeds)."""
         self._failing = failing
 
+    def block(self, blocked: bool = True) -> None:
+        """The arm is blocked (an obstruction): points are accepted and answered SUCCESS, the joints stay."""
+        self._blocked = blocked
+
     def send_garbage(self, data: bytes, *, link: Literal["state", "motion"] = "state") -> None:
         """Write raw bytes to the connected client(s) of one link."""
         writers = list(self._state_writers) if link == "state" else [self._motion_writer]
@@ -236,6 +241,7 @@ class ControllerEmulator:
         self._drives_powered = True
         self._feeding = True
         self._failing = False
+        self._blocked = False
 
     # ------------------------------------------------------------------------------------------------------
     # motion
@@ -252,6 +258,9 @@ class ControllerEmulator:
 
     def _advance(self, dt_s: float) -> None:
         """Run the buffered moves for dt_s [s]."""
+        if self._blocked:  # the moves are "done" without moving: the buffer never fills
+            self._reset_motion()
+            return
         while dt_s > 0.0 or (self._move is not None and self._move.elapsed_s >= self._move.duration_s):
             if self._move is None:
                 if not self._buffer:
