@@ -140,6 +140,11 @@ class EmulatedControllers:
             raise RuntimeError(f"controller emulator {robot_id}: {op} failed: {result}")
         return result
 
+    @property
+    def pid(self) -> int | None:
+        """The emulators' process (SIGSTOP of it: every controller silent at once)."""
+        return None if self._process is None else self._process.pid
+
     def start(self, robot_id: str) -> None:
         """(Re)start one emulator on its ports (the first start picks ephemeral ones)."""
         motion_port, state_port = self._request("start", robot_id)
