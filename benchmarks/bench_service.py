@@ -7,6 +7,10 @@ here). Goals (issue #4): latency p99 ≤ 20 ms, jitter p99 ≤ 2 ms,
 0 missed selection deadlines.
 
     python -m benchmarks.bench_service [--cell inspection] [--seconds 10] [--observers 20] [--selection both]
+                                       [--rest-clients 0]
+
+``--rest-clients N`` adds N REST clients polling ``/api/state`` and ``/api/health`` at 10 Hz each (issue 13's
+load: ``--seconds 60 --observers 50 --rest-clients 20 --selection process``).
 
 ``--selection process`` (the default service) runs the evaluator in its worker process, ``thread`` in a
 thread of the service process (the GIL comparison), ``both`` runs the two one after the other. The load
@@ -34,10 +38,10 @@ import websockets
 TOKEN = "bench-token"
 
 
-async def _clients(url: str, seconds: float, observers: int) -> int:
+async def _clients(url: str, seconds: float, observers: int, rest_clients: int = 0) -> tuple[int, int, int]:
     async def observer() -> int:
         n = 0
-        async with websockets.connect(url) as ws:
+        async with websockets.connect(url, ping_interval=None) as ws:
             await ws.send(json.dumps({"type": "hello", "role": "observer"}))
             end = time.monotonic() + seconds
             while time.monotonic() < end:
@@ -49,7 +53,7 @@ async def _clients(url: str, seconds: float, observers: int) -> int:
         return n
 
     async def operator() -> int:
-        async with websockets.connect(url) as ws:
+        async with websockets.connect(url, ping_interval=None) as ws:
             await ws.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
             await ws.recv()
             await ws.send(json.dumps({"type": "resume"}))
@@ -62,8 +66,31 @@ async def _clients(url: str, seconds: float, observers: int) -> int:
                 await asyncio.sleep(0.02)
         return k
 
-    counts = await asyncio.gather(*(observer() for _ in range(observers)), operator())
-    return int(sum(counts[:-1]))
+    base = url.replace("ws://", "http://").removesuffix("/ws/teleop")
+
+    async def rest_client(i: int) -> tuple[int, int]:
+        ok = failed = 0
+        async with httpx.AsyncClient(base_url=base, timeout=2.0) as client:
+            next_s = time.monotonic() + 0.1 * i / max(1, rest_clients)  # spread over the 100 ms period
+            end = time.monotonic() + seconds
+            k = 0
+            while time.monotonic() < end:
+                await asyncio.sleep(max(0.0, next_s - time.monotonic()))
+                try:
+                    r = await client.get("/api/state" if k % 2 == 0 else "/api/health")
+                    ok, failed = (ok + 1, failed) if r.status_code == 200 else (ok, failed + 1)
+                except httpx.HTTPError:
+                    failed += 1
+                k += 1
+                next_s += 0.1
+        return ok, failed
+
+    results = await asyncio.gather(
+        *(observer() for _ in range(observers)), *(rest_client(i) for i in range(rest_clients)), operator()
+    )
+    states = int(sum(results[:observers]))  # type: ignore[arg-type]
+    rest = results[observers : observers + rest_clients]
+    return states, sum(r[0] for r in rest), sum(r[1] for r in rest)  # type: ignore[index]
 
 
 def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
@@ -101,7 +128,9 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
             target=_timer_probe, args=(args.seconds, 0.018, probe_tx), daemon=True
         )
         probe.start()
-        states = asyncio.run(_clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers))
+        states, rest_ok, rest_failed = asyncio.run(
+            _clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers, args.rest_clients)
+        )
         h = httpx.get(f"{base}/api/health").json()
         probe_lateness = probe_rx.recv() if probe_rx.poll(10.0) else []
         probe.join(5.0)
@@ -114,7 +143,8 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
 
     load = os.getloadavg()
     print(
-        f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers, selection in a {selection}; "
+        f"cell {args.cell}, {args.seconds:.0f} s, {args.observers} observers, {args.rest_clients} REST clients "
+        f"at 10 Hz, selection in a {selection}; "
         f"core: {h['core']}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores"
     )
 
@@ -135,6 +165,8 @@ def run_once(args: argparse.Namespace, selection: str) -> None:
     print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])
     print(f"state messages received by observers: {states}")
+    if args.rest_clients:
+        print(f"REST requests: {rest_ok} answered 200, {rest_failed} failed")
 
 
 def main() -> int:
@@ -143,6 +175,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--observers", type=int, default=20)
     parser.add_argument("--selection", choices=("process", "thread", "both"), default="both")
+    parser.add_argument("--rest-clients", type=int, default=0, help="REST clients polling at 10 Hz each")
     args = parser.parse_args()
     for selection in ("process", "thread") if args.selection == "both" else (args.selection,):
         run_once(args, selection)
