@@ -57,6 +57,14 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
             await ws.send(json.dumps({"type": "hello", "role": "operator", "token": TOKEN}))
             await ws.recv()
             await ws.send(json.dumps({"type": "resume"}))
+
+            async def drain() -> None:
+                # read the states: a client that never reads stops answering the server's keepalive pings
+                # (its receive queue fills), and uvicorn closes the connection after 20 + 20 s
+                async for _ in ws:
+                    pass
+
+            reader = asyncio.create_task(drain())
             end = time.monotonic() + seconds
             k = 0
             while time.monotonic() < end:
@@ -64,6 +72,7 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
                 await ws.send(json.dumps({"type": "twist", "linear": [0, 0, 0], "angular": [0, 0, w]}))
                 k += 1
                 await asyncio.sleep(0.02)
+            reader.cancel()
         return k
 
     base = url.replace("ws://", "http://").removesuffix("/ws/teleop")
