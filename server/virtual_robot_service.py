@@ -340,6 +340,12 @@ class VirtualRobotService:
         for rid in self.following.clear_faults():  # the operator saw the reason; a still blocked arm trips again
             if rid in self.faults:
                 self.fault_log.append(FaultEvent(time.monotonic(), rid, self.faults.pop(rid), cleared=True))
+            fb = self.backends[rid].feedback()
+            if fb is not None:
+                # the arm stopped short of its commands: continue from where it is, and so does the target (the
+                # object pose of the commanded joints would be a jump the arm cannot follow)
+                self.core.controller.resync(rid, fb.q)
+                self.T_world_object = np.asarray(self.core.controller.T_world_object, dtype=np.float64)
         self.target.resume(self.T_world_object, now_s=time.monotonic())
         self.core.controller.resume()
         logger.info("resumed")

@@ -261,12 +261,15 @@ class TeleopClient:
         await self._send({"type": "hold"})
         return await self._until(lambda s: s.held, timeout_s)
 
-    async def resume(self, timeout_s: float = 2.0) -> StateMessage:
-        """Release a hold; return the first state not held, or raise the refusal (``cannot_resume``)."""
+    async def resume(self, timeout_s: float = 2.0, *, wait: bool = True) -> StateMessage | None:
+        """Release a hold; return the first state not held, or raise the refusal (``cannot_resume``).
+        ``wait=False``: send it and return None (a refusal is raised by a later call)."""
         self._drop_buffered_states()
         # commands refused because of the hold this resume ends (a twist stream's, typically) are answered by it
         self._errors = [e for e in self._errors if e.code != ErrorCode.HELD]
         await self._send({"type": "resume"})
+        if not wait:
+            return None
         return await self._until(lambda s: not s.held, timeout_s)
 
     def _drop_buffered_states(self) -> None:

@@ -130,8 +130,9 @@ def test_a_blocked_holder_holds_the_service_within_half_a_second() -> None:
                 # the operator resumes after unblocking: the resume is accepted and clears the fault
                 svc.backends[holder].clear_faults()
                 await asyncio.sleep(0.1)
-                # (the state may still show the controller's own hold: the target restarts from the object
-                # pose of the commanded joints, see the report of issue 13)
+                # The target restarts from the object pose of the measured joints. During a handover the
+                # controller keeps its own object pose, and its approach may then report "cannot follow within
+                # its joint speed limits" for a while (the controller's hold): the service's resume is the check.
                 with contextlib.suppress(TimeoutError):
                     await op.resume(timeout_s=0.5)
                 assert not svc.held, svc.hold_reason

@@ -178,7 +178,7 @@ def test_operator_disconnect_holds() -> None:
 
         async def scenario() -> None:
             async with TeleopClient.connect(url, token=TOKEN) as op:
-                await op.resume()
+                await op.resume(wait=False)
                 await asyncio.sleep(0.3)
             t0 = time.monotonic()
             while not svc.held:
@@ -196,7 +196,7 @@ def test_a_hold_freezes_every_arm_and_gripper() -> None:
 
         async def scenario() -> None:
             async with TeleopClient.connect(url, token=TOKEN) as op:
-                await op.resume()
+                await op.resume(wait=False)
                 await asyncio.sleep(0.5)  # the idle arm heads for its posture, the holder tracks the target
                 await op.hold(timeout_s=1.0)
                 assert svc.held
