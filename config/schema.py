@@ -62,9 +62,11 @@ class Pose(StrictModel):
             raise ValueError("orientation must be finite")
         if max(abs(c) for c in v) < QUATERNION_MIN_COMPONENT:
             raise ValueError("orientation must be a non-zero quaternion (w, x, y, z)")
-        m = max(abs(c) for c in v)  # scaled first: components near 1e308 must not overflow the norm to inf
-        n = math.hypot(*(c / m for c in v))
-        w, x, y, z = (c / m / n for c in v)
+        m = max(abs(c) for c in v)
+        if m > 1e150:  # scaled first: components near 1e308 must not overflow the norm to inf (then zero)
+            v = (v[0] / m, v[1] / m, v[2] / m, v[3] / m)
+        n = math.sqrt(sum(c * c for c in v))  # as before for every ordinary quaternion: the same bits
+        w, x, y, z = (c / n for c in v)
         return (w, x, y, z)
 
 
