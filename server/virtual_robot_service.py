@@ -53,6 +53,8 @@ from server.recording.service_recording import ServiceRecording
 from server.recording.session_recorder import SessionRecorder
 from server.runtime.core import Core, CoreUnavailableError, load_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
+from server.runtime.following_error import FollowingErrorWatchdog
+from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
 from server.teleop.messages import (
     ErrorCode,
@@ -192,6 +194,8 @@ class VirtualRobotService:
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
         self.faults: dict[str, str] = {}
+        self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
+        """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
         """The arms faulted now, with the reason (never selected nor commanded)."""
         self.fault_log: deque[FaultEvent] = deque(maxlen=FAULT_LOG_LEN)
         """Every fault and its clearing, latest last: a fault shorter than a client's polling period (a
@@ -216,6 +220,8 @@ class VirtualRobotService:
         self.command_timer = DeadlineTimer(self.comm_period_s, precise_tail_s=PRECISE_TAIL_S)
         self.selection_timer = DeadlineTimer(self.selection_period_s)
         self.metrics = ServiceMetrics()
+        self.prometheus = ServicePrometheus(self._scrape_values)
+        """``GET /metrics``: the same figures as histograms and counters."""
         self._subscribers: set[asyncio.Queue[str]] = set()
         self.operator: object | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -242,6 +248,9 @@ class VirtualRobotService:
         ]
 
     async def stop(self) -> None:
+        """Hold (each backend stops where its arm is: val3 STOP), end the loops and the worker, stop backends."""
+        if self._tasks:
+            self._latch_hold("service shutting down")
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
@@ -354,13 +363,24 @@ class VirtualRobotService:
         if self.worker is not None and not self.worker.alive:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, "the selection worker is not running (restarting)")
         holders = self._holders()
-        faulted_holders = [r for r in holders if r in self.faults]
-        if faulted_holders or (not holders and self.faults):
+        # a following error is cleared by this resume (below): only the backends' own faults refuse it
+        faults = {r: f for r, f in self.faults.items() if f != self.following.fault(r)}
+        faulted_holders = [r for r in holders if r in faults]
+        if faulted_holders or (not holders and faults):
             raise ProtocolError(
                 ErrorCode.CANNOT_RESUME,
-                "faulted: " + ", ".join(f"{r}: {self.faults[r]}" for r in (faulted_holders or self.faults)),
+                "faulted: " + ", ".join(f"{r}: {faults[r]}" for r in (faulted_holders or faults)),
             )
         self._hold_reason = None
+        for rid in self.following.clear_faults():  # the operator saw the reason; a still blocked arm trips again
+            if rid in self.faults:
+                self.fault_log.append(FaultEvent(self.clock(), rid, self.faults.pop(rid), cleared=True))
+            fb = self.backends[rid].feedback()
+            if fb is not None:
+                # the arm stopped short of its commands: continue from where it is, and so does the target (the
+                # object pose of the commanded joints would be a jump the arm cannot follow)
+                self.core.controller.resync(rid, fb.q)
+                self.T_world_object = np.asarray(self.core.controller.T_world_object, dtype=np.float64)
         self.target.resume(self.T_world_object, now_s=self.clock())
         self.core.controller.resume()
         logger.info("resumed")
@@ -377,6 +397,7 @@ class VirtualRobotService:
         if self._hold_reason is None:
             logger.warning("hold: %s", reason)
             self._hold_reason = reason
+            self.prometheus.hold(reason)
             self._stop_arms()
         self.target.hold(reason)
         if self.core is not None:
@@ -453,11 +474,15 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ obstacles
 
     def move_obstacle(self, name: str, pose: Pose) -> None:
-        """Move a named obstacle; applied to the collision scene between two selection cycles."""
+        """Move a named obstacle; applied to the collision scene between two selection cycles.
+
+        Raises KeyError (no such obstacle) or InvalidPoseError (not a rigid finite pose); nothing changes then."""
         if name not in self.obstacle_poses:
             raise KeyError(name)
+        # raises InvalidPoseError before anything changes: a pose the scene would refuse at the next cycle
+        T = validated_pose(pose_matrix(pose.position, pose.orientation), what=f"pose of obstacle {name!r}")
         self.obstacle_poses[name] = pose
-        self._pending_obstacles[name] = pose_matrix(pose.position, pose.orientation)
+        self._pending_obstacles[name] = T
 
     # ------------------------------------------------------------------ publishing
 
@@ -513,7 +538,9 @@ class VirtualRobotService:
             old = fb is None or (not backend.supervises_feedback and now - fb.time_s > stale_s)
             was_old = self._old_feedback.get(rid, False)
             self._old_feedback[rid] = old
-            if not st.connected:
+            if (following := self.following.fault(rid)) is not None:
+                reason = following  # latched until the operator resumes
+            elif not st.connected:
                 reason = f"disconnected: {st.reason or 'link lost'}"
             elif st.faulted:
                 reason = f"faulted: {st.reason or 'controller error'}"
@@ -545,12 +572,15 @@ class VirtualRobotService:
         self._latch_hold(f"{rid} {reason}")
 
     def _set_fault(self, rid: str, reason: str) -> None:
+        if rid not in self.faults:
+            self.prometheus.fault(rid)
         self.faults[rid] = reason
         self.fault_log.append(FaultEvent(self.clock(), rid, reason, cleared=False))
 
     async def _command_loop(self) -> None:
         while True:
             await self.command_timer.wait()
+            self.prometheus.command_jitter_s.observe(self.command_timer.lateness_s[-1])
             try:
                 await self._command_tick(readers_had_turn=self.command_timer.slept)
             except Exception:  # a bug must not silently stop the arms' stream: hold and log
@@ -575,7 +605,13 @@ class VirtualRobotService:
                 # its commands are not delivered: the controller continues from where the arm really is (on
                 # reconnection: from the fresh feedback), never from a command it did not execute
                 self.core.controller.resync(rid, fb.q)
+                self.following.reset(rid)
+            elif fb is not None and not self.held:
+                error = self.following.check(rid, fb.time_s, fb.q, now_s=now)
+                if error is not None:
+                    self._mark_faulted(rid, error)
         if self.held:
+            self.following.reset_all()  # STOP leaves the arms short of their last points: nothing to follow
             # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
             # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
             # was sent when the hold latched). The controller resumes from those commands after `resume`.
@@ -584,6 +620,7 @@ class VirtualRobotService:
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}
         out = self.core.controller.tick(now, measured, grippers, self.target.T_world_target)
         self.last_output = out
+        self.prometheus.active_arm(out.active_id)
         self.T_world_object = np.asarray(out.T_world_object, dtype=np.float64)
         for rid, q in out.commands.items():
             if rid in self.faults:
@@ -593,6 +630,7 @@ class VirtualRobotService:
             except BackendError as e:  # refused, nothing sent (not ready, out of limits): fault and hold
                 self._mark_faulted(rid, f"command refused: {e}")
                 continue
+            self.following.command_sent(rid, self.clock(), q, measured[rid])
             self.metrics.commands_sent += 1
         for rid, closed in out.gripper.items():
             if rid not in self.faults:
@@ -600,6 +638,7 @@ class VirtualRobotService:
         if unsent_since is not None and out.commands:
             # message in → joint command out, from the oldest operator command this tick carries
             self.metrics.latency_s.append(self.clock() - unsent_since)
+            self.prometheus.command_latency_s.observe(self.metrics.latency_s[-1])
         self.recording.command_tick(self, now, out)
 
     # ------------------------------------------------------------------ selection loop (T_s)
@@ -682,6 +721,7 @@ class VirtualRobotService:
             self._restart_worker()
             return None
         self.metrics.selection_compute_s.append(self.clock() - t0)
+        self.prometheus.selection_compute_s.observe(self.metrics.selection_compute_s[-1])
         return result
 
     def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
@@ -758,6 +798,17 @@ class VirtualRobotService:
         the selection sets :attr:`OperatorTarget.speed_scale`."""
         scale = float(self.target.speed_scale)
         return min(1.0, scale) if np.isfinite(scale) and scale > 0.0 else 1.0
+
+    def _scrape_values(self) -> dict[str, float]:
+        """The counts /metrics reads when it is scraped."""
+        return {
+            "command_missed": self.command_timer.missed,
+            "selection_missed": self.selection_timer.missed,
+            "commands": self.metrics.commands_sent,
+            "clients": self.client_count,
+            "operator": float(self.operator is not None),
+            "held": float(self.held),
+        }
 
     def state_message(self, now: float | None = None) -> dict[str, Any]:
         """The ``state`` message of docs/teleop-protocol.md."""
