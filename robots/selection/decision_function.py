@@ -288,18 +288,8 @@ def lookahead_handover(
     ``margin_s``), waiting for Eq. (13) to pick it would be too late: pick, among the other available robots
     with Reval > 0 whose grasp window outlasts the active robot's, the one whose window lasts longest (the
     grasp that keeps the chain going; ties: the shorter t_transf)."""
-    active = next((c for c in candidates if c.robot_id == active_id), None)
-    if active is None or math.isinf(active.time_to_trouble_s):
-        return None
-    successors = [
-        c
-        for c in candidates
-        if c.robot_id != active_id
-        and c.available
-        and c.reval > 0.0
-        and c.time_to_trouble_s > active.time_to_trouble_s
-    ]
-    if not successors:
+    active, successors = _successors(candidates, active_id)
+    if active is None or not successors:
         return None
     best = max(successors, key=lambda c: (c.time_to_trouble_s, -c.t_transf_s))
     if active.time_to_trouble_s > best.t_transf_s + margin_s:
@@ -323,21 +313,30 @@ def operator_speed_scale(
     slowed so that it fits: ``s = previous · t_trouble / t_need``, clamped to [``minimum``, 1]. Otherwise the
     scale recovers by at most ``recovery``× per cycle. No successor at all: no slowdown (slowing only delays a
     hold that nothing can prevent)."""
-    active = next((c for c in candidates if c.robot_id == active_id), None)
-    if active is not None and not math.isinf(active.time_to_trouble_s):
-        successors = [
-            c
-            for c in candidates
-            if c.robot_id != active_id
-            and c.available
-            and c.reval > 0.0
-            and c.time_to_trouble_s > active.time_to_trouble_s
-        ]
-        if successors:
-            need = min(c.t_transf_s for c in successors) + margin_s
-            if active.time_to_trouble_s < need:
-                return min(1.0, max(minimum, previous * active.time_to_trouble_s / need))
+    active, successors = _successors(candidates, active_id)
+    if active is not None and successors:
+        need = min(c.t_transf_s for c in successors) + margin_s
+        if active.time_to_trouble_s < need:
+            return min(1.0, max(minimum, previous * active.time_to_trouble_s / need))
     return min(1.0, previous * recovery)
+
+
+def _successors(
+    candidates: Sequence[SelectionCandidate], active_id: str | None
+) -> tuple[SelectionCandidate | None, list[SelectionCandidate]]:
+    """The active robot when it meets trouble within the look-ahead (else None), and the other available robots
+    with Reval > 0 whose grasp window outlasts that trouble (the look-ahead's possible successors)."""
+    active = next((c for c in candidates if c.robot_id == active_id), None)
+    if active is None or math.isinf(active.time_to_trouble_s):
+        return None, []
+    return active, [
+        c
+        for c in candidates
+        if c.robot_id != active_id
+        and c.available
+        and c.reval > 0.0
+        and c.time_to_trouble_s > active.time_to_trouble_s
+    ]
 
 
 class HysteresisTuner:
