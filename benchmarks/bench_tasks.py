@@ -39,6 +39,7 @@ import numpy as np
 import websockets
 
 from config.loader import load_cell
+from robots.feasibility import HandoverTiming, named_task, report_at, sample_task
 from robots.geometry.se3 import pose_matrix
 from server.app import create_app
 from server.http_server import serve_in_thread
@@ -54,8 +55,32 @@ from server.simulation.tasks import TASKS, Task
 
 TOKEN = "bench-tasks"
 
-ORACLE_LIMIT = "n/a"
-"""The feasibility oracle's limit per task: no oracle on this branch yet (issue 11, item 7)."""
+ORACLE_TASKS = {
+    **{f"turn_{s}{a}": f"turn{s}{a}" for s in "+-" for a in "xyz"},
+    "orbit_top_fixed": "orbit-",  # over the top first: ω = −rate·(pipe axis), the oracle's orbit−
+    "orbit_bottom_fixed": "orbit+",
+    "orbit_top_turning": "orbit-turning",
+    "orbit_bottom_turning": "orbit+turning",
+    "carry": "carry",
+}
+"""The feasibility oracle's task (``vrobot feasibility CELL TASK``) for each row; the random ones have none."""
+
+
+def oracle_limit(task: Task) -> str:
+    """The oracle's limit for ``task`` at the task's own rate ("n/a" without an oracle task): how far chained
+    handovers can carry it with the service's handover durations."""
+    name = ORACLE_TASKS.get(task.name)
+    if name is None:
+        return "n/a"
+    cell = load_cell(task.cell_name)
+    path = named_task(cell, name)
+    rate = getattr(task, "rate_rad_s", None) or getattr(task, "speed_m_s", None)
+    report = report_at(sample_task(cell, path), float(rate), HandoverTiming.from_cell(cell))
+    if report.chain.complete:
+        return "all"
+    if path.progress_unit == "rad":
+        return f"{math.degrees(report.limit):.0f}°"
+    return f"{100.0 * report.limit / path.length:.0f} %"
 
 
 def _median_p90(values: list[float]) -> str:
@@ -69,24 +94,25 @@ def _mm(x: float) -> str:
     return "—" if x == float("inf") else f"{x:.1f}"
 
 
-def _row(pair: TaskResult, singles: list[TaskResult]) -> str:
+def _row(pair: TaskResult, singles: list[TaskResult], oracle: str) -> str:
     alone = " ".join(f"{s.arms.split()[0]}:{s.progress_text}" for s in singles) or "—"
     slow = "—" if pair.slowdown is None else f"{pair.slowdown:.2f}"
     return (
-        f"{pair.task:22s} {ORACLE_LIMIT:>6s} {alone:>18s} | "
+        f"{pair.task:22s} {oracle:>6s} {alone:>18s} | "
         f"{pair.progress_text:>6s} {'done' if pair.done else '':4s} "
         f"{pair.holds:3d} {pair.held_s:6.1f} {pair.transfers:3d} {slow:>5s} {pair.min_scale:5.2f} "
         f"{_mm(pair.min_clearance_mm):>6s} {_mm(pair.min_arm_arm_mm):>6s} "
         f"{_median_p90(pair.phases.get('handover', [])):>9s} {_median_p90(pair.phases.get('approach', [])):>9s} "
         f"{_median_p90(pair.phases.get('grasp', [])):>9s} {_median_p90(pair.phases.get('release', [])):>9s} "
-        f"{_median_p90(pair.phases.get('retreat', [])):>9s} {pair.violation_summary}"
+        f"{_median_p90(pair.phases.get('retreat', [])):>9s} {_median_p90(pair.phases.get('floor', [])):>9s} "
+        f"{pair.violation_summary}"
     )
 
 
 HEADER = (
     f"{'task':22s} {'oracle':>6s} {'single arm':>18s} | {'pair':>6s} {'':4s} {'hld':>3s} {'held s':>6s} "
     f"{'trf':>3s} {'slow':>5s} {'scale':>5s} {'clr mm':>6s} {'arm mm':>6s} {'handover':>9s} {'approach':>9s} "
-    f"{'grasp':>9s} {'release':>9s} {'retreat':>9s} violations"
+    f"{'grasp':>9s} {'release':>9s} {'retreat':>9s} {'floor':>9s} violations"
 )
 
 
@@ -208,11 +234,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_single:
             singles = [run_task(task, arm=r.id, seconds=args.seconds) for r in load_cell(task.cell_name).robots]
         total_violations += pair.violations + sum(s.violations for s in singles)
+        oracle = oracle_limit(task)
         if args.json:
             for r in (pair, *singles):
-                print(json.dumps({**r.as_dict(), "oracle_limit": None}), flush=True)
+                print(json.dumps({**r.as_dict(), "oracle_limit": oracle}), flush=True)
         else:
-            print(_row(pair, singles), flush=True)
+            print(_row(pair, singles, oracle), flush=True)
             detail = f"    ended: {pair.end}; refusals {pair.refusals or 0}; wall {pair.wall_s:.0f} s"
             if pair.aborted_transfers:
                 detail += f"; {pair.aborted_transfers} aborted transfers"

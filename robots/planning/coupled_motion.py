@@ -209,6 +209,11 @@ def coupled_step(
                 if not verdict.accepted:
                     failed = verdict.reason or f"{m.robot_id}: refused by the guard"
                     break
+        if failed is None and s > 0.0:
+            # the camera's line of sight moves with the object: the arms standing still must stay out of it too
+            failed = guard.line_of_sight_clear_of_others(
+                q_others, T_world_object_from=T_now, T_world_object_to=T, holder_ids=holder_ids
+            )
         if failed is None:
             return CoupledStep(T, commands, float(s), None, first_failure)
         reason = failed

@@ -335,6 +335,42 @@ class CommandGuard:
 
     # ------------------------------------------------------------------------------------------------------
 
+    def line_of_sight_clear_of_others(
+        self,
+        q_others: Mapping[str, npt.ArrayLike],
+        *,
+        T_world_object_from: npt.ArrayLike,
+        T_world_object_to: npt.ArrayLike,
+        holder_ids: Set[str],
+    ) -> str | None:
+        """None when moving the object from ``T_world_object_from`` to ``T_world_object_to`` (4, 4) keeps every arm
+        that does not move with it (``q_others``: robot id → (6,) [rad]) out of the camera's line of sight's
+        margin, or no closer to it than before; else why not.
+
+        The line of sight runs from the camera to the object, so the holder's command moves it: an idle arm
+        that stands still can end up inside the view's margin without any command of its own. The guard's
+        per-arm check cannot see that (it measures the commanded arm), so the coupled step asks this too."""
+        if self._scene is None or not q_others:
+            return None
+        T_from = np.asarray(T_world_object_from, dtype=np.float64)
+        T_to = np.asarray(T_world_object_to, dtype=np.float64)
+        cutoff = self.safety_distance + 2.0 * _APPROACH_EPS_M
+        for robot_id, q in q_others.items():
+            segments = self._segments(robot_id, np.asarray(q, dtype=np.float64), holder_ids)
+            d_to, what = self._obstacle_distances(robot_id, segments, T_to, holder_ids, cutoff=cutoff)
+            inside = d_to < self.safety_distance
+            if not inside.any():
+                continue
+            d_from, _ = self._obstacle_distances(robot_id, segments, T_from, holder_ids, cutoff=np.inf)
+            closer = inside & (d_to < d_from - _APPROACH_EPS_M)
+            if closer.any():
+                k = int(np.flatnonzero(closer)[np.argmin(d_to[closer])])
+                return (
+                    f"the object's move would bring the camera's view to {robot_id}'s {self._names[robot_id][k]} "
+                    f"({d_to[k]:.3f} m from {what[k]}, safety distance {self.safety_distance:.3f} m)"
+                )
+        return None
+
     def open_jaws_clear(
         self, robot_id: str, q: npt.ArrayLike, *, T_world_object: npt.ArrayLike | None
     ) -> str | None:

@@ -114,6 +114,41 @@ class PercentilesOut(_Response):
     p99: float
 
 
+class RecordingStatusOut(_Response):
+    """The session recording (``server/recording/``) as ``/api/health`` and ``/api/recordings`` show it."""
+
+    enabled: bool
+    path: str | None
+    """The file being written (the latest part), null when not recording."""
+    bytes: int
+    """Bytes written so far, all parts [bytes]."""
+    messages: int
+    dropped: int
+    """Messages dropped: the queue was full, or the recording stopped on an error."""
+    error: str | None
+    """Why the recording stopped (unwritable directory, full disk), null while it works."""
+    parts: list[str]
+
+
+class RecordingFileOut(_Response):
+    """One MCAP file of the recording directory."""
+
+    name: str
+    bytes: int
+    modified_unix_s: float
+    recording: bool
+    """It is the file being written now."""
+
+
+class RecordingsOut(_Response):
+    """``GET /api/recordings``."""
+
+    directory: str | None
+    status: RecordingStatusOut
+    files: list[RecordingFileOut]
+    """Newest first."""
+
+
 class HealthOut(_Response):
     """``GET /api/health``: liveness and the loops' timing."""
 
@@ -135,6 +170,7 @@ class HealthOut(_Response):
     selection_compute_ms: PercentilesOut | None
     latency_p99_ms: float | None
     latency_ms: PercentilesOut | None
+    recording: RecordingStatusOut
 
 
 class ObstacleMovedOut(_Response):
@@ -158,5 +194,8 @@ __all__ = [
     "HoldStateOut",
     "ObstacleMovedOut",
     "PercentilesOut",
+    "RecordingFileOut",
+    "RecordingStatusOut",
+    "RecordingsOut",
     "RobotInfoOut",
 ]

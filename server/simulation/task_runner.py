@@ -22,6 +22,7 @@ import numpy.typing as npt
 from config.loader import load_cell
 from config.schema import CellConfig
 from robots.geometry.se3 import pose_error
+from robots.kinematics.arm_model import ArmModel
 from robots.planning.cell_controller import ControllerError
 from server.simulation.guarantee_checker import GuaranteeChecker
 from server.simulation.simulated_session import SimulatedSession
@@ -126,10 +127,17 @@ class TaskResult:
 
 
 class _HandoverClock:
-    """Phase durations of each handover from the per-tick transfer state."""
+    """Phase durations of each handover from the per-tick transfer state, and each one's **floor**: what it
+    costs at the joint speed limits and the grippers' stroke times with nothing in the way,
+    ``max_j |q_grasp − q_start|_j / v_max,j + close_time + T_c + open_time`` (the incoming arm's joints when
+    the approach started and when its jaws started closing; one command period with both holding)."""
 
-    def __init__(self) -> None:
-        self.phases: dict[str, list[float]] = {p: [] for p in (*PHASES, "handover")}
+    def __init__(self, *, v_max: Mapping[str, Array], close_s: float, open_s: float, comm_period_s: float) -> None:
+        self.phases: dict[str, list[float]] = {p: [] for p in (*PHASES, "handover", "floor")}
+        self._v_max = {rid: np.asarray(v, dtype=np.float64) for rid, v in v_max.items()}
+        self._fixed_s = close_s + comm_period_s + open_s
+        self._q_start: Array | None = None
+        self._floor: float | None = None
         self.aborted = 0
         self._phase = "none"
         self._since = 0.0
@@ -138,8 +146,9 @@ class _HandoverClock:
         self._released: float | None = None
         self._was_aborted = False
 
-    def tick(self, t: float, transfer: Any) -> None:
+    def tick(self, t: float, transfer: Any, commands: Mapping[str, Array] | None = None) -> None:
         phase = str(getattr(transfer, "phase", "none"))
+        to_id = str(getattr(transfer, "to_id", None))
         self._was_aborted = self._was_aborted or bool(getattr(transfer, "aborted", False))
         if phase == self._phase:
             return
@@ -147,6 +156,11 @@ class _HandoverClock:
             self._current[self._phase] = t - self._since
         if phase == "approach":
             self._approach_start = t
+            if commands is not None and to_id in commands:
+                self._q_start = np.asarray(commands[to_id], dtype=np.float64)
+        if phase == "grasp" and self._q_start is not None and commands is not None and to_id in commands:
+            move = np.abs(np.asarray(commands[to_id], dtype=np.float64) - self._q_start) / self._v_max[to_id]
+            self._floor = float(np.max(move)) + self._fixed_s
         if self._phase == "release" and phase == "retreat":
             self._released = t
         if phase == "none":
@@ -154,9 +168,12 @@ class _HandoverClock:
                 for p, d in self._current.items():
                     self.phases[p].append(d)
                 self.phases["handover"].append(self._released - self._approach_start)
+                if self._floor is not None:
+                    self.phases["floor"].append(self._floor)
             elif self._was_aborted:
                 self.aborted += 1
             self._current, self._approach_start, self._released, self._was_aborted = {}, None, None, False
+            self._q_start, self._floor = None, None
         self._phase, self._since = phase, t
 
 
@@ -177,7 +194,12 @@ def run_task(
         cell = single_arm_cell(cell, arm)
     limit_s = TIME_LIMIT_FACTOR * task.nominal_s + TIME_LIMIT_EXTRA_S if seconds is None else seconds
     progress = PathProgress(task.path(cell), window=task.progress_window)
-    handovers = _HandoverClock()
+    handovers = _HandoverClock(
+        v_max={r.id: ArmModel(r, cell.gripper).v_max for r in cell.robots},
+        close_s=cell.gripper.close_time_s,
+        open_s=cell.gripper.open_time_s,
+        comm_period_s=cell.method.timing.comm_period_s,
+    )
     refusals: dict[str, int] = {}
     holds = transfers = 0
     held_s = 0.0
@@ -235,7 +257,7 @@ def run_task(
             now_active = getattr(out, "active_id", active)
             transfers += int(now_active != active)
             active = now_active
-            handovers.tick(t, getattr(out, "transfer", None))
+            handovers.tick(t, getattr(out, "transfer", None), getattr(out, "commands", None))
             if progress.update(svc.T_world_object):
                 t_progress = t
             if progress.u >= 1.0:

@@ -19,7 +19,8 @@ def test_json_report_of_a_quarter_turn(capsys: pytest.CaptureFixture[str]) -> No
     assert d["unit"] == "deg"
     assert d["length"] == pytest.approx(90.0)
     assert d["grasps"] == 8  # six faces at 0°, ±x also at 90°
-    assert d["handover_s"]["total"] == pytest.approx(0.8 + 0.25 + 0.144 + 0.2 + 0.8)
+    # the straight leg 0.07 m at 0.5 m/s + 0.01 m at 0.1 m/s, close, two T_c both holding, open, the 31 mm retreat
+    assert d["handover_s"]["total"] == pytest.approx(0.07 / 0.5 + 0.01 / 0.1 + 0.25 + 0.036 + 0.2 + 0.031 / 0.5)
     assert d["chain"][0]["robot"] == "R1"
     assert d["chain"][0]["handover_start"] is None
     assert d["complete"]

@@ -10,12 +10,13 @@ from fastapi import APIRouter, HTTPException, status
 from fastapi.responses import FileResponse
 
 from server.api.deps import ServiceDep, TokenDep
+from server.api.schemas import NOT_FOUND, UNAUTHORIZED, RecordingsOut
 from server.recording.retention import recordings_in
 
 router = APIRouter(prefix="/api", tags=["recordings"])
 
 
-@router.get("/recordings")
+@router.get("/recordings", response_model=RecordingsOut)
 def list_recordings(service: ServiceDep) -> dict[str, Any]:
     rec = service.recording.recorder
     current = set(rec.status.parts[-1:])
@@ -35,7 +36,15 @@ def list_recordings(service: ServiceDep) -> dict[str, Any]:
     return {"directory": str(rec.directory) if rec.enabled else None, "status": asdict(rec.status), "files": files}
 
 
-@router.get("/recordings/{name}", response_class=FileResponse)
+@router.get(
+    "/recordings/{name}",
+    response_class=FileResponse,
+    responses={
+        200: {"content": {"application/octet-stream": {}}, "description": "The MCAP file"},
+        **UNAUTHORIZED,
+        **NOT_FOUND,
+    },
+)
 def download_recording(name: str, service: ServiceDep, _: TokenDep) -> FileResponse:
     rec = service.recording.recorder
     match = next((p for p in recordings_in(rec.directory) if p.name == name), None) if rec.enabled else None

@@ -3,6 +3,7 @@ of the operator's speed, the state message and the console show it."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -29,7 +30,12 @@ def test_a_scale_below_one_slows_the_operator_and_is_in_the_state() -> None:
         assert session.state()["operator_speed_scale"] == 1.0
         full = _turn(session, 1.0, 0.2)
         assert full == pytest.approx(0.2, abs=0.01)
-        session.service.target.speed_scale = 0.5  # what the selection sets when no handover fits in time
+        # the selection's scale when no handover fits in time, applied where the service applies every result
+        apply = session.service.apply_selection
+        session.service.apply_selection = lambda result, **kw: apply(  # type: ignore[method-assign]
+            dataclasses.replace(result, operator_speed_scale=0.5), **kw
+        )
+        session.service.target.speed_scale = 0.5
         half = _turn(session, 1.0, 0.2)
         assert half == pytest.approx(0.5 * full, abs=0.01)
         assert session.state()["operator_speed_scale"] == 0.5
