@@ -115,7 +115,10 @@ def test_a_blocked_holder_holds_the_service_within_half_a_second() -> None:
                 if (await op.fresh_state()).held:
                     await op.resume()
                 async with op.twist_stream() as twist:
-                    twist.set(linear=(0.0, 0.08, 0.0), angular=(0.0, 0.0, 0.4))
+                    # a turn in place: the holder's commands keep moving it (a carry toward R2 at 0.08 m/s would
+                    # bring the camera's view onto R2's approaching fingers, and the guard holds the object still:
+                    # a held arm is not commanded to move, so there is no following error to find)
+                    twist.set(linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.4))
                     await asyncio.sleep(0.6)
                     assert not svc.held, svc.hold_reason
                     holder = (await op.fresh_state()).active

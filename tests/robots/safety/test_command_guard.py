@@ -185,3 +185,47 @@ def test_refuses_a_step_that_cuts_through_a_margin_between_clear_end_points() ->
     assert not v.accepted
     assert "post" in (v.reason or "")
     np.testing.assert_array_equal(v.q_command, q0)
+
+
+def test_a_move_of_the_object_that_brings_the_view_onto_a_still_arm_is_refused() -> None:
+    """The line of sight runs camera → object: moving the object moves it, onto an arm that stands still."""
+    cell = two_arm_cell(camera=True)
+    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+    scene = CollisionScene(cell)
+    guard = CommandGuard.for_cell(cell, arms, scene, comm_period_s=T_C)
+    T_obj = object_pose()
+    q_r2 = R2_AWAY
+    seg = arms["R2"].capsule_segments(q_r2[None])  # jaws open: R2 holds nothing
+    tool = arms["R2"].tool_poses(q_r2[None])[0, :3, 3]
+
+    def view_distance(s: float) -> tuple[np.ndarray, float]:
+        T = T_obj.copy()
+        T[:3, 3] = T_obj[:3, 3] + s * (tool - T_obj[:3, 3])  # the object carried toward R2's gripper
+        d = scene.link_distances(seg, arms["R2"].capsule_radii, T_world_object=T).distance[0]
+        return T, float(d[1:].min())  # the base stands where it is mounted
+
+    steps = np.linspace(0.0, 1.0, 201)
+    d = np.array([view_distance(s)[1] for s in steps])
+    assert d[0] > guard.safety_distance, "R2 starts out of the view's margin"
+    k = int(np.flatnonzero(d < guard.safety_distance)[0])  # the first step inside the margin
+    T_out, T_in = view_distance(steps[k - 1])[0], view_distance(steps[k])[0]
+    why = guard.line_of_sight_clear_of_others(
+        {"R2": q_r2}, T_world_object_from=T_out, T_world_object_to=T_in, holder_ids={"R1"}
+    )
+    assert why is not None
+    assert "R2" in why
+    assert "camera" in why
+    # moving back out, or moving where the view stays clear of R2, is fine
+    assert (
+        guard.line_of_sight_clear_of_others(
+            {"R2": q_r2}, T_world_object_from=T_in, T_world_object_to=T_out, holder_ids={"R1"}
+        )
+        is None
+    )
+    T_clear = view_distance(steps[max(0, k - 20)])[0]
+    assert (
+        guard.line_of_sight_clear_of_others(
+            {"R2": q_r2}, T_world_object_from=T_obj, T_world_object_to=T_clear, holder_ids={"R1"}
+        )
+        is None
+    )
