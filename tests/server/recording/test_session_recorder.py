@@ -112,7 +112,7 @@ def test_retention_deletes_the_oldest_beyond_the_caps(tmp_path: Path) -> None:
 
 
 def test_the_mcap_packages_reader_lists_the_channels_and_counts(tmp_path: Path) -> None:
-    from server.recording.recording_info import channel_table
+    from server.recording.recording_info_command import channel_table
 
     rec = SessionRecorder(tmp_path, name="run")
     rec.start(_session())

@@ -1,4 +1,4 @@
-"""``python -m server.recording.recording_info FILE…``: a recording's channels, schemas and message counts,
+"""``python -m server.recording.recording_info_command FILE…``: a recording's channels, schemas and message counts,
 read with the ``mcap`` package's own reader (the summary section; a file without one, its writer killed, is
 read record by record up to its last complete chunk)."""
 
