@@ -88,9 +88,9 @@ class CommandSpy:
         self.messages: list[tuple[float, Any]] = []
         self._real = service.handle_command
 
-        def spy(msg: Any) -> None:
+        def spy(msg: Any, **how: Any) -> None:  # how: the raw text and its source, which the recording keeps
             self.messages.append((time.monotonic(), msg))
-            self._real(msg)
+            self._real(msg, **how)
 
         service.handle_command = spy
 
