@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,6 +124,61 @@ def _runs_all(flags: BoolArray) -> Array:
     return np.concatenate([[0], np.cumsum(flags.astype(np.int64))])
 
 
+class HandoverStarts:
+    """Where, over a set of tracks, a handover from one track's arm to another's can start (the module doc's
+    tests: B grasps, A releases, both keep their margins)."""
+
+    def __init__(
+        self, tracks: Sequence[BranchTrack], arms: dict[str, ArmModel], *, face_of_grasp: Sequence[int],
+        phases: tuple[int, int, int, int], object_size: float, safety_distance: float,
+        handover_safety_distance: float,
+    ) -> None:  # fmt: skip
+        self.tracks = tracks
+        self.face_of_grasp = face_of_grasp
+        self.n_in, self.n_both, self.n_out, self.n_end = phases
+        self.n_total = self.n_in + self.n_both + self.n_out
+        self.n_next = self.n_in + self.n_both + max(self.n_out, self.n_end)
+        """Handover start → the next handover may start, and the incoming arm alone holds [samples]."""
+        self._clearance = _Clearance(
+            tracks, arms, object_size=object_size, safety_distance=safety_distance,
+            handover_safety_distance=handover_safety_distance,
+        )  # fmt: skip
+        self._grasp_sums = [_runs_all(t.grasp_release) for t in tracks]
+
+    def can_follow(self, k: int, k2: int) -> bool:
+        """Track ``k2`` can take the object from track ``k`` at all (another arm, another face)."""
+        T, T2 = self.tracks[k], self.tracks[k2]
+        return T2.robot_id != T.robot_id and self.face_of_grasp[T2.grasp] != self.face_of_grasp[T.grasp]
+
+    def starts(self, k: int, k2: int, lo: int, hi: int) -> npt.NDArray[np.int64]:
+        """The samples s0 in [lo, hi] (clipped to both tracks) at which a handover from track ``k`` to track
+        ``k2`` can start, increasing."""
+        T, T2 = self.tracks[k], self.tracks[k2]
+        n_in, n_both, n_out = self.n_in, self.n_both, self.n_out
+        lo = max(lo, T.start, T2.start)
+        hi = min(hi, min(T.stop, T2.stop) - self.n_total)  # the last s0
+        if hi < lo:
+            return np.zeros(0, dtype=np.int64)
+        s0 = np.arange(lo, hi + 1)
+        sg, sr = s0 + n_in, s0 + n_in + n_both
+        send = sr + n_out
+        c2, c1 = self._grasp_sums[k2], self._grasp_sums[k]
+        ok = (c2[sg - T2.start + 1] - c2[s0 - T2.start]) == n_in + 1  # B grasps over [s0, s_g]
+        ok &= (c1[send - T.start + 1] - c1[sr - T.start]) == n_out + 1  # A releases over [s_r, s_end]
+        if not ok.any():
+            return s0[ok]
+        span_lo, span_hi = lo, hi + self.n_total
+        # margins between the two arms: B open & A closed, both closed, B closed & A open
+        c_in = _runs_all(self._clearance.ok(k, False, k2, True, span_lo, span_hi))
+        c_both = _runs_all(self._clearance.ok(k, False, k2, False, span_lo, span_hi))
+        c_out = _runs_all(self._clearance.ok(k, True, k2, False, span_lo, span_hi))
+        o = span_lo
+        ok &= (c_in[sg - o] - c_in[s0 - o]) == n_in  # [s0, s_g)
+        ok &= (c_both[sr - o] - c_both[sg - o]) == n_both  # [s_g, s_r)
+        ok &= (c_out[send + 1 - o] - c_out[sr - o]) == n_out + 1  # [s_r, s_end]
+        return s0[ok]
+
+
 def chain_search(
     tracks: Sequence[BranchTrack],
     arms: dict[str, ArmModel],
@@ -131,32 +186,41 @@ def chain_search(
     face_of_grasp: Sequence[int],
     n_samples: int,
     phases: tuple[int, int, int, int],
-    initial_holder: str,
-    initial_grasp: int | None,
+    initial_holder: str | None = None,
+    initial_grasp: int | None = None,
     object_size: float,
     safety_distance: float,
     handover_safety_distance: float,
+    initial_entries: Mapping[int, int] | None = None,
+    earliest_start: Mapping[str, int] | None = None,
+    starts: HandoverStarts | None = None,
 ) -> ChainResult:
     """The farthest chain of handovers over ``tracks`` (see the module doc).
 
     ``face_of_grasp[g]``: the cube face of grasp g (two arms never share a face); ``n_samples``: samples of
-    the task; ``phases``: :func:`handover_samples`.
+    the task; ``phases``: :func:`handover_samples`. The chain starts with ``initial_holder`` (on
+    ``initial_grasp`` when given) on every track starting at sample 0, or, with ``initial_entries``, on those
+    tracks (index → the sample from which it holds alone). ``earliest_start[robot_id]``: no handover to that
+    arm starts before this sample (an idle arm must first get to its pre-grasp). ``starts``: a
+    :class:`HandoverStarts` over the same tracks and phases, to share its caches between searches.
     """
-    n_in, n_both, n_out, n_end = phases
-    n_total = n_in + n_both + n_out
-    n_next = n_in + n_both + max(n_out, n_end)  # handover start → the next one may start
-    clearance = _Clearance(
-        tracks, arms, object_size=object_size, safety_distance=safety_distance,
-        handover_safety_distance=handover_safety_distance,
+    hs = starts if starts is not None else HandoverStarts(
+        tracks, arms, face_of_grasp=face_of_grasp, phases=phases, object_size=object_size,
+        safety_distance=safety_distance, handover_safety_distance=handover_safety_distance,
     )  # fmt: skip
-    grasp_sums = [_runs_all(t.grasp_release) for t in tracks]
+    earliest = earliest_start or {}
     entry: dict[int, int] = {}
     came_from: dict[int, tuple[int, int]] = {}
     heap: list[tuple[int, int]] = []
-    for k, t in enumerate(tracks):
-        if t.start == 0 and t.robot_id == initial_holder and initial_grasp in (None, t.grasp):
-            entry[k] = 0
-            heapq.heappush(heap, (0, k))
+    if initial_entries is not None:
+        for k, e in initial_entries.items():
+            entry[k] = e
+            heapq.heappush(heap, (e, k))
+    else:
+        for k, t in enumerate(tracks):
+            if t.start == 0 and t.robot_id == initial_holder and initial_grasp in (None, t.grasp):
+                entry[k] = 0
+                heapq.heappush(heap, (0, k))
     best, best_k = -1, -1
     done: set[int] = set()
     while heap:
@@ -168,33 +232,16 @@ def chain_search(
         if T.stop > best:
             best, best_k = T.stop, k
         for k2, T2 in enumerate(tracks):
-            if T2.robot_id == T.robot_id or face_of_grasp[T2.grasp] == face_of_grasp[T.grasp] or k2 in done:
+            if k2 in done or not hs.can_follow(k, k2):
                 continue
-            lo = max(e, T.start, T2.start)
-            hi = min(T.stop, T2.stop) - n_total  # the last s0
-            if hi < lo or entry.get(k2, n_samples) <= lo + n_next:
+            lo = max(e, earliest.get(T2.robot_id, 0))
+            if entry.get(k2, n_samples) <= max(lo, T.start, T2.start) + hs.n_next:
                 continue
-            s0 = np.arange(lo, hi + 1)
-            sg, sr = s0 + n_in, s0 + n_in + n_both
-            send = sr + n_out
-            c2, c1 = grasp_sums[k2], grasp_sums[k]
-            ok = (c2[sg - T2.start + 1] - c2[s0 - T2.start]) == n_in + 1  # B grasps over [s0, s_g]
-            ok &= (c1[send - T.start + 1] - c1[sr - T.start]) == n_out + 1  # A releases over [s_r, s_end]
-            if not ok.any():
+            s0 = hs.starts(k, k2, lo, n_samples)
+            if not s0.size:
                 continue
-            span_lo, span_hi = lo, hi + n_total
-            # margins between the two arms: B open & A closed, both closed, B closed & A open
-            c_in = _runs_all(clearance.ok(k, False, k2, True, span_lo, span_hi))
-            c_both = _runs_all(clearance.ok(k, False, k2, False, span_lo, span_hi))
-            c_out = _runs_all(clearance.ok(k, True, k2, False, span_lo, span_hi))
-            o = span_lo
-            ok &= (c_in[sg - o] - c_in[s0 - o]) == n_in  # [s0, s_g)
-            ok &= (c_both[sr - o] - c_both[sg - o]) == n_both  # [s_g, s_r)
-            ok &= (c_out[send + 1 - o] - c_out[sr - o]) == n_out + 1  # [s_r, s_end]
-            if not ok.any():
-                continue
-            first = int(s0[np.argmax(ok)])
-            new_entry = first + n_next
+            first = int(s0[0])
+            new_entry = first + hs.n_next
             if new_entry < entry.get(k2, n_samples):
                 entry[k2] = new_entry
                 came_from[k2] = (k, first)
