@@ -352,7 +352,11 @@ class SelectionConfig(StrictModel):
     lookahead_horizon_s: float = Field(4.0, ge=0.0)
     """Look-ahead (beyond the paper, robots.selection.time_to_trouble): how far the operator's motion is
     extrapolated to find the active arm's time to trouble and each candidate grasp's window [s]; 0: off."""
-    lookahead_step_s: float = Field(0.2, gt=0.0)
+    chain_horizon_s: float = Field(10.0, ge=0.0)
+    """Chain look-ahead (beyond the paper, robots.selection.chain_lookahead): how far the operator's motion is
+    extrapolated to plan the handover chain with the feasibility oracle's tests [s]; 0: off (the time-to-trouble
+    rule alone decides)."""
+    lookahead_step_s: float = Field(0.25, gt=0.0)
     """Spacing of the look-ahead's poses [s]."""
     lookahead_margin_s: float = Field(0.5, ge=0.0)
     """A handover starts when the active arm's time to trouble is below a candidate's t_transf plus this [s]."""

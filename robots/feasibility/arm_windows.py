@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,24 +124,36 @@ class ArmWindowSampler:
 
     def sample(self, robot_id: str, grasp: int, T_world_object: Array) -> GraspSamples:
         """Every branch of ``robot_id`` on ``grasp`` at the object poses ``T_world_object`` (n, 4, 4)."""
+        return self.sample_grasps(robot_id, (grasp,), T_world_object)[0]
+
+    def sample_grasps(self, robot_id: str, grasps: Sequence[int], T_world_object: Array) -> list[GraspSamples]:
+        """:meth:`sample` of several grasps of one arm, in one pass over the (grasp, pose) rows."""
         arm = self.arms[robot_id]
-        T_to = self.T_tool_object[grasp]
-        q, hold, detail = self._branches(arm, T_world_object, T_to)
+        G = len(grasps)
+        T_wo = np.asarray(T_world_object, dtype=np.float64)
+        n = T_wo.shape[0]
+        if G == 0:
+            return []
+        gi = np.asarray(grasps, dtype=np.int64)
+        T_wo_rows = np.broadcast_to(T_wo, (G, n, 4, 4)).reshape(G * n, 4, 4)
+        T_to_rows = np.repeat(self.T_tool_object[gi], n, axis=0)  # (G·n, 4, 4), grasp-major
+        T_ot_rows = np.repeat(self.T_object_tool[gi], n, axis=0)
+        q, hold, detail = self._branches(arm, T_wo_rows, T_to_rows)  # (G·n, 8, ...)
         ok = hold == Blocked.OK
         # σ_min of the scaled object Jacobian (the singularity guard, Eqs. 4–8)
-        rows = np.flatnonzero(ok.reshape(-1))
+        rows = np.flatnonzero(ok.reshape(-1))  # into (G·n·8)
         sources: tuple[str, ...] = ()
         if rows.size:
             Q = q.reshape(-1, 6)[rows]
-            singular = self._sigma_min(arm, Q, T_to) < self.sigma_threshold
+            singular = self._sigma_min(arm, Q, T_to_rows[rows // N_BRANCHES]) < self.sigma_threshold
             flat_hold = hold.reshape(-1)
             flat_hold[rows[singular]] = Blocked.SINGULAR
             rows = rows[~singular]
         # closed jaws, fingers off the line of sight
-        obj_rows = rows // N_BRANCHES
+        obj_rows = rows // N_BRANCHES  # into (G·n)
         if rows.size:
             bad, which, sources = self._blocked(
-                arm, q.reshape(-1, 6)[rows], T_world_object[obj_rows], jaw_width=self.cell.object.size
+                arm, q.reshape(-1, 6)[rows], T_wo_rows[obj_rows], jaw_width=self.cell.object.size
             )
             hold.reshape(-1)[rows[bad]] = Blocked.COLLISION
             detail.reshape(-1)[rows[bad]] = which[bad]
@@ -148,9 +161,7 @@ class ArmWindowSampler:
         grasp_release = np.where(hold == Blocked.OK, Blocked.OK, hold).astype(np.int64)
         # open jaws at the grasp, line of sight on every capsule
         if rows.size:
-            bad, which, sources = self._blocked(
-                arm, q.reshape(-1, 6)[rows], T_world_object[obj_rows], jaw_width=None
-            )
+            bad, which, sources = self._blocked(arm, q.reshape(-1, 6)[rows], T_wo_rows[obj_rows], jaw_width=None)
             grasp_release.reshape(-1)[rows[bad]] = Blocked.OPEN_JAWS
             detail.reshape(-1)[rows[bad]] = which[bad]
             rows, obj_rows = rows[~bad], obj_rows[~bad]
@@ -159,25 +170,35 @@ class ArmWindowSampler:
         for f in LEG_FRACTIONS:
             if not rows.size:
                 break
-            T_wo = T_world_object[obj_rows]
-            T_pre = pregrasp_pose(T_wo, self.T_object_tool[grasp], f * self.cell.object.pregrasp_standoff)
+            T_w = T_wo_rows[obj_rows]
+            T_to = T_to_rows[obj_rows]
+            T_pre = pregrasp_pose(T_w, T_ot_rows[obj_rows], f * self.cell.object.pregrasp_standoff)
             T_virtual = T_pre @ T_to  # where the object would be if the tool at the pre-grasp held it
             q_leg, leg_ok = self._nearest_branch(arm, T_virtual, T_to, q_ref)
             idx = np.flatnonzero(leg_ok)
             if idx.size:
-                singular = self._sigma_min(arm, q_leg[idx], T_to) < self.sigma_threshold
+                singular = self._sigma_min(arm, q_leg[idx], T_to[idx]) < self.sigma_threshold
                 leg_ok[idx[singular]] = False
             idx = np.flatnonzero(leg_ok)
             which = np.full(rows.size, -1, dtype=np.int64)
             if idx.size:
-                bad, w, _ = self._blocked(arm, q_leg[idx], T_wo[idx], jaw_width=None)
+                bad, w, _ = self._blocked(arm, q_leg[idx], T_w[idx], jaw_width=None)
                 leg_ok[idx[bad]] = False
                 which[idx[bad]] = w[bad]
             fail = ~leg_ok
             grasp_release.reshape(-1)[rows[fail]] = Blocked.LEG
             detail.reshape(-1)[rows[fail]] = which[fail]
             rows, obj_rows, q_ref = rows[~fail], obj_rows[~fail], q_leg[~fail]
-        return GraspSamples(robot_id, grasp, q, hold, grasp_release, detail, sources)
+        shape = (G, n)
+        q6, hold8, gr8, det8 = (
+            q.reshape(*shape, N_BRANCHES, 6),
+            hold.reshape(*shape, N_BRANCHES),
+            grasp_release.reshape(*shape, N_BRANCHES),
+            detail.reshape(*shape, N_BRANCHES),
+        )
+        return [
+            GraspSamples(robot_id, int(g), q6[i], hold8[i], gr8[i], det8[i], sources) for i, g in enumerate(grasps)
+        ]
 
     # --------------------------------------------------------------------------------------------------
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,6 +179,22 @@ class HandoverStarts:
         return s0[ok]
 
 
+def _left_at(
+    tracks: Sequence[BranchTrack], came_from: Mapping[int, tuple[int, int]], k: int, robot_id: str,
+    hs: HandoverStarts,
+) -> tuple[Array, int] | None:  # fmt: skip
+    """Where (joints [rad]) and when (sample its retreat ends) ``robot_id`` last left the object along the chain
+    that reached track ``k``; None when it has not held it in that chain."""
+    while k in came_from:
+        k_prev, first = came_from[k]
+        T = tracks[k_prev]
+        if T.robot_id == robot_id:
+            s_rel = first + hs.n_in + hs.n_both + hs.n_out
+            return T.q[min(s_rel, T.stop) - T.start], first + hs.n_next
+        k = k_prev
+    return None
+
+
 def chain_search(
     tracks: Sequence[BranchTrack],
     arms: dict[str, ArmModel],
@@ -192,17 +208,25 @@ def chain_search(
     safety_distance: float,
     handover_safety_distance: float,
     initial_entries: Mapping[int, int] | None = None,
-    earliest_start: Mapping[str, int] | None = None,
+    earliest_start: Mapping[int, int] | None = None,
     starts: HandoverStarts | None = None,
+    travel_s: Callable[[str, Array, Array], Array] | None = None,
+    sample_s: float = 0.0,
 ) -> ChainResult:
     """The farthest chain of handovers over ``tracks`` (see the module doc).
 
     ``face_of_grasp[g]``: the cube face of grasp g (two arms never share a face); ``n_samples``: samples of
     the task; ``phases``: :func:`handover_samples`. The chain starts with ``initial_holder`` (on
     ``initial_grasp`` when given) on every track starting at sample 0, or, with ``initial_entries``, on those
-    tracks (index → the sample from which it holds alone). ``earliest_start[robot_id]``: no handover to that
-    arm starts before this sample (an idle arm must first get to its pre-grasp). ``starts``: a
+    tracks (index → the sample from which it holds alone). ``earliest_start[k]``: no handover to track ``k``
+    starts before this sample (an idle arm must first get to its pre-grasp). ``starts``: a
     :class:`HandoverStarts` over the same tracks and phases, to share its caches between searches.
+
+    ``travel_s(robot_id, q_from (6,), q_to (m, 6))``: the time [s] an arm needs from where it left the object
+    to each configuration; with it (and ``sample_s``, the time between samples [s]) an arm handed the object
+    back later in the chain must first travel from where its retreat ended to its next grasp: a handover to it
+    starts no earlier than its retreat's end plus that time. Without it, it is ready at its retreat's end (as
+    if it waited at its next pre-grasp: an upper bound).
     """
     hs = starts if starts is not None else HandoverStarts(
         tracks, arms, face_of_grasp=face_of_grasp, phases=phases, object_size=object_size,
@@ -234,10 +258,16 @@ def chain_search(
         for k2, T2 in enumerate(tracks):
             if k2 in done or not hs.can_follow(k, k2):
                 continue
-            lo = max(e, earliest.get(T2.robot_id, 0))
+            lo = max(e, earliest.get(k2, 0))
             if entry.get(k2, n_samples) <= max(lo, T.start, T2.start) + hs.n_next:
                 continue
             s0 = hs.starts(k, k2, lo, n_samples)
+            if s0.size and travel_s is not None:
+                left = _left_at(tracks, came_from, k, T2.robot_id, hs)
+                if left is not None:
+                    q_left, s_free = left
+                    need = travel_s(T2.robot_id, q_left, T2.q[s0 - T2.start])
+                    s0 = s0[need <= (s0 - s_free) * sample_s]
             if not s0.size:
                 continue
             first = int(s0[0])

@@ -75,6 +75,7 @@ def plan_approach(
     standoff_m: float,
     others: Mapping[str, tuple[Array, Array]],
     max_time_s: float | None = None,
+    branch_ref: npt.ArrayLike | None = None,
 ) -> Array | None:
     """(m, 6) waypoints [rad] from ``q_start`` to the pre-grasp IK, collision-free; None when none is found.
 
@@ -86,9 +87,11 @@ def plan_approach(
         standoff_m: pre-grasp standoff [m].
         others: the other arms' capsules (segments (c, 2, 3) [m], radii (c,) [m]) by robot id, as they are now.
         max_time_s: this call's planning budget [s] (None: the planner's).
+        branch_ref: (6,) joints [rad] on the IK branch to approach on (None: the branch nearest ``q_start``).
     """
     q0 = np.asarray(q_start, dtype=np.float64)
-    q_pre = pregrasp_configuration(planner.arm, T_world_object, T_object_tool, standoff_m, q0)
+    q_ref = q0 if branch_ref is None else np.asarray(branch_ref, dtype=np.float64)
+    q_pre = pregrasp_configuration(planner.arm, T_world_object, T_object_tool, standoff_m, q_ref)
     if q_pre is None:
         return None
     path = planner.plan(q0, q_pre, others=others, T_world_object=T_world_object, max_time_s=max_time_s)
@@ -157,6 +160,7 @@ class ApproachPlanning:
             standoff_m=self._cell.object.pregrasp_standoff,
             others=others,
             max_time_s=budget,
+            branch_ref=ev.branch_ref,
         )
         if path is None:
             return result

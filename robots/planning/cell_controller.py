@@ -290,6 +290,7 @@ class CellController:
                     both_hold_s=self.handover_motion.both_hold_s,
                     stall_timeout_s=self.planning.stall_timeout_s,
                     approach_path=ev.approach_path,
+                    branch_ref=ev.branch_ref,
                 )
         self._update_idle_targets(result)
 

@@ -174,6 +174,9 @@ class Handover:
             else the transfer aborts.
         both_hold_s: both arms hold and follow together at least this long before the release [s].
         stall_timeout_s: an APPROACH that makes no progress (guard refusals, IK, speed) this long aborts [s].
+        approach_path: (m, 6) planned joint leg to the pre-grasp [rad], or None.
+        branch_ref: (6,) joints [rad] on the IK branch the approach must end on (the selection's chain plan),
+            or None: the branch nearest the arm's joints.
     """
 
     def __init__(
@@ -195,6 +198,7 @@ class Handover:
         both_hold_s: float = 0.144,
         stall_timeout_s: float = 2.0,
         approach_path: npt.ArrayLike | None = None,
+        branch_ref: npt.ArrayLike | None = None,
     ) -> None:
         if from_id == to_id:
             raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
@@ -233,6 +237,8 @@ class Handover:
         self._gripper_closed = {from_id: True, to_id: False}
         self._approach_waypoints = None if approach_path is None else np.asarray(approach_path, dtype=np.float64)
         """(m, 6) planned joint leg to the pre-grasp [rad] (robots.planning.approach_path), or None."""
+        self._branch_ref = None if branch_ref is None else np.asarray(branch_ref, dtype=np.float64)
+        """(6,) joints on the IK branch to approach on (the selection's plan), or None: the nearest branch."""
         self._approach_commands: Array | None = None
         self._approach_index = 0
         self._tool_object_memo: dict[tuple[str, float], Array] = {}
@@ -377,7 +383,8 @@ class Handover:
             hold_reason = hold_reason or alone.reason
             # the pre-grasp on an IK branch that covers the whole straight leg to the grasp
             legs = np.linspace(self.standoff_m, 0.0, 9)
-            path = approach_branch(arms[t], T_obj, np.stack([self._T_tool_object(t, d) for d in legs]), q_to)
+            q_ref = q_to if self._branch_ref is None else self._branch_ref
+            path = approach_branch(arms[t], T_obj, np.stack([self._T_tool_object(t, d) for d in legs]), q_ref)
             if path is None:
                 self.abort(f"{t} cannot reach its grasp along the face normal", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)

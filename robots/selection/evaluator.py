@@ -98,9 +98,11 @@ from robots.prediction.motion_extrapolation import extrapolate_motion
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
+from robots.selection.chain_lookahead import ArmState, ChainLookahead, ChainPlan, HandoverOption
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
+    Selection,
     SelectionCandidate,
     accel_weights,
     operator_speed_scale,
@@ -205,6 +207,14 @@ class Evaluator:
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
         self._speed_scale = 1.0
         """The operator speed scale of the last cycle (robots.selection.decision_function.operator_speed_scale)."""
+        self._chain = (
+            ChainLookahead(cell, arms, margin_s=m.selection.lookahead_margin_s)
+            if m.selection.chain_horizon_s > 0.0 and m.selection.lookahead_step_s > 0.0
+            else None
+        )
+        """The chain look-ahead (robots.selection.chain_lookahead); None when off."""
+        self.last_plan: ChainPlan | None = None
+        """The chain look-ahead's plan of the last cycle (None when it did not run)."""
         self._last_selected: str | None = None
         self._live_last: dict[str, frozenset[int]] = {}
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
@@ -324,6 +334,13 @@ class Evaluator:
             todo.append((r, grasps))
         candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
         forecasts = self._lookahead(inp, candidates, T_means, pred.times_s)
+        plan = self._chain_plan(inp, candidates, T_means, pred.times_s)
+        self.last_plan = plan
+        plan_grasp: dict[str, HandoverOption] = {}
+        if plan is not None:
+            plan_grasp = dict(plan.allowed)
+            if plan.handover is not None:
+                plan_grasp[plan.handover.robot_id] = plan.handover
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
@@ -350,7 +367,14 @@ class Evaluator:
         sel_candidates: list[SelectionCandidate] = []
         for r in inp.robots:
             ev = self._robot_evaluation(
-                r, candidates.get(r.robot_id), inp, t_imp_top, t_imp_active, T_now, forecasts.get(r.robot_id)
+                r,
+                candidates.get(r.robot_id),
+                inp,
+                t_imp_top,
+                t_imp_active,
+                T_now,
+                forecasts.get(r.robot_id),
+                plan_grasp.get(r.robot_id),
             )
             self._history[r.robot_id].append(inp.time_s, ev.Reval)
             slope = self._history[r.robot_id].slope(cycles=m.selection.slope_cycles)
@@ -374,15 +398,23 @@ class Evaluator:
             A=A,
             hysteresis_k=k_hyst,
             urgency_availability=m.selection.urgency_availability if threatened else None,
-            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts else None,
+            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
         )
-        self._speed_scale = operator_speed_scale(
-            sel_candidates,
-            active_id=inp.active_id,
-            margin_s=m.selection.lookahead_margin_s,
-            previous=self._speed_scale,
-            minimum=m.selection.min_operator_speed_scale,
-        )
+        if plan is not None:
+            selection = self._follow_plan(plan, selection, evaluations, inp.active_id)
+            self._speed_scale = min(
+                1.0, max(m.selection.min_operator_speed_scale, self._speed_scale * plan.speed_scale)
+            )
+        elif self._chain is not None and self._transfer_under_way(inp):
+            pass  # the speed the chain was planned for holds until the handover is over
+        else:
+            self._speed_scale = operator_speed_scale(
+                sel_candidates,
+                active_id=inp.active_id,
+                margin_s=m.selection.lookahead_margin_s,
+                previous=self._speed_scale,
+                minimum=m.selection.min_operator_speed_scale,
+            )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)
         if selection.selected is not None:
@@ -429,10 +461,7 @@ class Evaluator:
         c = self._cell.method.selection
         if c.lookahead_horizon_s <= 0.0 or inp.object_held or T_means.shape[0] < 2:
             return {}
-        span_s = float(times_s[-1] - times_s[0])
-        moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
-        turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
-        if moved_m < 1e-4 * span_s and turned < 1e-3 * span_s:  # slower than 0.1 mm/s and ~1 mrad/s: still
+        if not _moving(T_means, times_s):
             return {}
         times = np.arange(1, int(c.lookahead_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
         poses = extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)
@@ -459,6 +488,71 @@ class Evaluator:
                     forecasts[j] = f
             out[rid] = forecasts
         return out
+
+    def _chain_plan(
+        self, inp: EvaluationInput, candidates: dict[str, _CandidateIndices], T_means: Array, times_s: Array
+    ) -> ChainPlan | None:
+        """The chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) over the extrapolated motion,
+        or None: off, the object held still or not moving, no arm holding it alone, or a transfer under way."""
+        c = self._cell.method.selection
+        if self._chain is None or inp.object_held or T_means.shape[0] < 2 or inp.active_id is None:
+            return None
+        robots = {r.robot_id: r for r in inp.robots}
+        active = robots.get(inp.active_id)
+        if active is None or active.faulted or active.grasp is None or not active.holding:
+            return None
+        if self._transfer_under_way(inp):
+            return None  # the handover code follows it to its end
+        if not _moving(T_means, times_s):
+            return None
+        times = np.arange(1, int(c.chain_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
+        poses = np.concatenate(
+            [np.asarray(inp.T_world_object, dtype=np.float64)[None],
+             extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)]
+        )  # fmt: skip
+        others = [
+            ArmState(rid, np.asarray(robots[rid].q, dtype=np.float64), tuple(cand.grasps))
+            for rid, cand in candidates.items()
+            if rid != active.robot_id and not robots[rid].faulted and cand.grasps
+        ]
+        return self._chain.plan(
+            poses,
+            c.lookahead_step_s,
+            ArmState(
+                active.robot_id,
+                np.asarray(active.q, dtype=np.float64),
+                (active.grasp, *(g for g in range(len(self._grasp_faces)) if g != active.grasp)),
+            ),
+            others,
+            previous_scale=self._speed_scale,
+            min_scale=c.min_operator_speed_scale,
+        )
+
+    @staticmethod
+    def _transfer_under_way(inp: EvaluationInput) -> bool:
+        """Another robot than the active one is committed to a grasp (approaching, holding or retreating)."""
+        return any(r.grasp is not None for r in inp.robots if r.robot_id != inp.active_id)
+
+    @staticmethod
+    def _follow_plan(
+        plan: ChainPlan, selection: Selection, evaluations: dict[str, RobotEvaluation], active_id: str | None
+    ) -> Selection:
+        """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
+        :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
+        incoming arm's own evaluation sees a collision; a transfer Eq. (13) asks for only where the plan allows
+        it (else the active arm, when it is available, keeps the object)."""
+        h = plan.handover
+        if h is not None:
+            ev = evaluations.get(h.robot_id)
+            if ev is not None and ev.q_grasp is not None and ev.CR > 0.0:
+                return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
+        chosen = selection.selected
+        if chosen is None or chosen == active_id or chosen in plan.allowed:
+            return selection
+        act = evaluations.get(active_id) if active_id is not None else None
+        if act is not None and act.available:
+            return dataclasses.replace(selection, selected=active_id, hold_reason=None, urgent=False)
+        return selection
 
     def _check_input(self, inp: EvaluationInput) -> None:
         """Bad input raises before anything is learnt from it: every robot known, its measured joints (6,)
@@ -1103,6 +1197,7 @@ class Evaluator:
         t_imp_active: float,
         T_now: Array,
         forecast: list[TroubleForecast] | None = None,
+        planned: HandoverOption | None = None,
     ) -> RobotEvaluation:
         if cand is None:
             why = f"faulted: {r.fault_reason or 'backend fault'}" if r.faulted else "no free grasp"
@@ -1128,6 +1223,10 @@ class Evaluator:
                 min(f.time_s, horizon) // step if rv > 0.0 else -1.0 for f, rv in zip(forecast, Reval, strict=True)
             ]
             j = max(range(len(score)), key=lambda i: (score[i] > 0.0, window[i], score[i]))
+        branch_ref = None
+        if planned is not None and planned.grasp in cand.grasps:
+            j = cand.grasps.index(planned.grasp)  # the chain look-ahead keeps the chain going
+            branch_ref = planned.q_branch
         reason: str | None = None
         if not cand.reachable_now[j]:
             reason = "unreachable"
@@ -1165,7 +1264,16 @@ class Evaluator:
             nearest_obstacle=cand.nearest[j],
             time_to_trouble_s=math.inf if forecast is None else forecast[j].time_s,
             trouble=None if forecast is None else forecast[j].reason,
+            branch_ref=branch_ref,
         )
+
+
+def _moving(T_means: Array, times_s: Array) -> bool:
+    """The predicted means (k+1, 4, 4) at ``times_s`` move at least 0.1 mm/s or turn ~1 mrad/s."""
+    span_s = float(times_s[-1] - times_s[0])
+    moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
+    turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
+    return not (moved_m < 1e-4 * span_s and turned < 1e-3 * span_s)
 
 
 def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:

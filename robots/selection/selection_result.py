@@ -133,6 +133,10 @@ class RobotEvaluation:
     """(m, 6) collision-free joint waypoints [rad] from its joints now to the pre-grasp of ``grasp``, planned
     when this robot is selected to take the task over (:mod:`robots.planning.approach_path`); None
     otherwise or when no path was found (the handover then tries the straight joint line)."""
+    branch_ref: Array | None = None
+    """(6,) joints [rad] on the IK branch the chain look-ahead (robots.selection.chain_lookahead) planned this
+    grasp on: an approach to it takes the branch nearest these (its release windows depend on the branch); None:
+    the branch nearest the arm's joints."""
     idle_path: Array | None = None
     """(m, 6) collision-free joint waypoints [rad] from its joints now to its idle posture, planned for an idle
     robot whose straight joint line there is blocked (:mod:`robots.planning.idle_path`); None otherwise."""

@@ -24,6 +24,7 @@ from config.schema import CellConfig
 from robots.geometry.se3 import pose_error
 from robots.kinematics.arm_model import ArmModel
 from robots.planning.cell_controller import ControllerError
+from robots.planning.planning_budget import CountingClock, use_planning_clock
 from server.simulation.guarantee_checker import GuaranteeChecker
 from server.simulation.simulated_session import SimulatedSession
 from server.simulation.tasks import Task
@@ -187,7 +188,28 @@ def run_task(
     seed: int = 0,
 ) -> TaskResult:
     """Run ``task`` with the pair (``arm`` None) or with ``arm`` alone; ``seconds``: the time limit [s]
-    (default ``TIME_LIMIT_FACTOR`` × nominal + ``TIME_LIMIT_EXTRA_S``)."""
+    (default ``TIME_LIMIT_FACTOR`` × nominal + ``TIME_LIMIT_EXTRA_S``).
+
+    The planners' budgets are counted in iterations (a :class:`CountingClock`, as ``vrobot replay`` does), not
+    in host seconds: a run is the same on a loaded host as on an idle one."""
+    use_planning_clock(CountingClock())
+    try:
+        return _run_task(
+            task, arm=arm, seconds=seconds, stuck_s=stuck_s, method_overrides=method_overrides, seed=seed
+        )
+    finally:
+        use_planning_clock(None)
+
+
+def _run_task(
+    task: Task,
+    *,
+    arm: str | None = None,
+    seconds: float | None = None,
+    stuck_s: float = STUCK_S,
+    method_overrides: Mapping[str, Any] | None = None,
+    seed: int = 0,
+) -> TaskResult:
     wall0 = time.perf_counter()
     cell = load_cell(task.cell_name)
     if arm is not None:

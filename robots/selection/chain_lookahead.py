@@ -1,0 +1,284 @@
+"""The chain look-ahead: the feasibility oracle run every cycle on the operator's extrapolated motion.
+
+Beyond the paper (its future work on the handover itself, and issue 11). The paper's indices look k·T_s ahead
+(0.72 s) and a handover takes longer; :mod:`robots.selection.time_to_trouble` sees when the active arm meets a
+limit, but not whether the arm it would hand over to can grasp there, nor whether the active arm can open its
+jaws at the moment it must release (about a turn of the cube, an open finger of a side face sweeps through the
+camera's line of sight). Those are the oracle's tests (:mod:`robots.feasibility`), so the selection asks the
+oracle, over a receding horizon:
+
+1. the object's poses along the extrapolated motion (:mod:`robots.prediction.motion_extrapolation`), every
+   ``lookahead_step_s`` up to ``chain_horizon_s`` at the operator's current speed (sample 0: now);
+2. per arm and grasp, the hold and grasp/release windows there (:class:`ArmWindowSampler`, the service's IK,
+   scene and guard margins), linked into continuous IK branches (:func:`branch_tracks`); the active arm on the
+   track its measured joints are on;
+3. the **options now**: a handover to another arm's track starting when that arm can be at its pre-grasp
+   (:func:`travel_time_s` from its measured joints), checked with the oracle's handover test
+   (:class:`HandoverStarts`: the incoming arm grasps over approach + close, both hold for T_s, the outgoing arm
+   releases over open + retreat, the two keep their margins); each option's **reach**: how far the chain
+   search (:func:`chain_search`) carries the object from there, within the horizon;
+4. the reach if the handover waits ``lookahead_margin_s`` more (**reach_wait**).
+
+The rule: when the best option now reaches farther than waiting, start that handover now (its arm, its grasp:
+the grasp that keeps the chain going). Otherwise Eq. (13) and its hysteresis decide as in the paper, but a
+transfer it asks for starts only where the oracle's test passes now and loses no reach (``allowed``). When no
+chain covers the horizon at the operator's speed, the same is planned at lower speeds (the phases take the same
+time, the object moves less meanwhile): the fastest of :data:`SPEED_LADDER` that reaches farthest is the
+operator's new speed scale ("slow down, don't stop").
+
+Sample spacing: the horizon's poses are ``lookahead_step_s`` apart in time at the current speed, so a phase of
+``t`` seconds at speed scale ``s`` spans ``ceil(s·t/step)`` samples (:func:`handover_samples`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from config.schema import CellConfig
+from robots.feasibility.arm_windows import BRANCH_STEP_RAD, ArmWindowSampler, GraspSamples
+from robots.feasibility.branch_tracks import BranchTrack, branch_tracks
+from robots.feasibility.chain_search import HandoverStarts, chain_search, handover_samples
+from robots.feasibility.handover_timing import HandoverTiming
+from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.cube_grasps import grasp_faces, object_grasps
+
+Array = npt.NDArray[np.float64]
+
+SPEED_LADDER = (1.0, 0.7, 0.5, 0.35, 0.25)
+"""Relative operator speeds tried, fastest first, when no chain covers the horizon at the current speed."""
+
+RECOVERY = 1.25
+"""A slowed operator is tried at this times its speed (at most 1) before the ladder: the scale recovers as soon
+as the faster speed keeps the chain."""
+
+TRAVEL_OVERHEAD_S = 0.15
+"""Added to the joint-space time to the pre-grasp at the speed limits (the planned path's ramps and detours)."""
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """One arm as the chain look-ahead needs it."""
+
+    robot_id: str
+    q: Array
+    """(6,) measured joints [rad]."""
+    grasps: tuple[int, ...]
+    """The grasps it may use (for the active arm: the one it holds first)."""
+
+
+@dataclass(frozen=True)
+class HandoverOption:
+    """A handover that can start now."""
+
+    robot_id: str
+    grasp: int
+    reach_s: float
+    """How far (time at the planned speed) the chain carries the object after it, within the horizon [s]."""
+    window_s: float
+    """How long the incoming arm can then hold on that grasp and branch, within the horizon [s]."""
+    q_branch: Array
+    """(6,) the incoming arm's joints [rad] on the planned branch at the handover's start (the approach must
+    end on this branch: its grasp and release windows are that branch's)."""
+
+
+@dataclass(frozen=True)
+class ChainPlan:
+    """What the chain look-ahead says this cycle."""
+
+    handover: HandoverOption | None
+    """Start this handover now (waiting would lose reach); None: Eq. (13) decides."""
+    allowed: Mapping[str, HandoverOption]
+    """Per other arm, the handover Eq. (13) may start now (the oracle's test passes, no reach lost)."""
+    reach_s: float
+    """How far the best chain carries the object within the horizon [s]; ``inf``: the whole horizon."""
+    hold_s: float
+    """How long the active arm can keep holding on its branch [s] (``inf``: the whole horizon)."""
+    hold_end: str
+    """Why its window ends ('' when it lasts the horizon)."""
+    speed_scale: float
+    """The relative operator speed the plan is for (1: as now; < 1 slow down; > 1 may recover)."""
+    horizon_s: float
+    """The horizon at the planned speed [s]."""
+
+
+def travel_time_s(q_from: Array, q_to: Array, v_max: Array) -> Array:
+    """Joint-space time from ``q_from`` (6,) to each of ``q_to`` (m, 6) at the speed limits, plus
+    :data:`TRAVEL_OVERHEAD_S` [s]."""
+    return np.max(np.abs(np.asarray(q_to) - np.asarray(q_from)[None]) / np.asarray(v_max)[None], axis=1) + (
+        TRAVEL_OVERHEAD_S
+    )
+
+
+class ChainLookahead:
+    """Plans the handover chain over a receding horizon (see the module doc) for one cell."""
+
+    def __init__(self, cell: CellConfig, arms: dict[str, ArmModel], *, margin_s: float) -> None:
+        self.cell = cell
+        self.arms = arms
+        self.margin_s = float(margin_s)
+        self.sampler = ArmWindowSampler(cell, arms, object_grasps(cell.object))
+        self.face_of_grasp = grasp_faces(cell.object)
+        self.timing = HandoverTiming.from_cell(cell)
+        self._v_max = {rid: np.asarray(a.v_max, dtype=np.float64) for rid, a in arms.items()}
+        self._track_cache: dict[bytes, list[BranchTrack]] = {}
+
+    def plan(
+        self,
+        poses: Array,
+        step_s: float,
+        active: ArmState,
+        others: Sequence[ArmState],
+        *,
+        previous_scale: float,
+        min_scale: float,
+    ) -> ChainPlan:
+        """The plan for the object's poses ``poses`` (n, 4, 4), ``step_s`` apart at the current speed (sample
+        0: now), the active arm holding with ``active.grasps[0]``, ``others`` free (see the module doc).
+
+        ``previous_scale``: the operator's speed scale now; the plan's ``speed_scale`` is relative to it and
+        never takes it below ``min_scale`` (absolute) nor above 1."""
+        samples = self.sampler.sample_grasps(active.robot_id, active.grasps, poses)
+        for o in others:
+            samples += self.sampler.sample_grasps(o.robot_id, o.grasps, poses)
+        ladder: list[float] = []
+        if previous_scale < 1.0:
+            ladder.append(min(RECOVERY, 1.0 / previous_scale))
+        ladder.extend(SPEED_LADDER)
+        ladder = [s for s in ladder if previous_scale * s >= min_scale - 1e-9] or [min_scale / previous_scale]
+        best: ChainPlan | None = None
+        n = poses.shape[0]
+        self._track_cache = {}
+        for s in ladder:
+            plan = self._plan_at(samples, n, step_s, active, others, s)
+            if best is None or plan.reach_s / plan.horizon_s > best.reach_s / best.horizon_s + 1e-9:
+                best = plan
+            if math.isinf(plan.reach_s):
+                break
+        assert best is not None
+        return best
+
+    # ------------------------------------------------------------------------------------------------------
+
+    def _tracks(self, samples: Sequence[GraspSamples], dt: float) -> list[BranchTrack]:
+        """Every hold window at ``dt`` [s] between samples; the same for every ``dt`` at which no joint's speed
+        limit is tighter than :data:`BRANCH_STEP_RAD` (then only branch jumps end a window): computed once."""
+        steps = {rid: np.minimum(v * dt, BRANCH_STEP_RAD) for rid, v in self._v_max.items()}
+        key = b"".join(steps[rid].tobytes() for rid in sorted(steps))
+        got = self._track_cache.get(key)
+        if got is None:
+            got = [t for smp in samples for t in branch_tracks(smp, dt_s=dt, v_max=self._v_max[smp.robot_id])]
+            self._track_cache[key] = got
+        return got
+
+    def _travel(self, robot_id: str, q_from: Array, q_to: Array) -> Array:
+        return travel_time_s(q_from, q_to, self._v_max[robot_id])
+
+    def _plan_at(
+        self,
+        samples: Sequence[GraspSamples],
+        n: int,
+        step_s: float,
+        active: ArmState,
+        others: Sequence[ArmState],
+        scale: float,
+    ) -> ChainPlan:
+        """The plan at relative speed ``scale``: sample i is ``i·step_s/scale`` seconds away."""
+        dt = step_s / scale
+        horizon = (n - 1) * dt
+        tracks = self._tracks(samples, dt)
+
+        def seconds(sample: int) -> float:
+            return math.inf if sample >= n - 1 else sample * dt
+
+        # the active arm: the track its measured joints are on
+        k_act = -1
+        best_dq = BRANCH_STEP_RAD
+        for k, t in enumerate(tracks):
+            if t.robot_id == active.robot_id and t.grasp == active.grasps[0] and t.start == 0:
+                dq = float(np.max(np.abs(t.q[0] - active.q)))
+                if dq <= best_dq:
+                    k_act, best_dq = k, dq
+        if k_act < 0:
+            return ChainPlan(None, {}, 0.0, 0.0, "no branch here", scale, horizon)
+        T_act = tracks[k_act]
+        phases = handover_samples(self.timing, rate=scale, step=step_s)
+        c = self.cell.method.collision
+        hs = HandoverStarts(
+            tracks, self.arms, face_of_grasp=self.face_of_grasp, phases=phases, object_size=self.cell.object.size,
+            safety_distance=c.safety_distance, handover_safety_distance=c.handover_safety_distance,
+        )  # fmt: skip
+        # per track of another arm: the first sample at which that arm can be at the pre-grasp
+        q_of = {o.robot_id: o.q for o in others}
+        earliest: dict[int, int] = {}
+        for k, t in enumerate(tracks):
+            q0 = q_of.get(t.robot_id)
+            if q0 is None:
+                continue
+            ready = travel_time_s(q0, t.q, self._v_max[t.robot_id])  # per sample of the track
+            at = (t.start + np.arange(t.q.shape[0])) * dt
+            fits = np.flatnonzero(ready <= at)
+            earliest[k] = t.start + int(fits[0]) if fits.size else n
+        wait = max(1, math.ceil(self.margin_s * scale / step_s))
+
+        def search(initial: dict[int, int], starts: Mapping[int, int]) -> int:
+            return chain_search(
+                tracks, self.arms, face_of_grasp=self.face_of_grasp, n_samples=n, phases=phases,
+                object_size=self.cell.object.size, safety_distance=c.safety_distance,
+                handover_safety_distance=c.handover_safety_distance, initial_entries=initial,
+                earliest_start=starts, starts=hs, travel_s=self._travel, sample_s=dt,
+            ).reach  # fmt: skip
+
+        reach_wait = search({k_act: 0}, {k: e + wait for k, e in earliest.items()})
+        options: dict[str, HandoverOption] = {}
+        best: HandoverOption | None = None
+        for k2, e in earliest.items():
+            if e >= n or not hs.can_follow(k_act, k2):
+                continue
+            s0 = hs.starts(k_act, k2, e, e + 1)
+            if not s0.size:
+                continue
+            first = int(s0[0])
+            entry = first + hs.n_next
+            # the outgoing arm leaves from its release, and must travel to a later grasp of its own
+            q_left = T_act.q[min(first + hs.n_in + hs.n_both + hs.n_out, T_act.stop)]
+            after = dict(earliest)
+            for k3, t3 in enumerate(tracks):
+                if t3.robot_id == active.robot_id and t3.stop > entry:
+                    i = np.arange(max(t3.start, entry), t3.stop + 1)
+                    need = self._travel(active.robot_id, q_left, t3.q[i - t3.start])
+                    fits = np.flatnonzero(need <= (i - entry) * dt)
+                    after[k3] = int(i[fits[0]]) if fits.size else n
+            reach = search({k2: entry}, after)
+            T2 = tracks[k2]
+            opt = HandoverOption(T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), T2.q[first - T2.start])
+            key = (reach, T2.stop)
+            prev = options.get(T2.robot_id)
+            if prev is None or key > (_sample(prev.reach_s, dt, n), _sample(prev.window_s, dt, n)):
+                options[T2.robot_id] = opt
+            if best is None or key > (_sample(best.reach_s, dt, n), _sample(best.window_s, dt, n)):
+                best = opt
+        best_reach = max(reach_wait, -1 if best is None else _sample(best.reach_s, dt, n))
+        handover = best if best is not None and _sample(best.reach_s, dt, n) > reach_wait else None
+        allowed = {rid: o for rid, o in options.items() if _sample(o.reach_s, dt, n) >= reach_wait}
+        return ChainPlan(
+            handover=handover,
+            allowed=allowed,
+            reach_s=seconds(best_reach),
+            hold_s=seconds(T_act.stop),
+            hold_end=T_act.end_reason,
+            speed_scale=scale,
+            horizon_s=horizon,
+        )
+
+
+def _sample(seconds: float, dt: float, n: int) -> int:
+    """The sample index of a time given by :class:`ChainPlan` (``inf``: the last)."""
+    return n - 1 if math.isinf(seconds) else round(seconds / dt)
+
+
+__all__ = ["ArmState", "ChainLookahead", "ChainPlan", "HandoverOption", "travel_time_s"]
