@@ -352,10 +352,13 @@ class SelectionConfig(StrictModel):
     lookahead_horizon_s: float = Field(4.0, ge=0.0)
     """Look-ahead (beyond the paper, robots.selection.time_to_trouble): how far the operator's motion is
     extrapolated to find the active arm's time to trouble and each candidate grasp's window [s]; 0: off."""
-    chain_horizon_s: float = Field(10.0, ge=0.0)
+    chain_horizon_s: float = Field(20.0, ge=0.0)
     """Chain look-ahead (beyond the paper, robots.selection.chain_lookahead): how far the operator's motion is
     extrapolated to plan the handover chain with the feasibility oracle's tests [s]; 0: off (the time-to-trouble
     rule alone decides)."""
+    chain_fine_horizon_s: float = Field(8.0, ge=0.0)
+    """The chain look-ahead evaluates every pose up to this far [s], every second one beyond (the far part only
+    ranks the options: is there a successor after the next hold?)."""
     lookahead_step_s: float = Field(0.25, gt=0.0)
     """Spacing of the look-ahead's poses [s]."""
     lookahead_margin_s: float = Field(0.5, ge=0.0)

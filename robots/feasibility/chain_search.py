@@ -80,7 +80,7 @@ def handover_samples(timing: HandoverTiming, *, rate: float, step: float) -> tup
     )
 
 
-class _Clearance:
+class Clearance:
     """Whether two arms on two tracks keep their margins from each other, per sample and jaw state."""
 
     def __init__(
@@ -93,6 +93,7 @@ class _Clearance:
         self._safety = safety_distance
         self._handover = handover_safety_distance
         self._segments: dict[tuple[int, bool], Array] = {}
+        self._ok: dict[tuple[int, bool, int, bool], BoolArray] = {}
 
     def segments(self, t: int, jaws_open: bool) -> Array:
         key = (t, jaws_open)
@@ -105,7 +106,20 @@ class _Clearance:
         return s
 
     def ok(self, ta: int, a_open: bool, tb: int, b_open: bool, lo: int, hi: int) -> BoolArray:
-        """(hi − lo + 1,) samples lo..hi (inclusive) where track ``ta``'s arm and track ``tb``'s keep margins."""
+        """(hi − lo + 1,) samples lo..hi (inclusive) where track ``ta``'s arm and track ``tb``'s keep margins.
+
+        Computed once per pair and jaw states over the two tracks' whole overlap (searches over the same tracks
+        ask for the same pairs again and again), then sliced."""
+        A, B = self._tracks[ta], self._tracks[tb]
+        key = (ta, a_open, tb, b_open)
+        full = self._ok.get(key)
+        lo0, hi0 = max(A.start, B.start), min(A.stop, B.stop)
+        if full is None:
+            full = self._ok_over(ta, a_open, tb, b_open, lo0, hi0)
+            self._ok[key] = full
+        return full[lo - lo0 : hi - lo0 + 1]
+
+    def _ok_over(self, ta: int, a_open: bool, tb: int, b_open: bool, lo: int, hi: int) -> BoolArray:
         A, B = self._tracks[ta], self._tracks[tb]
         arm_a, arm_b = self._arms[A.robot_id], self._arms[B.robot_id]
         sa = self.segments(ta, a_open)[lo - A.start : hi - A.start + 1]
@@ -131,7 +145,7 @@ class HandoverStarts:
     def __init__(
         self, tracks: Sequence[BranchTrack], arms: dict[str, ArmModel], *, face_of_grasp: Sequence[int],
         phases: tuple[int, int, int, int], object_size: float, safety_distance: float,
-        handover_safety_distance: float,
+        handover_safety_distance: float, clearance: Clearance | None = None,
     ) -> None:  # fmt: skip
         self.tracks = tracks
         self.face_of_grasp = face_of_grasp
@@ -139,20 +153,53 @@ class HandoverStarts:
         self.n_total = self.n_in + self.n_both + self.n_out
         self.n_next = self.n_in + self.n_both + max(self.n_out, self.n_end)
         """Handover start → the next handover may start, and the incoming arm alone holds [samples]."""
-        self._clearance = _Clearance(
+        self._clearance = clearance if clearance is not None else Clearance(
             tracks, arms, object_size=object_size, safety_distance=safety_distance,
             handover_safety_distance=handover_safety_distance,
         )  # fmt: skip
         self._grasp_sums = [_runs_all(t.grasp_release) for t in tracks]
+        self._starts: dict[tuple[int, int], npt.NDArray[np.int64]] = {}
+        self._followers: dict[int, list[int]] = {}
+        self._follower_sets: dict[int, frozenset[int]] = {}
 
     def can_follow(self, k: int, k2: int) -> bool:
-        """Track ``k2`` can take the object from track ``k`` at all (another arm, another face)."""
-        T, T2 = self.tracks[k], self.tracks[k2]
-        return T2.robot_id != T.robot_id and self.face_of_grasp[T2.grasp] != self.face_of_grasp[T.grasp]
+        """Track ``k2`` can take the object from track ``k`` at all (another arm, another face, long enough
+        for a handover, overlapping)."""
+        return k2 in self._followers_set(k)
+
+    def followers(self, k: int) -> list[int]:
+        """The tracks that can take the object from track ``k`` (:meth:`can_follow`), in index order."""
+        got = self._followers.get(k)
+        if got is None:
+            T = self.tracks[k]
+            got = [
+                k2
+                for k2, T2 in enumerate(self.tracks)
+                if T2.robot_id != T.robot_id
+                and self.face_of_grasp[T2.grasp] != self.face_of_grasp[T.grasp]
+                and T2.stop - T2.start >= self.n_total
+                and min(T.stop, T2.stop) - max(T.start, T2.start) >= self.n_total
+            ]
+            self._followers[k] = got
+        return got
+
+    def _followers_set(self, k: int) -> frozenset[int]:
+        got = self._follower_sets.get(k)
+        if got is None:
+            got = frozenset(self.followers(k))
+            self._follower_sets[k] = got
+        return got
 
     def starts(self, k: int, k2: int, lo: int, hi: int) -> npt.NDArray[np.int64]:
         """The samples s0 in [lo, hi] (clipped to both tracks) at which a handover from track ``k`` to track
-        ``k2`` can start, increasing."""
+        ``k2`` can start, increasing (computed once per pair over the tracks' overlap, then sliced)."""
+        full = self._starts.get((k, k2))
+        if full is None:
+            full = self._starts_over(k, k2, 0, max(self.tracks[k].stop, self.tracks[k2].stop))
+            self._starts[(k, k2)] = full
+        return full[np.searchsorted(full, lo) : np.searchsorted(full, hi, side="right")]
+
+    def _starts_over(self, k: int, k2: int, lo: int, hi: int) -> npt.NDArray[np.int64]:
         T, T2 = self.tracks[k], self.tracks[k2]
         n_in, n_both, n_out = self.n_in, self.n_both, self.n_out
         lo = max(lo, T.start, T2.start)
@@ -255,8 +302,9 @@ def chain_search(
         T = tracks[k]
         if T.stop > best:
             best, best_k = T.stop, k
-        for k2, T2 in enumerate(tracks):
-            if k2 in done or not hs.can_follow(k, k2):
+        for k2 in hs.followers(k):
+            T2 = tracks[k2]
+            if k2 in done:
                 continue
             lo = max(e, earliest.get(k2, 0))
             if entry.get(k2, n_samples) <= max(lo, T.start, T2.start) + hs.n_next:

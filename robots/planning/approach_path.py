@@ -76,6 +76,7 @@ def plan_approach(
     others: Mapping[str, tuple[Array, Array]],
     max_time_s: float | None = None,
     branch_ref: npt.ArrayLike | None = None,
+    T_world_object_ref: npt.ArrayLike | None = None,
 ) -> Array | None:
     """(m, 6) waypoints [rad] from ``q_start`` to the pre-grasp IK, collision-free; None when none is found.
 
@@ -88,10 +89,13 @@ def plan_approach(
         others: the other arms' capsules (segments (c, 2, 3) [m], radii (c,) [m]) by robot id, as they are now.
         max_time_s: this call's planning budget [s] (None: the planner's).
         branch_ref: (6,) joints [rad] on the IK branch to approach on (None: the branch nearest ``q_start``).
+        T_world_object_ref: (4, 4) the object's predicted pose where the approach meets it (the chain
+            look-ahead's): the path ends at the pre-grasp there (None: at the pre-grasp of the pose now).
     """
     q0 = np.asarray(q_start, dtype=np.float64)
     q_ref = q0 if branch_ref is None else np.asarray(branch_ref, dtype=np.float64)
-    q_pre = pregrasp_configuration(planner.arm, T_world_object, T_object_tool, standoff_m, q_ref)
+    T_meet = T_world_object if T_world_object_ref is None else T_world_object_ref
+    q_pre = pregrasp_configuration(planner.arm, T_meet, T_object_tool, standoff_m, q_ref)
     if q_pre is None:
         return None
     path = planner.plan(q0, q_pre, others=others, T_world_object=T_world_object, max_time_s=max_time_s)
@@ -161,6 +165,7 @@ class ApproachPlanning:
             others=others,
             max_time_s=budget,
             branch_ref=ev.branch_ref,
+            T_world_object_ref=ev.branch_ref_pose,
         )
         if path is None:
             return result

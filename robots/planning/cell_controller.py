@@ -266,7 +266,8 @@ class CellController:
         ho = self._handover
         if ho is not None:
             ev = result.robots.get(ho.to_id)
-            if ho.can_abort and ev is not None and _hard_abort_reason(ev.reason):
+            planned_reach = ho.planned_branch and ev is not None and ev.reason == "unreachable"
+            if ho.can_abort and ev is not None and _hard_abort_reason(ev.reason) and not planned_reach:
                 ho.abort(f"{ho.to_id} became unavailable: {ev.reason}", now)
         elif result.selected is not None and result.selected != self.active_id:
             ev = result.robots.get(result.selected)
@@ -291,6 +292,7 @@ class CellController:
                     stall_timeout_s=self.planning.stall_timeout_s,
                     approach_path=ev.approach_path,
                     branch_ref=ev.branch_ref,
+                    branch_ref_pose=ev.branch_ref_pose,
                 )
         self._update_idle_targets(result)
 

@@ -177,6 +177,8 @@ class Handover:
         approach_path: (m, 6) planned joint leg to the pre-grasp [rad], or None.
         branch_ref: (6,) joints [rad] on the IK branch the approach must end on (the selection's chain plan),
             or None: the branch nearest the arm's joints.
+        branch_ref_pose: (4, 4) the object's predicted pose where ``branch_ref`` grasps it: while the pose now
+            is out of that branch's reach, the joint leg heads for the pre-grasp there.
     """
 
     def __init__(
@@ -199,6 +201,7 @@ class Handover:
         stall_timeout_s: float = 2.0,
         approach_path: npt.ArrayLike | None = None,
         branch_ref: npt.ArrayLike | None = None,
+        branch_ref_pose: npt.ArrayLike | None = None,
     ) -> None:
         if from_id == to_id:
             raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
@@ -239,6 +242,7 @@ class Handover:
         """(m, 6) planned joint leg to the pre-grasp [rad] (robots.planning.approach_path), or None."""
         self._branch_ref = None if branch_ref is None else np.asarray(branch_ref, dtype=np.float64)
         """(6,) joints on the IK branch to approach on (the selection's plan), or None: the nearest branch."""
+        self._branch_ref_pose = None if branch_ref_pose is None else np.asarray(branch_ref_pose, dtype=np.float64)
         self._approach_commands: Array | None = None
         self._approach_index = 0
         self._tool_object_memo: dict[tuple[str, float], Array] = {}
@@ -253,6 +257,13 @@ class Handover:
         )
 
     # ------------------------------------------------------------------------------------------------------
+
+    @property
+    def planned_branch(self) -> bool:
+        """The approach follows the selection's chain plan (``branch_ref``): an evaluation on another branch
+        saying "unreachable" is not a reason to undo it (the plan found this one reachable; a blocked approach
+        still aborts after ``stall_timeout_s``)."""
+        return self._branch_ref is not None
 
     @property
     def can_abort(self) -> bool:
@@ -384,7 +395,12 @@ class Handover:
             # the pre-grasp on an IK branch that covers the whole straight leg to the grasp
             legs = np.linspace(self.standoff_m, 0.0, 9)
             q_ref = q_to if self._branch_ref is None else self._branch_ref
-            path = approach_branch(arms[t], T_obj, np.stack([self._T_tool_object(t, d) for d in legs]), q_ref)
+            T_legs = np.stack([self._T_tool_object(t, d) for d in legs])
+            path = approach_branch(arms[t], T_obj, T_legs, q_ref)
+            ahead = False  # heading for the planned meeting pose, not the object's pose now
+            if path is None and self._branch_ref is not None and self._branch_ref_pose is not None:
+                path = approach_branch(arms[t], self._branch_ref_pose, T_legs, self._branch_ref)
+                ahead = path is not None
             if path is None:
                 self.abort(f"{t} cannot reach its grasp along the face normal", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
@@ -408,7 +424,7 @@ class Handover:
                     self._approach_index += 1
             elif self._stalled(time_s, verdict.reason):
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
-            if verdict.accepted and np.max(np.abs(verdict.q_command - q_pre)) <= _REACHED_RAD:
+            if verdict.accepted and not ahead and np.max(np.abs(verdict.q_command - q_pre)) <= _REACHED_RAD:
                 self.cartesian = True
                 self.offset_m = self.standoff_m
             return self.step_result(commands, T_obj, gripper_states, hold_reason, wait=verdict.reason)

@@ -42,7 +42,7 @@ import numpy.typing as npt
 from config.schema import CellConfig
 from robots.feasibility.arm_windows import BRANCH_STEP_RAD, ArmWindowSampler, GraspSamples
 from robots.feasibility.branch_tracks import BranchTrack, branch_tracks
-from robots.feasibility.chain_search import HandoverStarts, chain_search, handover_samples
+from robots.feasibility.chain_search import Clearance, HandoverStarts, chain_search, handover_samples
 from robots.feasibility.handover_timing import HandoverTiming
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import grasp_faces, object_grasps
@@ -84,6 +84,8 @@ class HandoverOption:
     q_branch: Array
     """(6,) the incoming arm's joints [rad] on the planned branch at the handover's start (the approach must
     end on this branch: its grasp and release windows are that branch's)."""
+    T_world_object: Array
+    """(4, 4) the object's predicted pose at the handover's start (where ``q_branch`` grasps it)."""
 
 
 @dataclass(frozen=True)
@@ -126,6 +128,7 @@ class ChainLookahead:
         self.timing = HandoverTiming.from_cell(cell)
         self._v_max = {rid: np.asarray(a.v_max, dtype=np.float64) for rid, a in arms.items()}
         self._track_cache: dict[bytes, list[BranchTrack]] = {}
+        self._clearance_cache: dict[int, Clearance] = {}
 
     def plan(
         self,
@@ -136,31 +139,66 @@ class ChainLookahead:
         *,
         previous_scale: float,
         min_scale: float,
+        fine_samples: int | None = None,
     ) -> ChainPlan:
         """The plan for the object's poses ``poses`` (n, 4, 4), ``step_s`` apart at the current speed (sample
         0: now), the active arm holding with ``active.grasps[0]``, ``others`` free (see the module doc).
 
         ``previous_scale``: the operator's speed scale now; the plan's ``speed_scale`` is relative to it and
-        never takes it below ``min_scale`` (absolute) nor above 1."""
-        samples = self.sampler.sample_grasps(active.robot_id, active.grasps, poses)
-        for o in others:
-            samples += self.sampler.sample_grasps(o.robot_id, o.grasps, poses)
-        ladder: list[float] = []
-        if previous_scale < 1.0:
-            ladder.append(min(RECOVERY, 1.0 / previous_scale))
-        ladder.extend(SPEED_LADDER)
-        ladder = [s for s in ladder if previous_scale * s >= min_scale - 1e-9] or [min_scale / previous_scale]
-        best: ChainPlan | None = None
+        never takes it below ``min_scale`` (absolute) nor above 1. ``fine_samples``: only the first this many
+        poses are evaluated each; beyond, every second one, and the one between takes its predecessor's
+        windows (None: all). The far part only ranks the options (is there a successor after the next
+        hold?); every decision falls in the near part, and the plan is made again every cycle."""
         n = poses.shape[0]
+        index = np.arange(n)
+        if fine_samples is not None and fine_samples < n:
+            far = index[fine_samples:]
+            index[fine_samples:] = far - (far - fine_samples) % 2
+        unique, inverse = np.unique(index, return_inverse=True)
+        sampled = poses[unique]
+        samples = self.sampler.sample_grasps(active.robot_id, active.grasps, sampled)
+        for o in others:
+            samples += self.sampler.sample_grasps(o.robot_id, o.grasps, sampled)
+        if unique.size < n:
+            samples = [
+                GraspSamples(
+                    g.robot_id,
+                    g.grasp,
+                    g.q[inverse],
+                    g.hold[inverse],
+                    g.grasp_release[inverse],
+                    g.detail[inverse],
+                    g.sources,
+                )
+                for g in samples
+            ]
         self._track_cache = {}
-        for s in ladder:
-            plan = self._plan_at(samples, n, step_s, active, others, s)
-            if best is None or plan.reach_s / plan.horizon_s > best.reach_s / best.horizon_s + 1e-9:
-                best = plan
-            if math.isinf(plan.reach_s):
-                break
-        assert best is not None
-        return best
+        self._clearance_cache = {}
+        lowest = min_scale / previous_scale
+        ladder = [min(RECOVERY, 1.0 / previous_scale)] if previous_scale < 1.0 else []
+        ladder += [s for s in SPEED_LADDER if s > lowest + 1e-9]
+        plans: dict[float, ChainPlan] = {}
+
+        def at(s: float) -> ChainPlan:
+            if s not in plans:
+                plans[s] = self._plan_at(samples, poses, step_s, active, others, s)
+            return plans[s]
+
+        def progress(p: ChainPlan) -> float:
+            return p.reach_s / p.horizon_s  # the fraction of the horizon's path (inf: all of it)
+
+        for s in ladder[:2] if ladder and ladder[0] > 1.0 else ladder[:1]:
+            if math.isinf(at(s).reach_s):
+                return at(s)  # the fastest that keeps the chain over the horizon
+        # no chain over the horizon at this speed: slowing down helps only if the slowest allowed speed does
+        floor = at(max(lowest, min(SPEED_LADDER)) if lowest <= 1.0 else 1.0)
+        fastest = at(ladder[0]) if ladder else floor
+        if progress(floor) <= progress(fastest) + 1e-9:
+            return fastest
+        for s in ladder:  # fastest first: the first that goes as far as the slowest
+            if progress(at(s)) >= progress(floor) - 1e-9:
+                return at(s)
+        return floor
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -181,13 +219,14 @@ class ChainLookahead:
     def _plan_at(
         self,
         samples: Sequence[GraspSamples],
-        n: int,
+        poses: Array,
         step_s: float,
         active: ArmState,
         others: Sequence[ArmState],
         scale: float,
     ) -> ChainPlan:
         """The plan at relative speed ``scale``: sample i is ``i·step_s/scale`` seconds away."""
+        n = poses.shape[0]
         dt = step_s / scale
         horizon = (n - 1) * dt
         tracks = self._tracks(samples, dt)
@@ -208,9 +247,17 @@ class ChainLookahead:
         T_act = tracks[k_act]
         phases = handover_samples(self.timing, rate=scale, step=step_s)
         c = self.cell.method.collision
+        clearance = self._clearance_cache.get(id(tracks))
+        if clearance is None:  # the arms' margins do not depend on the speed: shared by the ladder's plans
+            clearance = Clearance(
+                tracks, self.arms, object_size=self.cell.object.size, safety_distance=c.safety_distance,
+                handover_safety_distance=c.handover_safety_distance,
+            )  # fmt: skip
+            self._clearance_cache[id(tracks)] = clearance
         hs = HandoverStarts(
             tracks, self.arms, face_of_grasp=self.face_of_grasp, phases=phases, object_size=self.cell.object.size,
             safety_distance=c.safety_distance, handover_safety_distance=c.handover_safety_distance,
+            clearance=clearance,
         )  # fmt: skip
         # per track of another arm: the first sample at which that arm can be at the pre-grasp
         q_of = {o.robot_id: o.q for o in others}
@@ -255,7 +302,8 @@ class ChainLookahead:
                     after[k3] = int(i[fits[0]]) if fits.size else n
             reach = search({k2: entry}, after)
             T2 = tracks[k2]
-            opt = HandoverOption(T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), T2.q[first - T2.start])
+            q2 = T2.q[first - T2.start]
+            opt = HandoverOption(T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), q2, poses[first])
             key = (reach, T2.stop)
             prev = options.get(T2.robot_id)
             if prev is None or key > (_sample(prev.reach_s, dt, n), _sample(prev.window_s, dt, n)):

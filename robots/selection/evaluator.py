@@ -505,7 +505,8 @@ class Evaluator:
             return None  # the handover code follows it to its end
         if not _moving(T_means, times_s):
             return None
-        times = np.arange(1, int(c.chain_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
+        n = int(c.chain_horizon_s / c.lookahead_step_s)
+        times = np.arange(1, n + 1) * c.lookahead_step_s
         poses = np.concatenate(
             [np.asarray(inp.T_world_object, dtype=np.float64)[None],
              extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)]
@@ -526,6 +527,7 @@ class Evaluator:
             others,
             previous_scale=self._speed_scale,
             min_scale=c.min_operator_speed_scale,
+            fine_samples=min(n + 1, int(c.chain_fine_horizon_s / c.lookahead_step_s) + 1),
         )
 
     @staticmethod
@@ -544,7 +546,15 @@ class Evaluator:
         h = plan.handover
         if h is not None:
             ev = evaluations.get(h.robot_id)
-            if ev is not None and ev.q_grasp is not None and ev.CR > 0.0:
+            if ev is not None and ev.grasp == h.grasp and not (ev.reason or "").startswith(_NO_OVERRIDE):
+                if not ev.available:
+                    # the evaluator's indices are on the branch nearest the arm; the plan found this grasp
+                    # reachable, clear and away from singularities and limits on another branch (its approach
+                    # goes there: branch_ref), with the oracle's tests
+                    evaluations[h.robot_id] = dataclasses.replace(
+                        ev, available=True, reason=None, q_grasp=h.q_branch, branch_ref=h.q_branch,
+                        branch_ref_pose=h.T_world_object,
+                    )  # fmt: skip
                 return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
         chosen = selection.selected
         if chosen is None or chosen == active_id or chosen in plan.allowed:
@@ -1223,10 +1233,10 @@ class Evaluator:
                 min(f.time_s, horizon) // step if rv > 0.0 else -1.0 for f, rv in zip(forecast, Reval, strict=True)
             ]
             j = max(range(len(score)), key=lambda i: (score[i] > 0.0, window[i], score[i]))
-        branch_ref = None
+        branch_ref = branch_ref_pose = None
         if planned is not None and planned.grasp in cand.grasps:
             j = cand.grasps.index(planned.grasp)  # the chain look-ahead keeps the chain going
-            branch_ref = planned.q_branch
+            branch_ref, branch_ref_pose = planned.q_branch, planned.T_world_object
         reason: str | None = None
         if not cand.reachable_now[j]:
             reason = "unreachable"
@@ -1265,7 +1275,13 @@ class Evaluator:
             time_to_trouble_s=math.inf if forecast is None else forecast[j].time_s,
             trouble=None if forecast is None else forecast[j].reason,
             branch_ref=branch_ref,
+            branch_ref_pose=branch_ref_pose,
         )
+
+
+_NO_OVERRIDE = ("collision", "faulted")
+"""A robot whose evaluation says this is never handed the object on the chain look-ahead's word (the plan
+does not see the other arms' and dynamic obstacles' motion, nor faults)."""
 
 
 def _moving(T_means: Array, times_s: Array) -> bool:

@@ -137,6 +137,9 @@ class RobotEvaluation:
     """(6,) joints [rad] on the IK branch the chain look-ahead (robots.selection.chain_lookahead) planned this
     grasp on: an approach to it takes the branch nearest these (its release windows depend on the branch); None:
     the branch nearest the arm's joints."""
+    branch_ref_pose: Array | None = None
+    """(4, 4) the object's predicted pose at which the planned approach meets it (``branch_ref`` is the grasp
+    there): where the approach heads while the object's pose now is out of that branch's reach."""
     idle_path: Array | None = None
     """(m, 6) collision-free joint waypoints [rad] from its joints now to its idle posture, planned for an idle
     robot whose straight joint line there is blocked (:mod:`robots.planning.idle_path`); None otherwise."""
