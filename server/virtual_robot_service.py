@@ -733,13 +733,15 @@ class VirtualRobotService:
 
             self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.selection_scene)
             self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.selection_scene)
-        return evaluate_and_plan(
+        result = evaluate_and_plan(
             self.core.evaluator,
             self._approach,
             self._idle_planning,
             inp,
             selection_period_s=self.selection_period_s,
         )
+        self.core.evaluator.refresh_plan()  # the chain look-ahead for the next cycle (the worker: after sending)
+        return result
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""

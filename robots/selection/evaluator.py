@@ -61,6 +61,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -214,7 +215,11 @@ class Evaluator:
         )
         """The chain look-ahead (robots.selection.chain_lookahead); None when off."""
         self.last_plan: ChainPlan | None = None
-        """The chain look-ahead's plan of the last cycle (None when it did not run)."""
+        """The chain look-ahead's plan the last cycle followed (None: none applied)."""
+        self._plan: _HeldPlan | None = None
+        self._planning = False
+        """The caller refreshes the plan every cycle (:meth:`refresh_plan`): a new hold waits for its plan."""
+        self._plan_request: tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None = None
         self._last_selected: str | None = None
         self._live_last: dict[str, frozenset[int]] = {}
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
@@ -334,7 +339,7 @@ class Evaluator:
             todo.append((r, grasps))
         candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
         forecasts = self._lookahead(inp, candidates, T_means, pred.times_s)
-        plan = self._chain_plan(inp, candidates, T_means, pred.times_s)
+        plan = self._plan_for(inp)
         self.last_plan = plan
         plan_grasp: dict[str, HandoverOption] = {}
         if plan is not None:
@@ -402,11 +407,17 @@ class Evaluator:
         )
         if plan is not None:
             selection = self._follow_plan(plan, selection, evaluations, inp.active_id)
-            self._speed_scale = min(
-                1.0, max(m.selection.min_operator_speed_scale, self._speed_scale * plan.speed_scale)
-            )
+            assert self._plan is not None
+            self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
         elif self._chain is not None and self._transfer_under_way(inp):
             pass  # the speed the chain was planned for holds until the handover is over
+        elif self._planning and self._situation(inp) is not None and _moving(T_means, pred.times_s):
+            # a new hold (or the first cycle): its plan comes with the next cycle; no transfer starts blind
+            # (the plan would check that the incoming arm can grasp and this one release), unless the active
+            # arm cannot go on at all
+            act = evaluations.get(inp.active_id) if inp.active_id is not None else None
+            if selection.selected not in (None, inp.active_id) and act is not None and act.available:
+                selection = dataclasses.replace(selection, selected=inp.active_id, urgent=False)
         else:
             self._speed_scale = operator_speed_scale(
                 sel_candidates,
@@ -422,6 +433,9 @@ class Evaluator:
         for c in sel_candidates:
             ev = evaluations[c.robot_id]
             evaluations[c.robot_id] = dataclasses.replace(ev, dReval_dt=c.dreval_dt, Q=selection.Q[c.robot_id])
+
+        # the chain look-ahead for the next cycle, computed by refresh_plan() once this result is sent
+        self._plan_request = self._chain_request(inp, candidates, T_means, pred.times_s)
 
         # learn d' from the active robot: its IK along the predicted means vs. the joints it will measure
         if active is not None and active.robot_id in candidates:
@@ -489,22 +503,57 @@ class Evaluator:
             out[rid] = forecasts
         return out
 
-    def _chain_plan(
-        self, inp: EvaluationInput, candidates: dict[str, _CandidateIndices], T_means: Array, times_s: Array
-    ) -> ChainPlan | None:
-        """The chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) over the extrapolated motion,
-        or None: off, the object held still or not moving, no arm holding it alone, or a transfer under way."""
-        c = self._cell.method.selection
-        if self._chain is None or inp.object_held or T_means.shape[0] < 2 or inp.active_id is None:
+    def refresh_plan(self) -> ChainPlan | None:
+        """Make the chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) from the cycle just
+        evaluated, for the next cycle's :meth:`evaluate` (None: no plan applies).
+
+        It takes tens of milliseconds: the selection worker calls it once the cycle's result is sent, so the
+        plan never delays an answer; the next cycle, one T_s later, follows it (its handover windows are
+        ``lookahead_step_s`` wide). A caller that never calls it gets the evaluation without the chain
+        look-ahead (the time-to-trouble rule)."""
+        self._planning = True
+        req, self._plan_request = self._plan_request, None
+        if req is None or self._chain is None:
+            self._plan = None
             return None
-        robots = {r.robot_id: r for r in inp.robots}
-        active = robots.get(inp.active_id)
+        key, time_s, scale_now, kwargs = req
+        plan = self._chain.plan(**kwargs)
+        self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
+        return plan
+
+    def _plan_for(self, inp: EvaluationInput) -> ChainPlan | None:
+        """The plan :meth:`refresh_plan` made after the previous cycle, if it is for this situation: the same
+        arm holding with the same grasp, no transfer under way, the object moving, at most two periods old."""
+        held = self._plan
+        if held is None or self._chain is None:
+            return None
+        if held.key != self._situation(inp) or not 0.0 <= inp.time_s - held.time_s <= 2.5 * self._T_s:
+            return None
+        return held.plan
+
+    def _situation(self, inp: EvaluationInput) -> tuple[str | None, int | None] | None:
+        """What a plan is for: (active robot, its grasp); None when no plan applies (held still, a transfer
+        under way, nobody holding alone)."""
+        if inp.object_held or inp.active_id is None or self._transfer_under_way(inp):
+            return None
+        active = next((r for r in inp.robots if r.robot_id == inp.active_id), None)
         if active is None or active.faulted or active.grasp is None or not active.holding:
             return None
-        if self._transfer_under_way(inp):
-            return None  # the handover code follows it to its end
-        if not _moving(T_means, times_s):
-            return None
+        return (active.robot_id, active.grasp)
+
+    def _chain_request(
+        self, inp: EvaluationInput, candidates: dict[str, _CandidateIndices], T_means: Array, times_s: Array
+    ) -> tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None:
+        """What :meth:`refresh_plan` needs to plan over the extrapolated motion, or None: off, the object held
+        still or not moving, no arm holding it alone, or a transfer under way."""
+        c = self._cell.method.selection
+        key = self._situation(inp)
+        if self._chain is None or key is None or T_means.shape[0] < 2 or not _moving(T_means, times_s):
+            return None  # (a transfer under way: the handover code follows it to its end)
+        robots = {r.robot_id: r for r in inp.robots}
+        active = robots[key[0]] if key[0] is not None else None
+        assert active is not None
+        assert active.grasp is not None
         n = int(c.chain_horizon_s / c.lookahead_step_s)
         times = np.arange(1, n + 1) * c.lookahead_step_s
         poses = np.concatenate(
@@ -516,19 +565,20 @@ class Evaluator:
             for rid, cand in candidates.items()
             if rid != active.robot_id and not robots[rid].faulted and cand.grasps
         ]
-        return self._chain.plan(
-            poses,
-            c.lookahead_step_s,
-            ArmState(
+        kwargs: dict[str, Any] = dict(
+            poses=poses,
+            step_s=c.lookahead_step_s,
+            active=ArmState(
                 active.robot_id,
                 np.asarray(active.q, dtype=np.float64),
                 (active.grasp, *(g for g in range(len(self._grasp_faces)) if g != active.grasp)),
             ),
-            others,
+            others=others,
             previous_scale=self._speed_scale,
             min_scale=c.min_operator_speed_scale,
             fine_samples=min(n + 1, int(c.chain_fine_horizon_s / c.lookahead_step_s) + 1),
         )
+        return key, inp.time_s, self._speed_scale, kwargs
 
     @staticmethod
     def _transfer_under_way(inp: EvaluationInput) -> bool:
@@ -1277,6 +1327,19 @@ class Evaluator:
             branch_ref=branch_ref,
             branch_ref_pose=branch_ref_pose,
         )
+
+
+@dataclass(frozen=True)
+class _HeldPlan:
+    """A plan made by :meth:`Evaluator.refresh_plan`, for the next cycle."""
+
+    key: tuple[str | None, int | None]
+    """(active robot, its grasp) it was made for."""
+    time_s: float
+    """The cycle it was made from [s]."""
+    plan: ChainPlan
+    speed_scale: float
+    """The operator speed scale it plans for (absolute)."""
 
 
 _NO_OVERRIDE = ("collision", "faulted")

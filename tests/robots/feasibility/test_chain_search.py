@@ -73,3 +73,39 @@ def test_a_chain_of_three_handovers_and_the_phase_arithmetic():
     assert handover_samples(timing, rate=0.25, step=np.radians(0.5)) == (31, 5, 29, 29)
     decoupled = HandoverTiming(0.8, 0.25, 0.144, 0.2, 0.8, retreat_coupled=False)
     assert handover_samples(decoupled, rate=0.25, step=np.radians(0.5)) == (31, 5, 6, 29)
+
+
+def test_an_arm_handed_the_object_back_must_first_travel_from_where_it_left_it():
+    """A → B → A: with travel times, A's second grasp starts no earlier than its retreat's end plus the time to
+    get from where it let go to its next grasp."""
+    A1 = _track("R1", 3, 0, 120, 0, 120)
+    B = _track("R2", 2, 90, 200, 90, 200)
+    far = HOME["R1"] + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0])  # J6 2 rad away from where A let go
+    A2 = BranchTrack("R1", 4, 100, N - 1, np.tile(far, (N - 100, 1)), np.ones(N - 100, dtype=bool), "")
+    phases = (10, 2, 10, 10)
+    kw = dict(
+        face_of_grasp=tuple(range(6)) * 2, n_samples=N, phases=phases, object_size=CELL.object.size,
+        safety_distance=0.02, handover_safety_distance=0.005, initial_entries={0: 0},
+    )  # fmt: skip
+    untimed = chain_search([A1, B, A2], ARMS, **kw)
+    assert untimed.complete
+    assert untimed.links[2].handover_start == 90 + 22  # B's entry: A is back as soon as it has retreated
+
+    def travel(robot_id, q_from, q_to):  # 1 rad/s on every joint
+        return np.max(np.abs(np.asarray(q_to) - q_from[None]), axis=1)
+
+    timed = chain_search([A1, B, A2], ARMS, **kw, travel_s=travel, sample_s=0.05)
+    assert timed.complete
+    # A left at sample 90 + 22 (its retreat's end), 2 rad at 1 rad/s = 40 samples of 0.05 s
+    assert timed.links[2].handover_start == 90 + 22 + 40
+
+
+def test_no_handover_to_a_track_before_its_earliest_start():
+    A = _track("R1", 3, 0, 150, 0, 150)
+    B = _track("R2", 2, 90, N - 1, 90, N - 1)
+    kw = dict(
+        face_of_grasp=tuple(range(6)) * 2, n_samples=N, phases=(10, 2, 10, 10), object_size=CELL.object.size,
+        safety_distance=0.02, handover_safety_distance=0.005, initial_entries={0: 0},
+    )  # fmt: skip
+    assert chain_search([A, B], ARMS, **kw, earliest_start={1: 100}).links[1].handover_start == 100
+    assert chain_search([A, B], ARMS, **kw, earliest_start={1: 130}).reach == 150  # too late: 130 + 22 > 150
