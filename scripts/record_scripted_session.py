@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import logging
 from pathlib import Path
+from typing import Any
 
 from config.loader import load_cell
 from server.replay.replay_session import record_simulated_session
@@ -21,11 +22,19 @@ from server.simulation.scripted_operator import ScriptedOperator, SineComponent
 from server.simulation.simulated_session import SimulatedSession
 
 
-def record(out: Path, cell_name: str, seconds: float, sines: list[SineComponent], demo: str | None) -> int:
-    """Record; return the number of pose messages the service refused."""
+def record(
+    out: Path,
+    cell_name: str,
+    seconds: float,
+    sines: list[SineComponent],
+    demo: str | None,
+    method_overrides: dict[str, Any] | None = None,
+) -> int:
+    """Record; return the number of pose messages the service refused (``method_overrides``: as
+    :class:`SimulatedSession`'s)."""
     if out.exists():
         out.unlink()
-    with SimulatedSession(load_cell(cell_name), demo=demo) as session:
+    with SimulatedSession(load_cell(cell_name), demo=demo, method_overrides=method_overrides) as session:
         record_simulated_session(session, out, cell_source=cell_name)
         operator = ScriptedOperator(session, sines) if sines else None
         session.service.recording.operator_session("claimed")

@@ -293,6 +293,7 @@ class CellController:
                     approach_path=ev.approach_path,
                     branch_ref=ev.branch_ref,
                     branch_ref_pose=ev.branch_ref_pose,
+                    branch_ref_time_s=ev.branch_ref_time_s,
                 )
         self._update_idle_targets(result)
 

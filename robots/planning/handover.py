@@ -110,6 +110,11 @@ class HandoverMotion:
         return self.retreat_clearance_m / self.approach_speed_mps
 
 
+MEET_MARGIN_S = 0.5
+"""An approach heading for the chain plan's predicted meeting pose gives up this long after the object was
+predicted there [s] (robots.selection.chain_lookahead)."""
+
+
 class HandoverPhase(enum.StrEnum):
     NONE = "none"
     APPROACH = "approach"
@@ -179,6 +184,8 @@ class Handover:
             or None: the branch nearest the arm's joints.
         branch_ref_pose: (4, 4) the object's predicted pose where ``branch_ref`` grasps it: while the pose now
             is out of that branch's reach, the joint leg heads for the pre-grasp there.
+        branch_ref_time_s: when the object is predicted there [s]; still heading there ``MEET_MARGIN_S`` after
+            it, the transfer aborts (the operator went elsewhere).
     """
 
     def __init__(
@@ -202,6 +209,7 @@ class Handover:
         approach_path: npt.ArrayLike | None = None,
         branch_ref: npt.ArrayLike | None = None,
         branch_ref_pose: npt.ArrayLike | None = None,
+        branch_ref_time_s: float | None = None,
     ) -> None:
         if from_id == to_id:
             raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
@@ -243,6 +251,7 @@ class Handover:
         self._branch_ref = None if branch_ref is None else np.asarray(branch_ref, dtype=np.float64)
         """(6,) joints on the IK branch to approach on (the selection's plan), or None: the nearest branch."""
         self._branch_ref_pose = None if branch_ref_pose is None else np.asarray(branch_ref_pose, dtype=np.float64)
+        self._meet_by_s = None if branch_ref_time_s is None else float(branch_ref_time_s) + MEET_MARGIN_S
         self._approach_commands: Array | None = None
         self._approach_index = 0
         self._tool_object_memo: dict[tuple[str, float], Array] = {}
@@ -401,6 +410,9 @@ class Handover:
             if path is None and self._branch_ref is not None and self._branch_ref_pose is not None:
                 path = approach_branch(arms[t], self._branch_ref_pose, T_legs, self._branch_ref)
                 ahead = path is not None
+                if ahead and self._meet_by_s is not None and time_s > self._meet_by_s:
+                    self.abort(f"the object did not come where {t}'s planned grasp expected it", time_s)
+                    return self.step_result(commands, T_obj, gripper_states, hold_reason)
             if path is None:
                 self.abort(f"{t} cannot reach its grasp along the face normal", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)

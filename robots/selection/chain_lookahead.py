@@ -56,6 +56,10 @@ RECOVERY = 1.25
 """A slowed operator is tried at this times its speed (at most 1) before the ladder: the scale recovers as soon
 as the faster speed keeps the chain."""
 
+SLOWDOWN_WITHIN_S = 4.0
+"""The operator is slowed only when the chain ends sooner than this [s] (far ahead, the extrapolated motion is
+a guess: a steady turn stays a turn, a hand's motion does not; the plan is made again every cycle)."""
+
 TRAVEL_OVERHEAD_S = 0.15
 """Added to the joint-space time to the pre-grasp at the speed limits (the planned path's ramps and detours)."""
 
@@ -86,6 +90,8 @@ class HandoverOption:
     end on this branch: its grasp and release windows are that branch's)."""
     T_world_object: Array
     """(4, 4) the object's predicted pose at the handover's start (where ``q_branch`` grasps it)."""
+    meet_in_s: float = 0.0
+    """When the object is predicted there, from the plan's cycle [s]."""
 
 
 @dataclass(frozen=True)
@@ -190,9 +196,12 @@ class ChainLookahead:
         for s in ladder[:2] if ladder and ladder[0] > 1.0 else ladder[:1]:
             if math.isinf(at(s).reach_s):
                 return at(s)  # the fastest that keeps the chain over the horizon
-        # no chain over the horizon at this speed: slowing down helps only if the slowest allowed speed does
+        # no chain over the horizon at this speed: slowing down helps only if the slowest allowed speed does,
+        # and only for trouble near enough that the extrapolation can be trusted
+        fastest = at(ladder[0]) if ladder else at(1.0)
+        if fastest.reach_s >= SLOWDOWN_WITHIN_S:
+            return fastest
         floor = at(max(lowest, min(SPEED_LADDER)) if lowest <= 1.0 else 1.0)
-        fastest = at(ladder[0]) if ladder else floor
         if progress(floor) <= progress(fastest) + 1e-9:
             return fastest
         for s in ladder:  # fastest first: the first that goes as far as the slowest
@@ -303,7 +312,9 @@ class ChainLookahead:
             reach = search({k2: entry}, after)
             T2 = tracks[k2]
             q2 = T2.q[first - T2.start]
-            opt = HandoverOption(T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), q2, poses[first])
+            opt = HandoverOption(
+                T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), q2, poses[first], first * dt
+            )
             key = (reach, T2.stop)
             prev = options.get(T2.robot_id)
             if prev is None or key > (_sample(prev.reach_s, dt, n), _sample(prev.window_s, dt, n)):

@@ -406,7 +406,7 @@ class Evaluator:
             lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
         )
         if plan is not None:
-            selection = self._follow_plan(plan, selection, evaluations, inp.active_id)
+            selection = self._follow_plan(plan, selection, evaluations, inp.active_id, inp.time_s)
             assert self._plan is not None
             self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
         elif self._chain is not None and self._transfer_under_way(inp):
@@ -511,7 +511,7 @@ class Evaluator:
         plan never delays an answer; the next cycle, one T_s later, follows it (its handover windows are
         ``lookahead_step_s`` wide). A caller that never calls it gets the evaluation without the chain
         look-ahead (the time-to-trouble rule)."""
-        self._planning = True
+        self._planning = self._chain is not None
         req, self._plan_request = self._plan_request, None
         if req is None or self._chain is None:
             self._plan = None
@@ -587,7 +587,11 @@ class Evaluator:
 
     @staticmethod
     def _follow_plan(
-        plan: ChainPlan, selection: Selection, evaluations: dict[str, RobotEvaluation], active_id: str | None
+        plan: ChainPlan,
+        selection: Selection,
+        evaluations: dict[str, RobotEvaluation],
+        active_id: str | None,
+        time_s: float,
     ) -> Selection:
         """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
         :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
@@ -603,7 +607,7 @@ class Evaluator:
                     # goes there: branch_ref), with the oracle's tests
                     evaluations[h.robot_id] = dataclasses.replace(
                         ev, available=True, reason=None, q_grasp=h.q_branch, branch_ref=h.q_branch,
-                        branch_ref_pose=h.T_world_object,
+                        branch_ref_pose=h.T_world_object, branch_ref_time_s=time_s + h.meet_in_s,
                     )  # fmt: skip
                 return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
         chosen = selection.selected
@@ -1283,10 +1287,11 @@ class Evaluator:
                 min(f.time_s, horizon) // step if rv > 0.0 else -1.0 for f, rv in zip(forecast, Reval, strict=True)
             ]
             j = max(range(len(score)), key=lambda i: (score[i] > 0.0, window[i], score[i]))
-        branch_ref = branch_ref_pose = None
+        branch_ref = branch_ref_pose = branch_ref_time_s = None
         if planned is not None and planned.grasp in cand.grasps:
             j = cand.grasps.index(planned.grasp)  # the chain look-ahead keeps the chain going
             branch_ref, branch_ref_pose = planned.q_branch, planned.T_world_object
+            branch_ref_time_s = inp.time_s + planned.meet_in_s
         reason: str | None = None
         if not cand.reachable_now[j]:
             reason = "unreachable"
@@ -1326,6 +1331,7 @@ class Evaluator:
             trouble=None if forecast is None else forecast[j].reason,
             branch_ref=branch_ref,
             branch_ref_pose=branch_ref_pose,
+            branch_ref_time_s=branch_ref_time_s,
         )
 
 

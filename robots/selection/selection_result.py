@@ -140,6 +140,9 @@ class RobotEvaluation:
     branch_ref_pose: Array | None = None
     """(4, 4) the object's predicted pose at which the planned approach meets it (``branch_ref`` is the grasp
     there): where the approach heads while the object's pose now is out of that branch's reach."""
+    branch_ref_time_s: float | None = None
+    """When the object is predicted at ``branch_ref_pose`` [s, the cycle's clock]; an approach still heading
+    there a margin after it gives up (the operator did not go where the plan expected)."""
     idle_path: Array | None = None
     """(m, 6) collision-free joint waypoints [rad] from its joints now to its idle posture, planned for an idle
     robot whose straight joint line there is blocked (:mod:`robots.planning.idle_path`); None otherwise."""

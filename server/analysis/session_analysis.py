@@ -7,6 +7,7 @@ reported beside it; all resampled on the communication period recorded in the fi
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,11 +91,44 @@ def _pose_spectra(msgs: list[dict[str, Any]], what: str, dt: float) -> tuple[Spe
     return linear, angular
 
 
+def _operator_poses(recording: Recording) -> list[dict[str, Any]]:
+    """The pose stream the operator sent (``operator/input`` pose messages, accepted or not), as ``PoseInFrame``
+    dicts: what the operator asked for, before the service saturated or slowed it down."""
+    out: list[dict[str, Any]] = []
+    for m in recording.topic(channels.OPERATOR_INPUT):
+        try:
+            msg = json.loads(m.get("text", ""))
+        except (TypeError, ValueError):
+            continue
+        if not isinstance(msg, dict) or msg.get("type") != "pose":
+            continue
+        p, q = msg.get("position"), msg.get("orientation")
+        if not (isinstance(p, list) and isinstance(q, list) and len(p) == 3 and len(q) == 4):
+            continue
+        out.append(
+            {
+                "time_s": m["time_s"],
+                "pose": {
+                    "position": dict(zip("xyz", p, strict=True)),
+                    "orientation": dict(zip("wxyz", q, strict=True)),
+                },
+            }
+        )
+    return out
+
+
 def analyze(recording: Recording) -> SessionAnalysis:
-    """The spectra and the selection period they imply (see the module and the criterion)."""
+    """The spectra and the selection period they imply (see the module and the criterion).
+
+    The operator's spectra are of the pose stream it sent when it sent one (a script, a pose-streaming client):
+    the target the service followed is that stream saturated at the speed caps and slowed down by the chain
+    look-ahead, which adds frequencies the operator never asked for. Twist input (a SpaceMouse, the console):
+    the target."""
     timing = recording.session["cell"]["method"]["timing"]
     dt = float(timing["comm_period_s"])
-    op_linear, op_angular = _pose_spectra(recording.topic(channels.OPERATOR_TARGET), "operator", dt)
+    sent = _operator_poses(recording)
+    op_source = sent if len(sent) >= 8 else recording.topic(channels.OPERATOR_TARGET)
+    op_linear, op_angular = _pose_spectra(op_source, "operator", dt)
     linear, angular = _pose_spectra(recording.topic(channels.OPERATOR_OBJECT), "object", dt)
     joints: dict[str, Spectrum] = {}
     for topic in sorted(recording.messages):

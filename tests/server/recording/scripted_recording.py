@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from scripts.record_scripted_session import record
 from server.simulation.scripted_operator import SineComponent
@@ -15,7 +16,11 @@ OPERATOR_13HZ = [
 
 
 def record_scripted(
-    path: Path, seconds: float, sines: list[SineComponent] | None = None, cell: str = "inspection"
+    path: Path,
+    seconds: float,
+    sines: list[SineComponent] | None = None,
+    cell: str = "inspection",
+    method_overrides: dict[str, Any] | None = None,
 ) -> Path:
-    record(path, cell, seconds, OPERATOR_13HZ if sines is None else sines, None)
+    record(path, cell, seconds, OPERATOR_13HZ if sines is None else sines, None, method_overrides)
     return path

@@ -25,7 +25,7 @@ def test_a_short_carry_is_done_unpaced_with_every_guarantee_kept() -> None:
     # (holds are not asserted: today the selection flickers "no robot can continue safely" during the handover
     # of this carry, the task table shows it; items 3-5 of issue 11 are about that)
     assert result.slowdown is not None
-    assert result.slowdown < 1.1  # the object kept up with the operator
+    assert result.slowdown <= 1.3  # issue 11's bound: the chain look-ahead may slow the operator, not stop it
     assert result.min_clearance_mm >= 20.0 - 0.1  # the cell's safety distance
 
 
