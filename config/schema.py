@@ -119,7 +119,28 @@ class RobotConfig(StrictModel):
     joint_upper: tuple[float, float, float, float, float, float] | None = None
     speed_scale: float = Field(1.0, gt=0.0, le=1.0)
     """Fraction of the URDF's (nominal) joint speeds the service may command."""
+    acceleration_limits: bool = True
+    """ros2_control's ``has_acceleration_limits``: every command changes each joint's speed by at most
+    ``a_max·T_c``, a hold brakes at ``a_max`` (it never stops dead in one period), and the guard accepts a
+    command only if the arm can still brake to rest from it clear of limits and obstacles. False: the
+    commanded speed may jump from 0 to ``v_max`` in one period (the behaviour before issue 13)."""
+    joint_accelerations: tuple[float, float, float, float, float, float] | None = None
+    """ros2_control's ``max_acceleration`` per joint, a_max [rad/s²]; None: the URDF's nominal speed /
+    ``time_to_speed_s``. The RX60 manual gives no acceleration figure: the default is a stated conservative
+    value, not a measured one (set this from the real arm)."""
+    time_to_speed_s: float = Field(0.2, gt=0.0)
+    """Time from rest to the nominal (URDF) speed at the default a_max [s]: 0.2 s gives J1 25 rad/s², braking
+    from its full 5.0 rad/s in 0.2 s over 0.5 rad (conservative; used when ``joint_accelerations`` is None)."""
     backend: BackendConfig = SimBackendConfig()
+
+    @field_validator("joint_accelerations")
+    @classmethod
+    def _positive_accelerations(
+        cls, v: tuple[float, float, float, float, float, float] | None
+    ) -> tuple[float, float, float, float, float, float] | None:
+        if v is not None and not all(math.isfinite(a) and a > 0.0 for a in v):
+            raise ValueError("joint accelerations must be finite and positive [rad/s²]")
+        return v
 
     def urdf_path(self) -> Path:
         p = Path(self.urdf)

@@ -612,9 +612,22 @@ class VirtualRobotService:
                     self._mark_faulted(rid, error)
         if self.held:
             self.following.reset_all()  # STOP leaves the arms short of their last points: nothing to follow
-            # a latched hold (operator, lost link, fault, worker) freezes every arm: no new joint or gripper
-            # command, no transfer or idle move progresses; the backends stop on their last command (val3: STOP
-            # was sent when the hold latched). The controller resumes from those commands after `resume`.
+            # a latched hold (operator, lost link, fault, worker) freezes every arm: no new gripper command, no
+            # transfer or idle move progresses; the backends stop (val3: STOP was sent when the hold latched).
+            # Arms still moving brake at their acceleration limits: the controller (held) steps their stop, the
+            # one the guard checked, and a backend whose STOP is that same stop (the sim) is sent it, so it comes
+            # to rest on the controller's last command. The controller resumes from its commands after `resume`.
+            if self.core.controller.moving:
+                out = self.core.controller.brake({rid: b.gripper.state for rid, b in self.backends.items()})
+                self.last_output = out
+                self.T_world_object = np.asarray(out.T_world_object, dtype=np.float64)
+                for rid, q in out.commands.items():
+                    backend = self.backends[rid]
+                    if rid not in self.faults and backend.brakes_with_the_controller:
+                        try:
+                            await backend.send_joint_command(q)
+                        except BackendError as e:
+                            self._mark_faulted(rid, f"command refused: {e}")
             self.recording.command_tick(self, now, None)
             return
         grippers = {rid: b.gripper.state for rid, b in self.backends.items()}

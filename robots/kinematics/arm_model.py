@@ -109,6 +109,16 @@ def _rigid_poses_fast(T: npt.ArrayLike, name: str, n: int | None = None) -> Arra
     return rigid_poses(Ta, name, n)
 
 
+def acceleration_limits(robot: RobotConfig, v_nominal: npt.ArrayLike) -> Array:
+    """(6,) a_max [rad/s²] of ``robot``: its ``joint_accelerations``, else the nominal speeds ``v_nominal`` (6,)
+    [rad/s] over ``time_to_speed_s``; inf on every joint when ``acceleration_limits`` is off."""
+    if not robot.acceleration_limits:
+        return np.full(6, np.inf)
+    if robot.joint_accelerations is not None:
+        return np.array(robot.joint_accelerations, dtype=np.float64)
+    return np.asarray(np.asarray(v_nominal, dtype=np.float64) / robot.time_to_speed_s, dtype=np.float64)
+
+
 class ArmModel:
     """Kinematic and collision model of one arm of the cell, world frame.
 
@@ -119,6 +129,8 @@ class ArmModel:
             its open jaw width).
         q_lower, q_upper: (6,) position limits [rad] (``robot.joint_lower/upper`` or the URDF's).
         v_max: (6,) speed limits [rad/s] = URDF velocity × ``robot.speed_scale``.
+        a_max: (6,) acceleration limits [rad/s²] (:func:`acceleration_limits`; inf when the cell turns them
+            off).
         T_world_base: (4, 4) the base link in the world.
         T_flange_tool: (4, 4) the TCP in the flange frame.
         capsules: the collision capsules, in the order of :meth:`capsule_segments`.
@@ -216,6 +228,8 @@ class ArmModel:
         self.q_lower = lower
         self.q_upper = upper
         self.v_max = v_urdf * robot.speed_scale
+        self.a_max = acceleration_limits(robot, v_urdf)
+        self.a_max.flags.writeable = False
         model.lowerPositionLimit = lower.copy()
         model.upperPositionLimit = upper.copy()
         model.velocityLimit = self.v_max.copy()

@@ -4,9 +4,10 @@ Every tick (:meth:`CellController.tick`) it takes the measured joints, the gripp
 operator's target object pose, and returns one guard-checked joint command and one gripper command per arm,
 where the object is, who holds it, and whether (and why) it is held still:
 
-- no transfer: the active arm tracks the target through the IK nearest its last command, one speed-limited
-  step per tick (:func:`~robots.planning.joint_motion.joint_step`); an unreachable target or a refused
-  command holds the object still (the arm keeps its last accepted command) with the reason;
+- no transfer: the active arm tracks the target through the IK nearest its last command, one speed- and
+  acceleration-limited step per tick (:mod:`robots.planning.coupled_motion`); an unreachable target or a
+  refused command holds the object (the arm brakes to rest at its acceleration limits along the stop the
+  guard checked, :mod:`robots.planning.joint_acceleration`) with the reason;
 - a transfer (:class:`~robots.planning.handover.Handover`) started by :meth:`on_selection` when the
   selection (Eq. (13)) picks another available arm;
 - idle arms step toward their idle posture (:mod:`robots.planning.idle_posture`), guard-checked too; along
@@ -36,6 +37,7 @@ from robots.planning.arm_ik import arm_ik
 from robots.planning.coupled_motion import CoupledArm, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverMotion, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
+from robots.planning.joint_acceleration import accel_limited_step, braking_step, coupled_braking_paths
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
 from robots.safety.command_guard import CommandGuard
@@ -155,6 +157,8 @@ class CellController:
         self.initial_q = {rid: (q0.copy() if rid == holder else self._home[rid].copy()) for rid in ids}
         """(6,) where each arm starts [rad]: the holder at its IK, the others at ``home_q``."""
         self._last = {rid: q.copy() for rid, q in self.initial_q.items()}
+        self._velocity = {rid: np.zeros(6) for rid in ids}
+        """(6,) the commanded joint velocity of each arm's last command [rad/s] (its step over T_c)."""
         self._gripper_closed = {rid: rid == holder for rid in ids}
         self._seeded = False
         self._handover: Handover | None = None
@@ -212,6 +216,11 @@ class CellController:
         return out
 
     @property
+    def moving(self) -> bool:
+        """Some arm's last command has a nonzero joint velocity (it has not come to rest)."""
+        return any(v.any() for v in self._velocity.values())
+
+    @property
     def transfer_running(self) -> bool:
         return self._handover is not None
 
@@ -236,6 +245,7 @@ class CellController:
         if q.shape != (6,) or not np.all(np.isfinite(q)):
             raise ControllerError(f"{robot_id}: measured q must be 6 finite joints [rad], got {q}")
         self._last[robot_id] = q.copy()
+        self._velocity[robot_id] = np.zeros(6)  # not following its commands: where it is, at rest
         self._seeded = True
         if robot_id == self.active_id and self._handover is None:
             self.T_world_object = self._object_pose()
@@ -290,8 +300,17 @@ class CellController:
                     both_hold_s=self.handover_motion.both_hold_s,
                     stall_timeout_s=self.planning.stall_timeout_s,
                     approach_path=ev.approach_path,
+                    slide_accel_mps2=self._slide_accel_mps2(result.selected),
                 )
         self._update_idle_targets(result)
+
+    def _slide_accel_mps2(self, robot_id: str) -> float:
+        """The handover's straight legs ramp their speed along the normal at ``approach_speed /
+        time_to_speed_s`` of ``robot_id`` [m/s²] (the incoming arm), inf without acceleration limits."""
+        robot = next(r for r in self.cell.robots if r.id == robot_id)
+        if not robot.acceleration_limits:
+            return math.inf
+        return self.approach_speed_mps / robot.time_to_speed_s
 
     def _update_idle_targets(self, result: SelectionResult) -> None:
         active = self.active_id
@@ -329,7 +348,19 @@ class CellController:
         q = self._last[robot_id]
         if waypoints.ndim != 2 or waypoints.shape[1] != 6 or waypoints.shape[0] < 2:
             return
-        commands = commands_joining_plan(q, waypoints, self.arms[robot_id].v_max, self.comm_period_s)
+        a_max = getattr(self.arms[robot_id], "a_max", None)
+        limited = a_max is not None and bool(np.isfinite(a_max).any())
+        plan = self._idle_paths.get(robot_id)
+        if limited and plan is not None and plan[1] < plan[0].shape[0] and self._velocity[robot_id].any():
+            return  # on its way along a plan, from rest to rest: a new plan is taken once the arm has stopped
+        commands = commands_joining_plan(
+            q,
+            waypoints,
+            self.arms[robot_id].v_max,
+            self.comm_period_s,
+            v_last=self._velocity[robot_id] if limited else None,
+            a_max=a_max if limited else None,
+        )
         if commands is None:
             gap = np.abs(waypoints[0] - q)
             logger.info(
@@ -346,17 +377,38 @@ class CellController:
 
     def _idle_command(self, robot_id: str, goal: Array) -> tuple[Array, bool]:
         """The idle arm's next command [rad]: along its planned path while it has one, else one step of the
-        straight line toward ``goal``; and whether it is a path command."""
+        straight line toward ``goal``; and whether it is a path command. Under acceleration limits the arm
+        chases that command (:func:`~robots.planning.joint_acceleration.accel_limited_step`), arriving at
+        rest at the path's end or the goal."""
+        arm = self.arms[robot_id]
+        q_last = self._last[robot_id]
+        v_last = self._velocity[robot_id]
         plan = self._idle_paths.get(robot_id)
         if plan is not None:
             commands, i = plan
-            if i < commands.shape[0]:
+            if i < commands.shape[0]:  # timed within the speed and acceleration limits already
                 return np.asarray(commands[i], dtype=np.float64), True
             del self._idle_paths[robot_id]
-        q_last = self._last[robot_id]
-        if np.array_equal(q_last, goal):  # arrived (the step toward it would be the goal itself)
+        if np.array_equal(q_last, goal) and not v_last.any():  # arrived, at rest
             return np.array(goal, dtype=np.float64), False
-        return joint_step(q_last, goal, self.arms[robot_id].v_max, self.comm_period_s), False
+        return self._free_step(robot_id, joint_step(q_last, goal, arm.v_max, self.comm_period_s), goal), False
+
+    def _free_step(self, robot_id: str, q_reference: Array, q_goal: Array) -> Array:
+        """(6,) ``q_reference`` (a speed-limited command) under the arm's acceleration limits, stopping at
+        ``q_goal`` [rad]; ``q_reference`` itself without them."""
+        arm = self.arms[robot_id]
+        a_max = getattr(arm, "a_max", None)
+        if a_max is None or not np.isfinite(a_max).any():
+            return q_reference
+        return accel_limited_step(
+            self._last[robot_id],
+            self._velocity[robot_id],
+            q_reference,
+            q_goal,
+            arm.v_max,
+            a_max,
+            self.comm_period_s,
+        )
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -380,6 +432,53 @@ class CellController:
             raise ControllerError(str(e)) from e
         return meas, T
 
+    def brake(self, gripper_states: Mapping[str, str]) -> ControllerOutput:
+        """One period of every arm's stop at its acceleration limits, and nothing else (a latched hold: no
+        transfer or idle move progresses). Each arm takes the next step of the stop the guard checked when
+        its last command was accepted; two arms holding the object in a running transfer brake together (one
+        β per period, :func:`~robots.planning.joint_acceleration.coupled_braking_paths`). At rest the commands
+        stay where they are."""
+        ho = self._handover
+        together: list[str] = []
+        if ho is not None:
+            ho.stop_slide()
+            holding = ho.holders(gripper_states)
+            together = [r for r in (ho.from_id, ho.to_id) if r in holding]
+        commands: dict[str, Array] = {}
+        if len(together) > 1:
+            paths = coupled_braking_paths(
+                [self._last[r] for r in together],
+                [self._velocity[r] for r in together],
+                [self._a_max(r) for r in together],
+                self.comm_period_s,
+            )
+            for r, p in zip(together, paths, strict=True):
+                commands[r] = p[0].copy() if p.shape[0] else self._last[r].copy()
+        for rid in self.robot_ids:
+            if rid not in commands:
+                commands[rid] = braking_step(
+                    self._last[rid], self._velocity[rid], self._a_max(rid), self.comm_period_s
+                )
+        self._velocity = {rid: (q - self._last[rid]) / self.comm_period_s for rid, q in commands.items()}
+        self._last = {rid: q.copy() for rid, q in commands.items()}
+        if ho is None:
+            self.T_world_object = self._object_pose()
+        holders = frozenset({self.active_id}) if ho is None else ho.holders(gripper_states)
+        return ControllerOutput(
+            commands={rid: q.copy() for rid, q in self._last.items()},
+            gripper=dict(self._gripper_closed),
+            T_world_object=self.T_world_object.copy(),
+            held=True,
+            hold_reason=self._operator_hold or "braking",
+            transfer=ho.state() if ho is not None else TransferState(HandoverPhase.NONE),
+            holders=holders,
+            active_id=self.active_id,
+        )
+
+    def _a_max(self, robot_id: str) -> Array:
+        a = getattr(self.arms[robot_id], "a_max", None)
+        return np.full(6, np.inf) if a is None else np.asarray(a, dtype=np.float64)
+
     def tick(
         self,
         time_s: float,
@@ -397,6 +496,7 @@ class CellController:
             # start from where the arms are; the holder's measured q defines where the object is
             for rid, q in meas.items():
                 self._last[rid] = q.copy()
+                self._velocity[rid] = np.zeros(6)
             self._seeded = True
             self.T_world_object = self._object_pose()
         hold_reason = self._operator_hold or self._selection_hold
@@ -412,6 +512,7 @@ class CellController:
                 T_world_object=self.T_world_object,
                 T_world_target=T_target,
                 last_commands=self._last,
+                last_velocities=self._velocity,
                 arms=self.arms,
                 guard=self.guard,
                 comm_period_s=self.comm_period_s,
@@ -449,6 +550,7 @@ class CellController:
                                 self._last[rid],
                                 T_world_object_now=self._object_pose_at(rid, self._last[rid], T_tool_object),
                                 q_target=np.array(sol.q[0], dtype=np.float64),
+                                v_last=self._velocity[rid],
                             )
                         ],
                         self.T_world_object,
@@ -483,6 +585,7 @@ class CellController:
                 q_others={k: q for k, q in commands.items() if k != rid},
                 T_world_object=self.T_world_object,
                 holder_ids=holders,
+                v_last=self._velocity[rid],
                 report_distance=False,
             )
             commands[rid] = v.q_command
@@ -491,6 +594,17 @@ class CellController:
             elif on_path:
                 cmds, i = self._idle_paths[rid]
                 self._idle_paths[rid] = (cmds, i + 1)
+        for rid, q in commands.items():
+            # an arm no step moved this tick (held, its handover ended or aborted) brakes instead of stopping
+            # dead: along the stop the guard checked when its last command was accepted
+            if self._velocity[rid].any() and np.array_equal(q, self._last[rid]):
+                a_max = getattr(self.arms[rid], "a_max", None)
+                if a_max is not None:
+                    commands[rid] = braking_step(self._last[rid], self._velocity[rid], a_max, self.comm_period_s)
+        self._velocity = {
+            rid: (np.asarray(q, dtype=np.float64) - self._last[rid]) / self.comm_period_s
+            for rid, q in commands.items()
+        }
         self._last = {rid: np.asarray(q, dtype=np.float64).copy() for rid, q in commands.items()}
         if ho is None or self._handover is None:
             self.T_world_object = self._object_pose()

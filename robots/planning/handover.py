@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -46,6 +47,7 @@ import numpy.typing as npt
 from robots.geometry.se3 import pose_inverse, poses_differ, translation
 from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
+from robots.planning.joint_acceleration import accel_limited_step
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
 
@@ -174,6 +176,9 @@ class Handover:
             else the transfer aborts.
         both_hold_s: both arms hold and follow together at least this long before the release [s].
         stall_timeout_s: an APPROACH that makes no progress (guard refusals, IK, speed) this long aborts [s].
+        approach_path: (m, 6) the worker's planned joint leg to the pre-grasp [rad], or None.
+        slide_accel_mps2: the straight legs' speed along the normal changes by at most this [m/s²]
+            (acceleration limits; inf: it jumps to the approach speed and drops to the contact speed at once).
     """
 
     def __init__(
@@ -195,6 +200,7 @@ class Handover:
         both_hold_s: float = 0.144,
         stall_timeout_s: float = 2.0,
         approach_path: npt.ArrayLike | None = None,
+        slide_accel_mps2: float = math.inf,
     ) -> None:
         if from_id == to_id:
             raise ValueError(f"a handover needs two different arms, got {from_id!r} twice")
@@ -218,6 +224,11 @@ class Handover:
         self.grasp_timeout_s = float(grasp_timeout_s)
         self.both_hold_s = float(both_hold_s)
         self.stall_timeout_s = float(stall_timeout_s)
+        if not slide_accel_mps2 > 0.0:
+            raise ValueError("slide_accel_mps2 must be positive [m/s²]")
+        self.slide_accel_mps2 = float(slide_accel_mps2)
+        self._slide_mps = 0.0
+        """Speed of the moving gripper along its normal at its last accepted step [m/s]."""
         self._progress_s = start_time_s
         self.phase = HandoverPhase.APPROACH
         self.cartesian = False
@@ -269,6 +280,21 @@ class Handover:
             self._gripper_closed[self.to_id] = False
             self._enter(HandoverPhase.RELEASE, time_s)
         return True
+
+    def _offset_of(self, robot_id: str, q: Array, T_world_object: Array, arms: Mapping[str, ArmModel]) -> float:
+        """How far ``robot_id``'s tool at ``q`` (6,) [rad] is backed off its grasp along the face normal [m], the
+        object at ``T_world_object`` (4, 4). With T_og the grasp,
+        ``T_wo⁻¹·FK·T_og⁻¹ = T_og·trans(0, 0, −d)·T_og⁻¹``, whose translation is ``R_og·(0, 0, −d)``."""
+        T_object_tool = self._T_object_tool_to if robot_id == self.to_id else self._T_object_tool_from
+        T_if_grasped = np.asarray(
+            arms[robot_id].object_pose(q, self._T_tool_object(robot_id, 0.0)), dtype=np.float64
+        )
+        M = pose_inverse(T_world_object) @ T_if_grasped
+        return float(-(T_object_tool[:3, :3].T @ M[:3, 3])[2])
+
+    def stop_slide(self) -> None:
+        """The moving gripper's slide along its normal ramps up again from rest (the arms braked)."""
+        self._slide_mps = 0.0
 
     def _enter(self, phase: HandoverPhase, time_s: float) -> None:
         logger.info("handover %s → %s: %s → %s", self.from_id, self.to_id, self.phase, phase)
@@ -327,6 +353,7 @@ class Handover:
         guard: CommandGuard,
         comm_period_s: float,
         target_hold_reason: str | None = None,
+        last_velocities: Mapping[str, Array] | None = None,
     ) -> HandoverStep:
         """One tick: phase transitions from the grippers' reports, then the motion of both arms.
 
@@ -338,6 +365,8 @@ class Handover:
             last_commands: every arm's last accepted command (6,) [rad].
             arms, guard, comm_period_s: models, the command guard and T_c [s].
             target_hold_reason: why the object must not follow the operator (an operator or selection hold).
+            last_velocities: every arm's commanded joint velocity (6,) [rad/s] (None: at rest), for the
+                acceleration limits.
         """
         f, t = self.from_id, self.to_id
         release_blocked = None
@@ -348,6 +377,9 @@ class Handover:
         self._transitions(time_s, gripper_states, release_blocked=release_blocked)
         q_from = np.asarray(last_commands[f], dtype=np.float64)
         q_to = np.asarray(last_commands[t], dtype=np.float64)
+        vel = {} if last_velocities is None else last_velocities
+        v_from = vel.get(f)
+        v_to = vel.get(t)
         others = {k: np.asarray(v) for k, v in last_commands.items() if k not in (f, t)}
         transfer_ids = frozenset((f, t))
         hold_reason = target_hold_reason
@@ -362,7 +394,7 @@ class Handover:
         if self.phase is HandoverPhase.APPROACH and not self.cartesian:
             # the holder follows the operator alone; the incoming arm chases the pre-grasp in joint space
             alone = coupled_step(
-                [CoupledArm(f, self._T_tool_object(f, 0.0), q_from)],
+                [CoupledArm(f, self._T_tool_object(f, 0.0), q_from, v_last=v_from)],
                 T_obj,
                 target,
                 arms=arms,
@@ -382,8 +414,21 @@ class Handover:
                 self.abort(f"{t} cannot reach its grasp along the face normal", time_s)
                 return self.step_result(commands, T_obj, gripper_states, hold_reason)
             q_pre = path[0]
-            planned = self._planned_command(q_to, arms[t].v_max, comm_period_s)
+            a_to = getattr(arms[t], "a_max", None)
+            limited = a_to is not None and bool(np.isfinite(a_to).any())
+            planned = self._planned_command(
+                q_to,
+                arms[t].v_max,
+                comm_period_s,
+                v_last=v_to if limited else None,
+                a_max=a_to if limited else None,
+            )
             q_next = planned if planned is not None else joint_step(q_to, q_pre, arms[t].v_max, comm_period_s)
+            if planned is None and a_to is not None and limited:
+                # chase it at the acceleration limits, arriving at the pre-grasp at rest
+                q_next = accel_limited_step(
+                    q_to, np.zeros(6) if v_to is None else v_to, q_next, q_pre, arms[t].v_max, a_to, comm_period_s
+                )
             verdict = guard.check(
                 t,
                 q_to,
@@ -392,6 +437,7 @@ class Handover:
                 T_world_object=T_obj,
                 holder_ids=holders,
                 transfer_ids=transfer_ids,
+                v_last=v_to,
                 report_distance=False,
             )
             commands[t] = verdict.q_command
@@ -407,11 +453,14 @@ class Handover:
             return self.step_result(commands, T_obj, gripper_states, hold_reason, wait=verdict.reason)
 
         # every other phase: the arms on the object move with it; the moving gripper slides along its normal
+        slide = 0.0
         if self.phase is HandoverPhase.APPROACH:
-            moving, new_offset = t, self._approach_offset_after(comm_period_s)
+            moving = t
+            new_offset, slide = self._approach_offset_after(comm_period_s)
         elif self.phase is HandoverPhase.RETREAT:
             moving = self.releasing_id
-            new_offset = min(self.retreat_clearance_m, self.offset_m + self.approach_speed_mps * comm_period_s)
+            slide = min(self.approach_speed_mps, self._slide_mps + self.slide_accel_mps2 * comm_period_s)
+            new_offset = min(self.retreat_clearance_m, self.offset_m + slide * comm_period_s)
         else:
             moving, new_offset = t, 0.0
         offsets = {f: 0.0, t: 0.0}
@@ -420,7 +469,11 @@ class Handover:
         blocked: str | None = None  # why the moving gripper could not slide this tick (the stall's reason)
         for off in (new_offset, offsets[moving]) if new_offset != offsets[moving] else (new_offset,):
             trial = {**offsets, moving: off}
-            members = [CoupledArm(r, self._T_tool_object(r, trial[r]), commands[r]) for r in (f, t)]
+            # the arm that does not slide first: a coupled stop puts the object where its brake puts it
+            order = (t, f) if moving == f else (f, t)
+            members = [
+                CoupledArm(r, self._T_tool_object(r, trial[r]), commands[r], v_last=vel.get(r)) for r in order
+            ]
             res = coupled_step(
                 members,
                 T_obj,
@@ -437,11 +490,21 @@ class Handover:
                 if off != self.offset_m:
                     self._progress_s = time_s
                 self.offset_m = off
+                self._slide_mps = slide if off == new_offset else 0.0
                 break
             blocked = blocked or res.reason
         assert res is not None
         if res.reason is not None:
             hold_reason = hold_reason or res.reason
+            self._slide_mps = 0.0  # no slide this tick (the arms brake): it ramps up again from rest
+            if (
+                res.braking
+                and moving not in holders
+                and self.phase in (HandoverPhase.APPROACH, HandoverPhase.RETREAT)
+            ):
+                # the open gripper's stop went on along its normal: the slide continues from where it got to
+                off = self._offset_of(moving, res.commands[moving], res.T_world_object, arms)
+                self.offset_m = min(max(off, 0.0), self.standoff_m)
         elif res.fraction == 0.0 and target_hold_reason is None and poses_differ(T_obj, target, tol=1e-9):
             hold_reason = res.limited_by or "the arms on the object cannot follow the target"
         T_obj = res.T_world_object
@@ -460,22 +523,40 @@ class Handover:
             return self._finish(time_s, commands, T_obj, self.holders(gripper_states), hold_reason, arms)
         return self.step_result(commands, T_obj, gripper_states, hold_reason)
 
-    def _approach_offset_after(self, dt_s: float) -> float:
-        """The incoming gripper's distance from its grasp [m] after ``dt_s`` [s] more of the straight leg:
-        ``approach_speed`` down to ``contact_distance``, ``contact_speed`` from there (piecewise exact)."""
+    def _approach_offset_after(self, dt_s: float) -> tuple[float, float]:
+        """The incoming gripper's distance from its grasp [m] after ``dt_s`` [s] more of the straight leg, and
+        its speed [m/s]: ``approach_speed`` down to ``contact_distance``, ``contact_speed`` from there
+        (piecewise exact). With a finite ``slide_accel_mps2`` (a) the speed ramps up by a·dt per step and
+        slows down ahead of the contact distance, ``v ≤ √(v_contact² + 2a·(offset − contact_distance))``."""
+        a = self.slide_accel_mps2
+        if math.isfinite(a):
+            over = self.offset_m - self.contact_distance_m
+            v_cap = self.approach_speed_mps if over > 0.0 else self.contact_speed_mps
+            v_cap = min(v_cap, math.sqrt(self.contact_speed_mps**2 + 2.0 * a * max(0.0, over)))
+            v = min(v_cap, self._slide_mps + a * dt_s)
+            return max(0.0, self.offset_m - v * dt_s), v
         fast_m = max(0.0, self.offset_m - self.contact_distance_m)
         fast_step_m = min(fast_m, self.approach_speed_mps * dt_s)
         left_s = dt_s - fast_step_m / self.approach_speed_mps
         slow_step_m = self.contact_speed_mps * left_s
-        return max(0.0, self.offset_m - fast_step_m - slow_step_m)
+        return max(0.0, self.offset_m - fast_step_m - slow_step_m), (fast_step_m + slow_step_m) / dt_s
 
-    def _planned_command(self, q_to: Array, v_max: Array, comm_period_s: float) -> Array | None:
-        """The next per-tick command along the planned joint leg, None when there is none (left)."""
+    def _planned_command(
+        self,
+        q_to: Array,
+        v_max: Array,
+        comm_period_s: float,
+        *,
+        v_last: Array | None = None,
+        a_max: Array | None = None,
+    ) -> Array | None:
+        """The next per-tick command along the planned joint leg, None when there is none (left). With
+        acceleration limits the arm brakes to rest first, and each segment runs from rest to rest."""
         W = self._approach_waypoints
         if W is None:
             return None
         if self._approach_commands is None:
-            commands = commands_joining_plan(q_to, W, v_max, comm_period_s)
+            commands = commands_joining_plan(q_to, W, v_max, comm_period_s, v_last=v_last, a_max=a_max)
             if commands is None:
                 logger.info("%s: planned approach does not start where the arm is; straight line", self.to_id)
                 self._approach_waypoints = None
@@ -532,6 +613,7 @@ class Handover:
                 self.abort(f"{t}'s gripper did not report closed within {self.grasp_timeout_s:.1f} s", time_s)
         elif self.phase is HandoverPhase.RELEASE and gripper_states.get(self.releasing_id) == GRIPPER_OPEN:
             self.offset_m = 0.0
+            self._slide_mps = 0.0
             self._enter(HandoverPhase.RETREAT, time_s)
 
     def step_result(

@@ -11,16 +11,27 @@ Checks, in order (the first failure is the reason):
 
 1. shape (6,) and finite;
 2. position limits ``q_lower ≤ q ≤ q_upper`` [rad];
-3. speed: ``|q_new − q_last| ≤ v_max·T_c + tolerance`` per joint [rad];
+3. speed: ``|q_new − q_last| ≤ v_max·T_c + tolerance`` per joint [rad]; acceleration: the command's joint
+   velocity ``(q_new − q_last)/T_c`` differs from the last command's ``v_last`` by at most ``a_max·T_c``
+   per joint (:mod:`robots.planning.joint_acceleration`);
 4. static obstacles and the camera's line of sight (§III-D: the occlusion of Fig. 1 is a collision with that
    volume): every capsule at least ``safety_distance`` away. The fingers of an arm holding the object are
    excluded from the line of sight (they touch the object the camera looks at);
 5. the other arms: every capsule pair at least ``safety_distance`` apart, except gripper–gripper pairs of two
    arms both engaged in a transfer (two grippers on the shared cube), which use ``handover_safety_distance``.
 
+6. the braking path: the arm must be able to brake to rest from ``q_new`` at its acceleration limits (the
+   synchronised stop of :func:`~robots.planning.joint_acceleration.braking_path`), and every configuration
+   of that stop must pass checks 2, 4 and 5 too (the other arms where they are commanded this tick, the
+   object's line of sight where the object is now). So an accepted command always leaves a safe stop.
+
 Checks 4–5 let an arm that is already inside a margin move away from it: a pair inside its margin refuses the
 command only if the command brings that pair closer than it was at ``q_last`` (otherwise an arm that starts,
 or is pushed, inside a margin could never leave it).
+
+A refused command is replaced by the first step of the braking path of the last accepted command (``q_last``
+with ``v_last``): the arm decelerates at its limits along the stop checked when that command was accepted (it
+stops dead only when it can within one period: at rest, or with acceleration limits off).
 """
 
 from __future__ import annotations
@@ -36,6 +47,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.collision.segment_distance import capsule_pair_distances
+from robots.planning.joint_acceleration import braking_path, braking_step
 
 if TYPE_CHECKING:
     from config.schema import CellConfig
@@ -99,7 +111,8 @@ class GuardVerdict:
     accepted: bool
     """The command may be sent."""
     q_command: Array
-    """(6,) what to send [rad]: ``q_new`` when accepted, ``q_last_command`` when refused."""
+    """(6,) what to send [rad]: ``q_new`` when accepted; when refused, the first braking step from
+    ``q_last_command`` (``q_last_command`` itself for an arm at rest or without acceleration limits)."""
     reason: str | None = None
     """Why it was refused, for the operator (None when accepted)."""
     min_distance_m: float = float("inf")
@@ -216,15 +229,23 @@ class CommandGuard:
         T_world_object: npt.ArrayLike | None,
         holder_ids: Set[str],
         transfer_ids: Set[str] = frozenset(),
+        v_last: npt.ArrayLike | None = None,
+        braking: npt.ArrayLike | None = None,
         log: bool = True,
         report_distance: bool = True,
     ) -> GuardVerdict:
-        """Accept ``q_new`` for ``robot_id`` or refuse it (then ``q_command`` is ``q_last_command``).
+        """Accept ``q_new`` for ``robot_id`` or refuse it (then ``q_command`` is the first braking step from
+        ``q_last_command``).
 
         Args:
             robot_id: the arm commanded.
             q_last_command: (6,) its last accepted command [rad] (where it is going now).
             q_new: (6,) the proposed next command [rad].
+            v_last: (6,) the commanded joint velocity of ``q_last_command`` [rad/s] (its step over T_c);
+                None: the arm is at rest.
+            braking: (n, 6) the stop to check from ``q_new`` [rad] when the caller brakes this arm with others
+                (:func:`~robots.planning.joint_acceleration.coupled_braking_paths`); None: its own
+                synchronised stop.
             q_others: the other arms' commands at this tick (6,) [rad] by id; arms missing are not checked.
             T_world_object: (4, 4) the object's pose (the line of sight ends there), None without an object.
             holder_ids: arms holding the object (or closing on it): their fingers may touch it and are not
@@ -240,7 +261,16 @@ class CommandGuard:
                 distance (inf), and any other verdict's distance is exact only below the safety distance.
         """
         verdict = self._check(
-            robot_id, q_last_command, q_new, q_others, T_world_object, holder_ids, transfer_ids, report_distance
+            robot_id,
+            q_last_command,
+            q_new,
+            q_others,
+            T_world_object,
+            holder_ids,
+            transfer_ids,
+            report_distance,
+            v_last,
+            braking,
         )
         if log:
             if not verdict.accepted and verdict.reason != self._last_logged.get(robot_id):
@@ -258,6 +288,8 @@ class CommandGuard:
         holder_ids: Set[str],
         transfer_ids: Set[str],
         report_distance: bool = True,
+        v_last_like: npt.ArrayLike | None = None,
+        braking_like: npt.ArrayLike | None = None,
     ) -> GuardVerdict:
         arm = self._arms.get(robot_id)
         if arm is None:
@@ -265,13 +297,19 @@ class CommandGuard:
         q_last = np.asarray(q_last_command, dtype=np.float64).reshape(-1).copy()
         if q_last.shape != (6,) or not np.all(np.isfinite(q_last)):
             raise ValueError(f"{robot_id}: q_last_command must be 6 finite joints [rad], got {q_last}")
+        v_last = np.zeros(6) if v_last_like is None else np.asarray(v_last_like, dtype=np.float64).reshape(-1)
+        if v_last.shape != (6,) or not np.all(np.isfinite(v_last)):
+            raise ValueError(f"{robot_id}: v_last must be 6 finite joint velocities [rad/s], got {v_last}")
+        a_max = self._a_max(robot_id)
+        # what a refusal sends: the next step of the stop checked when q_last was accepted
+        q_hold = braking_step(q_last, v_last, a_max, self.comm_period_s)
 
         q = np.asarray(q_new, dtype=np.float64)
         if q.shape != (6,):
-            return self._refuse(robot_id, q_last, f"joint command has shape {q.shape}, expected (6,)")
+            return self._refuse(robot_id, q_hold, f"joint command has shape {q.shape}, expected (6,)")
         if not np.all(np.isfinite(q)):
             bad = [i + 1 for i in range(6) if not np.isfinite(q[i])]
-            return self._refuse(robot_id, q_last, f"non-finite joint command (J{bad[0]} = {q[bad[0] - 1]})")
+            return self._refuse(robot_id, q_hold, f"non-finite joint command (J{bad[0]} = {q[bad[0] - 1]})")
 
         # 2. position limits
         below = q < arm.q_lower
@@ -280,7 +318,7 @@ class CommandGuard:
             j = int(np.flatnonzero(below | above)[0])
             return self._refuse(
                 robot_id,
-                q_last,
+                q_hold,
                 f"J{j + 1} = {q[j]:.4f} rad outside its limits [{arm.q_lower[j]:.4f}, {arm.q_upper[j]:.4f}]",
                 details={"joint": j + 1, "value": float(q[j])},
             )
@@ -293,11 +331,42 @@ class CommandGuard:
             j = int(np.argmax(step / reach))
             return self._refuse(
                 robot_id,
-                q_last,
+                q_hold,
                 f"J{j + 1} step {step[j]:.4f} rad above its speed limit {reach[j]:.4f} rad per "
                 f"{self.comm_period_s * 1e3:.0f} ms ({arm.v_max[j]:.3f} rad/s)",
                 details={"joint": j + 1, "step": float(step[j]), "reach": float(reach[j])},
             )
+        # 3b. acceleration: the command's velocity at most a_max·T_c from the last one's
+        v_new = (q - q_last) / self.comm_period_s
+        dv = np.abs(v_new - v_last)
+        dv_max = a_max * self.comm_period_s
+        over_a = dv > dv_max + self.speed_tolerance_rad / self.comm_period_s
+        if over_a.any():
+            j = int(np.argmax(dv / dv_max))
+            return self._refuse(
+                robot_id,
+                q_hold,
+                f"J{j + 1} speed change {dv[j]:.3f} rad/s above its acceleration limit {dv_max[j]:.3f} rad/s per "
+                f"{self.comm_period_s * 1e3:.0f} ms ({a_max[j]:.1f} rad/s²)",
+                details={"joint": j + 1, "speed_change": float(dv[j]), "limit": float(dv_max[j])},
+            )
+        # 6 (limits). the stop from q at a_max must stay within the position limits
+        brake = (
+            braking_path(q, v_new, a_max, self.comm_period_s)
+            if braking_like is None
+            else np.asarray(braking_like, dtype=np.float64).reshape(-1, 6)
+        )
+        if brake.shape[0]:
+            out = (brake < arm.q_lower) | (brake > arm.q_upper)
+            if out.any():
+                k, j = (int(x) for x in np.argwhere(out)[0])
+                return self._refuse(
+                    robot_id,
+                    q_hold,
+                    f"braking path: J{j + 1} would reach {brake[k, j]:.4f} rad outside its limits "
+                    f"[{arm.q_lower[j]:.4f}, {arm.q_upper[j]:.4f}] before it stops",
+                    details={"joint": j + 1, "value": float(brake[k, j])},
+                )
 
         if not report_distance and q.tobytes() == q_last.tobytes():
             return GuardVerdict(True, q.copy(), None)  # a zero step: checks 4–5 cannot refuse it (see check)
@@ -305,8 +374,16 @@ class CommandGuard:
         # 4–5. collisions along the step, not only at its end: the arm moves on the straight joint line from
         # q_last to q during the period, and a fast step (J1 at full speed: 0.09 rad, 5 cm at the flange) could
         # cut through a margin that both end points respect. Checked at sub-steps of ≤ SWEEP_STEP_RAD.
-        n_sub = max(1, math.ceil(float(np.max(step)) / SWEEP_STEP_RAD - 1e-9))
-        sweep = [q_last] + [q if k == n_sub else q_last + (k / n_sub) * (q - q_last) for k in range(1, n_sub + 1)]
+        # 6. then along the braking path from q (the same sub-steps), so that a stop from q is clear too.
+        sweep = [q_last]
+        n_step = 0
+        ends = [q, *brake]
+        for a, b in zip([q_last, *ends[:-1]], ends, strict=True):
+            n_sub = max(1, math.ceil(float(np.max(np.abs(b - a))) / SWEEP_STEP_RAD - 1e-9))
+            sweep += [b if k == n_sub else a + (k / n_sub) * (b - a) for k in range(1, n_sub + 1)]
+            if n_step == 0:
+                n_step = len(sweep) - 1  # sub-steps of the command's own step
+        n_sub = len(sweep) - 1
         # several sub-steps: their capsules in one forward pass, their obstacle distances in one scene query
         memo = None
         if n_sub > 1:  # exact where check 4 looks (see _check_collisions' cutoffs)
@@ -314,6 +391,7 @@ class CommandGuard:
             memo = self._sweep_obstacle_distances(robot_id, sweep, T_world_object, holder_ids, cutoff=cutoff)
         q_prev = q_last
         verdict: GuardVerdict | None = None
+        step_verdict: GuardVerdict | None = None
         for k in range(1, n_sub + 1):
             q_k = sweep[k]
             verdict = self._check_collisions(
@@ -328,10 +406,16 @@ class CommandGuard:
                 obstacle_memo=memo,
             )
             if not verdict.accepted:
-                return dataclasses.replace(verdict, q_command=q_last.copy())
+                reason = verdict.reason or ""
+                if k > n_step:  # on the stop, not on the step itself
+                    reason = reason.replace(f"{robot_id}: ", f"{robot_id}: braking path: ", 1)
+                return dataclasses.replace(verdict, q_command=q_hold.copy(), reason=reason)
+            if k == n_step:
+                step_verdict = verdict
             q_prev = q_k
-        assert verdict is not None
-        return verdict
+        assert step_verdict is not None
+        # the distance reported is the command's own (the braking path only decides)
+        return dataclasses.replace(step_verdict, q_command=q.copy())
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -394,6 +478,11 @@ class CommandGuard:
             f"{robot_id}'s open {self._names[robot_id][k]} would be {d[k]:.3f} m from {what[k]} "
             f"(safety distance {self.safety_distance:.3f} m)"
         )
+
+    def _a_max(self, robot_id: str) -> Array:
+        """(6,) the arm's acceleration limits [rad/s²] (inf: none; arm models without ``a_max`` have none)."""
+        a = getattr(self._arms[robot_id], "a_max", None)
+        return np.full(6, np.inf) if a is None else np.asarray(a, dtype=np.float64)
 
     def _jaw_width(self, robot_id: str, holder_ids: Set[str]) -> float | None:
         return self.object_size if robot_id in holder_ids and self.object_size is not None else None

@@ -50,6 +50,7 @@ def make_backend(
             comm_period_s=comm_period_s,
             gripper_closed=gripper_closed,
             clock=clock,
+            a_max=getattr(arm, "a_max", None),
         )
     if isinstance(cfg, Val3BackendConfig):
         module = importlib.import_module("server.backends.val3.val3_backend")

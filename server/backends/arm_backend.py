@@ -76,6 +76,11 @@ class ArmBackend(abc.ABC):
     supervises_feedback: bool = False
     """True: the backend faults itself (``status()``) when feedback stops, with its own timeout and its own
     allowance for stalls of this process; the service then does not apply its feedback-age rule."""
+    brakes_with_the_controller: bool = False
+    """True: its :meth:`hold` brakes along the controller's own stop (the synchronised stop at a_max of
+    :mod:`robots.planning.joint_acceleration`), so during a latched hold the service sends it that stop's
+    commands and the arm comes to rest on the controller's last one. False (a real controller): after STOP the
+    service sends nothing; the arm brakes with the controller's own profile."""
 
     @abc.abstractmethod
     async def start(self) -> None:

@@ -15,6 +15,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from config.schema import RobotConfig
+from robots.kinematics.arm_model import acceleration_limits
 
 Array = npt.NDArray[np.float64]
 
@@ -28,6 +29,8 @@ class HasJointLimits(Protocol):
     def q_upper(self) -> Array: ...
     @property
     def v_max(self) -> Array: ...
+    @property
+    def a_max(self) -> Array: ...
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,8 @@ class JointLimits:
     """(6,) upper position limits [rad]."""
     v_max: Array
     """(6,) joint speed limits the service may command [rad/s] (nominal × speed_scale)."""
+    a_max: Array
+    """(6,) joint acceleration limits [rad/s²] (``arm_model.acceleration_limits``: inf when off)."""
 
     @classmethod
     def from_robot(cls, robot: RobotConfig) -> JointLimits:
@@ -55,5 +60,10 @@ class JointLimits:
             upper = np.minimum(upper, np.asarray(robot.joint_upper, dtype=np.float64))
         if np.any(lower >= upper):
             raise ValueError(f"{robot.id}: empty joint range, lower {lower} upper {upper}")
-        v_max = np.array(model.velocityLimit, dtype=np.float64) * robot.speed_scale
-        return cls(q_lower=lower, q_upper=upper, v_max=v_max)
+        v_nominal = np.array(model.velocityLimit, dtype=np.float64)
+        return cls(
+            q_lower=lower,
+            q_upper=upper,
+            v_max=v_nominal * robot.speed_scale,
+            a_max=acceleration_limits(robot, v_nominal),
+        )

@@ -1,8 +1,10 @@
-"""The simulated RX60: tracks the latest joint command under the joint speed limits.
+"""The simulated RX60: tracks the latest joint command under the joint speed and acceleration limits.
 
 An asyncio task wakes every feedback period T_c (absolute deadlines, no drift) and moves each measured
 joint toward the command along the straight joint-space line, no joint faster than ``v_max`` (optionally
-through a first-order lag), then publishes the measured joints. The gripper is a
+through a first-order lag) and no joint's speed changing by more than ``a_max·dt`` in a step (the real arm's
+drives cannot either: a command stream that stops dead makes the simulated arm overshoot and come back, a
+hold brakes at ``a_max``), then publishes the measured joints. The gripper is a
 :class:`~server.backends.timed_gripper.TimedGripper`.
 
 Fault switches for tests: :meth:`SimBackend.fail_link` (link lost: disconnected and faulted),
@@ -23,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import GripperConfig, SimBackendConfig
+from robots.planning.joint_acceleration import accel_limited_step, braking_path
 from server.backends.arm_backend import ArmBackend, BackendStatus, JointFeedback
 from server.backends.timed_gripper import TimedGripper
 
@@ -38,6 +41,8 @@ class JointCommandError(ValueError):
 class SimBackend(ArmBackend):
     """A simulated arm; see the module docstring."""
 
+    brakes_with_the_controller = True
+
     def __init__(
         self,
         robot_id: str,
@@ -51,6 +56,7 @@ class SimBackend(ArmBackend):
         comm_period_s: float,
         gripper_closed: bool = False,
         clock: Callable[[], float] = time.monotonic,
+        a_max: npt.ArrayLike | None = None,
     ) -> None:
         self.robot_id = robot_id
         self.clock = clock
@@ -59,6 +65,8 @@ class SimBackend(ArmBackend):
         self.q_lower: Array = np.asarray(q_lower, dtype=np.float64).copy()
         self.q_upper: Array = np.asarray(q_upper, dtype=np.float64).copy()
         self.v_max: Array = np.asarray(v_max, dtype=np.float64).copy()
+        self.a_max: Array = np.full(6, np.inf) if a_max is None else np.asarray(a_max, dtype=np.float64).copy()
+        """(6,) joint acceleration limits [rad/s²] (inf: none)."""
         q0 = np.asarray(q_initial, dtype=np.float64)
         self._check(q0, what="q_initial")
         self.comm_period_s = comm_period_s
@@ -68,7 +76,11 @@ class SimBackend(ArmBackend):
         )
         self._q: Array = q0.copy()
         """Simulated joint positions (6,) [rad]."""
+        self._v: Array = np.zeros(6)
+        """Simulated joint velocities (6,) [rad/s]."""
         self._q_command: Array = q0.copy()
+        self._command_moving = False
+        """The last command differs from the one before (the stream moves): no stopping rule on it."""
         self._feedback: JointFeedback | None = None
         self._connected = True
         self._fault_reason: str | None = None
@@ -104,12 +116,21 @@ class SimBackend(ArmBackend):
         if not self._connected or self._fault_reason is not None:
             # a lost link delivers nothing; a faulted controller refuses motion
             return
+        self._command_moving = not np.array_equal(q, self._q_command)
         self._q_command = q.copy()
         self.commands_received += 1
         self.last_command_time_s = self.clock()
 
     async def hold(self) -> None:
-        self._q_command = self._q.copy()
+        self._hold_here()
+
+    def _hold_here(self) -> None:
+        """Stop where the arm can: at rest here, moving at the end of its synchronised stop at a_max (as a
+        controller's STOP brakes; it does not stop dead)."""
+        path = braking_path(self._q, self._v, self.a_max, self.comm_period_s)
+        end = self._q if path.shape[0] == 0 else path[-1]
+        self._q_command = np.clip(end, self.q_lower, self.q_upper)
+        self._command_moving = False
 
     def feedback(self) -> JointFeedback | None:
         return self._feedback
@@ -129,7 +150,7 @@ class SimBackend(ArmBackend):
         """The link drops: disconnected and faulted; the arm stops where it is."""
         self._connected = False
         self._fault_reason = reason
-        self._q_command = self._q.copy()
+        self._hold_here()
         logger.warning("%s: simulated link failure: %s", self.robot_id, reason)
 
     def freeze(self) -> None:
@@ -140,7 +161,7 @@ class SimBackend(ArmBackend):
     def raise_error(self, reason: str) -> None:
         """The controller reports an error: faulted, the arm stops."""
         self._fault_reason = reason
-        self._q_command = self._q.copy()
+        self._hold_here()
         logger.warning("%s: simulated controller error: %s", self.robot_id, reason)
 
     def block(self) -> None:
@@ -154,7 +175,7 @@ class SimBackend(ArmBackend):
         self._fault_reason = None
         self._frozen = False
         self._blocked = False
-        self._q_command = self._q.copy()
+        self._hold_here()
 
     @property
     def q_command(self) -> Array:
@@ -182,6 +203,9 @@ class SimBackend(ArmBackend):
         joint arrives together. (Clipping each joint separately would bend the path off the segment the
         command guard checked.)"""
         if self._blocked:
+            self._v = np.zeros(6)
+            return
+        if not dt_s > 0.0:
             return
         error = self._q_command - self._q
         lag = self.config.tracking_lag_s
@@ -189,7 +213,18 @@ class SimBackend(ArmBackend):
             error = error * (1.0 - math.exp(-dt_s / lag))
         max_step = self.v_max * dt_s
         scale = min(1.0, float(np.min(max_step / np.maximum(np.abs(error), 1e-12))))
-        self._q = np.clip(self._q + scale * error, self.q_lower, self.q_upper)
+        if not np.isfinite(self.a_max).any():
+            self._v = scale * error / dt_s
+            self._q = np.clip(self._q + scale * error, self.q_lower, self.q_upper)
+            return
+        # the drives: each joint's speed changes by at most a_max·dt; toward a command at rest it slows in time
+        # to stop on it (the stopping rule of robots.planning.joint_acceleration)
+        q_ref = self._q + scale * error
+        goal = None if self._command_moving else self._q_command
+        q_next = accel_limited_step(self._q, self._v, q_ref, goal, self.v_max, self.a_max, dt_s)
+        q_next = np.clip(q_next, self.q_lower, self.q_upper)
+        self._v = (q_next - self._q) / dt_s
+        self._q = q_next
 
     def simulate_period(self, dt_s: float) -> None:
         """One feedback period on simulated time, as the arm's own loop does it: move for ``dt_s`` [s], then

@@ -7,6 +7,8 @@ the command guard:
 
 - ``joint_limit``: a command outside the URDF's position limits ``q_lower ≤ q ≤ q_upper`` [rad];
 - ``joint_speed``: a command step above ``v_max · T_c`` on some joint [rad] (consecutive commands);
+- ``joint_acceleration``: a command whose joint velocity (its step over T_c) differs from the previous
+  command's by more than ``a_max · T_c`` on some joint [rad/s] (three consecutive commands);
 - ``clearance``: a link capsule closer than ``safety_distance`` to a static obstacle or the camera's line of
   sight, and getting closer (the guard lets an arm already inside a margin move away; the fingers of an arm
   holding the object are not checked against the line of sight, they touch the object the camera looks at);
@@ -53,6 +55,8 @@ DRIFT_RAD = 0.01
 """... or rotated more than this from it [rad]."""
 LIMIT_TOL_RAD = 1e-9
 """Rounding allowed on the position and speed limits [rad] (the guard's own tolerance is of this order)."""
+SPEED_CHANGE_TOL_RAD = 1e-6
+"""Rounding allowed on a speed change [rad] per T_c (the guard's ``speed_tolerance_rad``)."""
 CLEARANCE_TOL_M = 1e-4
 """A recomputed distance below its margin by less than this is rounding, not a violation [m]."""
 APPROACH_TOL_M = 1e-7
@@ -72,8 +76,8 @@ class Violation:
     time_s: float
     """Simulated time since the session's start [s]."""
     kind: str
-    """``joint_limit``, ``joint_speed``, ``clearance``, ``arm_clearance``, ``released_unheld``, ``dropped``,
-    ``drift`` (see the module)."""
+    """``joint_limit``, ``joint_speed``, ``joint_acceleration``, ``clearance``, ``arm_clearance``,
+    ``released_unheld``, ``dropped``, ``drift`` (see the module)."""
     robot_id: str
     detail: str
 
@@ -140,6 +144,7 @@ class GuaranteeChecker:
             for rid, arm in self._arms.items()
         }
         self._prev_q: dict[str, Array] = {rid: b.q_command for rid, b in session.backends.items()}
+        self._prev_v: dict[str, Array] = {rid: np.zeros(6) for rid in session.backends}
         self._prev_closed: dict[str, bool] = {rid: _commanded_closed(b) for rid, b in session.backends.items()}
         self._prev_obstacle: dict[str, Array] = {}
         self._prev_pairs: dict[tuple[str, str], Array] = {}
@@ -170,11 +175,29 @@ class GuaranteeChecker:
             if bad.size:
                 j = int(bad[0])
                 self._flag("joint_limit", rid, f"J{j + 1} = {q[j]:.4f} rad")
+            if svc.held:
+                # a latched hold sends no joint command: the backend's STOP brakes the arm (the sim's to the end
+                # of its stop at a_max, set as its command); speeds and accelerations count again from rest
+                self._prev_v[rid] = np.zeros(6)
+                continue
             step = np.abs(q - self._prev_q[rid])
             over = np.flatnonzero(step > arm.v_max * self._tc + LIMIT_TOL_RAD)
             if over.size:
                 j = int(over[0])
                 self._flag("joint_speed", rid, f"J{j + 1} step {step[j]:.5f} > {arm.v_max[j] * self._tc:.5f} rad")
+            v = (q - self._prev_q[rid]) / self._tc
+            a_max = getattr(arm, "a_max", None)
+            if a_max is not None:
+                dv = np.abs(v - self._prev_v[rid])
+                over_a = np.flatnonzero(dv > np.asarray(a_max) * self._tc + SPEED_CHANGE_TOL_RAD / self._tc)
+                if over_a.size:
+                    j = int(over_a[0])
+                    self._flag(
+                        "joint_acceleration",
+                        rid,
+                        f"J{j + 1} speed change {dv[j]:.4f} > {a_max[j] * self._tc:.4f} rad/s per T_c",
+                    )
+            self._prev_v[rid] = v
         self._measure_clearances(flag=True)
         # the object: held by a closed gripper on it at every tick, released only into another's hold
         on_object = {rid: self._grasp_error(rid, T_object) for rid in q_cmd}

@@ -96,11 +96,20 @@ def _stream_through_guard(pipe: PipeCell, q_start: np.ndarray, commands: np.ndar
     """Every command, tick after tick from ``q_start``, is accepted by the command guard (R1 holding)."""
     guard = CommandGuard.for_cell(pipe.cell, pipe.arms, pipe.scene, comm_period_s=T_C)
     q_last = q_start
+    v_last = np.zeros(6)  # from rest, within the acceleration limits (and their braking paths) too
     for k, q in enumerate(commands):
         v = guard.check(
-            "R2", q_last, q, q_others={"R1": pipe.q_r1}, T_world_object=T_OBJECT, holder_ids={"R1"}, log=False
+            "R2",
+            q_last,
+            q,
+            q_others={"R1": pipe.q_r1},
+            T_world_object=T_OBJECT,
+            holder_ids={"R1"},
+            v_last=v_last,
+            log=False,
         )
         assert v.accepted, f"tick {k}/{len(commands)}: {v.reason}"
+        v_last = (q - q_last) / T_C
         q_last = q
 
 
@@ -131,7 +140,7 @@ def test_every_tick_of_the_planned_path_passes_the_guard(pipe: PipeCell) -> None
     path = pipe.planner().plan(pipe.home_r2, pipe.q_pregrasp, others=pipe.others)
     assert path is not None
     arm = pipe.arms["R2"]
-    commands = time_parameterize(path, arm.v_max, T_C)
+    commands = time_parameterize(path, arm.v_max, T_C, arm.a_max)
     _stream_through_guard(pipe, pipe.home_r2, commands)
     np.testing.assert_array_equal(commands[-1], pipe.q_pregrasp)
 
@@ -206,7 +215,7 @@ def test_a_start_inside_a_margin_may_be_left_but_not_approached(pipe: PipeCell) 
     closer = D[1:] < D[:-1] - 1e-6
     assert not np.any(inside & closer), "the path brings a capsule inside its margin closer"
     assert D[-1].min() >= pipe.safety
-    _stream_through_guard(pipe, q_in, time_parameterize(path, pipe.arms["R2"].v_max, T_C))
+    _stream_through_guard(pipe, q_in, time_parameterize(path, pipe.arms["R2"].v_max, T_C, pipe.arms["R2"].a_max))
 
 
 # ----------------------------------------------------------------------------------------------------------

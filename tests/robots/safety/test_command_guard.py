@@ -11,6 +11,7 @@ from robots.geometry.se3 import pose_inverse, translation
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import cube_grasps
 from robots.planning.arm_ik import arm_ik
+from robots.planning.joint_acceleration import braking_step
 from robots.safety.command_guard import CommandGuard
 from tests.robots.planning.two_arm_cell import object_pose, two_arm_cell
 
@@ -28,7 +29,16 @@ def _setup(**cell_options: bool) -> tuple[dict[str, ArmModel], CommandGuard, np.
 
 
 def _check(guard: CommandGuard, q_last: np.ndarray, q_new: np.ndarray, T_obj: np.ndarray, q_r2: np.ndarray):
-    return guard.check("R1", q_last, q_new, q_others={"R2": q_r2}, T_world_object=T_obj, holder_ids={"R1"})
+    """The step of an arm already moving at that step's speed (``v_last``: within its acceleration limits)."""
+    return guard.check(
+        "R1",
+        q_last,
+        q_new,
+        q_others={"R2": q_r2},
+        T_world_object=T_obj,
+        holder_ids={"R1"},
+        v_last=np.nan_to_num((np.asarray(q_new) - q_last) / T_C, nan=0.0, posinf=0.0, neginf=0.0),
+    )
 
 
 R2_AWAY = np.array([0.0, -0.5, 1.0, 0.0, 0.5, 0.0])  # folded back, far from the cube
@@ -181,10 +191,14 @@ def test_refuses_a_step_that_cuts_through_a_margin_between_clear_end_points() ->
         for q in (q0, q1)
     ]
     assert min(ends) > cell.method.collision.safety_distance, "both end points keep the margin"
-    v = guard.check("R1", q0, q1, q_others={}, T_world_object=None, holder_ids=set())
+    # the arm is already moving at that speed (a step from rest to full speed is an acceleration refusal)
+    v_last = step / period
+    v = guard.check("R1", q0, q1, q_others={}, T_world_object=None, holder_ids=set(), v_last=v_last)
     assert not v.accepted
     assert "post" in (v.reason or "")
-    np.testing.assert_array_equal(v.q_command, q0)
+    assert "braking path" not in (v.reason or "")  # on the step itself
+    # refused: the arm brakes from q0 along the stop checked when q0 was accepted
+    np.testing.assert_array_equal(v.q_command, braking_step(q0, v_last, arm.a_max, period))
 
 
 def test_a_move_of_the_object_that_brings_the_view_onto_a_still_arm_is_refused() -> None:

@@ -87,6 +87,7 @@ def test_the_decision_only_check_decides_as_the_full_one(
         "T_world_object": T,
         "holder_ids": holders,
         "transfer_ids": frozenset({"R1", "R2"}) if transfer else frozenset(),
+        "v_last": (q_new - q_last) / T_C,  # moving at the step's speed: the braking path is checked too
         "log": False,
     }
     full = _FULL.check("R1", q_last, q_new, **options)  # type: ignore[arg-type]
