@@ -47,7 +47,7 @@ import numpy.typing as npt
 from robots.geometry.se3 import pose_inverse, poses_differ, translation
 from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
-from robots.planning.joint_acceleration import accel_limited_step
+from robots.planning.joint_acceleration import accel_limited_step, stopping_speed
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
 
@@ -526,13 +526,16 @@ class Handover:
     def _approach_offset_after(self, dt_s: float) -> tuple[float, float]:
         """The incoming gripper's distance from its grasp [m] after ``dt_s`` [s] more of the straight leg, and
         its speed [m/s]: ``approach_speed`` down to ``contact_distance``, ``contact_speed`` from there
-        (piecewise exact). With a finite ``slide_accel_mps2`` (a) the speed ramps up by a·dt per step and
-        slows down ahead of the contact distance, ``v ≤ √(v_contact² + 2a·(offset − contact_distance))``."""
+        (piecewise exact). With a finite ``slide_accel_mps2`` (a) the speed ramps up by a·dt per step, slows
+        down ahead of the contact distance, ``v ≤ √(v_contact² + 2a·(offset − contact_distance))``, and comes
+        to rest on the grasp (``v ≤ stopping_speed(offset, a)``)."""
         a = self.slide_accel_mps2
         if math.isfinite(a):
             over = self.offset_m - self.contact_distance_m
             v_cap = self.approach_speed_mps if over > 0.0 else self.contact_speed_mps
             v_cap = min(v_cap, math.sqrt(self.contact_speed_mps**2 + 2.0 * a * max(0.0, over)))
+            # and it arrives on the grasp at rest: a stop from this speed ends on it, not inside the cube
+            v_cap = min(v_cap, float(stopping_speed(np.array([self.offset_m]), np.array([a]), dt_s)[0]))
             v = min(v_cap, self._slide_mps + a * dt_s)
             return max(0.0, self.offset_m - v * dt_s), v
         fast_m = max(0.0, self.offset_m - self.contact_distance_m)

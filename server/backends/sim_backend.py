@@ -80,7 +80,8 @@ class SimBackend(ArmBackend):
         """Simulated joint velocities (6,) [rad/s]."""
         self._q_command: Array = q0.copy()
         self._command_moving = False
-        """The last command differs from the one before (the stream moves): no stopping rule on it."""
+        """A new command came since the last step (the stream moves): no stopping rule toward it this step
+        (it is one period ahead); without one the arm slows to stop on the command it has."""
         self._feedback: JointFeedback | None = None
         self._connected = True
         self._fault_reason: str | None = None
@@ -225,6 +226,7 @@ class SimBackend(ArmBackend):
         q_next = np.clip(q_next, self.q_lower, self.q_upper)
         self._v = (q_next - self._q) / dt_s
         self._q = q_next
+        self._command_moving = False  # until a new command comes: then it stops on this one
 
     def simulate_period(self, dt_s: float) -> None:
         """One feedback period on simulated time, as the arm's own loop does it: move for ``dt_s`` [s], then

@@ -149,3 +149,47 @@ def test_make_backend_picks_sim_by_kind() -> None:
     assert backend.robot_id == "R2"
     assert backend.gripper.state is GripperState.CLOSED
     np.testing.assert_array_equal(backend.q_command, [0.1, 0, 0, 0, 0, 0])
+
+
+def test_the_simulated_drives_keep_the_acceleration_limits_and_a_hold_brakes() -> None:
+    """The simulated arm cannot do what the real one cannot: a far command from rest ramps up at a_max (it
+    does not jump to v_max), a command stream within the limits is followed exactly, and a hold at full
+    speed brakes along the stop at a_max instead of stopping dead."""
+    from robots.planning.joint_acceleration import braking_path, segment_commands
+
+    dt = 0.018
+    a_max = LIMITS.a_max
+    assert np.all(np.isfinite(a_max))
+    sim = make_sim(a_max=a_max)
+    goal = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    asyncio.run(sim.send_joint_command(goal))  # the whole way in one command
+    v_prev = np.zeros(6)
+    q_prev = np.zeros(6)
+    for _ in range(80):
+        sim.step(dt)
+        v = (sim._q - q_prev) / dt
+        assert np.all(np.abs(v - v_prev) <= a_max * dt + 1e-9)
+        assert np.all(np.abs(v) <= LIMITS.v_max + 1e-9)
+        q_prev, v_prev = sim._q.copy(), v
+    np.testing.assert_allclose(sim._q, goal, atol=1e-9)  # it arrives, at rest, without overshooting
+    # a stream within the limits (a straight segment from rest to rest) is followed exactly
+    sim = make_sim(a_max=a_max)
+    for q in segment_commands(np.zeros(6), goal, LIMITS.v_max, a_max, dt):
+        asyncio.run(sim.send_joint_command(q))
+        sim.step(dt)
+        np.testing.assert_allclose(sim._q, q, atol=1e-12)
+    # a hold at full speed: the stop at a_max
+    sim = make_sim(a_max=a_max)
+    far = np.array([2.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for q in segment_commands(np.zeros(6), far, LIMITS.v_max, a_max, dt)[:25]:
+        asyncio.run(sim.send_joint_command(q))
+        sim.step(dt)
+    v = sim._v.copy()
+    assert v[0] == pytest.approx(LIMITS.v_max[0])
+    expected = braking_path(sim._q, v, a_max, dt)
+    asyncio.run(sim.hold())
+    for row in expected:
+        sim.step(dt)
+        np.testing.assert_allclose(sim._q, row, atol=1e-9)
+    sim.step(dt)
+    np.testing.assert_allclose(sim._q, expected[-1], atol=1e-12)  # at rest where the stop ends

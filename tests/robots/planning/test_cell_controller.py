@@ -88,6 +88,7 @@ def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
     phases = []
     both_hold_target_errors = []
     last = dict(out.commands)
+    v_last = {rid: np.zeros(6) for rid in last}
     for k in range(1, 1500):
         t = k * T_C
         # the operator drifts the cube slowly along +y (5 mm/s)
@@ -103,6 +104,10 @@ def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
             assert np.all(qc >= arms[rid].q_lower)
             assert np.all(qc <= arms[rid].q_upper)
             assert np.all(np.abs(qc - last[rid]) <= arms[rid].v_max * T_C + 1e-6)
+            # acceleration limits in every phase (the approach's joint leg, the slides, both holding)
+            v = (qc - last[rid]) / T_C
+            assert np.all(np.abs(v - v_last[rid]) <= arms[rid].a_max * T_C + 1e-4), (rid, k, out.transfer.phase)
+            v_last[rid] = v
         if out.holders == frozenset({"R1", "R2"}) and out.hold_reason is None:
             both_hold_target_errors.append(np.linalg.norm(out.T_world_object[:3, 3] - T_target[:3, 3]))
         if not phases or phases[-1] != out.transfer.phase:
