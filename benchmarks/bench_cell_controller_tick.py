@@ -46,13 +46,17 @@ GRIPPER_TICKS = 5
 """A simulated gripper reports closed/open this many ticks after the command."""
 
 
-def bench_cell() -> CellConfig:
-    """The benchmark's cell (see module)."""
+def bench_cell(*, acceleration_limits: bool = True) -> CellConfig:
+    """The benchmark's cell (see module); ``acceleration_limits``: the robots' switch (False: speed only)."""
     return CellConfig(
         name="bench",
         robots=[
-            RobotConfig(id="R1", base=Pose(position=(-0.5, 0.0, 0.0))),
-            RobotConfig(id="R2", base=Pose(position=(0.5, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0))),
+            RobotConfig(id="R1", base=Pose(position=(-0.5, 0.0, 0.0)), acceleration_limits=acceleration_limits),
+            RobotConfig(
+                id="R2",
+                base=Pose(position=(0.5, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0)),
+                acceleration_limits=acceleration_limits,
+            ),
         ],
         object=ObjectConfig(initial_pose=Pose(position=(0.1, 0.0, 0.3)), initial_holder="R1", initial_grasp=1),
         # on the table top, optical axis (camera +z) straight up at the cube
@@ -84,9 +88,9 @@ class TickRecord:
     output: ControllerOutput
 
 
-def scenario() -> Iterator[TickRecord]:
-    """Run the benchmark's scenario (see module), one record per tick."""
-    cell = bench_cell()
+def scenario(cell: CellConfig | None = None) -> Iterator[TickRecord]:
+    """Run the benchmark's scenario (see module) on ``cell`` (default :func:`bench_cell`), one record per tick."""
+    cell = bench_cell() if cell is None else cell
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
     ctl = CellController(cell, arms, CollisionScene(cell))
     commanded = {"R1": True, "R2": False}

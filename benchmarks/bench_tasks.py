@@ -13,6 +13,7 @@ from its holder's gripper): it must print 0.
     python -m benchmarks.bench_tasks                      # every task, pair and single arms
     python -m benchmarks.bench_tasks --tasks turn_+z carry --json
     python -m benchmarks.bench_tasks --tasks turn_+z --seconds 30 --no-single
+    python -m benchmarks.bench_tasks --tasks turn_+z --no-single --acceleration-limits off
 
 Per task: the oracle's limit (``n/a`` until a feasibility oracle is on this branch), each arm alone (progress),
 and the pair: progress, holds / time held, transfers, slowdown (time taken for the progress made over the time
@@ -218,8 +219,15 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="also run the tasks against the service over the WebSocket, on real time (pair only; not carry)",
     )
+    parser.add_argument(
+        "--acceleration-limits",
+        choices=("on", "off"),
+        default="on",
+        help="the robots' acceleration limits (off: speed limits only, the behaviour before issue 13)",
+    )
     parser.add_argument("--log", default="ERROR")
     args = parser.parse_args(argv)
+    overrides = None if args.acceleration_limits == "on" else {"acceleration_limits": False}
     logging.basicConfig(level=args.log, format="%(name)s %(levelname)s %(message)s")
     names = args.tasks or list(TASKS)
     if not args.json:
@@ -229,10 +237,13 @@ def main(argv: list[str] | None = None) -> int:
     wall0 = time.perf_counter()
     for name in names:
         task = TASKS[name]
-        pair = run_task(task, seconds=args.seconds)
+        pair = run_task(task, seconds=args.seconds, robot_overrides=overrides)
         singles = []
         if not args.no_single:
-            singles = [run_task(task, arm=r.id, seconds=args.seconds) for r in load_cell(task.cell_name).robots]
+            singles = [
+                run_task(task, arm=r.id, seconds=args.seconds, robot_overrides=overrides)
+                for r in load_cell(task.cell_name).robots
+            ]
         total_violations += pair.violations + sum(s.violations for s in singles)
         oracle = oracle_limit(task)
         if args.json:

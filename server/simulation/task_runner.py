@@ -185,11 +185,17 @@ def run_task(
     stuck_s: float = STUCK_S,
     method_overrides: Mapping[str, Any] | None = None,
     seed: int = 0,
+    robot_overrides: Mapping[str, Any] | None = None,
 ) -> TaskResult:
     """Run ``task`` with the pair (``arm`` None) or with ``arm`` alone; ``seconds``: the time limit [s]
-    (default ``TIME_LIMIT_FACTOR`` × nominal + ``TIME_LIMIT_EXTRA_S``)."""
+    (default ``TIME_LIMIT_FACTOR`` × nominal + ``TIME_LIMIT_EXTRA_S``); ``robot_overrides``: fields set on every
+    robot of the cell (``{"acceleration_limits": False}``)."""
     wall0 = time.perf_counter()
     cell = load_cell(task.cell_name)
+    if robot_overrides:
+        cell = cell.model_copy(
+            update={"robots": [r.model_copy(update=dict(robot_overrides)) for r in cell.robots]}
+        )
     if arm is not None:
         cell = single_arm_cell(cell, arm)
     limit_s = TIME_LIMIT_FACTOR * task.nominal_s + TIME_LIMIT_EXTRA_S if seconds is None else seconds

@@ -178,7 +178,8 @@ def test_the_guard_refuses_a_command_whose_braking_path_enters_an_obstacle() -> 
     distance, _ = braking_distance(v, arm.a_max, T_C)
     q_new = q0 + (hit - 0.5 * distance[0]) * np.eye(6)[0]  # half its stop before the margin
     q_last = q_new - v * T_C
-    assert clearance(q_new) > guard.safety_distance and clearance(q_last) > guard.safety_distance
+    assert clearance(q_new) > guard.safety_distance
+    assert clearance(q_last) > guard.safety_distance
     verdict = guard.check("R1", q_last, q_new, q_others={}, T_world_object=None, holder_ids=set(), v_last=v)
     assert not verdict.accepted
     assert "braking path" in (verdict.reason or "")
