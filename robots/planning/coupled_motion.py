@@ -306,8 +306,9 @@ def _fraction_interval(
     speed and acceleration limits under the affine model (see module); σ_lo > σ_hi when there is none.
 
     Per joint, with d0 = Δq(0), e = Δq(s_a) − Δq(0): ``lo ≤ d0 + σ·e ≤ hi``, ``lo/hi = v_last·dt ∓ a·dt²``
-    (within ``∓ v_max·dt``); and, toward the target, ``σ·|e| ≤ v_stop(|e|)·dt`` (the stopping rule)."""
-    sig_lo, sig_hi = 0.0, 1.0
+    (within ``∓ v_max·dt``); and, toward the target, ``σ·|e| ≤ v_stop(|e|)·dt`` (the stopping rule), which
+    yields to the lower bound where the two conflict."""
+    sig_lo, sig_hi, sig_stop = 0.0, 1.0, 1.0
     for m in members:
         arm = arms[m.robot_id]
         a = _a_max(arm)
@@ -335,8 +336,10 @@ def _fraction_interval(
                 v_stop = stopping_speed(np.abs(e), a, dt_s)
                 with np.errstate(divide="ignore", invalid="ignore"):
                     cap = np.where(moving, v_stop * dt_s / np.where(moving, np.abs(e), 1.0), np.inf)
-                sig_hi = min(sig_hi, float(np.min(cap)))
-    return sig_lo, sig_hi
+                sig_stop = min(sig_stop, float(np.min(cap)))
+    # the stopping rule yields where it conflicts with the deceleration limit (the target slowed down faster
+    # than the arms can, e.g. the operator's speed scale dropped): decelerate as hard as allowed toward it
+    return sig_lo, min(sig_hi, max(sig_stop, sig_lo))
 
 
 def _brake_together(
@@ -400,11 +403,16 @@ def _accel_limited_step(
     for s in fractions:
         if s <= 0.0:
             continue
-        q_anchor = _solve_all(members, _pose_at(T_now, T_goal, s), arms, validate_target=s == 1.0)
-        if q_anchor is not None:
-            s_anchor = float(s)
+        solved = _solve_all(members, _pose_at(T_now, T_goal, s), arms, validate_target=s == 1.0)
+        if solved is None:
+            first_failure = first_failure or "cannot reach the object pose (no IK solution)"
+            continue
+        # the anchor is a step within the speed limits, as the fractions were without acceleration limits (a
+        # larger one can be a wrist flip of the IK, no direction to scale)
+        if all(within_speed_limits(m.q_last, solved[m.robot_id], arms[m.robot_id].v_max, dt) for m in members):
+            q_anchor, s_anchor = solved, float(s)
             break
-        first_failure = first_failure or "cannot reach the object pose (no IK solution)"
+        first_failure = first_failure or "cannot follow within the joint speed limits"
     q_zero = _solve_all(members, T_now, arms, validate_target=False)
     if q_zero is None:
         reason = "a coupled arm cannot reach the object pose now (no IK solution)"
