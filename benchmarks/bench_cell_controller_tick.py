@@ -1,6 +1,6 @@
 """Time of one CellController.tick (budget: T_c = 18 ms per tick for every arm) in each handover phase.
 
-Run: ``python -m benchmarks.bench_cell_controller_tick [--runs N]``. Two RX60s 1.0 m apart, the cube between
+Run: ``python -m benchmarks.bench_cell_controller_tick [--runs N] [--acceleration-limits on|off]``. Two RX60s 1.0 m apart, the cube between
 them held by R1 (−x face), a table below it and a camera on the table looking up at the cube's bottom face
 (a camera in front of the cube, on −y, would have R1's open finger in its line of sight: the release would
 wait forever). The operator's target drifts along +y at 5 mm/s throughout. The selection (every T_s = 8 ticks)
@@ -139,12 +139,14 @@ def main() -> None:
     warm_up()  # compile or load every kernel first: no timing includes a compilation
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="scenario runs (medians compared across runs)")
+    parser.add_argument("--acceleration-limits", choices=("on", "off"), default="on")
     args = parser.parse_args()
+    cell = bench_cell(acceleration_limits=args.acceleration_limits == "on")
     per_run: list[dict[str, list[float]]] = []
     active = None
     for _ in range(args.runs):
         times: dict[str, list[float]] = defaultdict(list)
-        for rec in scenario():
+        for rec in scenario(cell):
             times[rec.label].append(rec.elapsed_s * 1e3)
             active = rec.output.active_id
         per_run.append(times)
