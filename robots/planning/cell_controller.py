@@ -34,10 +34,10 @@ from robots.kinematics.arm_model import rigid_poses
 from robots.kinematics.cube_grasps import object_grasps
 from robots.kinematics.ik_solution import IkSolution
 from robots.planning.arm_ik import arm_ik
-from robots.planning.coupled_motion import CoupledArm, coupled_step
+from robots.planning.coupled_motion import CoupledArm, brake_together, coupled_step
 from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverMotion, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
-from robots.planning.joint_acceleration import accel_limited_step, braking_step, coupled_braking_paths
+from robots.planning.joint_acceleration import accel_limited_step, braking_step
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
 from robots.safety.command_guard import CommandGuard
@@ -436,8 +436,8 @@ class CellController:
         """One period of every arm's stop at its acceleration limits, and nothing else (a latched hold: no
         transfer or idle move progresses). Each arm takes the next step of the stop the guard checked when
         its last command was accepted; two arms holding the object in a running transfer brake together (one
-        β per period, :func:`~robots.planning.joint_acceleration.coupled_braking_paths`). At rest the commands
-        stay where they are."""
+        β per period, the other holder on the first's object pose by IK,
+        :func:`~robots.planning.coupled_motion.brake_together`). At rest the commands stay where they are."""
         ho = self._handover
         together: list[str] = []
         if ho is not None:
@@ -445,15 +445,14 @@ class CellController:
             holding = ho.holders(gripper_states)
             together = [r for r in (ho.from_id, ho.to_id) if r in holding]
         commands: dict[str, Array] = {}
-        if len(together) > 1:
-            paths = coupled_braking_paths(
-                [self._last[r] for r in together],
-                [self._velocity[r] for r in together],
-                [self._a_max(r) for r in together],
-                self.comm_period_s,
-            )
-            for r, p in zip(together, paths, strict=True):
-                commands[r] = p[0].copy() if p.shape[0] else self._last[r].copy()
+        if ho is not None and len(together) > 1:
+            # both grippers on the cube (no slide): the first's stop moves the object, the other follows it
+            members = [
+                CoupledArm(r, ho.tool_object(r, 0.0), self._last[r], v_last=self._velocity[r]) for r in together
+            ]
+            braked, T_obj = brake_together(members, self.arms, self.comm_period_s, frozenset(together))
+            commands.update(braked)
+            self.T_world_object = np.asarray(T_obj, dtype=np.float64)
         for rid in self.robot_ids:
             if rid not in commands:
                 commands[rid] = braking_step(
@@ -463,6 +462,9 @@ class CellController:
         self._last = {rid: q.copy() for rid, q in commands.items()}
         if ho is None:
             self.T_world_object = self._object_pose()
+        elif len(together) == 1:  # one gripper on the cube: the object moves with its stop
+            r = together[0]
+            self.T_world_object = self._object_pose_at(r, self._last[r], ho.tool_object(r, 0.0)).copy()
         holders = frozenset({self.active_id}) if ho is None else ho.holders(gripper_states)
         return ControllerOutput(
             commands={rid: q.copy() for rid, q in self._last.items()},

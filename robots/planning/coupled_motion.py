@@ -342,7 +342,7 @@ def _fraction_interval(
     return sig_lo, min(sig_hi, max(sig_stop, sig_lo))
 
 
-def _brake_together(
+def brake_together(
     members: Sequence[CoupledArm], arms: Mapping[str, ArmModel], dt_s: float, holder_ids: Set[str]
 ) -> tuple[dict[str, Array], Array]:
     """The coupled arms' next braking commands (6,) [rad] and the object's pose (4, 4) at the first one's.
@@ -448,7 +448,7 @@ def _accel_limited_step(
             reason = failed
             first_failure = first_failure or failed
     assert reason is not None
-    commands, T_brake = _brake_together(members, arms, dt, holder_ids)
+    commands, T_brake = brake_together(members, arms, dt, holder_ids)
     return CoupledStep(T_brake, commands, 0.0, reason, first_failure or reason, braking=True)
 
 

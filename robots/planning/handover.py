@@ -325,6 +325,11 @@ class Handover:
             raise AssertionError("handover reached zero holders")  # pragma: no cover - guarded by the phases
         return frozenset(held)
 
+    def tool_object(self, robot_id: str, offset_m: float) -> Array:
+        """(4, 4) the object in ``robot_id``'s tool frame with the tool backed off ``offset_m`` [m] along its
+        face normal (read-only)."""
+        return self._T_tool_object(robot_id, offset_m)
+
     def _T_tool_object(self, robot_id: str, offset_m: float) -> Array:
         """The object in ``robot_id``'s tool frame, the tool backed off ``offset_m`` along −z_tool (read-only;
         the last few are kept: a tick asks for the same offsets several times)."""

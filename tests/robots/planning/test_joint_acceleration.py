@@ -227,9 +227,11 @@ def test_the_guard_refuses_a_speed_jump_from_rest(cell_and_arms) -> None:
     assert guard.check("R1", q, ramp, q_others={}, T_world_object=None, holder_ids=set()).accepted
 
 
-def test_two_arms_holding_the_object_brake_together_without_parting(cell_and_arms) -> None:
-    """Both grippers on the cube, the operator carrying it at 5 cm/s, then a hold: the object's motion is
-    limited once for both arms, so both put it at the same pose on every tick of the stop too."""
+@pytest.mark.parametrize("latched", [False, True])
+def test_two_arms_holding_the_object_brake_together_without_parting(cell_and_arms, latched: bool) -> None:
+    """Both grippers on the cube, the operator carrying it at 5 cm/s, then a hold (the controller's, or a
+    latched one of the service: ``brake``): the object's motion is limited once for both arms, so both put it
+    at the same pose on every tick of the stop too."""
     from robots.geometry.se3 import pose_inverse
     from tests.robots.planning.test_cell_controller import FakeGripper, _selection
 
@@ -256,7 +258,8 @@ def test_two_arms_holding_the_object_brake_together_without_parting(cell_and_arm
     for k in range(1, 1500):
         t = k * T_C
         T_target = translation(OBJECT_X_M, 0.0 if t_carry is None else 0.05 * (t - t_carry), OBJECT_Z_M)
-        out = c.tick(t, last, {rid: g.state for rid, g in grippers.items()}, T_target)
+        states = {rid: g.state for rid, g in grippers.items()}
+        out = c.brake(states) if latched and t_hold is not None else c.tick(t, last, states, T_target)
         for rid, g in grippers.items():
             g.update(out.gripper[rid])
         for rid, qc in out.commands.items():
