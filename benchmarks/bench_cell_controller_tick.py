@@ -1,6 +1,7 @@
 """Time of one CellController.tick (budget: T_c = 18 ms per tick for every arm) in each handover phase.
 
-Run: ``python -m benchmarks.bench_cell_controller_tick [--runs N] [--acceleration-limits on|off]``. Two RX60s 1.0 m apart, the cube between
+Run: ``python -m benchmarks.bench_cell_controller_tick [--runs N] [--acceleration-limits on|off]`` (default on).
+Two RX60s 1.0 m apart, the cube between
 them held by R1 (−x face), a table below it and a camera on the table looking up at the cube's bottom face
 (a camera in front of the cube, on −y, would have R1's open finger in its line of sight: the release would
 wait forever). The operator's target drifts along +y at 5 mm/s throughout. The selection (every T_s = 8 ticks)

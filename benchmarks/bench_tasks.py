@@ -222,12 +222,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--acceleration-limits",
         choices=("on", "off"),
-        default="on",
-        help="the robots' acceleration limits (off: speed limits only, the behaviour before issue 13)",
+        default=None,
+        help="the robots' acceleration limits (default: the cell's; off: speed limits only, as before issue 13)",
     )
     parser.add_argument("--log", default="ERROR")
     args = parser.parse_args(argv)
-    overrides = None if args.acceleration_limits == "on" else {"acceleration_limits": False}
+    overrides = (
+        None if args.acceleration_limits is None else {"acceleration_limits": args.acceleration_limits == "on"}
+    )
     logging.basicConfig(level=args.log, format="%(name)s %(levelname)s %(message)s")
     names = args.tasks or list(TASKS)
     if not args.json:

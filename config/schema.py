@@ -119,11 +119,12 @@ class RobotConfig(StrictModel):
     joint_upper: tuple[float, float, float, float, float, float] | None = None
     speed_scale: float = Field(1.0, gt=0.0, le=1.0)
     """Fraction of the URDF's (nominal) joint speeds the service may command."""
-    acceleration_limits: bool = True
+    acceleration_limits: bool = False
     """ros2_control's ``has_acceleration_limits``: every command changes each joint's speed by at most
     ``a_max·T_c``, a hold brakes at ``a_max`` (it never stops dead in one period), and the guard accepts a
-    command only if the arm can still brake to rest from it clear of limits and obstacles. False: the
-    commanded speed may jump from 0 to ``v_max`` in one period (the behaviour before issue 13)."""
+    command only if the arm can still brake to rest from it clear of limits and obstacles. False (the default
+    for now, README "Acceleration limits" says why): the commanded speed may jump from 0 to ``v_max`` in one
+    period, as before issue 13."""
     joint_accelerations: tuple[float, float, float, float, float, float] | None = None
     """ros2_control's ``max_acceleration`` per joint, a_max [rad/s²]; None: the URDF's nominal speed /
     ``time_to_speed_s``. The RX60 manual gives no acceleration figure: the default is a stated conservative

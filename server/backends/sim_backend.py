@@ -79,9 +79,12 @@ class SimBackend(ArmBackend):
         self._v: Array = np.zeros(6)
         """Simulated joint velocities (6,) [rad/s]."""
         self._q_command: Array = q0.copy()
-        self._command_moving = False
-        """A new command came since the last step (the stream moves): no stopping rule toward it this step
-        (it is one period ahead); without one the arm slows to stop on the command it has."""
+        self._stream_rest: Array = q0.copy()
+        """Where the command stream comes to rest if it brakes from its last command at a_max [rad]."""
+        self._steps_since_command = 0
+        """Servo steps since the last new command: the stream moves while this is at most 1 (the command is
+        about a period ahead; a step that runs before the next command arrives, as the real-time loops drift,
+        must not brake); after that the stream has stopped and the arm slows to stop on the command it has."""
         self._feedback: JointFeedback | None = None
         self._connected = True
         self._fault_reason: str | None = None
@@ -117,7 +120,14 @@ class SimBackend(ArmBackend):
         if not self._connected or self._fault_reason is not None:
             # a lost link delivers nothing; a faulted controller refuses motion
             return
-        self._command_moving = not np.array_equal(q, self._q_command)
+        if not np.array_equal(q, self._q_command):
+            self._steps_since_command = 0
+        # where the stream would come to rest if it braked from this command (its speed: the step over T_c)
+        v_stream = np.clip((q - self._q_command) / self.comm_period_s, -self.v_max, self.v_max)
+        stop = braking_path(q, v_stream, self.a_max, self.comm_period_s) if np.isfinite(self.a_max).any() else None
+        self._stream_rest = np.asarray(
+            q if stop is None or stop.shape[0] == 0 else stop[-1], dtype=np.float64
+        ).copy()
         self._q_command = q.copy()
         self.commands_received += 1
         self.last_command_time_s = self.clock()
@@ -131,7 +141,8 @@ class SimBackend(ArmBackend):
         path = braking_path(self._q, self._v, self.a_max, self.comm_period_s)
         end = self._q if path.shape[0] == 0 else path[-1]
         self._q_command = np.clip(end, self.q_lower, self.q_upper)
-        self._command_moving = False
+        self._stream_rest = self._q_command.copy()
+        self._steps_since_command = 2
 
     def feedback(self) -> JointFeedback | None:
         return self._feedback
@@ -221,12 +232,14 @@ class SimBackend(ArmBackend):
         # the drives: each joint's speed changes by at most a_max·dt; toward a command at rest it slows in time
         # to stop on it (the stopping rule of robots.planning.joint_acceleration)
         q_ref = self._q + scale * error
-        goal = None if self._command_moving else self._q_command
+        # the stopping rule aims where the stream would stop: a steady stream is followed at its own speed, an arm
+        # that fell behind catches up without overshooting the stream, and a stream that stopped is landed on
+        goal = self._stream_rest if self._steps_since_command <= 1 else self._q_command
         q_next = accel_limited_step(self._q, self._v, q_ref, goal, self.v_max, self.a_max, dt_s)
         q_next = np.clip(q_next, self.q_lower, self.q_upper)
         self._v = (q_next - self._q) / dt_s
         self._q = q_next
-        self._command_moving = False  # until a new command comes: then it stops on this one
+        self._steps_since_command += 1
 
     def simulate_period(self, dt_s: float) -> None:
         """One feedback period on simulated time, as the arm's own loop does it: move for ``dt_s`` [s], then

@@ -158,7 +158,7 @@ def test_the_simulated_drives_keep_the_acceleration_limits_and_a_hold_brakes() -
     from robots.planning.joint_acceleration import braking_path, segment_commands
 
     dt = 0.018
-    a_max = LIMITS.a_max
+    a_max = JointLimits.from_robot(RobotConfig(id="R1", acceleration_limits=True)).a_max
     assert np.all(np.isfinite(a_max))
     sim = make_sim(a_max=a_max)
     goal = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0])

@@ -76,9 +76,16 @@ def test_initial_state_holds_the_object_at_its_initial_pose(cell_and_arms) -> No
     np.testing.assert_allclose(c.T_world_object[:3, 3], (OBJECT_X_M, 0.0, OBJECT_Z_M), atol=1e-9)
 
 
-def test_full_handover_never_drops_the_object(cell_and_arms) -> None:
-    _, arms, _ = cell_and_arms
-    c = _controller(cell_and_arms)
+@pytest.mark.parametrize("acceleration_limits", [False, True])
+def test_full_handover_never_drops_the_object(cell_and_arms, acceleration_limits: bool) -> None:
+    cell, arms, scene = cell_and_arms
+    if acceleration_limits:
+        cell = cell.model_copy(
+            update={"robots": [r.model_copy(update={"acceleration_limits": True}) for r in cell.robots]}
+        )
+        arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+        assert np.all(np.isfinite(arms["R1"].a_max))
+    c = CellController(cell, arms, scene)
     grippers = {"R1": FakeGripper(True), "R2": FakeGripper(False)}
     q = dict(c.initial_q)
     T_target = object_pose()

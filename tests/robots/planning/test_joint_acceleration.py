@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from config.schema import BoxObstacle, Pose, RobotConfig
+from config.schema import BoxObstacle, CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.geometry.se3 import translation
 from robots.kinematics.arm_model import ArmModel
@@ -33,9 +33,16 @@ T_C = 0.018
 TOL = 1e-6  # [rad/s] on a speed change (the guard's own tolerance is 1e-6 rad per T_c)
 
 
+def _limited(cell: CellConfig) -> CellConfig:
+    """``cell`` with the acceleration limits on for every robot (the schema's default is off for now)."""
+    return cell.model_copy(
+        update={"robots": [r.model_copy(update={"acceleration_limits": True}) for r in cell.robots]}
+    )
+
+
 @pytest.fixture(scope="module")
 def cell_and_arms():
-    cell = two_arm_cell()
+    cell = _limited(two_arm_cell())
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
     return cell, arms, CollisionScene(cell)
 
@@ -47,7 +54,7 @@ def _speed_changes(Q: np.ndarray) -> np.ndarray:
 
 
 def test_the_default_accelerations_are_the_nominal_speeds_over_the_time_to_speed() -> None:
-    cell = two_arm_cell()
+    cell = _limited(two_arm_cell())
     arm = ArmModel(cell.robots[0], cell.gripper)
     v_nominal = np.radians([287.0, 287.0, 319.0, 410.0, 320.0, 700.0])  # rx60.md, URDF
     np.testing.assert_allclose(arm.a_max, v_nominal / 0.2, rtol=1e-3)
@@ -55,6 +62,7 @@ def test_the_default_accelerations_are_the_nominal_speeds_over_the_time_to_speed
     np.testing.assert_array_equal(fixed.a_max, np.full(6, 10.0))
     off = ArmModel(cell.robots[0].model_copy(update={"acceleration_limits": False}), cell.gripper)
     assert np.all(np.isinf(off.a_max))
+    assert not RobotConfig(id="R9").acceleration_limits  # opt-in for now (README)
     with pytest.raises(ValidationError):
         RobotConfig(id="R9", joint_accelerations=(1.0, 1.0, 1.0, 1.0, 0.0, 1.0))
 
@@ -149,7 +157,7 @@ def test_a_hold_from_full_speed_brakes_within_the_braking_distance_and_the_limit
 
 
 def _guard_with_box(box_position: tuple[float, float, float]) -> tuple[CommandGuard, ArmModel, CollisionScene]:
-    cell = two_arm_cell()
+    cell = _limited(two_arm_cell())
     box = BoxObstacle(name="wall", pose=Pose(position=box_position), size=(0.4, 0.05, 0.8))
     cell = cell.model_copy(update={"obstacles": [box]})
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
