@@ -1,6 +1,7 @@
 """Time of one CellController.tick (budget: T_c = 18 ms per tick for every arm) in each handover phase.
 
-Run: ``python -m benchmarks.bench_cell_controller_tick [--runs N]``. Two RX60s 1.0 m apart, the cube between
+Run: ``python -m benchmarks.bench_cell_controller_tick [--runs N] [--acceleration-limits on|off]`` (default on).
+Two RX60s 1.0 m apart, the cube between
 them held by R1 (−x face), a table below it and a camera on the table looking up at the cube's bottom face
 (a camera in front of the cube, on −y, would have R1's open finger in its line of sight: the release would
 wait forever). The operator's target drifts along +y at 5 mm/s throughout. The selection (every T_s = 8 ticks)
@@ -46,13 +47,17 @@ GRIPPER_TICKS = 5
 """A simulated gripper reports closed/open this many ticks after the command."""
 
 
-def bench_cell() -> CellConfig:
-    """The benchmark's cell (see module)."""
+def bench_cell(*, acceleration_limits: bool = True) -> CellConfig:
+    """The benchmark's cell (see module); ``acceleration_limits``: the robots' switch (False: speed only)."""
     return CellConfig(
         name="bench",
         robots=[
-            RobotConfig(id="R1", base=Pose(position=(-0.5, 0.0, 0.0))),
-            RobotConfig(id="R2", base=Pose(position=(0.5, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0))),
+            RobotConfig(id="R1", base=Pose(position=(-0.5, 0.0, 0.0)), acceleration_limits=acceleration_limits),
+            RobotConfig(
+                id="R2",
+                base=Pose(position=(0.5, 0.0, 0.0), orientation=(0.0, 0.0, 0.0, 1.0)),
+                acceleration_limits=acceleration_limits,
+            ),
         ],
         object=ObjectConfig(initial_pose=Pose(position=(0.1, 0.0, 0.3)), initial_holder="R1", initial_grasp=1),
         # on the table top, optical axis (camera +z) straight up at the cube
@@ -84,9 +89,9 @@ class TickRecord:
     output: ControllerOutput
 
 
-def scenario() -> Iterator[TickRecord]:
-    """Run the benchmark's scenario (see module), one record per tick."""
-    cell = bench_cell()
+def scenario(cell: CellConfig | None = None) -> Iterator[TickRecord]:
+    """Run the benchmark's scenario (see module) on ``cell`` (default :func:`bench_cell`), one record per tick."""
+    cell = bench_cell() if cell is None else cell
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
     ctl = CellController(cell, arms, CollisionScene(cell))
     commanded = {"R1": True, "R2": False}
@@ -135,12 +140,14 @@ def main() -> None:
     warm_up()  # compile or load every kernel first: no timing includes a compilation
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="scenario runs (medians compared across runs)")
+    parser.add_argument("--acceleration-limits", choices=("on", "off"), default="on")
     args = parser.parse_args()
+    cell = bench_cell(acceleration_limits=args.acceleration_limits == "on")
     per_run: list[dict[str, list[float]]] = []
     active = None
     for _ in range(args.runs):
         times: dict[str, list[float]] = defaultdict(list)
-        for rec in scenario():
+        for rec in scenario(cell):
             times[rec.label].append(rec.elapsed_s * 1e3)
             active = rec.output.active_id
         per_run.append(times)

@@ -186,16 +186,24 @@ def run_task(
     stuck_s: float = STUCK_S,
     method_overrides: Mapping[str, Any] | None = None,
     seed: int = 0,
+    robot_overrides: Mapping[str, Any] | None = None,
 ) -> TaskResult:
     """Run ``task`` with the pair (``arm`` None) or with ``arm`` alone; ``seconds``: the time limit [s]
-    (default ``TIME_LIMIT_FACTOR`` × nominal + ``TIME_LIMIT_EXTRA_S``).
+    (default ``TIME_LIMIT_FACTOR`` × nominal + ``TIME_LIMIT_EXTRA_S``); ``robot_overrides``: fields set on every
+    robot of the cell (``{"acceleration_limits": False}``).
 
     The planners' budgets are counted in iterations (a :class:`CountingClock`, as ``vrobot replay`` does), not
     in host seconds: a run is the same on a loaded host as on an idle one."""
     use_planning_clock(CountingClock())
     try:
         return _run_task(
-            task, arm=arm, seconds=seconds, stuck_s=stuck_s, method_overrides=method_overrides, seed=seed
+            task,
+            arm=arm,
+            seconds=seconds,
+            stuck_s=stuck_s,
+            method_overrides=method_overrides,
+            seed=seed,
+            robot_overrides=robot_overrides,
         )
     finally:
         use_planning_clock(None)
@@ -209,9 +217,14 @@ def _run_task(
     stuck_s: float = STUCK_S,
     method_overrides: Mapping[str, Any] | None = None,
     seed: int = 0,
+    robot_overrides: Mapping[str, Any] | None = None,
 ) -> TaskResult:
     wall0 = time.perf_counter()
     cell = load_cell(task.cell_name)
+    if robot_overrides:
+        cell = cell.model_copy(
+            update={"robots": [r.model_copy(update=dict(robot_overrides)) for r in cell.robots]}
+        )
     if arm is not None:
         cell = single_arm_cell(cell, arm)
     limit_s = TIME_LIMIT_FACTOR * task.nominal_s + TIME_LIMIT_EXTRA_S if seconds is None else seconds
