@@ -218,6 +218,7 @@ class Evaluator:
         """The chain look-ahead's plan the last cycle followed (None: none applied)."""
         self._plan: _HeldPlan | None = None
         self._planning = False
+        self._last_situation: tuple[str | None, int | None] | None = None
         """The caller refreshes the plan every cycle (:meth:`refresh_plan`): a new hold waits for its plan."""
         self._plan_request: tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None = None
         self._last_selected: str | None = None
@@ -411,8 +412,13 @@ class Evaluator:
             self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
         elif self._chain is not None and self._transfer_under_way(inp):
             pass  # the speed the chain was planned for holds until the handover is over
-        elif self._planning and self._situation(inp) is not None and _moving(T_means, pred.times_s):
-            # a new hold (or the first cycle): its plan comes with the next cycle; no transfer starts blind
+        elif (
+            self._planning
+            and self._situation(inp) is not None
+            and self._situation(inp) != self._last_situation
+            and _moving(T_means, pred.times_s)
+        ):
+            # the first cycle of a new hold: its plan comes with the next cycle; no transfer starts blind
             # (the plan would check that the incoming arm can grasp and this one release), unless the active
             # arm cannot go on at all
             act = evaluations.get(inp.active_id) if inp.active_id is not None else None
@@ -436,6 +442,7 @@ class Evaluator:
 
         # the chain look-ahead for the next cycle, computed by refresh_plan() once this result is sent
         self._plan_request = self._chain_request(inp, candidates, T_means, pred.times_s)
+        self._last_situation = self._situation(inp)
 
         # learn d' from the active robot: its IK along the predicted means vs. the joints it will measure
         if active is not None and active.robot_id in candidates:
@@ -520,6 +527,11 @@ class Evaluator:
         plan = self._chain.plan(**kwargs)
         self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
         return plan
+
+    def drop_plan(self) -> None:
+        """No plan for the next cycle (the caller had no time to make it): that cycle decides without one."""
+        self._plan_request = None
+        self._plan = None
 
     def _plan_for(self, inp: EvaluationInput) -> ChainPlan | None:
         """The plan :meth:`refresh_plan` made after the previous cycle, if it is for this situation: the same

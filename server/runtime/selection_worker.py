@@ -114,7 +114,12 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
                 period_s = cell.method.timing.selection_period_s
                 result = evaluate_and_plan(evaluator, approach, idle, inp, selection_period_s=period_s)
                 conn.send(("result", seq, result))
-                evaluator.refresh_plan()  # the chain look-ahead for the next cycle, after the answer
+                # the chain look-ahead for the next cycle, after the answer; skipped when the next request is
+                # already waiting (a loaded host): that cycle goes without it rather than late
+                if conn.poll(0):
+                    evaluator.drop_plan()
+                else:
+                    evaluator.refresh_plan()
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))
