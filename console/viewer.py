@@ -12,7 +12,7 @@ import asyncio
 import logging
 import threading
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import viser
 
@@ -22,6 +22,9 @@ from console.ellipsoids import EllipsoidLayer
 from console.index_graphs import IndexGraphs, IndexHistory
 from console.prediction_layer import PredictionLayer
 from console.service_view import RuntimeServiceView, ServiceView
+
+if TYPE_CHECKING:
+    from server.service_api import ServiceApi
 
 logger = logging.getLogger(__name__)
 
@@ -110,8 +113,8 @@ class Console:
         return True
 
 
-def start_console(service: Any, *, host: str = "127.0.0.1", port: int = 8080) -> ConsoleHandle:
-    """Start the 3D console for ``service`` (a ``VirtualRobotService``); call it on the service's loop.
+def start_console(service: ServiceApi, *, host: str = "127.0.0.1", port: int = 8080) -> ConsoleHandle:
+    """Start the 3D console for ``service`` (a :class:`~server.service_api.ServiceApi`), on the service's loop.
 
     ``host`` defaults to loopback: nothing outside this machine reaches the console unless asked.
     """
@@ -121,7 +124,7 @@ def start_console(service: Any, *, host: str = "127.0.0.1", port: int = 8080) ->
     bound = int(server.get_port())
     if bound != port:
         logger.warning("viewer port %d busy: the console listens on %d", port, bound)
-    console = Console(server, view, token=str(service.token))
+    console = Console(server, view, token=service.token)
     handle = ConsoleHandle(server=server, port=bound, host=host, console=console)
     period_s = float(view.cell.method.timing.selection_period_s)
 

@@ -40,6 +40,8 @@ from config.schema import CellConfig, Pose
 from robots.collision.obstacle import validated_pose
 from robots.geometry.se3 import pose_matrix, pose_to_position_quat
 from robots.kinematics.cube_grasps import grasp_faces
+from robots.planning.cell_controller import ControllerOutput
+from robots.planning.handover import TransferState
 from robots.selection.selection_result import (
     EvaluationInput,
     OperatorTrajectory,
@@ -48,14 +50,15 @@ from robots.selection.selection_result import (
 )
 from server.backends import make_backend
 from server.backends.arm_backend import ArmBackend, BackendError, GripperState
-from server.backends.joint_limits import JointLimits
+from server.backends.joint_limits import HasJointLimits, JointLimits
+from server.demo.demo_player import DEMOS, DemoPlayer
 from server.recording.service_recording import ServiceRecording
 from server.recording.session_recorder import SessionRecorder
-from server.runtime.core import Core, CoreUnavailableError, load_core
+from server.runtime.core import Core, build_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.following_error import FollowingErrorWatchdog
 from server.runtime.prometheus_metrics import ServicePrometheus
-from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
+from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
 from server.teleop.messages import (
     ErrorCode,
     HoldCommand,
@@ -150,24 +153,16 @@ class VirtualRobotService:
         self.selection_period_s = timing.selection_period_s
         self.core_error: str | None = None
         if core is None and load:
-            try:
-                core = load_core(cell, evaluator=not selection_worker)
-            except CoreUnavailableError as e:
-                logger.warning("%s: the service runs held", e)
-                self.core_error = str(e)
+            core = build_core(cell, selection=not selection_worker)
         elif core is None:
             self.core_error = "algorithm core not loaded"
         self.core = core
         self.worker: SelectionWorker | None = None
-        if core is not None and core.evaluator is None:
+        if core is not None and core.selection is None:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
         self._worker_restart: asyncio.Task[None] | None = None
         self._stop_task: asyncio.Task[None] | None = None
-        self._approach: Any = None
-        """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
-        self._idle_planning: Any = None
-        """``IdlePlanning`` likewise."""
-        self.limits: dict[str, Any] = {
+        self.limits: dict[str, HasJointLimits] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
         holder = cell.object.initial_holder or cell.robots[0].id
@@ -208,7 +203,7 @@ class VirtualRobotService:
         """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
         self._demo_task: asyncio.Task[None] | None = None
-        self.last_output: Any = None
+        self.last_output: ControllerOutput | None = None
         self.last_result: SelectionResult | None = None
         self.last_state: dict[str, Any] | None = None
         self.cycle = 0
@@ -277,8 +272,6 @@ class VirtualRobotService:
     @property
     def demo_names(self) -> tuple[str, ...]:
         """The built-in demos this cell can play (``pipe`` needs a cylinder obstacle named ``pipe``)."""
-        from server.demo.demo_player import DEMOS
-
         has_pipe = any(o.name == "pipe" and o.kind == "cylinder" for o in self.cell.obstacles)
         return tuple(d for d in DEMOS if d != "pipe" or has_pipe)
 
@@ -288,8 +281,6 @@ class VirtualRobotService:
 
     def start_demo(self, name: str) -> None:
         """Play a built-in trajectory as the operator (refused while an operator or another demo is on)."""
-        from server.demo.demo_player import DemoPlayer
-
         if name not in self.demo_names:
             raise ValueError(f"unknown demo {name!r} for this cell; available: {', '.join(self.demo_names)}")
         if self.demo_playing:
@@ -666,7 +657,7 @@ class VirtualRobotService:
         result: SelectionResult | None = None
         if self.core is not None:
             # the active arm the evaluation's input is built with (see _evaluation_input)
-            active_at_request = getattr(self.last_output, "active_id", None)
+            active_at_request = self.last_output.active_id if self.last_output is not None else None
             result = await self._evaluate(now)
             if result is not None and self._command_loop_running():
                 # the result came at an arbitrary moment: apply it right after the next command tick, so
@@ -725,21 +716,10 @@ class VirtualRobotService:
         return result
 
     def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
-        """The worker's job (:func:`~server.runtime.selection_worker.evaluate_and_plan`) in this process."""
+        """The worker's job (:meth:`~server.runtime.core.SelectionCore.evaluate_and_plan`) in this process."""
         assert self.core is not None
-        if self._approach is None:
-            from robots.planning.approach_path import ApproachPlanning
-            from robots.planning.idle_path import IdlePlanning
-
-            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.selection_scene)
-            self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.selection_scene)
-        return evaluate_and_plan(
-            self.core.evaluator,
-            self._approach,
-            self._idle_planning,
-            inp,
-            selection_period_s=self.selection_period_s,
-        )
+        assert self.core.selection is not None
+        return self.core.selection.evaluate_and_plan(inp, selection_period_s=self.selection_period_s)
 
     def _restart_worker(self) -> None:
         """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""
@@ -775,7 +755,7 @@ class VirtualRobotService:
                 )
             )
         times, positions, quats = zip(*self._trajectory, strict=True)
-        active = getattr(self.last_output, "active_id", None) if self.last_output is not None else None
+        active = self.last_output.active_id if self.last_output is not None else None
         return EvaluationInput(
             time_s=now,
             robots=tuple(robots),
@@ -787,7 +767,7 @@ class VirtualRobotService:
             active_id=active if active is not None else next(iter(holders), None),
             T_world_object=self.T_world_object,
             busy_grasps=frozenset(committed.values()),
-            object_held=self.held or bool(getattr(self.last_output, "held", False)),
+            object_held=self.held or (self.last_output is not None and self.last_output.held),
         )
 
     # ------------------------------------------------------------------ state
@@ -816,9 +796,9 @@ class VirtualRobotService:
         out = self.last_output
         result = self.last_result
         holders = self._holders()
-        held = self.held or bool(getattr(out, "held", False))
-        reason = self._hold_reason or (getattr(out, "hold_reason", None) if out is not None else None)
-        transfer = getattr(out, "transfer", None)
+        held = self.held or (out is not None and out.held)
+        reason = self._hold_reason or (out.hold_reason if out is not None else None)
+        transfer = out.transfer if out is not None else TransferState()
         robots = []
         for rid, b in self.backends.items():
             fb = b.feedback()
@@ -844,12 +824,8 @@ class VirtualRobotService:
             "type": "state",
             "cycle": self.cycle,
             "time": now - self.started_at_s,
-            "active": getattr(out, "active_id", None) if out is not None else next(iter(holders), None),
-            "transfer": {
-                "phase": str(getattr(transfer, "phase", "none")),
-                "from": getattr(transfer, "from_id", None),
-                "to": getattr(transfer, "to_id", None),
-            },
+            "active": out.active_id if out is not None else next(iter(holders), None),
+            "transfer": {"phase": str(transfer.phase), "from": transfer.from_id, "to": transfer.to_id},
             "held": held,
             "reason": reason,
             "operator_speed_scale": self.operator_speed_scale,

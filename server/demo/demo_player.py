@@ -1,7 +1,7 @@
 """Built-in operator trajectories played as twist commands through the operator's own path.
 
 The player takes the operator slot (a human operator then gets ``operator_taken``) and sends one twist every
-T_c with :meth:`VirtualRobotService.handle_command`, exactly as a WebSocket operator would, so every check
+T_c with the service's ``handle_command``, exactly as a WebSocket operator would, so every check
 (speed caps, reach, hold) applies. Trajectories:
 
 - ``pipe``: the object orbits the axis of the obstacle named ``pipe`` (two full turns of the target, counted by
@@ -46,8 +46,8 @@ import numpy.typing as npt
 
 from config.schema import CylinderObstacle
 from robots.geometry.se3 import pose_error, poses_differ, quat_conjugate, quat_log, quat_multiply, quat_to_matrix
+from server.service_api import ServiceApi
 from server.teleop.messages import ProtocolError, TwistCommand
-from server.virtual_robot_service import VirtualRobotService
 
 logger = logging.getLogger(__name__)
 
@@ -73,7 +73,7 @@ RESUME_AFTER_S = 0.5
 """A service hold whose faults have all cleared is resumed by the player after this long [s] (see module)."""
 
 
-def pipe_orbit(service: VirtualRobotService, *, turns: float = 2.0) -> tuple[TwistAt, float]:
+def pipe_orbit(service: ServiceApi, *, turns: float = 2.0) -> tuple[TwistAt, float]:
     """Orbit about the pipe's axis: (twist function, duration [s])."""
     pipe = next((o for o in service.cell.obstacles if o.name == "pipe"), None)
     if not isinstance(pipe, CylinderObstacle):
@@ -109,7 +109,7 @@ class OrbitAngle:
     """How far the operator's target has gone round the pipe's axis [rad], accumulated (unwrapped) at each call;
     the pipe demo is done after ``turns`` full turns of it, whatever its clock says."""
 
-    def __init__(self, service: VirtualRobotService, *, turns: float = 2.0) -> None:
+    def __init__(self, service: ServiceApi, *, turns: float = 2.0) -> None:
         pipe = next(o for o in service.cell.obstacles if o.name == "pipe")
         self._service = service
         self._centre = np.asarray(pipe.pose.position, dtype=np.float64)
@@ -130,7 +130,7 @@ class OrbitAngle:
         return abs(self.angle_rad) >= self.goal_rad
 
 
-def inspection_turn(service: VirtualRobotService, *, turns: float = INSPECTION_TURNS) -> tuple[TwistAt, float]:
+def inspection_turn(service: ServiceApi, *, turns: float = INSPECTION_TURNS) -> tuple[TwistAt, float]:
     """Turn the cube about world z at ``INSPECTION_TURN_RATE``, never back: (twist function, duration [s])."""
     rate = min(INSPECTION_TURN_RATE, 0.5 * service.cell.server.max_angular_speed)
     linear, angular = np.zeros(3), np.array([0.0, 0.0, rate])
@@ -145,7 +145,7 @@ class TurnAngle:
     """How far the operator's target has turned about a world axis [rad], accumulated (signed) at each call;
     the inspection demo is done after ``turns`` full turns of it, whatever its clock says."""
 
-    def __init__(self, service: VirtualRobotService, axis: Array, *, turns: float = INSPECTION_TURNS) -> None:
+    def __init__(self, service: ServiceApi, axis: Array, *, turns: float = INSPECTION_TURNS) -> None:
         self._service = service
         self._axis = np.asarray(axis, dtype=np.float64) / float(np.linalg.norm(axis))
         self.goal_rad = turns * 2.0 * math.pi
@@ -168,7 +168,7 @@ class DemoPlayer:
 
     def __init__(
         self,
-        service: VirtualRobotService,
+        service: ServiceApi,
         twist_at: TwistAt,
         duration_s: float,
         name: str,
@@ -200,7 +200,7 @@ class DemoPlayer:
         self._still_part = False
 
     @classmethod
-    def for_cell(cls, service: VirtualRobotService, name: str) -> DemoPlayer:
+    def for_cell(cls, service: ServiceApi, name: str) -> DemoPlayer:
         if name == "pipe":
             twist, duration = pipe_orbit(service)
             return cls(service, twist, duration, name, done=OrbitAngle(service))
@@ -215,7 +215,7 @@ class DemoPlayer:
         """The Virtual Robot is not holding the object still and the object is with the target."""
         svc = self.service
         out = svc.last_output
-        if svc.held or (out is not None and bool(getattr(out, "held", False))):
+        if svc.held or (out is not None and out.held):
             return False
         dp, dr = pose_error(svc.T_world_object, svc.target.T_world_target)
         return bool(dp <= LAG_M and dr <= LAG_RAD)
@@ -286,7 +286,8 @@ class DemoPlayer:
         target = self.service.target
         why = (
             self.service.hold_reason
-            or getattr(self.service.last_output, "hold_reason", None)  # the Virtual Robot holds the object still
+            # the Virtual Robot holds the object still
+            or (self.service.last_output.hold_reason if self.service.last_output is not None else None)
             or ("the target is at the edge of the workspace" if target.at_workspace_edge else None)
             or ("the target waits for the object (the arms do not follow)" if target.waiting_for_object else None)
         )

@@ -25,7 +25,7 @@ import os
 import time
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -33,20 +33,12 @@ import numpy.typing as npt
 from config.schema import CellConfig, SelectionConfig
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 
-if TYPE_CHECKING:
-    from robots.planning.approach_path import ApproachPlanning
-    from robots.planning.idle_path import IdlePlanning
-    from robots.selection.evaluator import Evaluator
-
 logger = logging.getLogger(__name__)
 
 Array = npt.NDArray[np.float64]
 
 WORKER_NICENESS = 5
 """Added to the worker's nice value: the command loop's process is scheduled first [nice steps]."""
-PLANNING_DEADLINE_FRACTION = 0.7
-"""Evaluation, approach and idle planning of one cycle end within this fraction of T_s from the request [1];
-the rest of the period covers the IPC and the service's own handling of the result."""
 STARTUP_TIMEOUT_S = 60.0
 """The worker must report ready (imports, ψ_ref) within this [s]."""
 
@@ -59,41 +51,16 @@ class SelectionWorkerError(RuntimeError):
         self.reason = reason
 
 
-def evaluate_and_plan(
-    evaluator: Evaluator,
-    approach: ApproachPlanning,
-    idle: IdlePlanning,
-    inp: EvaluationInput,
-    *,
-    selection_period_s: float,
-) -> SelectionResult:
-    """One selection cycle's job: the evaluation (Eqs. 1–13), then the selected robot's approach path and the
-    idle robots' paths, all within ``PLANNING_DEADLINE_FRACTION`` of the period (the worker's and, with the
-    selection in a thread, the service's)."""
-    from robots.planning.planning_budget import deadline_in
-
-    deadline_s = deadline_in(PLANNING_DEADLINE_FRACTION * selection_period_s)
-    result = approach.with_approach_path(inp, evaluator.evaluate(inp), deadline_s=deadline_s)
-    return idle.with_idle_paths(inp, result, deadline_s=deadline_s)
-
-
 def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pragma: no cover - child process
     """Child process: build the evaluator from the cell, then answer ``evaluate`` / ``obstacle`` requests."""
     with contextlib.suppress(OSError):
         os.nice(niceness)
-    from robots.collision.collision_scene import CollisionScene
+    # the core's imports (and their compiled kernels' loading) run at the worker's lower priority
     from robots.compiled import warm_up
-    from robots.kinematics.arm_model import ArmModel
-    from robots.planning.approach_path import ApproachPlanning
-    from robots.planning.idle_path import IdlePlanning
-    from robots.selection.evaluator import Evaluator
+    from server.runtime.core import build_selection_core
 
     cell = CellConfig.model_validate_json(cell_json)
-    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
-    scene = CollisionScene(cell)
-    evaluator = Evaluator(cell, arms, scene)
-    approach = ApproachPlanning(cell, arms, scene)
-    idle = IdlePlanning(cell, arms, scene)
+    selection = build_selection_core(cell)
     warm_up()  # the first evaluation does not compile (robots/compiled.py)
     conn.send(("ready", os.getpid()))
     while True:
@@ -105,14 +72,14 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
         if kind == "stop":
             return
         if kind == "obstacle":
-            scene.set_obstacle_pose(msg[1], msg[2])
+            selection.scene.set_obstacle_pose(msg[1], msg[2])
         elif kind == "selection":  # the evaluator reads cell.method.selection every cycle
             cell.method.selection = SelectionConfig.model_validate_json(msg[1])
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
             try:
                 period_s = cell.method.timing.selection_period_s
-                result = evaluate_and_plan(evaluator, approach, idle, inp, selection_period_s=period_s)
+                result = selection.evaluate_and_plan(inp, selection_period_s=period_s)
                 conn.send(("result", seq, result))
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")

@@ -16,6 +16,7 @@ import secrets
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
+from server.service_api import ServiceApi
 from server.teleop.messages import (
     ErrorCode,
     Hello,
@@ -24,7 +25,6 @@ from server.teleop.messages import (
     error_message,
     parse_client_message,
 )
-from server.virtual_robot_service import VirtualRobotService
 
 logger = logging.getLogger(__name__)
 
@@ -34,7 +34,7 @@ HELLO_TIMEOUT_S = 5.0
 router = APIRouter()
 
 
-def _welcome(service: VirtualRobotService, role: str) -> dict[str, object]:
+def _welcome(service: ServiceApi, role: str) -> dict[str, object]:
     cell = service.cell
     return Welcome(
         role=role,
@@ -57,7 +57,7 @@ async def _send_states(ws: WebSocket, queue: asyncio.Queue[str]) -> None:
 
 @router.websocket("/ws/teleop")
 async def teleop(ws: WebSocket) -> None:
-    service: VirtualRobotService = ws.app.state.service
+    service: ServiceApi = ws.app.state.service
     await ws.accept()
     try:
         async with asyncio.timeout(HELLO_TIMEOUT_S):

@@ -17,14 +17,14 @@ from config.loader import load_cell
 from robots.compiled import compiled_signatures, warm_up
 from server.app import create_app
 from server.http_server import serve_in_thread
-from server.runtime.core import load_core
+from server.runtime.core import build_core
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("demo", ["pipe", "inspection"])
 def test_the_service_compiles_nothing_after_its_warm_up(demo: str) -> None:
     cell = load_cell(demo)
-    load_core(cell)  # imports every kernel module and warms them up, as the service's start-up does
+    build_core(cell)  # imports every kernel module and warms them up, as the service's start-up does
     warm_up()
     before = compiled_signatures()
     assert len(before) >= 10, "the kernels are registered"

@@ -31,9 +31,9 @@ CALL_TIMEOUT_S = 10.0
 
 def initial_joints(cell: CellConfig) -> dict[str, npt.NDArray[np.float64]]:
     """(6,) [rad] per robot where the cell controller expects it at start-up (``CellController.initial_q``)."""
-    from server.runtime.core import load_core
+    from server.runtime.core import build_core
 
-    core = load_core(cell, evaluator=False)
+    core = build_core(cell, selection=False)
     return {rid: np.asarray(q, dtype=np.float64) for rid, q in core.controller.initial_q.items()}
 
 
