@@ -21,12 +21,10 @@ from console.service_view import (
     ConsoleCommand,
     ConsoleCommandError,
     DemoRequest,
-    HoldRequest,
-    ResumeRequest,
     SelectionParametersRequest,
     ServiceView,
-    TargetPoseRequest,
 )
+from server.teleop.messages import HoldCommand, PoseCommand, ResumeCommand
 
 logger = logging.getLogger(__name__)
 
@@ -138,7 +136,7 @@ class OperatorControls:
     def _wire(self) -> None:
         @self.hold_button.on_click
         def _(_: Any) -> None:
-            self._send(HoldRequest("hold from the console"))
+            self._send(HoldCommand(type="hold"))
 
         @self.unlock_button.on_click
         def _(_: Any) -> None:
@@ -147,7 +145,7 @@ class OperatorControls:
 
         @self.resume_button.on_click
         def _(_: Any) -> None:
-            self._send(ResumeRequest())
+            self._send(ResumeCommand(type="resume"))
 
         @self.k_slider.on_update
         def _(_: Any) -> None:
@@ -208,7 +206,7 @@ class OperatorControls:
             self._dragging = event.phase != "end" if hasattr(event, "phase") else True
             p = tuple(float(x) for x in gizmo.position)
             q = tuple(float(x) for x in gizmo.wxyz)
-            self._send(TargetPoseRequest(position=(p[0], p[1], p[2]), orientation_wxyz=(q[0], q[1], q[2], q[3])))
+            self._send(PoseCommand(type="pose", position=(p[0], p[1], p[2]), orientation=(q[0], q[1], q[2], q[3])))
 
         self.gizmo = gizmo
 

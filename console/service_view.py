@@ -3,8 +3,11 @@
 The console runs in viser's threads; the service runs on its asyncio loop. The console only *reads* the
 service's latest published values (each replaced whole, never mutated, so a read from another thread sees
 one consistent object) and *sends* commands, which :class:`RuntimeServiceView` hands to the service's loop
-with ``loop.call_soon_threadsafe`` and applies there, between two cycles. Nothing here imports the server
-package: :class:`RuntimeServiceView` adapts the service by the attributes listed in its docstring.
+with ``loop.call_soon_threadsafe`` and applies there, between two cycles. The operator's commands are the
+teleop protocol's own (:mod:`server.teleop.messages`: hold, resume, an absolute pose) and take the operator's
+one path, ``handle_command`` (checked and recorded as a WebSocket operator's are); only the selection
+parameters and the demos are the console's. The service is seen through
+:class:`server.service_api.ServiceApi` (a type only: nothing else of the server is imported here).
 """
 
 from __future__ import annotations
@@ -12,16 +15,19 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import logging
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig, SelectionConfig
 from robots.selection.selection_result import SelectionResult
+from server.teleop.messages import OperatorCommand
+
+if TYPE_CHECKING:
+    from server.service_api import ServiceApi
 
 logger = logging.getLogger(__name__)
 
@@ -31,11 +37,18 @@ Array = npt.NDArray[np.float64]
 class CapsuleLike(Protocol):
     """One collision capsule of an arm (``robots.kinematics.arm_model.CapsuleSpec``)."""
 
-    name: str
-    radius: float
-    """[m]"""
-    half_length: float
-    """Half the axis segment's length [m]."""
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def radius(self) -> float:
+        """[m]"""
+        ...
+
+    @property
+    def half_length(self) -> float:
+        """Half the axis segment's length [m]."""
+        ...
 
 
 class ArmLike(Protocol):
@@ -45,7 +58,7 @@ class ArmLike(Protocol):
     def robot_id(self) -> str: ...
 
     @property
-    def capsules(self) -> Sequence[Any]:
+    def capsules(self) -> Sequence[CapsuleLike]:
         """The collision capsules (:class:`CapsuleLike`), in the order of :meth:`capsule_segments`."""
         ...
 
@@ -56,27 +69,6 @@ class ArmLike(Protocol):
 
 # ------------------------------------------------------------------------------------------------------
 # Commands the console sends (operator controls and the gizmo)
-
-
-@dataclass(frozen=True)
-class HoldRequest:
-    """Hold the Virtual Robot (target and arms stop) until a resume."""
-
-    reason: str = "hold from the console"
-
-
-@dataclass(frozen=True)
-class ResumeRequest:
-    """Release a hold (the service refuses while it is unsafe)."""
-
-
-@dataclass(frozen=True)
-class TargetPoseRequest:
-    """Absolute object target from the gizmo, world frame."""
-
-    position: tuple[float, float, float]
-    """[m]"""
-    orientation_wxyz: tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -99,7 +91,8 @@ class DemoRequest:
     name: str | None
 
 
-ConsoleCommand = HoldRequest | ResumeRequest | TargetPoseRequest | SelectionParametersRequest | DemoRequest
+ConsoleCommand = OperatorCommand | SelectionParametersRequest | DemoRequest
+"""The operator's commands (hold, resume, the gizmo's absolute pose: the teleop protocol's), and the console's."""
 
 
 class ConsoleCommandError(RuntimeError):
@@ -163,29 +156,23 @@ class ServiceView(Protocol):
 
 
 class RuntimeServiceView:
-    """Adapts ``server.virtual_robot_service.VirtualRobotService`` to :class:`ServiceView`.
+    """Adapts the service (:class:`server.service_api.ServiceApi`) to :class:`ServiceView`.
 
-    Reads ``cell``, ``core`` (``.arms``) or ``None``, ``last_state``, ``last_result``, ``backends``
-    (``status()``), ``operator``, ``client_count``, ``faults``, ``core_error``, ``held``;
-    calls ``hold(reason)``,
-    ``resume()``, ``target.set_pose(position, orientation, now_s=...)`` and, when present,
-    ``start_demo(name)`` / ``stop_demo()`` / ``demo_names``. Must be built on the service's loop thread
-    (``loop`` defaults to the running one).
+    Must be built on the service's loop thread (``loop`` defaults to the running one).
     """
 
-    def __init__(self, service: Any, *, loop: asyncio.AbstractEventLoop | None = None) -> None:
+    def __init__(self, service: ServiceApi, *, loop: asyncio.AbstractEventLoop | None = None) -> None:
         self._service = service
         self._loop = loop if loop is not None else asyncio.get_running_loop()
         self._own_arms: dict[str, ArmLike] | None = None
 
     @property
     def cell(self) -> CellConfig:
-        cell: CellConfig = self._service.cell
-        return cell
+        return self._service.cell
 
     @property
     def arms(self) -> Mapping[str, ArmLike]:
-        core = getattr(self._service, "core", None)
+        core = self._service.core
         if core is not None:
             return dict(core.arms)
         if self._own_arms is None:  # the core did not load (the service holds): still draw the arms
@@ -201,15 +188,13 @@ class RuntimeServiceView:
 
     @property
     def demo_names(self) -> tuple[str, ...]:
-        return tuple(getattr(self._service, "demo_names", ()))
+        return self._service.demo_names
 
     def latest_state(self) -> Mapping[str, Any] | None:
-        state: Mapping[str, Any] | None = self._service.last_state
-        return state
+        return self._service.last_state
 
     def latest_result(self) -> SelectionResult | None:
-        result: SelectionResult | None = self._service.last_result
-        return result
+        return self._service.last_result
 
     def status(self) -> ServiceStatus:
         s = self._service
@@ -218,11 +203,11 @@ class RuntimeServiceView:
             st = s.backends[r.id].status()
             backends.append(BackendStatus(r.id, r.backend.kind, st.connected, st.faulted, st.reason))
         warnings: list[str] = []
-        if getattr(s, "core_error", None):
-            warnings.append(str(s.core_error))
-        warnings.extend(f"{rid}: {why}" for rid, why in dict(getattr(s, "faults", {})).items())
+        if s.core_error:
+            warnings.append(s.core_error)
+        warnings.extend(f"{rid}: {why}" for rid, why in s.faults.items())
         recording = "off"
-        rec = getattr(getattr(s, "recording", None), "recorder", None)
+        rec = s.recording.recorder
         if rec is not None and rec.status.enabled:
             st_rec = rec.status
             if st_rec.error is not None:
@@ -233,8 +218,8 @@ class RuntimeServiceView:
                 recording = f"{name} · {st_rec.bytes / 1e6:.1f} MB · {st_rec.dropped} dropped"
         return ServiceStatus(
             backends=tuple(backends),
-            operator_connected=getattr(s, "operator", None) is not None,
-            clients=int(getattr(s, "client_count", 0)),
+            operator_connected=s.operator is not None,
+            clients=s.client_count,
             warnings=tuple(warnings),
             recording=recording,
         )
@@ -259,29 +244,15 @@ class RuntimeServiceView:
 
     def _apply(self, command: ConsoleCommand) -> None:
         s = self._service
-        if isinstance(command, HoldRequest):
-            s.hold(command.reason)
-        elif isinstance(command, ResumeRequest):
-            s.resume()
-        elif isinstance(command, TargetPoseRequest):
-            if s.held:
-                raise ConsoleCommandError(f"held ({s.hold_reason}); resume first")
-            s.target.set_pose(
-                np.asarray(command.position), np.asarray(command.orientation_wxyz), now_s=time.monotonic()
-            )
-        elif isinstance(command, SelectionParametersRequest):
+        if isinstance(command, SelectionParametersRequest):
             apply_selection_parameters(s.cell.method.selection, command)
         elif isinstance(command, DemoRequest):
             if command.name is None:
-                stop = getattr(s, "stop_demo", None)
-                if stop is None:
-                    raise ConsoleCommandError("this service cannot stop demos")
-                stop()
+                s.stop_demo()
             else:
-                start = getattr(s, "start_demo", None)
-                if start is None:
-                    raise ConsoleCommandError("this service cannot start demos")
-                start(command.name)
+                s.start_demo(command.name)
+        else:  # the operator's path: refused while held, checked and recorded like a WebSocket operator's
+            s.handle_command(command, source="console")
 
 
 def apply_selection_parameters(live: SelectionConfig, request: SelectionParametersRequest) -> None:

@@ -84,6 +84,8 @@ HISTORY_S = 60.0
 """Index history kept per robot [s]."""
 CLIENT_QUEUE = 8
 """State messages buffered per client; a slow client loses the oldest, never stalls the loops."""
+HOLD_REASONS = {"console": "hold from the console"}
+"""The reason a ``hold`` command latches, by its source (``handle_command``'s); any other: "operator hold"."""
 
 
 def _log_demo_failure(task: asyncio.Task[None]) -> None:
@@ -315,13 +317,13 @@ class VirtualRobotService:
 
         ``raw``: the text it was parsed from (recorded as received; default: the command's JSON)."""
         try:
-            self._apply_command(msg)
+            self._apply_command(msg, source)
         except ProtocolError as e:
             self.recording.operator_input(source, raw or msg.model_dump_json(), str(e.code))
             raise
         self.recording.operator_input(source, raw or msg.model_dump_json(), None)
 
-    def _apply_command(self, msg: OperatorCommand) -> None:
+    def _apply_command(self, msg: OperatorCommand, source: str) -> None:
         now = self.clock()
         if isinstance(msg, PoseCommand):
             self._refuse_if_held()
@@ -330,7 +332,7 @@ class VirtualRobotService:
             self._refuse_if_held()
             self.target.set_twist(msg.linear, msg.angular, now_s=now)
         elif isinstance(msg, HoldCommand):
-            self._latch_hold("operator hold")
+            self._latch_hold(HOLD_REASONS.get(source, "operator hold"))
         elif isinstance(msg, ResumeCommand):
             self._resume()
 
