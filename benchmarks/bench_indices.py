@@ -13,13 +13,13 @@ import numpy as np
 
 from robots.compiled import warm_up
 from robots.geometry.se3 import quat_exp
-from robots.indices.dexterity_index import (
+from robots.indices.distribution_sampling import sample_distribution
+from tests.reference.dexterity_index_reference import (
     DexterityStep,
     dexterity_index,
     dexterity_index_reference,
     guard_sigma_min,
 )
-from robots.indices.distribution_sampling import sample_distribution
 
 C, K, N, M = 12, 5, 16, 16
 L = 0.3

@@ -3,7 +3,7 @@
 Issue #3: 2 arms, 6 grasps each (8 since the inspection cell also offers ±x at 90°), k = 5,
 N = M = 16; goal p99 ≤ 5 ms on this machine (the paper's budget is T_s = 144 ms). In the same run: the plain
 per-sample loop of the same equations
-(``robots.selection.evaluator_reference``) and the floor, bare pinocchio ``forwardKinematics`` +
+(``tests/reference/evaluator_reference.py``) and the floor, bare pinocchio ``forwardKinematics`` +
 ``computeFrameJacobian`` for as many configurations as the cycle solves (every IK target of every
 candidate); both ratios. Then how the cost grows with robots (1–4, a synthetic cell), grasps (1–6), k (1–10)
 and N = M (4–32).
@@ -48,8 +48,8 @@ from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import n_grasps, same_face_grasps
 from robots.kinematics.ik_solution import OpwSolutions
 from robots.selection.evaluator import Evaluator
-from robots.selection.evaluator_reference import evaluate_reference
 from robots.selection.selection_result import EvaluationInput, OperatorTrajectory, RobotInput
+from tests.reference.evaluator_reference import evaluate_reference
 
 Array = npt.NDArray[np.float64]
 

@@ -1,9 +1,10 @@
 """§III-D, Eqs. (9)–(10): predicted impact time, availability and collision risk; transfer-time estimate.
 
 :func:`link_impact_times` and :func:`transfer_times` (the evaluator's, every cycle) are compiled kernels
-(robots.compiled) after their checks; :func:`estimate_transfer_time` stays in numpy as the reference the
-kernel's test compares against (tests/robots/indices/test_collision_risk_floats.py), and so do
-:func:`availability` and :func:`collision_risk` for their plain-float forms.
+(robots.compiled) after their checks; :func:`availability_of` and :func:`collision_risk_of` are plain floats
+(a handful of values a cycle). These are the service's forms; the numpy references their tests compare with
+(``availability``, ``collision_risk``, ``impact_time``, ``estimate_transfer_time``, ``transfer_time``) are in
+``tests/reference/collision_risk_reference.py``.
 
 Inputs are link distances [m] already reduced by the safety margin (``CollisionScene.link_distances``
 minus ``collision.safety_distance``), for a robot's configuration now (``d_act``, active: measured;
@@ -77,56 +78,6 @@ def _link_impact_kernel(a: Array, b: Array, T_s: float, T_max: float) -> Array:
     return out
 
 
-def impact_time(d_act: npt.ArrayLike, d_next: npt.ArrayLike, *, T_s: float, T_max: float) -> Array:
-    """t'_imp,R = min over links of :func:`link_impact_times`, shape (…,) [s]; T_max with no links."""
-    t = link_impact_times(d_act, d_next, T_s=T_s, T_max=T_max)
-    if t.shape[-1] == 0:
-        return np.full(t.shape[:-1], float(T_max))
-    return np.min(t, axis=-1)
-
-
-def availability(
-    t_transf: npt.ArrayLike, t_imp_selected: float, *, is_active: npt.ArrayLike | None = None
-) -> Array:
-    """Eq. (9): ``Av_i = 1 − t_transf,i / t'_imp,Rsel`` (…,); < 0: cannot take the task over in time.
-
-    Args:
-        t_transf: (…,) transfer time of each robot [s] (≥ 0).
-        t_imp_selected: t'_imp of the robot executing the task [s] (T_max when no robot is active).
-        is_active: (…,) bool, the robot executing the task: Av = 1 (it needs no transfer).
-
-    Av is clipped below at −1 (any Av < 0 discards the robot; −1 rather than −∞ keeps results JSON-safe):
-    if the active robot is already at contact (t'_imp,Rsel = 0), every robot that needs a transfer gets −1.
-    """
-    t = _finite("t_transf", t_transf)
-    if np.any(t < 0.0):
-        raise IndexInputError("t_transf", "transfer times must be ≥ 0")
-    if not (math.isfinite(t_imp_selected) and t_imp_selected >= 0.0):
-        raise IndexInputError("t_imp_selected", f"must be finite and ≥ 0, got {t_imp_selected}")
-    if t_imp_selected > 0.0:
-        with np.errstate(over="ignore"):  # a subnormal t'_imp: −inf, clipped to −1
-            av = np.maximum(1.0 - t / t_imp_selected, -1.0)
-    else:
-        av = np.where(t > 0.0, -1.0, 1.0)
-    if is_active is not None:
-        av = np.where(np.asarray(is_active, dtype=bool), 1.0, av)
-    return np.asarray(av, dtype=np.float64)
-
-
-def collision_risk(t_imp: npt.ArrayLike) -> Array:
-    """Eq. (10): ``CR_i = t'_imp,Ri / max_j t'_imp,Rj`` over the robots (last axis), in [0, 1].
-
-    All impact times zero (every robot at contact) gives CR = 0 for all.
-    """
-    t = _finite("t_imp", t_imp)
-    if t.ndim == 0:
-        raise IndexInputError("t_imp", "expected (..., n_robots)")
-    if np.any(t < 0.0):
-        raise IndexInputError("t_imp", "impact times must be ≥ 0")
-    top = np.max(t, axis=-1, keepdims=True) if t.shape[-1] else np.zeros((*t.shape[:-1], 1))
-    return np.where(top > 0.0, t / np.where(top > 0.0, top, 1.0), 0.0)
-
-
 def collision_risk_of(t_imp: Sequence[float], top: float) -> list[float]:
     """Eq. (10) for one robot's candidates, plain floats: ``CR = t'_imp / top`` (0 when ``top`` is 0).
 
@@ -134,8 +85,8 @@ def collision_risk_of(t_imp: Sequence[float], top: float) -> list[float]:
         t_imp: the candidates' t'_imp [s] (finite, ≥ 0: :func:`link_impact_times`' values).
         top: ``max_j t'_imp,Rj`` over every robot's candidates [s], ≥ every ``t_imp``.
 
-    The per-cycle evaluator's form of :func:`collision_risk` (its numbers exactly; a handful of values, where
-    a Python loop beats the numpy calls); :func:`collision_risk` is the reference its test compares with.
+    The per-cycle evaluator's form of Eq. (10) (a handful of values, where a Python loop beats the numpy calls);
+    the reference's ``collision_risk`` (tests/reference/) gives its numbers exactly.
     """
     if top > 0.0:
         return [t / top for t in t_imp]
@@ -143,16 +94,16 @@ def collision_risk_of(t_imp: Sequence[float], top: float) -> list[float]:
 
 
 def availability_of(t_transf: Sequence[float], t_imp_selected: float, *, is_active: bool) -> list[float]:
-    """Eq. (9) for one robot's candidates, plain floats, as :func:`availability` with ``is_active`` for all of
-    them, except that a grasp without a finite t_transf (its approach cannot be solved) gets −1.
+    """Eq. (9) for one robot's candidates, plain floats, as the reference's ``availability`` (tests/reference/)
+    with ``is_active`` for all of them, except that a grasp without a finite t_transf (its approach cannot be
+    solved) gets −1.
 
     Args:
         t_transf: the candidates' transfer times [s] (≥ 0, or inf).
         t_imp_selected: t'_imp of the robot executing the task [s], finite, ≥ 0.
         is_active: the robot executing the task (Av = 1 where t_transf is finite).
 
-    Values are clipped below at −1 (JSON-safe). The per-cycle evaluator's form; :func:`availability` is the
-    reference its test compares with.
+    Values are clipped below at −1 (JSON-safe). The per-cycle evaluator's form.
     """
     out = []
     for t in t_transf:
@@ -167,69 +118,6 @@ def availability_of(t_transf: Sequence[float], t_imp_selected: float, *, is_acti
     return out
 
 
-def estimate_transfer_time(
-    q_from: npt.ArrayLike,
-    q_pregrasp: npt.ArrayLike,
-    q_grasp: npt.ArrayLike,
-    v_max: npt.ArrayLike,
-    *,
-    gripper_close_s: float,
-    gripper_open_s: float,
-    overhead_s: float,
-) -> float:
-    """t_transf [s] of an incoming robot (beyond the paper's hand-set constant, §III-D).
-
-    ``max_j |q_pregrasp − q_from|_j / v_max,j + max_j |q_grasp − q_pregrasp|_j / v_max,j`` (two
-    joint-interpolated segments, each as long as its slowest joint at the speed limits, no acceleration
-    phase) + the incoming gripper's close + the outgoing gripper's open + an overhead (settling,
-    confirmation).
-
-    Args:
-        q_from, q_pregrasp, q_grasp: (6,) joints [rad] now, at the pre-grasp and at the grasp.
-        v_max: (6,) joint speed limits [rad/s] (already scaled by the robot's ``speed_scale``).
-    """
-    qs = [_finite(n, a) for n, a in (("q_from", q_from), ("q_pregrasp", q_pregrasp), ("q_grasp", q_grasp))]
-    v = _finite("v_max", v_max)
-    for name, a in (("q_from", qs[0]), ("q_pregrasp", qs[1]), ("q_grasp", qs[2]), ("v_max", v)):
-        if a.shape != (6,):
-            raise IndexInputError(name, f"expected shape (6,), got {a.shape}")
-    if np.any(v <= 0.0):
-        raise IndexInputError("v_max", f"speed limits must be > 0, got {v}")
-    for name, value in (
-        ("gripper_close_s", gripper_close_s),
-        ("gripper_open_s", gripper_open_s),
-        ("overhead_s", overhead_s),
-    ):
-        if not (math.isfinite(value) and value >= 0.0):
-            raise IndexInputError(name, f"must be finite and ≥ 0, got {value}")
-    approach = float(np.max(np.abs(qs[1] - qs[0]) / v))
-    grasp = float(np.max(np.abs(qs[2] - qs[1]) / v))
-    return approach + grasp + gripper_close_s + gripper_open_s + overhead_s
-
-
-def transfer_time(
-    q_from: npt.ArrayLike,
-    q_pregrasp: npt.ArrayLike,
-    q_grasp: npt.ArrayLike,
-    v_max: npt.ArrayLike,
-    *,
-    collision: CollisionConfig,
-    gripper: GripperConfig,
-) -> float:
-    """t_transf [s] as configured: the paper's constant ``collision.t_transf_s`` if set, else the estimate."""
-    if collision.t_transf_s is not None:
-        return float(collision.t_transf_s)
-    return estimate_transfer_time(
-        q_from,
-        q_pregrasp,
-        q_grasp,
-        v_max,
-        gripper_close_s=gripper.close_time_s,
-        gripper_open_s=gripper.open_time_s,
-        overhead_s=collision.t_transf_overhead_s,
-    )
-
-
 def transfer_times(
     q_from: Array,
     q_pregrasp: Array,
@@ -239,7 +127,8 @@ def transfer_times(
     collision: CollisionConfig,
     gripper: GripperConfig,
 ) -> Array:
-    """:func:`transfer_time` for C candidate grasps at once, (C,) [s]; the caller validated the inputs.
+    """t_transf [s] of C candidate grasps at once, (C,): the paper's constant ``collision.t_transf_s`` if set,
+    else the estimate of :func:`_transfer_kernel`; the caller validated the inputs.
 
     Args:
         q_from: (6,) the incoming robot's joints now [rad]; q_pregrasp, q_grasp: (C, 6) finite [rad].
@@ -262,8 +151,10 @@ def transfer_times(
 def _transfer_kernel(
     q_from: Array, q_pre: Array, q_grasp: Array, v_max: Array, fixed: tuple[float, float, float]
 ) -> Array:
-    """:func:`estimate_transfer_time` of C candidates: max_j |Δq_j|/v_max,j of both segments + the fixed times
-    (close, open, overhead), added in that order."""
+    """t_transf [s] of C incoming candidates (beyond the paper's hand-set constant, §III-D): two
+    joint-interpolated segments (now → pre-grasp → grasp), each as long as its slowest joint at the speed
+    limits, no acceleration phase, ``max_j |Δq_j|/v_max,j`` of both + the fixed times (the incoming gripper's
+    close, the outgoing one's open, an overhead for settling and confirmation), added in that order."""
     C, n = q_pre.shape
     out = np.empty(C)
     for c in range(C):

@@ -1,8 +1,9 @@
 """§III-C, Eqs. (4)–(8) and the singularity guard, fused in one compiled loop per (candidate, step, source).
 
-The loop body of :func:`robots.indices.dexterity_index.dexterity_index_stacked` (and of the evaluator's
-per-cycle path): ψ over the N target directions (Eq. 4), φ (Eqs. 5–6), Φ_{i,i+1} (Eqs. 7–8), the guard and
-the weighted geometric mean Φ, without the (C, k, M, N, m) temporaries of a vectorised numpy pass.
+The service's form of Φ, which the evaluator calls every cycle: ψ over the N target directions (Eq. 4),
+φ (Eqs. 5–6), Φ_{i,i+1} (Eqs. 7–8), the guard and the weighted geometric mean Φ, without the
+(C, k, M, N, m) temporaries of a vectorised numpy pass. Its references (batched numpy, plain loops, the
+stacked SVD bridge) are in ``tests/reference/dexterity_index_reference.py``.
 
 Each source sample's scaled Jacobian ``J_s`` is given by one of two factorisations (a "row" of a table):
 

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from config.schema import CollisionConfig, GripperConfig
-from robots.indices.collision_risk import (
+from robots.indices.collision_risk import link_impact_times
+from robots.indices.index_errors import IndexInputError
+from tests.reference.collision_risk_reference import (
     availability,
     collision_risk,
     estimate_transfer_time,
     impact_time,
-    link_impact_times,
     transfer_time,
 )
-from robots.indices.index_errors import IndexInputError
 
 T_S = 0.144
 T_MAX = 5.0

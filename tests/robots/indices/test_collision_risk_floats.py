@@ -9,14 +9,12 @@ from hypothesis import strategies as st
 
 from config.schema import CollisionConfig, GripperConfig
 from robots.indices.collision_risk import (
-    availability,
     availability_of,
-    collision_risk,
     collision_risk_of,
     link_impact_times,
-    transfer_time,
     transfer_times,
 )
+from tests.reference.collision_risk_reference import availability, collision_risk, transfer_time
 
 times = st.lists(st.floats(0.0, 10.0), min_size=1, max_size=6)
 

@@ -10,16 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots.geometry.se3 import quat_exp
-from robots.indices.dexterity_index import (
+from robots.indices.dexterity_index import horizon_weights, psi_reference_from_jacobians
+from robots.indices.distribution_sampling import sample_distribution
+from robots.indices.index_errors import IndexInputError
+from tests.reference.dexterity_index_reference import (
     DexterityStep,
     dexterity_index,
     dexterity_index_reference,
     guard_sigma_min,
-    horizon_weights,
-    psi_reference_from_jacobians,
 )
-from robots.indices.distribution_sampling import sample_distribution
-from robots.indices.index_errors import IndexInputError
 
 L = 0.3
 STD = np.array([0.004, 0.004, 0.004, 0.02, 0.02, 0.02])

@@ -7,15 +7,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots.geometry.se3 import quat_exp
-from robots.indices.dexterity_index import (
+from robots.indices.dexterity_index import step_directions
+from robots.indices.distribution_sampling import sample_distribution
+from robots.indices.manipulability import scaled_jacobian
+from tests.reference.dexterity_index_reference import (
     DexterityStep,
     dexterity_index_reference,
     dexterity_index_stacked,
     guard_sigma_min,
-    step_directions,
 )
-from robots.indices.distribution_sampling import sample_distribution
-from robots.indices.manipulability import scaled_jacobian
 
 L = 0.3
 STD = np.array([0.004, 0.004, 0.004, 0.02, 0.02, 0.02])

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from robots.indices.evaluation_index import evaluation_index
 from robots.indices.index_errors import IndexInputError
+from tests.reference.evaluation_index_reference import evaluation_index
 
 
 def test_product_and_reason() -> None:

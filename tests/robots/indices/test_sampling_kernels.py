@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robots.geometry.se3 import pose_matrix, quat_exp, quat_multiply, quat_normalize
-from robots.indices.dexterity_index import _CHI2_683, _ZERO_MOTION, _motion, guard_core, step_directions
+from robots.indices.dexterity_index import _CHI2_683, _ZERO_MOTION, guard_core, step_directions
 from robots.indices.distribution_sampling import gaussian_density, sample_distribution, unit_design
+from tests.reference.dexterity_index_reference import _motion
 
 TOL = 1e-13
 

@@ -7,8 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robots.indices.dexterity_index import GUARD_PROBABILITY, dexterity_index_stacked, guard_core
+from robots.indices.dexterity_index import GUARD_PROBABILITY, guard_core
 from robots.indices.index_errors import IndexInputError
+from tests.reference.dexterity_index_reference import dexterity_index_stacked
 
 
 @pytest.mark.parametrize("dims", [1, 2, 3, 4, 5, 6])

@@ -11,8 +11,8 @@ import pytest
 
 from config.loader import load_cell
 from robots.selection.evaluator import Evaluator
-from robots.selection.evaluator_reference import evaluate_reference
 from robots.selection.selection_result import EvaluationInput, OperatorTrajectory, RobotInput
+from tests.reference.evaluator_reference import evaluate_reference
 
 sys.path.insert(0, str(Path(__file__).parent))
 from evaluator_helpers import holder_input, line_trajectory, make_evaluator

@@ -10,9 +10,10 @@ from robots.collision.errors import InvalidPoseError
 from robots.collision.line_of_sight import line_of_sight_segment, line_of_sight_segments
 from robots.collision.obstacle import validated_poses
 from robots.geometry.se3 import pose_inverse, pose_matrix, quat_exp
-from robots.indices.collision_risk import transfer_time, transfer_times
+from robots.indices.collision_risk import transfer_times
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import object_grasps
+from tests.reference.collision_risk_reference import transfer_time
 
 L = 0.3
 

@@ -1,4 +1,9 @@
-"""§III-E, Eq. (11): the robot evaluation index ``Reval = RJ·Φ·CR`` ∈ [0, 1]; any factor at 0 discards it."""
+"""§III-E, Eq. (11): the robot evaluation index ``Reval = RJ·Φ·CR`` ∈ [0, 1]; any factor at 0 discards it.
+
+The reference of the product the service computes inline in :meth:`robots.selection.evaluator.Evaluator`
+(``Reval = [rj * phi * cr …]``), with its input checks. Moved here from ``robots/indices/evaluation_index.py``
+(issue 14): the service never called it.
+"""
 
 from __future__ import annotations
 

@@ -2,11 +2,12 @@
 
 The same equations (EQUATIONS.md §A–F) written as directly as possible: one IK call, one Jacobian and one
 link-distance query per pose and configuration, Eq. (1) per joint and point, the dexterity of Eqs. (5)–(8)
-through :func:`~robots.indices.dexterity_index.dexterity_index_reference` (ψ = 1/‖J⁺u‖ from a pseudo-inverse,
+through :func:`.dexterity_index_reference.dexterity_index_reference` (ψ = 1/‖J⁺u‖ from a pseudo-inverse,
 not the SVD path), impact times per link. It exists to prove that the batched evaluator computes the same
 numbers (``tests/robots/selection/test_evaluator.py``) and to measure what the batching buys
 (``benchmarks/bench_selection_cycle.py``). It never mutates the evaluator: call it *before*
-``Evaluator.evaluate`` on the same input, which then sees the same predictor state.
+``Evaluator.evaluate`` on the same input, which then sees the same predictor state. Moved here from
+``robots/selection/`` (issue 14): nothing the service runs uses it.
 """
 
 from __future__ import annotations
@@ -20,14 +21,15 @@ import numpy.typing as npt
 
 from robots.collision.segment_distance import capsule_distances
 from robots.geometry.se3 import matrix_to_quat, pose_matrix
-from robots.indices.collision_risk import transfer_time
-from robots.indices.dexterity_index import DexterityStep, dexterity_index_reference, guard_core
+from robots.indices.dexterity_index import guard_core
 from robots.indices.distribution_sampling import sample_distribution
 from robots.kinematics.cube_grasps import pregrasp_pose
 from robots.kinematics.ik_solution import OpwSolutions
 from robots.selection.decision_function import accel_weights, decision_value
 from robots.selection.evaluator import Evaluator
 from robots.selection.selection_result import EvaluationInput, RobotInput
+from tests.reference.collision_risk_reference import transfer_time
+from tests.reference.dexterity_index_reference import DexterityStep, dexterity_index_reference
 
 Array = npt.NDArray[np.float64]
 
