@@ -40,6 +40,7 @@ from config.schema import GripperConfig, RobotConfig
 from robots.errors import InvalidInputError, ModelError
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kernel_arrays import as_kernel_array
+from robots.kinematics.capsule_role import CapsuleRole
 from robots.kinematics.chain_kernels import point_on_last_kernel
 from robots.kinematics.flange_targets import flange_targets_kernel
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
@@ -77,6 +78,8 @@ class CapsuleSpec:
     """Capsule radius [m]."""
     half_length: float
     """Half the length of the capsule's cylindrical part (its axis segment) [m]."""
+    role: CapsuleRole
+    """What it is (fixed base, moving link, gripper body, finger): the checks decide by this, never by name."""
 
 
 def rigid_poses(T: npt.ArrayLike, name: str, n: int | None = None) -> Array:
@@ -249,7 +252,8 @@ class ArmModel:
             obj.name = link if k == 0 else f"{link}_{k}"
             T = obj.placement.homogeneous
             ends = np.stack([T[:3, 3] - half * T[:3, 2], T[:3, 3] + half * T[:3, 2]])
-            specs.append(CapsuleSpec(obj.name, link, radius, half))
+            role = CapsuleRole.BASE if obj.parentJoint == 0 else CapsuleRole.LINK  # 0: fixed in the world
+            specs.append(CapsuleSpec(obj.name, link, radius, half, role))
             joint_index.append(int(obj.parentJoint))
             local_ends.append(ends)
 
@@ -271,7 +275,7 @@ class ArmModel:
                     coal.Capsule(cap.radius, 2.0 * half),
                 )
             )
-            specs.append(CapsuleSpec(cap.name, flange_name, cap.radius, half))
+            specs.append(CapsuleSpec(cap.name, flange_name, cap.radius, half, cap.role))
             joint_index.append(last_joint)
             local_ends.append(self._flange_to_joint(np.stack([a, b])))
 

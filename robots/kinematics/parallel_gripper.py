@@ -25,6 +25,7 @@ import numpy.typing as npt
 from config.schema import GripperConfig
 from robots.errors import InvalidInputError
 from robots.geometry.se3 import translation
+from robots.kinematics.capsule_role import CapsuleRole
 
 Array = npt.NDArray[np.float64]
 
@@ -45,6 +46,8 @@ class GripperCapsule:
     """First end point of the capsule's axis in the flange frame [m]."""
     b_flange: tuple[float, float, float]
     """Second end point of the capsule's axis in the flange frame [m] (b_z ≥ a_z)."""
+    role: CapsuleRole
+    """:attr:`CapsuleRole.GRIPPER_BODY` or :attr:`CapsuleRole.FINGER`."""
 
 
 def T_flange_tool(gripper: GripperConfig) -> Array:
@@ -80,7 +83,7 @@ def gripper_capsules(gripper: GripperConfig, *, jaw_width: float | None = None) 
     f_end = max(gripper.length - r_f, f_start)
     y_f = 0.5 * w + r_f
     return (
-        GripperCapsule("gripper_body", r_body, (0.0, 0.0, 0.0), (0.0, 0.0, body_end)),
-        GripperCapsule("gripper_finger_pos_y", r_f, (0.0, y_f, f_start), (0.0, y_f, f_end)),
-        GripperCapsule("gripper_finger_neg_y", r_f, (0.0, -y_f, f_start), (0.0, -y_f, f_end)),
+        GripperCapsule("gripper_body", r_body, (0.0, 0.0, 0.0), (0.0, 0.0, body_end), CapsuleRole.GRIPPER_BODY),
+        GripperCapsule("gripper_finger_pos_y", r_f, (0.0, y_f, f_start), (0.0, y_f, f_end), CapsuleRole.FINGER),
+        GripperCapsule("gripper_finger_neg_y", r_f, (0.0, -y_f, f_start), (0.0, -y_f, f_end), CapsuleRole.FINGER),
     )

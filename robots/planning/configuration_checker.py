@@ -39,7 +39,6 @@ BoolArray = npt.NDArray[np.bool_]
 
 logger = logging.getLogger(__name__)
 
-FIXED_CAPSULE_NAME = "base_link"
 """The capsule fixed to the table: it never moves, so it is not checked."""
 
 APPROACH_EPS_M = 1e-7
@@ -101,7 +100,7 @@ class ConfigurationChecker:
         self._los = self._T_world_object is not None and scene.line_of_sight_name is not None
         self._jaw_width = jaw_width
         names = [c.name for c in arm.capsules]
-        self._moving = np.flatnonzero([n != FIXED_CAPSULE_NAME for n in names])
+        self._moving = np.flatnonzero([c.role.moves for c in arm.capsules])
         """Indices of the measured capsules (all but the fixed one): the scene is asked about these only."""
         self._radii = np.asarray(arm.capsule_radii, dtype=np.float64)[self._moving]
         excluded = [int(i) for i in exclude_links_from_los]

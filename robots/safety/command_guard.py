@@ -36,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.collision.segment_distance import capsule_pair_distances
+from robots.kinematics.capsule_role import CapsuleRole
 
 if TYPE_CHECKING:
     from config.schema import CellConfig
@@ -175,12 +176,11 @@ class CommandGuard:
         self._segment_cache: dict[tuple[str, float | None, bytes], Array] = {}
         self._margins: dict[tuple[str, str, bool], Array] = {}
         self._gripper_mask = {
-            rid: np.array([n.startswith(GRIPPER_CAPSULE_PREFIX) for n in names], dtype=bool)
-            for rid, names in self._names.items()
+            rid: np.array([c.role.is_gripper for c in a.capsules], dtype=bool) for rid, a in self._arms.items()
         }
         self._finger_indices = {
-            rid: [i for i, n in enumerate(names) if n.startswith(FINGER_CAPSULE_PREFIX)]
-            for rid, names in self._names.items()
+            rid: [i for i, c in enumerate(a.capsules) if c.role is CapsuleRole.FINGER]
+            for rid, a in self._arms.items()
         }
 
     @classmethod
@@ -384,7 +384,7 @@ class CommandGuard:
         # only what is inside the safety distance decides (and is named): measured exactly, the rest bounded
         d, what = self._obstacle_distances(robot_id, segments, T_obj, frozenset(), cutoff=self.safety_distance)
         # the base stands on what it is mounted on: it does not move when the gripper opens
-        d = np.where([n == "base_link" for n in self._names[robot_id]], np.inf, d)
+        d = np.where([not c.role.moves for c in self._arms[robot_id].capsules], np.inf, d)
         if d.size == 0:
             return None
         k = int(np.argmin(d))

@@ -35,6 +35,7 @@ import numpy.typing as npt
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.segment_distance import capsule_pair_distances
 from robots.geometry.se3 import pose_error
+from robots.kinematics.capsule_role import CapsuleRole
 from robots.kinematics.cube_grasps import object_grasps
 from server.backends.arm_backend import GripperState
 from server.backends.timed_gripper import TimedGripper
@@ -59,10 +60,6 @@ APPROACH_TOL_M = 1e-7
 """A pair inside its margin that shrinks by less than this is not getting closer [m] (the guard's rule)."""
 KEPT_VIOLATIONS = 20
 """Violations kept with their details (all are counted)."""
-
-BASE_CAPSULE = "base_link"
-GRIPPER_PREFIX = "gripper_"
-FINGER_PREFIX = "gripper_finger"
 
 
 @dataclass(frozen=True)
@@ -128,16 +125,13 @@ class GuaranteeChecker:
         self._T_object_tool = object_grasps(session.cell.object)
         self._tc = session.comm_period_s
         self._fingers = {
-            rid: [i for i, c in enumerate(arm.capsules) if c.name.startswith(FINGER_PREFIX)]
+            rid: [i for i, c in enumerate(arm.capsules) if c.role is CapsuleRole.FINGER]
             for rid, arm in self._arms.items()
         }
-        self._moving = {
-            rid: np.array([c.name != BASE_CAPSULE for c in arm.capsules]) for rid, arm in self._arms.items()
-        }
+        self._moving = {rid: np.array([c.role.moves for c in arm.capsules]) for rid, arm in self._arms.items()}
         """Capsules that move (the base's sits where the cell put it: not a clearance the service keeps)."""
         self._grippers = {
-            rid: np.array([c.name.startswith(GRIPPER_PREFIX) for c in arm.capsules])
-            for rid, arm in self._arms.items()
+            rid: np.array([c.role.is_gripper for c in arm.capsules]) for rid, arm in self._arms.items()
         }
         self._prev_q: dict[str, Array] = {rid: b.q_command for rid, b in session.backends.items()}
         self._prev_closed: dict[str, bool] = {rid: _commanded_closed(b) for rid, b in session.backends.items()}

@@ -23,6 +23,7 @@ from robots.collision.segment_distance import capsule_distances
 from robots.geometry.se3 import matrix_to_quat, pose_matrix
 from robots.indices.dexterity_index import guard_core
 from robots.indices.distribution_sampling import sample_distribution
+from robots.kinematics.capsule_role import CapsuleRole
 from robots.kinematics.cube_grasps import pregrasp_pose
 from robots.kinematics.ik_solution import OpwSolutions
 from robots.selection.decision_function import accel_weights, decision_value
@@ -383,9 +384,8 @@ def _link_distances(
     cell = ev.cell
     c = cell.method.collision
     arm = ev.arms[robot_id]
-    names = [cap.name for cap in arm.capsules]
-    moving = [i for i, n in enumerate(names) if n != "base_link"]
-    fingers = [moving.index(i) for i, n in enumerate(names) if n.startswith("gripper_finger")]
+    moving = [i for i, cap in enumerate(arm.capsules) if cap.role.moves]
+    fingers = [moving.index(i) for i, cap in enumerate(arm.capsules) if cap.role is CapsuleRole.FINGER]
     S = arm.capsule_segments(q[None], jaw_width=cell.object.size)[:, moving]
     radii = arm.capsule_radii[moving]
     others = {}
@@ -396,9 +396,9 @@ def _link_distances(
         oarm = ev.arms[oid]
         seg = oarm.capsule_segments(o.q[None], jaw_width=cell.object.size if o.holding else None)[0]
         for i, cap in enumerate(oarm.capsules):
-            if cap.name.startswith("gripper"):
+            if cap.role.is_gripper:
                 grippers.append((seg[i], float(oarm.capsule_radii[i])))
-        body = [i for i, cap in enumerate(oarm.capsules) if not cap.name.startswith("gripper")]
+        body = [i for i, cap in enumerate(oarm.capsules) if not cap.role.is_gripper]
         others[oid] = (seg[body], oarm.capsule_radii[body])
     ld = ev.scene.link_distances(S, radii, T_world_object=T_object, others=others, exclude_links_from_los=fingers)
     out = []
