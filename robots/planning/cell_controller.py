@@ -31,10 +31,11 @@ from robots.errors import InvalidInputError
 from robots.geometry.se3 import pose_inverse, pose_matrix
 from robots.kinematics.arm_model import rigid_poses
 from robots.kinematics.cube_grasps import object_grasps
+from robots.kinematics.gripper_state import GripperState
 from robots.kinematics.ik_solution import IkSolution
 from robots.planning.arm_ik import arm_ik
 from robots.planning.coupled_motion import CoupledArm, coupled_step
-from robots.planning.handover import GRIPPER_CLOSED, Handover, HandoverMotion, HandoverPhase, TransferState
+from robots.planning.handover import Handover, HandoverMotion, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
@@ -384,13 +385,13 @@ class CellController:
         self,
         time_s: float,
         measured_q: Mapping[str, npt.ArrayLike],
-        gripper_states: Mapping[str, str],
+        gripper_states: Mapping[str, GripperState],
         T_world_target: npt.ArrayLike,
     ) -> ControllerOutput:
         """One period T_c (see module).
 
-        ``gripper_states``: "open" | "closing" | "closed" | "opening" | "unknown" per robot (``GripperState``
-        members work). Bad input raises :class:`ControllerError` and changes nothing.
+        ``gripper_states``: each robot's reported :class:`~robots.kinematics.gripper_state.GripperState`
+        (its values as plain strings work too). Bad input raises :class:`ControllerError` and changes nothing.
         """
         meas, T_target = self._check_inputs(measured_q, T_world_target)
         if not self._seeded:
@@ -508,4 +509,4 @@ class CellController:
         )
 
 
-__all__ = ["GRIPPER_CLOSED", "CellController", "ControllerError", "ControllerOutput"]
+__all__ = ["CellController", "ControllerError", "ControllerOutput"]

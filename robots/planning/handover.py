@@ -44,6 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.geometry.se3 import pose_inverse, poses_differ, translation
+from robots.kinematics.gripper_state import GripperState
 from robots.planning.arm_ik import approach_branch
 from robots.planning.coupled_motion import CoupledArm, CoupledStep, coupled_step
 from robots.planning.joint_motion import joint_step
@@ -58,9 +59,6 @@ Array = npt.NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
-GRIPPER_OPEN = "open"
-GRIPPER_CLOSED = "closed"
-"""Gripper states are strings (``server.backends.arm_backend.GripperState`` members compare equal to them)."""
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
@@ -290,10 +288,10 @@ class Handover:
             self.phase, self.from_id, self.to_id, self.grasp, self.aborted, self.abort_reason or reason
         )
 
-    def holders(self, gripper_states: Mapping[str, str]) -> frozenset[str]:
+    def holders(self, gripper_states: Mapping[str, GripperState]) -> frozenset[str]:
         """Arms whose gripper is commanded closed (and reports CLOSED, for the incoming arm)."""
         held = {self.from_id} if self._gripper_closed[self.from_id] else set()
-        if self._gripper_closed[self.to_id] and gripper_states.get(self.to_id) == GRIPPER_CLOSED:
+        if self._gripper_closed[self.to_id] and gripper_states.get(self.to_id) == GripperState.CLOSED:
             held.add(self.to_id)
         if not held:  # the outgoing arm only opens after the incoming one reported CLOSED
             raise AssertionError("handover reached zero holders")  # pragma: no cover - guarded by the phases
@@ -319,7 +317,7 @@ class Handover:
         self,
         *,
         time_s: float,
-        gripper_states: Mapping[str, str],
+        gripper_states: Mapping[str, GripperState],
         T_world_object: Array,
         T_world_target: Array,
         last_commands: Mapping[str, Array],
@@ -510,14 +508,14 @@ class Handover:
         return False
 
     def _transitions(
-        self, time_s: float, gripper_states: Mapping[str, str], *, release_blocked: str | None = None
+        self, time_s: float, gripper_states: Mapping[str, GripperState], *, release_blocked: str | None = None
     ) -> None:
         """Phase changes driven by the grippers' reports and the clock. ``release_blocked``: why the outgoing
         gripper must not open where it is (its open fingers inside a margin, e.g. the camera's line of
         sight): both arms keep holding and following the object until it can."""
         f, t = self.from_id, self.to_id
         if self.phase is HandoverPhase.GRASP:
-            if gripper_states.get(t) == GRIPPER_CLOSED:
+            if gripper_states.get(t) == GripperState.CLOSED:
                 if self._both_closed_since_s is None:
                     self._both_closed_since_s = time_s
                     logger.info("handover %s → %s: %s closed, both hold", f, t, t)
@@ -530,7 +528,7 @@ class Handover:
                     self._enter(HandoverPhase.RELEASE, time_s)
             elif time_s - self._phase_since_s > self.grasp_timeout_s:
                 self.abort(f"{t}'s gripper did not report closed within {self.grasp_timeout_s:.1f} s", time_s)
-        elif self.phase is HandoverPhase.RELEASE and gripper_states.get(self.releasing_id) == GRIPPER_OPEN:
+        elif self.phase is HandoverPhase.RELEASE and gripper_states.get(self.releasing_id) == GripperState.OPEN:
             self.offset_m = 0.0
             self._enter(HandoverPhase.RETREAT, time_s)
 
@@ -538,7 +536,7 @@ class Handover:
         self,
         commands: dict[str, Array],
         T_world_object: Array,
-        gripper_states: Mapping[str, str],
+        gripper_states: Mapping[str, GripperState],
         hold_reason: str | None,
         *,
         wait: str | None = None,

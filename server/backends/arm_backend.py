@@ -9,21 +9,12 @@ collision scene. A backend never invents motion: with no new command it holds th
 from __future__ import annotations
 
 import abc
-import enum
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-
-class GripperState(enum.StrEnum):
-    """Pneumatic parallel gripper: only the end states are confirmed positions."""
-
-    OPEN = "open"
-    CLOSING = "closing"
-    CLOSED = "closed"
-    OPENING = "opening"
-    UNKNOWN = "unknown"
+from robots.kinematics.gripper_state import GripperState  # the core's; the backends report it
 
 
 @dataclass(frozen=True)
