@@ -79,7 +79,7 @@ class CellScene:
             scene.add_label(f"/bases/{r.id}/label", r.id, position=(0.0, 0.0, -0.03))
         self._add_obstacles(scene)
         self._add_camera(scene)
-        self._capsules: dict[str, list[Any]] = {}
+        self._capsules: dict[str, list[viser.MeshHandle]] = {}
         for rid, arm in self.arms.items():
             handles = []
             for k, cap in enumerate(arm.capsules):

@@ -13,7 +13,7 @@ import concurrent.futures
 import logging
 import secrets
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Protocol
 
 import viser
 
@@ -70,6 +70,12 @@ def warnings_markdown(view: ServiceView) -> str:
     return "  \n".join(f"⚠ {x}" for x in w) if w else "no warnings"
 
 
+class _Lockable(Protocol):
+    """A control the token unlocks (every viser input handle)."""
+
+    disabled: bool
+
+
 class OperatorControls:
     """The side panel of one client; see the module docstring."""
 
@@ -101,7 +107,7 @@ class OperatorControls:
         with gui.add_folder("Status"):
             self.status = gui.add_markdown("")
             self.warnings = gui.add_markdown("")
-        self._locked: list[Any] = [
+        self._locked: list[_Lockable] = [
             self.resume_button,
             self.gizmo_checkbox,
             self.k_slider,
@@ -114,7 +120,7 @@ class OperatorControls:
         if demos:
             self._locked += [self.demo_dropdown, self.demo_start, self.demo_stop]
         self.unlocked = False
-        self.gizmo: Any = None
+        self.gizmo: viser.TransformControlsHandle | None = None
         self._dragging = False
         self._wire()
 
@@ -135,25 +141,25 @@ class OperatorControls:
 
     def _wire(self) -> None:
         @self.hold_button.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(HoldCommand(type="hold"))
 
         @self.unlock_button.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             ok = secrets.compare_digest(self.token_input.value.encode(), self._token.encode())
             self.unlock(ok)
 
         @self.resume_button.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(ResumeCommand(type="resume"))
 
         @self.k_slider.on_update
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             if self.unlocked:
                 self._send(SelectionParametersRequest(hysteresis_k=float(self.k_slider.value)))
 
         @self.ab_button.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(
                 SelectionParametersRequest(
                     accel_low=float(self.accel_low.value),
@@ -164,15 +170,15 @@ class OperatorControls:
             )
 
         @self.demo_start.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(DemoRequest(str(self.demo_dropdown.value)))
 
         @self.demo_stop.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(DemoRequest(None))
 
         @self.gizmo_checkbox.on_update
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._set_gizmo(bool(self.gizmo_checkbox.value))
 
     def unlock(self, ok: bool) -> None:
@@ -202,7 +208,7 @@ class OperatorControls:
         )
 
         @gizmo.on_update
-        def _(event: Any) -> None:
+        def _(event: viser.TransformControlsEvent) -> None:
             self._dragging = event.phase != "end" if hasattr(event, "phase") else True
             p = tuple(float(x) for x in gizmo.position)
             q = tuple(float(x) for x in gizmo.wxyz)

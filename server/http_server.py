@@ -18,13 +18,14 @@ from contextlib import contextmanager
 from typing import Any
 
 import uvicorn
+from starlette.types import ASGIApp
 
 WS_MAX_SIZE_BYTES = 65536
 """The longest WebSocket frame uvicorn accepts [bytes]; 16× the protocol's longest message."""
 
 
 def server_config(
-    app: Any, *, host: str, port: int, log_level: str = "info", log_config: dict[str, Any] | None = None
+    app: ASGIApp, *, host: str, port: int, log_level: str = "info", log_config: dict[str, Any] | None = None
 ) -> uvicorn.Config:
     """The uvicorn configuration of the service (``app``: the ASGI app of ``server.app.create_app``);
     ``log_config``: uvicorn's logging configuration (default: its own)."""
@@ -34,7 +35,7 @@ def server_config(
 
 @contextmanager
 def serve_in_thread(
-    app: Any,
+    app: ASGIApp,
     *,
     ready: Callable[[], bool] = lambda: True,
     timeout_s: float = 30.0,

@@ -13,28 +13,33 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from robots.geometry.se3_compiled import matrix_quaternion
+from robots.planning.handover import TransferState
 from server.recording import channels
 from server.recording.session_recorder import SessionRecorder, finite_or_none
 
 if TYPE_CHECKING:
+    from robots.planning.cell_controller import ControllerOutput
     from robots.selection.selection_result import SelectionResult
     from server.virtual_robot_service import VirtualRobotService
 
+Array = npt.NDArray[np.float64]
 
-def _floats(x: Any) -> list[float]:
+
+def _floats(x: npt.ArrayLike) -> list[float]:
     values: list[float] = np.asarray(x, dtype=np.float64).ravel().tolist()
     return values
 
 
-def pose_in_frame(T: Any, log_time_ns: int) -> dict[str, Any]:
+def pose_in_frame(T: npt.ArrayLike, log_time_ns: int) -> dict[str, Any]:
     """A (4, 4) world pose as Foxglove's ``PoseInFrame`` (quaternion x, y, z, w)."""
-    T = np.asarray(T, dtype=np.float64)
-    return position_quat_in_frame(T[:3, 3], matrix_quaternion(T[:3, :3]), log_time_ns)
+    M = np.asarray(T, dtype=np.float64)
+    return position_quat_in_frame(M[:3, 3], matrix_quaternion(M[:3, :3]), log_time_ns)
 
 
-def position_quat_in_frame(p: Any, q: Any, log_time_ns: int) -> dict[str, Any]:
+def position_quat_in_frame(p: Array, q: Array, log_time_ns: int) -> dict[str, Any]:
     """A world position [m] and wxyz quaternion as Foxglove's ``PoseInFrame`` (quaternion x, y, z, w)."""
     return {
         "timestamp": {"sec": log_time_ns // 1_000_000_000, "nsec": log_time_ns % 1_000_000_000},
@@ -81,8 +86,10 @@ class ServiceRecording:
 
     def __init__(self, recorder: SessionRecorder | None) -> None:
         self.recorder = recorder if recorder is not None else SessionRecorder.disabled()
-        self._phase: tuple[Any, ...] | None = None
-        self._hold: tuple[Any, ...] | None = None
+        self._phase: tuple[str, str | None, str | None, str | None] | None = None
+        """The transfer's phase, from and to arms, and the active arm last recorded."""
+        self._hold: tuple[bool, bool, str | None] | None = None
+        """Held (latched or by the core), latched, the reason, last recorded."""
         self._faults: dict[str, str] = {}
         self._gripper: dict[str, bool] = {}
 
@@ -118,7 +125,7 @@ class ServiceRecording:
         if self.on:
             self.recorder.record(channels.OPERATOR_SESSION, {"event": event, "reason": reason})
 
-    def command_tick(self, service: VirtualRobotService, now_s: float, output: Any) -> None:
+    def command_tick(self, service: VirtualRobotService, now_s: float, output: ControllerOutput | None) -> None:
         """One command tick: measured joints, the commands sent (``output`` None when nothing was sent),
         target and object poses, and the events that changed since the previous tick."""
         if not self.on:
@@ -147,13 +154,8 @@ class ServiceRecording:
     def _events(self, service: VirtualRobotService, now_s: float) -> None:
         rec = self.recorder
         out = service.last_output
-        transfer = getattr(out, "transfer", None)
-        phase = (
-            str(getattr(transfer, "phase", "none")),
-            getattr(transfer, "from_id", None),
-            getattr(transfer, "to_id", None),
-            getattr(out, "active_id", None),
-        )
+        transfer = out.transfer if out is not None else TransferState()
+        phase = (str(transfer.phase), transfer.from_id, transfer.to_id, out.active_id if out is not None else None)
         if phase != self._phase:
             self._phase = phase
             rec.record(
@@ -162,8 +164,8 @@ class ServiceRecording:
                 now_s,
             )
         latched = service.held
-        core_held = bool(getattr(out, "held", False))
-        reason = service.hold_reason or (getattr(out, "hold_reason", None) if core_held else None)
+        core_held = out is not None and out.held
+        reason = service.hold_reason or (out.hold_reason if out is not None and core_held else None)
         hold = (latched or core_held, latched, reason)
         if hold != self._hold:
             self._hold = hold

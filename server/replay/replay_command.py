@@ -45,7 +45,7 @@ _ROWS = (
 )
 
 
-def _cell(x: Any) -> str:
+def _cell(x: float | int | str | None) -> str:
     return "-" if x is None else (f"{x:.4g}" if isinstance(x, float) else str(x))
 
 

@@ -25,7 +25,6 @@ import os
 import time
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -198,7 +197,7 @@ class SelectionWorker:
         self._seq += 1
         seq = self._seq
         loop = asyncio.get_running_loop()
-        done: asyncio.Future[Any] = loop.create_future()
+        done: asyncio.Future[tuple[str, int, SelectionResult | str]] = loop.create_future()
 
         def readable() -> None:
             if done.done():
@@ -234,10 +233,9 @@ class SelectionWorker:
         if reply_seq != seq:  # cannot happen with one request in flight; never act on a stale cycle
             self.kill()
             raise SelectionWorkerError(f"selection worker answered cycle {reply_seq} for {seq} (killed)")
-        if kind == "error":
+        if kind == "error" or not isinstance(payload, SelectionResult):
             raise SelectionWorkerError(f"selection failed: {payload}")
-        result: SelectionResult = payload
-        return result
+        return payload
 
     def _require(self) -> Connection:
         if self._conn is None or not self.alive:

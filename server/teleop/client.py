@@ -22,7 +22,7 @@ import contextlib
 import json
 import logging
 import time
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
 from types import TracebackType
 from typing import Any, Literal
@@ -277,7 +277,7 @@ class TeleopClient:
         while not self._states.empty():
             self._states.get_nowait()
 
-    async def _until(self, condition: Any, timeout_s: float) -> StateMessage:
+    async def _until(self, condition: Callable[[StateMessage], bool], timeout_s: float) -> StateMessage:
         end = time.monotonic() + timeout_s
         while True:
             state = await self.next_state(max(0.01, end - time.monotonic()))

@@ -22,11 +22,14 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from server.recording.recording_reader import Recording, read_recording
 from server.replay.replay_session import replay
 from server.replay.session_summary import summarize
+
+if TYPE_CHECKING:
+    import optuna  # an optional dependency (the tune extra): imported where it runs
 
 logger = logging.getLogger(__name__)
 
@@ -69,7 +72,7 @@ def evaluate_candidate(
     return sum(session_cost(s) for s in summaries), summaries
 
 
-def _suggest(trial: Any) -> Candidate:
+def _suggest(trial: optuna.Trial) -> Candidate:
     k = trial.suggest_float("hysteresis_k", *K_RANGE)
     a_max = trial.suggest_float("a_max", *A_MAX_RANGE)
     share = trial.suggest_float("a_min_share", *A_MIN_SHARE_RANGE)
@@ -86,7 +89,7 @@ def run_worker(files: Sequence[str], storage: str, study_name: str, n_trials: in
     recordings = [read_recording(f) for f in files]
     study = optuna.load_study(study_name=study_name, storage=storage)
 
-    def objective(trial: Any) -> float:
+    def objective(trial: optuna.Trial) -> float:
         candidate = _suggest(trial)
         trial.set_user_attr("a_min", candidate.a_min)
         cost, summaries = evaluate_candidate(candidate, recordings)
@@ -111,7 +114,7 @@ def run_worker(files: Sequence[str], storage: str, study_name: str, n_trials: in
     )
 
 
-def create_study(storage: str, study_name: str, *, seed: int, baseline: Candidate | None) -> Any:
+def create_study(storage: str, study_name: str, *, seed: int, baseline: Candidate | None) -> optuna.Study:
     """The study (created, or loaded when it exists: another host started it); the cell's own values are
     enqueued as the first trial, so the table always shows the baseline."""
     import optuna

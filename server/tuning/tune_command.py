@@ -15,7 +15,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import optuna
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the table and the choice as JSON")
 
 
-def _table(trials: list[Any], n_sessions: int) -> str:
+def _table(trials: list[optuna.trial.FrozenTrial], n_sessions: int) -> str:
     head = (
         f"{'trial':>5s} {'k':>6s} {'a_max':>6s} {'a_min':>6s} "
         + " ".join(f"{'s' + str(i + 1) + ' tr/ab/late/held/clear':>30s}" for i in range(n_sessions))

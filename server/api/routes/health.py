@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import asdict
 from typing import Any
 
@@ -14,7 +15,7 @@ from server.api.schemas import HealthOut
 router = APIRouter(prefix="/api", tags=["health"])
 
 
-def _percentiles_ms(samples: Any) -> dict[str, float] | None:
+def _percentiles_ms(samples: Collection[float]) -> dict[str, float] | None:
     """Median, p90 and p99 [ms] of recent samples [s]: on a shared host the p99 is the host's, the median and
     p90 are the service's own."""
     if not len(samples):
