@@ -40,6 +40,7 @@ from config.schema import CellConfig, Pose
 from robots.collision.obstacle import validated_pose
 from robots.geometry.se3 import pose_matrix, pose_to_position_quat
 from robots.kinematics.cube_grasps import grasp_faces
+from robots.kinematics.object_reach import object_reachable
 from robots.planning.cell_controller import ControllerOutput
 from robots.planning.handover import TransferState
 from robots.selection.selection_result import (
@@ -188,6 +189,8 @@ class VirtualRobotService:
         self.target = OperatorTarget(
             cell.server, timing, T_world_target=self.T_world_object, reachable=self.reachable
         )
+        self._faces = grasp_faces(cell.object)
+        """The cube face of each grasp (a held face is busy at every jaw angle)."""
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
         self.faults: dict[str, str] = {}
@@ -421,35 +424,28 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ reach check (IK of every arm)
 
     def reachable(self, T_world_object: Array) -> bool:
-        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK of each).
+        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp
+        (:func:`~robots.kinematics.object_reach.object_reachable`, from the arms' measured joints).
 
         The operator target calls it on every pose message and every twist step (``pose_matrix`` of a unit
-        quaternion: rigid); any other pose is checked here once, like the IK would."""
+        quaternion: rigid); any other pose is checked there once, like the IK would."""
         if self.core is None:
             return False
-        validated_pose(T_world_object, what="T_world_object")
-        holders = self._holders()
-        faces = grasp_faces(self.cell.object)
-        busy_faces = {faces[g] for g in self._committed_grasps().values()}  # every jaw angle of a held face
-        # the holders first (their own grasp usually answers), each arm's grasps in ONE batched IK call:
-        # this runs every command tick while a twist streams
-        order = sorted(self.core.arms, key=lambda rid: holders.get(rid) is None)
-        for rid in order:
-            if rid in self.faults:
-                continue
-            arm = self.core.arms[rid]
-            fb = self.backends[rid].feedback()
-            q_ref = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
-            own = holders.get(rid)
-            grasps = [own] if own is not None else [g for g, f in enumerate(faces) if f not in busy_faces]
-            if not grasps:
-                continue
-            T = np.broadcast_to(T_world_object, (len(grasps), 4, 4))
-            # unvalidated: T is rigid by construction (checked once above), T_tool_object are the cell's grasps
-            sol = arm.ik(T, self.core.T_tool_object[grasps], q_ref, validate=False)
-            if bool(np.any(sol.reachable)):
-                return True
-        return False
+        return object_reachable(
+            T_world_object,
+            self.core.arms,
+            self.core.T_tool_object,
+            self._faces,
+            q_ref={rid: self._measured_q(rid) for rid in self.core.arms},
+            holders=self._holders(),
+            committed=self._committed_grasps(),
+            faulted=self.faults,
+        )
+
+    def _measured_q(self, rid: str) -> Array:
+        """(6,) the arm's measured joints, or its home before any feedback [rad]."""
+        fb = self.backends[rid].feedback()
+        return fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
 
     def _holders(self) -> dict[str, int | None]:
         """robot id → grasp, for the arms holding the object (the controller's word)."""
