@@ -55,6 +55,7 @@ from server.backends.joint_limits import HasJointLimits, JointLimits
 from server.demo.demo_player import DEMOS, DemoPlayer
 from server.recording.service_recording import ServiceRecording
 from server.recording.session_recorder import SessionRecorder
+from server.runtime.backend_supervisor import BackendReport, BackendSupervisor, FaultEvent
 from server.runtime.core import Core, build_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.following_error import FollowingErrorWatchdog
@@ -93,21 +94,6 @@ def _log_demo_failure(task: asyncio.Task[None]) -> None:
     """A demo that stopped on an error says so (it has already released the operator slot: the robot holds)."""
     if not task.cancelled() and (e := task.exception()) is not None:
         logger.error("demo stopped by an error: %r", e, exc_info=e)
-
-
-FAULT_LOG_LEN = 256
-"""Fault events kept (all robots)."""
-
-
-@dataclass(frozen=True)
-class FaultEvent:
-    """An arm faulted (``cleared`` False) or its fault cleared (True)."""
-
-    time_s: float
-    """When the service saw it (monotonic [s])."""
-    robot_id: str
-    reason: str
-    cleared: bool
 
 
 @dataclass
@@ -193,19 +179,8 @@ class VirtualRobotService:
         """The cube face of each grasp (a held face is busy at every jaw angle)."""
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
         self._pending_obstacles: dict[str, Array] = {}
-        self.faults: dict[str, str] = {}
         self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
         """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
-        """The arms faulted now, with the reason (never selected nor commanded)."""
-        self.fault_log: deque[FaultEvent] = deque(maxlen=FAULT_LOG_LEN)
-        """Every fault and its clearing, latest last: a fault shorter than a client's polling period (a
-        link reset and reconnected within 0.3 s) is still seen here and in ``/api/robots/{id}``."""
-        self._prev_check_s: float | None = None
-        """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
-        self._prev_awake = False
-        """The previous check ran on time (within the staleness limit of the one before it)."""
-        self._old_feedback: dict[str, bool] = {}
-        """Per robot: its feedback was already older than the staleness limit at the previous check."""
         self._hold_reason: str | None = None
         self._demo_task: asyncio.Task[None] | None = None
         self.last_output: ControllerOutput | None = None
@@ -228,6 +203,14 @@ class VirtualRobotService:
         self._command_tick_done = asyncio.Event()
         """Set (and replaced) after every command tick: the selection loop applies its result then."""
         self.started_at_s = self.clock()
+        self.supervisor = BackendSupervisor(
+            stale_s=max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S), started_at_s=self.started_at_s
+        )
+        """Which arms are faulted and why (:meth:`_check_backends` feeds it every command tick)."""
+        self.faults = self.supervisor.faults
+        """The arms faulted now, with the reason (never selected nor commanded)."""
+        self.fault_log = self.supervisor.fault_log
+        """Every fault and its clearing, latest last (``/api/robots/{id}``)."""
         if self.core_error is not None:
             self._latch_hold(self.core_error)
 
@@ -370,7 +353,7 @@ class VirtualRobotService:
         self._hold_reason = None
         for rid in self.following.clear_faults():  # the operator saw the reason; a still blocked arm trips again
             if rid in self.faults:
-                self.fault_log.append(FaultEvent(self.clock(), rid, self.faults.pop(rid), cleared=True))
+                self.supervisor.clear(rid, self.clock())
             fb = self.backends[rid].feedback()
             if fb is not None:
                 # the arm stopped short of its commands: continue from where it is, and so does the target (the
@@ -500,71 +483,37 @@ class VirtualRobotService:
     def _check_backends(self, now: float, *, readers_had_turn: bool = True) -> set[str]:
         """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle.
 
+        The decision is :meth:`BackendSupervisor.step`'s, from each backend's status and feedback age;
         ``readers_had_turn``: the loop's other tasks (the backends' readers) ran since the previous check
         (False for a tick the command timer runs straight after an overrun one, without sleeping).
         """
-        stale_s = max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S)
-        cleared: set[str] = set()
-        # A silence only counts when this process was awake to hear it: the backends' readers run on this same
-        # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
-        # A stream is stale when it was already old at the previous tick and that tick was awake, and so is
-        # this one. Awake: on time (within the staleness limit of the check before it) AND the readers had a
-        # turn before it. After a stall the command timer runs its catch-up ticks back to back without
-        # yielding: they follow each other closely, but no reader has published in between, so they see the
-        # same old feedback and must not count.
-        # (A backend that supervises its own feedback (val3) keeps the plain on-time rule: its silence is its
-        # own fault report, only a missing first frame is judged here.)
-        on_time = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
-        prev_awake = self._prev_awake
-        self._prev_awake = on_time and readers_had_turn
-        self._prev_check_s = now
-        awake_strict = on_time and readers_had_turn and prev_awake
+        reports = {}
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
-            reason: str | None = None
-            # a backend with its own watchdog (val3) reports silence as a fault itself
-            old = fb is None or (not backend.supervises_feedback and now - fb.time_s > stale_s)
-            was_old = self._old_feedback.get(rid, False)
-            self._old_feedback[rid] = old
-            if (following := self.following.fault(rid)) is not None:
-                reason = following  # latched until the operator resumes
-            elif not st.connected:
-                reason = f"disconnected: {st.reason or 'link lost'}"
-            elif st.faulted:
-                reason = f"faulted: {st.reason or 'controller error'}"
-            elif old and was_old and (on_time if backend.supervises_feedback else awake_strict):
-                reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
-            elif old and rid in self.faults and self.faults[rid].startswith("no feedback"):
-                continue  # still silent: keep the fault
-            if reason is not None and rid not in self.faults:
-                self._mark_faulted(rid, reason)
-            elif (
-                reason is not None
-                and reason != self.faults[rid]
-                and not (reason.startswith("no feedback") and self.faults[rid].startswith("no feedback"))
-            ):
-                # still faulted, for a new reason (a link that died, then reconnects and waits for feedback):
-                # the log keeps each one
-                logger.warning("%s: %s", rid, reason)
-                self._set_fault(rid, reason)
-            elif reason is None and rid in self.faults:
-                reason_was = self.faults.pop(rid)
-                logger.info("%s: fault cleared (%s)", rid, reason_was)
-                self.fault_log.append(FaultEvent(now, rid, reason_was, cleared=True))
-                cleared.add(rid)
-        return cleared
+            reports[rid] = BackendReport(
+                connected=st.connected,
+                faulted=st.faulted,
+                reason=st.reason,
+                feedback_time_s=None if fb is None else fb.time_s,
+                supervises_feedback=backend.supervises_feedback,
+                following_error=self.following.fault(rid),
+            )
+        step = self.supervisor.step(now, reports, readers_had_turn=readers_had_turn)
+        for e in step.faulted:
+            self.prometheus.fault(e.robot_id)
+            self._latch_hold(f"{e.robot_id} {e.reason}")
+        for e in step.changed:
+            logger.warning("%s: %s", e.robot_id, e.reason)
+        for e in step.cleared:
+            logger.info("%s: fault cleared (%s)", e.robot_id, e.reason)
+        return {e.robot_id for e in step.cleared}
 
     def _mark_faulted(self, rid: str, reason: str) -> None:
         """The arm is never selected nor commanded until its backend reports it sound again; hold."""
-        self._set_fault(rid, reason)
-        self._latch_hold(f"{rid} {reason}")
-
-    def _set_fault(self, rid: str, reason: str) -> None:
-        if rid not in self.faults:
+        if self.supervisor.fault(rid, reason, self.clock()):
             self.prometheus.fault(rid)
-        self.faults[rid] = reason
-        self.fault_log.append(FaultEvent(self.clock(), rid, reason, cleared=False))
+        self._latch_hold(f"{rid} {reason}")
 
     async def _command_loop(self) -> None:
         while True:
@@ -856,8 +805,7 @@ class VirtualRobotService:
             "fault": self.faults.get(rid),
             "fault_log": [
                 {"age_s": self.clock() - e.time_s, "reason": e.reason, "cleared": e.cleared}
-                for e in self.fault_log
-                if e.robot_id == rid
+                for e in self.supervisor.log_of(rid)
             ],
         }
 
