@@ -38,11 +38,10 @@ import numpy.typing as npt
 
 from config.schema import CellConfig, Pose
 from robots.collision.obstacle import validated_pose
-from robots.geometry.se3 import pose_matrix, pose_to_position_quat
+from robots.geometry.se3 import pose_matrix
 from robots.kinematics.cube_grasps import grasp_faces
 from robots.kinematics.object_reach import object_reachable
 from robots.planning.cell_controller import ControllerOutput
-from robots.planning.handover import TransferState
 from robots.selection.selection_result import (
     EvaluationInput,
     OperatorTrajectory,
@@ -61,6 +60,7 @@ from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.following_error import FollowingErrorWatchdog
 from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
+from server.runtime.state_views import robot_info, state_message
 from server.teleop.messages import (
     ErrorCode,
     HoldCommand,
@@ -105,15 +105,6 @@ class ServiceMetrics:
     selection_compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=1024))
     """evaluator.evaluate durations [s]."""
     commands_sent: int = 0
-
-
-def _pose_dict(T: Array) -> dict[str, list[float]]:
-    p, q = pose_to_position_quat(T)
-    return {"position": [float(x) for x in p], "orientation": [float(x) for x in q]}
-
-
-def _finite_or_none(x: float | None) -> float | None:
-    return None if x is None or not np.isfinite(x) else float(x)
 
 
 class VirtualRobotService:
@@ -341,7 +332,7 @@ class VirtualRobotService:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, self.core_error or "algorithm core not loaded")
         if self.worker is not None and not self.worker.alive:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, "the selection worker is not running (restarting)")
-        holders = self._holders()
+        holders = self.holders()
         # a following error is cleared by this resume (below): only the backends' own faults refuse it
         faults = {r: f for r, f in self.faults.items() if f != self.following.fault(r)}
         faulted_holders = [r for r in holders if r in faults]
@@ -420,7 +411,7 @@ class VirtualRobotService:
             self.core.T_tool_object,
             self._faces,
             q_ref={rid: self._measured_q(rid) for rid in self.core.arms},
-            holders=self._holders(),
+            holders=self.holders(),
             committed=self._committed_grasps(),
             faulted=self.faults,
         )
@@ -430,7 +421,7 @@ class VirtualRobotService:
         fb = self.backends[rid].feedback()
         return fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
 
-    def _holders(self) -> dict[str, int | None]:
+    def holders(self) -> dict[str, int | None]:
         """robot id → grasp, for the arms holding the object (the controller's word)."""
         out = self.last_output
         grasps = self.core.controller.committed_grasps if self.core is not None else {}
@@ -686,7 +677,7 @@ class VirtualRobotService:
         self._worker_restart = asyncio.create_task(restart(self.worker), name="selection-worker-restart")
 
     def _evaluation_input(self, now: float) -> EvaluationInput:
-        holders = self._holders()
+        holders = self.holders()
         committed = self._committed_grasps()
         robots = []
         for rid, b in self.backends.items():
@@ -738,76 +729,12 @@ class VirtualRobotService:
         }
 
     def state_message(self, now: float | None = None) -> dict[str, Any]:
-        """The ``state`` message of docs/teleop-protocol.md."""
-        now = self.clock() if now is None else now
-        out = self.last_output
-        result = self.last_result
-        holders = self._holders()
-        held = self.held or (out is not None and out.held)
-        reason = self._hold_reason or (out.hold_reason if out is not None else None)
-        transfer = out.transfer if out is not None else TransferState()
-        robots = []
-        for rid, b in self.backends.items():
-            fb = b.feedback()
-            ev = result.robots.get(rid) if result is not None else None
-            robots.append(
-                {
-                    "id": rid,
-                    "q": [float(x) for x in (fb.q if fb is not None else self.cell.robot(rid).home_q)],
-                    "grasp": holders.get(rid, ev.grasp if ev is not None else None),
-                    "holding": rid in holders,
-                    "gripper": str(b.gripper.state),
-                    "available": rid not in self.faults and (ev.available if ev is not None else False),
-                    "fault": self.faults.get(rid),
-                    "RJ": _finite_or_none(ev.RJ) if ev else None,
-                    "Phi": _finite_or_none(ev.Phi) if ev else None,
-                    "CR": _finite_or_none(ev.CR) if ev else None,
-                    "Reval": _finite_or_none(ev.Reval) if ev else None,
-                    "Q": _finite_or_none(ev.Q) if ev else None,
-                    "reason": ev.reason if ev else None,
-                }
-            )
-        return {
-            "type": "state",
-            "cycle": self.cycle,
-            "time": now - self.started_at_s,
-            "active": out.active_id if out is not None else next(iter(holders), None),
-            "transfer": {"phase": str(transfer.phase), "from": transfer.from_id, "to": transfer.to_id},
-            "held": held,
-            "reason": reason,
-            "operator_speed_scale": self.operator_speed_scale,
-            "object": _pose_dict(self.T_world_object),
-            "target": _pose_dict(self.target.T_world_target),
-            "robots": robots,
-        }
+        """The ``state`` message of docs/teleop-protocol.md (:func:`.state_views.state_message`)."""
+        return state_message(self, self.clock() if now is None else now)
 
     def robot_info(self, rid: str) -> dict[str, Any]:
-        """Joints, limits and backend status of one robot (REST)."""
-        b = self.backends[rid]
-        lim = self.limits[rid]
-        st = b.status()
-        fb = b.feedback()
-        return {
-            "id": rid,
-            "q": None if fb is None else [float(x) for x in fb.q],
-            "q_lower": [float(x) for x in lim.q_lower],
-            "q_upper": [float(x) for x in lim.q_upper],
-            "v_max": [float(x) for x in lim.v_max],
-            "gripper": str(b.gripper.state),
-            "backend": {
-                "kind": self.cell.robot(rid).backend.kind,
-                "connected": st.connected,
-                "faulted": st.faulted,
-                "reason": st.reason,
-                "feedback_age_s": None if fb is None else self.clock() - fb.time_s,
-                "in_motion": st.in_motion,
-            },
-            "fault": self.faults.get(rid),
-            "fault_log": [
-                {"age_s": self.clock() - e.time_s, "reason": e.reason, "cleared": e.cleared}
-                for e in self.supervisor.log_of(rid)
-            ],
-        }
+        """Joints, limits and backend status of one robot, for REST (:func:`.state_views.robot_info`)."""
+        return robot_info(self, rid)
 
 
 __all__ = ["FaultEvent", "GripperState", "ServiceMetrics", "VirtualRobotService"]
