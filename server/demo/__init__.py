@@ -1,1 +1,5 @@
 """Built-in operator trajectories (``vrobot serve --demo pipe|inspection``)."""
+
+from server.demo.demo_player import DEMOS, DemoPlayer
+
+__all__ = ["DEMOS", "DemoPlayer"]
