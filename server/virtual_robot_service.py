@@ -59,6 +59,7 @@ from server.runtime.core import Core, build_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.following_error import FollowingErrorWatchdog
 from server.runtime.prometheus_metrics import ServicePrometheus
+from server.runtime.selection_runner import SelectionRunner
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
 from server.runtime.state_views import robot_info, state_message
 from server.teleop.messages import (
@@ -138,9 +139,9 @@ class VirtualRobotService:
             self.core_error = "algorithm core not loaded"
         self.core = core
         self.worker: SelectionWorker | None = None
+        """The selection's worker process (None: the selection runs in a thread, or there is no core)."""
         if core is not None and core.selection is None:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
-        self._worker_restart: asyncio.Task[None] | None = None
         self._stop_task: asyncio.Task[None] | None = None
         self.limits: dict[str, HasJointLimits] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
@@ -169,7 +170,12 @@ class VirtualRobotService:
         self._faces = grasp_faces(cell.object)
         """The cube face of each grasp (a held face is busy at every jaw angle)."""
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
-        self._pending_obstacles: dict[str, Array] = {}
+        self.selection_runner = (
+            SelectionRunner(cell, core, worker=self.worker, obstacle_poses=self.obstacle_poses)
+            if core is not None
+            else None
+        )
+        """Where each selection cycle runs (:class:`~server.runtime.selection_runner.SelectionRunner`)."""
         self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
         """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
         self._hold_reason: str | None = None
@@ -231,12 +237,8 @@ class VirtualRobotService:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
-        if self._worker_restart is not None:
-            self._worker_restart.cancel()
-            with contextlib.suppress(asyncio.CancelledError, SelectionWorkerError):
-                await self._worker_restart
-        if self.worker is not None:
-            await asyncio.to_thread(self.worker.stop)
+        if self.selection_runner is not None:
+            await self.selection_runner.stop()
         if self._stop_task is not None:
             with contextlib.suppress(Exception):
                 await self._stop_task
@@ -445,7 +447,8 @@ class VirtualRobotService:
         # raises InvalidPoseError before anything changes: a pose the scene would refuse at the next cycle
         T = validated_pose(pose_matrix(pose.position, pose.orientation), what=f"pose of obstacle {name!r}")
         self.obstacle_poses[name] = pose
-        self._pending_obstacles[name] = T
+        if self.selection_runner is not None:
+            self.selection_runner.move_obstacle(name, T)
 
     # ------------------------------------------------------------------ publishing
 
@@ -621,60 +624,25 @@ class VirtualRobotService:
         self.target.speed_scale = result.operator_speed_scale
 
     async def _evaluate(self, now: float) -> SelectionResult | None:
-        """One evaluation (worker process, or a thread); None when the worker failed (then held)."""
-        assert self.core is not None
-        worker = self.worker
-        if worker is not None and not worker.alive:  # died between cycles, or restarting
+        """One evaluation (worker process, or a thread); None when the worker failed (then held, restarting)."""
+        runner = self.selection_runner
+        assert runner is not None
+        if not runner.alive:  # died between cycles, or restarting
             self._latch_hold("selection worker not running")
-            self._restart_worker()
+            runner.restart_worker()
             return None
-        for name, T in self._pending_obstacles.items():
-            self.core.scene.set_obstacle_pose(name, T)
-            if self.core.selection_scene is not None:  # between two evaluations: the thread is not running
-                self.core.selection_scene.set_obstacle_pose(name, T)
+        runner.apply_obstacle_moves()
         inp = self._evaluation_input(now)
         t0 = self.clock()
         try:
-            if worker is None:
-                self._pending_obstacles.clear()
-                result: SelectionResult = await asyncio.to_thread(self._evaluate_in_thread, inp)
-            else:
-                for name, T in self._pending_obstacles.items():
-                    worker.set_obstacle_pose(name, T)
-                self._pending_obstacles.clear()
-                # §IV parameters changed live (console: hysteresis k, the A/B map) reach the worker's copy
-                worker.set_selection_config(self.cell.method.selection)
-                result = await worker.evaluate(inp)
+            result = await runner.evaluate(inp)
         except SelectionWorkerError as e:
             self._latch_hold(e.reason)
-            self._restart_worker()
+            runner.restart_worker()
             return None
         self.metrics.selection_compute_s.append(self.clock() - t0)
         self.prometheus.selection_compute_s.observe(self.metrics.selection_compute_s[-1])
         return result
-
-    def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
-        """The worker's job (:meth:`~server.runtime.core.SelectionCore.evaluate_and_plan`) in this process."""
-        assert self.core is not None
-        assert self.core.selection is not None
-        return self.core.selection.evaluate_and_plan(inp, selection_period_s=self.selection_period_s)
-
-    def _restart_worker(self) -> None:
-        """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""
-        if self.worker is None or (self._worker_restart is not None and not self._worker_restart.done()):
-            return
-
-        async def restart(worker: SelectionWorker) -> None:
-            try:
-                await asyncio.to_thread(worker.restart)
-            except SelectionWorkerError as e:
-                logger.error("selection worker restart failed: %s", e.reason)
-                return
-            # the fresh worker's scene starts from the cell: bring it to the obstacles' current poses
-            for name, pose in self.obstacle_poses.items():
-                self._pending_obstacles.setdefault(name, pose_matrix(pose.position, pose.orientation))
-
-        self._worker_restart = asyncio.create_task(restart(self.worker), name="selection-worker-restart")
 
     def _evaluation_input(self, now: float) -> EvaluationInput:
         holders = self.holders()
