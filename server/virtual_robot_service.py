@@ -44,8 +44,6 @@ from robots.kinematics.object_reach import object_reachable
 from robots.planning.cell_controller import ControllerOutput
 from robots.selection.selection_result import (
     EvaluationInput,
-    OperatorTrajectory,
-    RobotInput,
     SelectionResult,
 )
 from server.backends import make_backend
@@ -61,7 +59,7 @@ from server.runtime.following_error import FollowingErrorWatchdog
 from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_runner import SelectionRunner
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
-from server.runtime.state_views import robot_info, state_message
+from server.runtime.state_views import evaluation_input, robot_info, state_message
 from server.teleop.messages import (
     ErrorCode,
     HoldCommand,
@@ -414,7 +412,7 @@ class VirtualRobotService:
             self._faces,
             q_ref={rid: self._measured_q(rid) for rid in self.core.arms},
             holders=self.holders(),
-            committed=self._committed_grasps(),
+            committed=self.committed_grasps(),
             faulted=self.faults,
         )
 
@@ -432,7 +430,7 @@ class VirtualRobotService:
             return {holder: grasps.get(holder, self.cell.object.initial_grasp)}
         return {rid: grasps.get(rid) for rid in sorted(out.holders)}
 
-    def _committed_grasps(self) -> dict[str, int]:
+    def committed_grasps(self) -> dict[str, int]:
         """robot id → grasp of every arm on the object or approaching/leaving it (busy for the others)."""
         return self.core.controller.committed_grasps if self.core is not None else {}
 
@@ -645,36 +643,8 @@ class VirtualRobotService:
         return result
 
     def _evaluation_input(self, now: float) -> EvaluationInput:
-        holders = self.holders()
-        committed = self._committed_grasps()
-        robots = []
-        for rid, b in self.backends.items():
-            fb = b.feedback()
-            robots.append(
-                RobotInput(
-                    robot_id=rid,
-                    q=fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q, dtype=np.float64),
-                    holding=rid in holders,
-                    grasp=committed.get(rid),
-                    faulted=rid in self.faults,
-                    fault_reason=self.faults.get(rid),
-                )
-            )
-        times, positions, quats = zip(*self._trajectory, strict=True)
-        active = self.last_output.active_id if self.last_output is not None else None
-        return EvaluationInput(
-            time_s=now,
-            robots=tuple(robots),
-            trajectory=OperatorTrajectory(
-                times_s=np.asarray(times),
-                positions=np.asarray(positions),
-                orientations_wxyz=np.asarray(quats),
-            ),
-            active_id=active if active is not None else next(iter(holders), None),
-            T_world_object=self.T_world_object,
-            busy_grasps=frozenset(committed.values()),
-            object_held=self.held or (self.last_output is not None and self.last_output.held),
-        )
+        """This cycle's input to the evaluation (:func:`.state_views.evaluation_input`)."""
+        return evaluation_input(self, now, self._trajectory)
 
     # ------------------------------------------------------------------ state
 

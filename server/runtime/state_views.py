@@ -1,10 +1,12 @@
-"""The service's state as its clients see it: the ``state`` message and a robot's REST view (JSON dicts).
+"""The service's state as its clients and the core see it: the ``state`` message and a robot's REST view
+(JSON dicts), and the evaluation's input.
 
 Read-only views of :class:`~server.virtual_robot_service.VirtualRobotService`: nothing here changes it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -12,6 +14,7 @@ import numpy.typing as npt
 
 from robots.geometry.se3 import pose_to_position_quat
 from robots.planning.handover import TransferState
+from robots.selection.selection_result import EvaluationInput, OperatorTrajectory, RobotInput
 
 if TYPE_CHECKING:
     from server.virtual_robot_service import VirtualRobotService
@@ -99,3 +102,41 @@ def robot_info(svc: VirtualRobotService, rid: str) -> dict[str, Any]:
             for e in svc.supervisor.log_of(rid)
         ],
     }
+
+
+def evaluation_input(
+    svc: VirtualRobotService, now: float, trajectory: Iterable[tuple[float, Array, Array]]
+) -> EvaluationInput:
+    """The evaluation's input at ``now`` [s]: each arm's measured joints (home before any feedback), who holds
+    or is committed to which grasp, the faults, and ``trajectory``, the operator's sampled target (time [s],
+    position (3,) [m], orientation (4,) wxyz), oldest first."""
+    holders = svc.holders()
+    committed = svc.committed_grasps()
+    robots = []
+    for rid, b in svc.backends.items():
+        fb = b.feedback()
+        robots.append(
+            RobotInput(
+                robot_id=rid,
+                q=fb.q if fb is not None else np.asarray(svc.cell.robot(rid).home_q, dtype=np.float64),
+                holding=rid in holders,
+                grasp=committed.get(rid),
+                faulted=rid in svc.faults,
+                fault_reason=svc.faults.get(rid),
+            )
+        )
+    times, positions, quats = zip(*trajectory, strict=True)
+    active = svc.last_output.active_id if svc.last_output is not None else None
+    return EvaluationInput(
+        time_s=now,
+        robots=tuple(robots),
+        trajectory=OperatorTrajectory(
+            times_s=np.asarray(times),
+            positions=np.asarray(positions),
+            orientations_wxyz=np.asarray(quats),
+        ),
+        active_id=active if active is not None else next(iter(holders), None),
+        T_world_object=svc.T_world_object,
+        busy_grasps=frozenset(committed.values()),
+        object_held=svc.held or (svc.last_output is not None and svc.last_output.held),
+    )
