@@ -1,4 +1,5 @@
-"""The operator's window: viser 3D scene and graphs, the browser page at / (imports: robots, config)."""
+"""The operator's window: viser 3D scene and graphs, the browser page at / (imports: robots, config, the teleop
+protocol's commands)."""
 
 from __future__ import annotations
 
