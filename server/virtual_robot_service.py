@@ -56,6 +56,7 @@ from server.runtime.backend_supervisor import BackendReport, BackendSupervisor, 
 from server.runtime.core import Core, build_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.following_error import FollowingErrorWatchdog
+from server.runtime.hold_latch import HoldLatch
 from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_runner import SelectionRunner
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
@@ -162,8 +163,14 @@ class VirtualRobotService:
         }
         o = cell.object.initial_pose
         self.T_world_object: Array = pose_matrix(o.position, o.orientation)
+        self.hold_latch = HoldLatch()
+        """The one hold latch (see the module docstring); the operator target refuses motion from it too."""
         self.target = OperatorTarget(
-            cell.server, timing, T_world_target=self.T_world_object, reachable=self.reachable
+            cell.server,
+            timing,
+            T_world_target=self.T_world_object,
+            reachable=self.reachable,
+            hold_latch=self.hold_latch,
         )
         self._faces = grasp_faces(cell.object)
         """The cube face of each grasp (a held face is busy at every jaw angle)."""
@@ -176,7 +183,6 @@ class VirtualRobotService:
         """Where each selection cycle runs (:class:`~server.runtime.selection_runner.SelectionRunner`)."""
         self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
         """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
-        self._hold_reason: str | None = None
         self._demo_task: asyncio.Task[None] | None = None
         self.last_output: ControllerOutput | None = None
         self.last_result: SelectionResult | None = None
@@ -341,7 +347,7 @@ class VirtualRobotService:
                 ErrorCode.CANNOT_RESUME,
                 "faulted: " + ", ".join(f"{r}: {faults[r]}" for r in (faulted_holders or faults)),
             )
-        self._hold_reason = None
+        self.hold_latch.release()
         for rid in self.following.clear_faults():  # the operator saw the reason; a still blocked arm trips again
             if rid in self.faults:
                 self.supervisor.clear(rid, self.clock())
@@ -357,16 +363,15 @@ class VirtualRobotService:
 
     @property
     def held(self) -> bool:
-        return self._hold_reason is not None
+        return self.hold_latch.held
 
     @property
     def hold_reason(self) -> str | None:
-        return self._hold_reason
+        return self.hold_latch.reason
 
     def _latch_hold(self, reason: str) -> None:
-        if self._hold_reason is None:
+        if self.hold_latch.latch(reason):
             logger.warning("hold: %s", reason)
-            self._hold_reason = reason
             self.prometheus.hold(reason)
             self._stop_arms()
         self.target.hold(reason)
@@ -392,8 +397,8 @@ class VirtualRobotService:
         self._stop_task = asyncio.create_task(stop_all(), name="hold-backends")
 
     def _refuse_if_held(self) -> None:
-        if self._hold_reason is not None:
-            raise ProtocolError(ErrorCode.HELD, f"held ({self._hold_reason}); send resume first")
+        if self.hold_latch.held:
+            raise ProtocolError(ErrorCode.HELD, f"held ({self.hold_latch.reason}); send resume first")
 
     # ------------------------------------------------------------------ reach check (IK of every arm)
 

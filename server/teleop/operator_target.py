@@ -45,6 +45,7 @@ from robots.geometry.se3 import (
     quat_multiply,
     quat_normalize,
 )
+from server.runtime.hold_latch import HoldLatch
 from server.teleop.messages import ErrorCode, ProtocolError
 
 logger = logging.getLogger(__name__)
@@ -68,6 +69,7 @@ class OperatorTarget:
         *,
         T_world_target: npt.ArrayLike,
         reachable: ReachCheck,
+        hold_latch: HoldLatch | None = None,
     ) -> None:
         self._server = server
         self._timing = timing
@@ -83,7 +85,8 @@ class OperatorTarget:
         """Active twist: angular velocity (3,) [rad/s]."""
         self._twist_time_s: float | None = None
         self._last_step_s: float | None = None
-        self._hold_reason: str | None = None
+        self._latch = hold_latch if hold_latch is not None else HoldLatch()
+        """Held or not (the service's own latch when it passes one: one latch for both)."""
         self.at_workspace_edge = False
         """The last twist step was not taken because the pose would be unreachable."""
         self.speed_scale = 1.0
@@ -120,11 +123,11 @@ class OperatorTarget:
 
     @property
     def held(self) -> bool:
-        return self._hold_reason is not None
+        return self._latch.held
 
     @property
     def hold_reason(self) -> str | None:
-        return self._hold_reason
+        return self._latch.reason
 
     @property
     def twist_active(self) -> bool:
@@ -196,9 +199,8 @@ class OperatorTarget:
         self._twist_time_s = None
         self._goal = None
         self._stream_pose = None
-        if self._hold_reason is None:
+        if self._latch.latch(reason):
             logger.info("operator target held: %s", reason)
-        self._hold_reason = reason
 
     def resume(self, T_world_object: npt.ArrayLike, *, now_s: float) -> None:
         """Release the hold; the target restarts from the object's actual pose (4, 4)."""
@@ -206,7 +208,7 @@ class OperatorTarget:
         self._position, self._orientation = pose_to_position_quat(T)
         self._goal = None
         self._stream_pose = None
-        self._hold_reason = None
+        self._latch.release()
         self._last_step_s = now_s
         self._changed(now_s)
 
@@ -305,8 +307,8 @@ class OperatorTarget:
         return float(np.linalg.norm(p_a - p_b)), float(quat_angle_between(q_a, q_b))
 
     def _refuse_if_held(self) -> None:
-        if self._hold_reason is not None:
-            raise ProtocolError(ErrorCode.HELD, f"held ({self._hold_reason}); send resume first")
+        if self._latch.held:
+            raise ProtocolError(ErrorCode.HELD, f"held ({self._latch.reason}); send resume first")
 
     def take_unsent_since(self) -> float | None:
         """Arrival time [s] of the oldest accepted command since the previous call (None: nothing new).

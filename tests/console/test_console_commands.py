@@ -48,9 +48,9 @@ def test_a_console_hold_and_pose_go_through_handle_command() -> None:
 
 def test_a_console_hold_keeps_its_reason() -> None:
     service = VirtualRobotService(load_cell("inspection"), token="t", load=False)
-    service._hold_reason = None  # as if the core had loaded: nothing latched
+    service.hold_latch.release()  # as if the core had loaded: nothing latched
     service.handle_command(HoldCommand(type="hold"), source="console")
     assert service.hold_reason == "hold from the console"
-    service._hold_reason = None
+    service.hold_latch.release()
     service.handle_command(HoldCommand(type="hold"), source="websocket")
     assert service.hold_reason == "operator hold"

@@ -21,7 +21,7 @@ def service() -> VirtualRobotService:
 
 
 def _player(svc: VirtualRobotService) -> DemoPlayer:
-    svc._hold_reason = None
+    svc.hold_latch.release()
     svc.faults.clear()
     return DemoPlayer.for_cell(svc, "inspection")
 
