@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import time
 from collections import deque
@@ -49,7 +48,7 @@ from robots.selection.selection_result import (
 from server.backends import make_backend
 from server.backends.arm_backend import ArmBackend, BackendError, GripperState
 from server.backends.joint_limits import HasJointLimits, JointLimits
-from server.demo.demo_player import DEMOS, DemoPlayer
+from server.demo.demo_slot import DemoSlot
 from server.recording.service_recording import ServiceRecording
 from server.recording.session_recorder import SessionRecorder
 from server.runtime.backend_supervisor import BackendReport, BackendSupervisor, FaultEvent
@@ -60,6 +59,7 @@ from server.runtime.hold_latch import HoldLatch
 from server.runtime.prometheus_metrics import ServicePrometheus
 from server.runtime.selection_runner import SelectionRunner
 from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
+from server.runtime.state_publisher import StatePublisher
 from server.runtime.state_views import evaluation_input, robot_info, state_message
 from server.teleop.messages import (
     ErrorCode,
@@ -84,16 +84,8 @@ SELECTION_TIMEOUT_PERIODS = 4.0
 """An evaluation unanswered after this many selection periods is a worker fault (hold, restart) [T_s]."""
 HISTORY_S = 60.0
 """Index history kept per robot [s]."""
-CLIENT_QUEUE = 8
-"""State messages buffered per client; a slow client loses the oldest, never stalls the loops."""
 HOLD_REASONS = {"console": "hold from the console"}
 """The reason a ``hold`` command latches, by its source (``handle_command``'s); any other: "operator hold"."""
-
-
-def _log_demo_failure(task: asyncio.Task[None]) -> None:
-    """A demo that stopped on an error says so (it has already released the operator slot: the robot holds)."""
-    if not task.cancelled() and (e := task.exception()) is not None:
-        logger.error("demo stopped by an error: %r", e, exc_info=e)
 
 
 @dataclass
@@ -183,7 +175,8 @@ class VirtualRobotService:
         """Where each selection cycle runs (:class:`~server.runtime.selection_runner.SelectionRunner`)."""
         self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
         """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
-        self._demo_task: asyncio.Task[None] | None = None
+        self.demos = DemoSlot(self)
+        """The built-in demos, at most one playing as the operator."""
         self.last_output: ControllerOutput | None = None
         self.last_result: SelectionResult | None = None
         self.last_state: dict[str, Any] | None = None
@@ -198,7 +191,8 @@ class VirtualRobotService:
         self.metrics = ServiceMetrics()
         self.prometheus = ServicePrometheus(self._scrape_values)
         """``GET /metrics``: the same figures as histograms and counters."""
-        self._subscribers: set[asyncio.Queue[str]] = set()
+        self.publisher = StatePublisher()
+        """The state messages' fan-out to the WebSocket clients."""
         self.operator: object | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._command_tick_done = asyncio.Event()
@@ -256,29 +250,20 @@ class VirtualRobotService:
 
     @property
     def demo_names(self) -> tuple[str, ...]:
-        """The built-in demos this cell can play (``pipe`` needs a cylinder obstacle named ``pipe``)."""
-        has_pipe = any(o.name == "pipe" and o.kind == "cylinder" for o in self.cell.obstacles)
-        return tuple(d for d in DEMOS if d != "pipe" or has_pipe)
+        """The built-in demos this cell can play."""
+        return self.demos.names
 
     @property
     def demo_playing(self) -> bool:
-        return self._demo_task is not None and not self._demo_task.done()
+        return self.demos.playing
 
     def start_demo(self, name: str) -> None:
         """Play a built-in trajectory as the operator (refused while an operator or another demo is on)."""
-        if name not in self.demo_names:
-            raise ValueError(f"unknown demo {name!r} for this cell; available: {', '.join(self.demo_names)}")
-        if self.demo_playing:
-            raise ValueError("a demo is already playing; stop it first")
-        if self.operator is not None:
-            raise ValueError("an operator is connected; the demo would take the operator's place")
-        self._demo_task = DemoPlayer.for_cell(self, name).start()
-        self._demo_task.add_done_callback(_log_demo_failure)
+        self.demos.start(name)
 
     def stop_demo(self) -> None:
         """Stop the demo: it gives the operator slot back and the Virtual Robot holds (an operator left)."""
-        if self._demo_task is not None and not self._demo_task.done():
-            self._demo_task.cancel()
+        self.demos.stop()
 
     def claim_operator(self, client: object) -> bool:
         """Make ``client`` the operator if nobody is; one operator at a time."""
@@ -456,24 +441,15 @@ class VirtualRobotService:
     # ------------------------------------------------------------------ publishing
 
     def subscribe(self) -> asyncio.Queue[str]:
-        q: asyncio.Queue[str] = asyncio.Queue(maxsize=CLIENT_QUEUE)
-        self._subscribers.add(q)
-        return q
+        """A queue of every ``state`` message from now on (JSON text)."""
+        return self.publisher.subscribe()
 
     def unsubscribe(self, q: asyncio.Queue[str]) -> None:
-        self._subscribers.discard(q)
+        self.publisher.unsubscribe(q)
 
     @property
     def client_count(self) -> int:
-        return len(self._subscribers)
-
-    def _publish(self, message: dict[str, Any]) -> None:
-        text = json.dumps(message)
-        for q in self._subscribers:
-            if q.full():
-                with contextlib.suppress(asyncio.QueueEmpty):
-                    q.get_nowait()
-            q.put_nowait(text)
+        return self.publisher.client_count
 
     # ------------------------------------------------------------------ command loop (T_c)
 
@@ -615,7 +591,7 @@ class VirtualRobotService:
                             {"time": now, "RJ": ev.RJ, "Phi": ev.Phi, "CR": ev.CR, "Reval": ev.Reval, "Q": ev.Q}
                         )
         self.last_state = self.state_message(now)
-        self._publish(self.last_state)
+        self.publisher.publish(self.last_state)
         self.recording.selection_tick(self.cycle, now, result, self.last_state)
 
     def apply_selection(self, result: SelectionResult, *, time_s: float, computed_for_active: str | None) -> None:
