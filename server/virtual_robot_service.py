@@ -19,6 +19,14 @@ A new hold also tells every backend to stop where it is (:meth:`ArmBackend.hold`
 faulted arm is not commanded; a command its backend refuses (``BackendError``) faults it. While an arm is
 faulted, and on the cycle its fault clears (reconnected, fresh feedback), the controller continues it from
 its measured joints (:meth:`CellController.resync`), never from commands it did not execute.
+
+The service is the wiring; the parts are their own objects: the core (:func:`~server.runtime.core.
+build_core`), where a selection cycle runs (:class:`~server.runtime.selection_runner.SelectionRunner`), which
+arms are faulted (:class:`~server.runtime.backend_supervisor.BackendSupervisor`, pure), the one hold latch
+(:class:`~server.runtime.hold_latch.HoldLatch`), the reach check (:func:`robots.kinematics.object_reach.
+object_reachable`), the state views (:mod:`server.runtime.state_views`), the clients' fan-out
+(:class:`~server.runtime.state_publisher.StatePublisher`) and the demos (:class:`~server.demo.demo_slot.
+DemoSlot`). Its clients see it through :class:`server.service_api.ServiceApi`.
 """
 
 from __future__ import annotations
