@@ -23,6 +23,11 @@ class CapsuleRole(enum.StrEnum):
         return self is not CapsuleRole.BASE
 
     @property
+    def is_finger(self) -> bool:
+        """The capsule is one of the gripper's fingers."""
+        return self is CapsuleRole.FINGER
+
+    @property
     def is_gripper(self) -> bool:
         """The capsule belongs to the gripper (body or finger)."""
         return self in (CapsuleRole.GRIPPER_BODY, CapsuleRole.FINGER)

@@ -36,7 +36,6 @@ import numpy as np
 import numpy.typing as npt
 
 from robots.collision.segment_distance import capsule_pair_distances
-from robots.kinematics.capsule_role import CapsuleRole
 
 if TYPE_CHECKING:
     from config.schema import CellConfig
@@ -179,8 +178,7 @@ class CommandGuard:
             rid: np.array([c.role.is_gripper for c in a.capsules], dtype=bool) for rid, a in self._arms.items()
         }
         self._finger_indices = {
-            rid: [i for i, c in enumerate(a.capsules) if c.role is CapsuleRole.FINGER]
-            for rid, a in self._arms.items()
+            rid: [i for i, c in enumerate(a.capsules) if c.role.is_finger] for rid, a in self._arms.items()
         }
 
     @classmethod
