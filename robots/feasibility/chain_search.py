@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,7 +80,7 @@ def handover_samples(timing: HandoverTiming, *, rate: float, step: float) -> tup
     )
 
 
-class _Clearance:
+class Clearance:
     """Whether two arms on two tracks keep their margins from each other, per sample and jaw state."""
 
     def __init__(
@@ -93,6 +93,7 @@ class _Clearance:
         self._safety = safety_distance
         self._handover = handover_safety_distance
         self._segments: dict[tuple[int, bool], Array] = {}
+        self._ok: dict[tuple[int, bool, int, bool], BoolArray] = {}
 
     def segments(self, t: int, jaws_open: bool) -> Array:
         key = (t, jaws_open)
@@ -105,7 +106,20 @@ class _Clearance:
         return s
 
     def ok(self, ta: int, a_open: bool, tb: int, b_open: bool, lo: int, hi: int) -> BoolArray:
-        """(hi − lo + 1,) samples lo..hi (inclusive) where track ``ta``'s arm and track ``tb``'s keep margins."""
+        """(hi − lo + 1,) samples lo..hi (inclusive) where track ``ta``'s arm and track ``tb``'s keep margins.
+
+        Computed once per pair and jaw states over the two tracks' whole overlap (searches over the same tracks
+        ask for the same pairs again and again), then sliced."""
+        A, B = self._tracks[ta], self._tracks[tb]
+        key = (ta, a_open, tb, b_open)
+        full = self._ok.get(key)
+        lo0, hi0 = max(A.start, B.start), min(A.stop, B.stop)
+        if full is None:
+            full = self._ok_over(ta, a_open, tb, b_open, lo0, hi0)
+            self._ok[key] = full
+        return full[lo - lo0 : hi - lo0 + 1]
+
+    def _ok_over(self, ta: int, a_open: bool, tb: int, b_open: bool, lo: int, hi: int) -> BoolArray:
         A, B = self._tracks[ta], self._tracks[tb]
         arm_a, arm_b = self._arms[A.robot_id], self._arms[B.robot_id]
         sa = self.segments(ta, a_open)[lo - A.start : hi - A.start + 1]
@@ -124,6 +138,110 @@ def _runs_all(flags: BoolArray) -> Array:
     return np.concatenate([[0], np.cumsum(flags.astype(np.int64))])
 
 
+class HandoverStarts:
+    """Where, over a set of tracks, a handover from one track's arm to another's can start (the module doc's
+    tests: B grasps, A releases, both keep their margins)."""
+
+    def __init__(
+        self, tracks: Sequence[BranchTrack], arms: dict[str, ArmModel], *, face_of_grasp: Sequence[int],
+        phases: tuple[int, int, int, int], object_size: float, safety_distance: float,
+        handover_safety_distance: float, clearance: Clearance | None = None,
+    ) -> None:  # fmt: skip
+        self.tracks = tracks
+        self.face_of_grasp = face_of_grasp
+        self.n_in, self.n_both, self.n_out, self.n_end = phases
+        self.n_total = self.n_in + self.n_both + self.n_out
+        self.n_next = self.n_in + self.n_both + max(self.n_out, self.n_end)
+        """Handover start → the next handover may start, and the incoming arm alone holds [samples]."""
+        self._clearance = clearance if clearance is not None else Clearance(
+            tracks, arms, object_size=object_size, safety_distance=safety_distance,
+            handover_safety_distance=handover_safety_distance,
+        )  # fmt: skip
+        self._grasp_sums = [_runs_all(t.grasp_release) for t in tracks]
+        self._starts: dict[tuple[int, int], npt.NDArray[np.int64]] = {}
+        self._followers: dict[int, list[int]] = {}
+        self._follower_sets: dict[int, frozenset[int]] = {}
+
+    def can_follow(self, k: int, k2: int) -> bool:
+        """Track ``k2`` can take the object from track ``k`` at all (another arm, another face, long enough
+        for a handover, overlapping)."""
+        return k2 in self._followers_set(k)
+
+    def followers(self, k: int) -> list[int]:
+        """The tracks that can take the object from track ``k`` (:meth:`can_follow`), in index order."""
+        got = self._followers.get(k)
+        if got is None:
+            T = self.tracks[k]
+            got = [
+                k2
+                for k2, T2 in enumerate(self.tracks)
+                if T2.robot_id != T.robot_id
+                and self.face_of_grasp[T2.grasp] != self.face_of_grasp[T.grasp]
+                and T2.stop - T2.start >= self.n_total
+                and min(T.stop, T2.stop) - max(T.start, T2.start) >= self.n_total
+            ]
+            self._followers[k] = got
+        return got
+
+    def _followers_set(self, k: int) -> frozenset[int]:
+        got = self._follower_sets.get(k)
+        if got is None:
+            got = frozenset(self.followers(k))
+            self._follower_sets[k] = got
+        return got
+
+    def starts(self, k: int, k2: int, lo: int, hi: int) -> npt.NDArray[np.int64]:
+        """The samples s0 in [lo, hi] (clipped to both tracks) at which a handover from track ``k`` to track
+        ``k2`` can start, increasing (computed once per pair over the tracks' overlap, then sliced)."""
+        full = self._starts.get((k, k2))
+        if full is None:
+            full = self._starts_over(k, k2, 0, max(self.tracks[k].stop, self.tracks[k2].stop))
+            self._starts[(k, k2)] = full
+        return full[np.searchsorted(full, lo) : np.searchsorted(full, hi, side="right")]
+
+    def _starts_over(self, k: int, k2: int, lo: int, hi: int) -> npt.NDArray[np.int64]:
+        T, T2 = self.tracks[k], self.tracks[k2]
+        n_in, n_both, n_out = self.n_in, self.n_both, self.n_out
+        lo = max(lo, T.start, T2.start)
+        hi = min(hi, min(T.stop, T2.stop) - self.n_total)  # the last s0
+        if hi < lo:
+            return np.zeros(0, dtype=np.int64)
+        s0 = np.arange(lo, hi + 1)
+        sg, sr = s0 + n_in, s0 + n_in + n_both
+        send = sr + n_out
+        c2, c1 = self._grasp_sums[k2], self._grasp_sums[k]
+        ok = (c2[sg - T2.start + 1] - c2[s0 - T2.start]) == n_in + 1  # B grasps over [s0, s_g]
+        ok &= (c1[send - T.start + 1] - c1[sr - T.start]) == n_out + 1  # A releases over [s_r, s_end]
+        if not ok.any():
+            return s0[ok]
+        span_lo, span_hi = lo, hi + self.n_total
+        # margins between the two arms: B open & A closed, both closed, B closed & A open
+        c_in = _runs_all(self._clearance.ok(k, False, k2, True, span_lo, span_hi))
+        c_both = _runs_all(self._clearance.ok(k, False, k2, False, span_lo, span_hi))
+        c_out = _runs_all(self._clearance.ok(k, True, k2, False, span_lo, span_hi))
+        o = span_lo
+        ok &= (c_in[sg - o] - c_in[s0 - o]) == n_in  # [s0, s_g)
+        ok &= (c_both[sr - o] - c_both[sg - o]) == n_both  # [s_g, s_r)
+        ok &= (c_out[send + 1 - o] - c_out[sr - o]) == n_out + 1  # [s_r, s_end]
+        return s0[ok]
+
+
+def _left_at(
+    tracks: Sequence[BranchTrack], came_from: Mapping[int, tuple[int, int]], k: int, robot_id: str,
+    hs: HandoverStarts,
+) -> tuple[Array, int] | None:  # fmt: skip
+    """Where (joints [rad]) and when (sample its retreat ends) ``robot_id`` last left the object along the chain
+    that reached track ``k``; None when it has not held it in that chain."""
+    while k in came_from:
+        k_prev, first = came_from[k]
+        T = tracks[k_prev]
+        if T.robot_id == robot_id:
+            s_rel = first + hs.n_in + hs.n_both + hs.n_out
+            return T.q[min(s_rel, T.stop) - T.start], first + hs.n_next
+        k = k_prev
+    return None
+
+
 def chain_search(
     tracks: Sequence[BranchTrack],
     arms: dict[str, ArmModel],
@@ -131,32 +249,49 @@ def chain_search(
     face_of_grasp: Sequence[int],
     n_samples: int,
     phases: tuple[int, int, int, int],
-    initial_holder: str,
-    initial_grasp: int | None,
+    initial_holder: str | None = None,
+    initial_grasp: int | None = None,
     object_size: float,
     safety_distance: float,
     handover_safety_distance: float,
+    initial_entries: Mapping[int, int] | None = None,
+    earliest_start: Mapping[int, int] | None = None,
+    starts: HandoverStarts | None = None,
+    travel_s: Callable[[str, Array, Array], Array] | None = None,
+    sample_s: float = 0.0,
 ) -> ChainResult:
     """The farthest chain of handovers over ``tracks`` (see the module doc).
 
     ``face_of_grasp[g]``: the cube face of grasp g (two arms never share a face); ``n_samples``: samples of
-    the task; ``phases``: :func:`handover_samples`.
+    the task; ``phases``: :func:`handover_samples`. The chain starts with ``initial_holder`` (on
+    ``initial_grasp`` when given) on every track starting at sample 0, or, with ``initial_entries``, on those
+    tracks (index → the sample from which it holds alone). ``earliest_start[k]``: no handover to track ``k``
+    starts before this sample (an idle arm must first get to its pre-grasp). ``starts``: a
+    :class:`HandoverStarts` over the same tracks and phases, to share its caches between searches.
+
+    ``travel_s(robot_id, q_from (6,), q_to (m, 6))``: the time [s] an arm needs from where it left the object
+    to each configuration; with it (and ``sample_s``, the time between samples [s]) an arm handed the object
+    back later in the chain must first travel from where its retreat ended to its next grasp: a handover to it
+    starts no earlier than its retreat's end plus that time. Without it, it is ready at its retreat's end (as
+    if it waited at its next pre-grasp: an upper bound).
     """
-    n_in, n_both, n_out, n_end = phases
-    n_total = n_in + n_both + n_out
-    n_next = n_in + n_both + max(n_out, n_end)  # handover start → the next one may start
-    clearance = _Clearance(
-        tracks, arms, object_size=object_size, safety_distance=safety_distance,
-        handover_safety_distance=handover_safety_distance,
+    hs = starts if starts is not None else HandoverStarts(
+        tracks, arms, face_of_grasp=face_of_grasp, phases=phases, object_size=object_size,
+        safety_distance=safety_distance, handover_safety_distance=handover_safety_distance,
     )  # fmt: skip
-    grasp_sums = [_runs_all(t.grasp_release) for t in tracks]
+    earliest = earliest_start or {}
     entry: dict[int, int] = {}
     came_from: dict[int, tuple[int, int]] = {}
     heap: list[tuple[int, int]] = []
-    for k, t in enumerate(tracks):
-        if t.start == 0 and t.robot_id == initial_holder and initial_grasp in (None, t.grasp):
-            entry[k] = 0
-            heapq.heappush(heap, (0, k))
+    if initial_entries is not None:
+        for k, e in initial_entries.items():
+            entry[k] = e
+            heapq.heappush(heap, (e, k))
+    else:
+        for k, t in enumerate(tracks):
+            if t.start == 0 and t.robot_id == initial_holder and initial_grasp in (None, t.grasp):
+                entry[k] = 0
+                heapq.heappush(heap, (0, k))
     best, best_k = -1, -1
     done: set[int] = set()
     while heap:
@@ -167,34 +302,24 @@ def chain_search(
         T = tracks[k]
         if T.stop > best:
             best, best_k = T.stop, k
-        for k2, T2 in enumerate(tracks):
-            if T2.robot_id == T.robot_id or face_of_grasp[T2.grasp] == face_of_grasp[T.grasp] or k2 in done:
+        for k2 in hs.followers(k):
+            T2 = tracks[k2]
+            if k2 in done:
                 continue
-            lo = max(e, T.start, T2.start)
-            hi = min(T.stop, T2.stop) - n_total  # the last s0
-            if hi < lo or entry.get(k2, n_samples) <= lo + n_next:
+            lo = max(e, earliest.get(k2, 0))
+            if entry.get(k2, n_samples) <= max(lo, T.start, T2.start) + hs.n_next:
                 continue
-            s0 = np.arange(lo, hi + 1)
-            sg, sr = s0 + n_in, s0 + n_in + n_both
-            send = sr + n_out
-            c2, c1 = grasp_sums[k2], grasp_sums[k]
-            ok = (c2[sg - T2.start + 1] - c2[s0 - T2.start]) == n_in + 1  # B grasps over [s0, s_g]
-            ok &= (c1[send - T.start + 1] - c1[sr - T.start]) == n_out + 1  # A releases over [s_r, s_end]
-            if not ok.any():
+            s0 = hs.starts(k, k2, lo, n_samples)
+            if s0.size and travel_s is not None:
+                left = _left_at(tracks, came_from, k, T2.robot_id, hs)
+                if left is not None:
+                    q_left, s_free = left
+                    need = travel_s(T2.robot_id, q_left, T2.q[s0 - T2.start])
+                    s0 = s0[need <= (s0 - s_free) * sample_s]
+            if not s0.size:
                 continue
-            span_lo, span_hi = lo, hi + n_total
-            # margins between the two arms: B open & A closed, both closed, B closed & A open
-            c_in = _runs_all(clearance.ok(k, False, k2, True, span_lo, span_hi))
-            c_both = _runs_all(clearance.ok(k, False, k2, False, span_lo, span_hi))
-            c_out = _runs_all(clearance.ok(k, True, k2, False, span_lo, span_hi))
-            o = span_lo
-            ok &= (c_in[sg - o] - c_in[s0 - o]) == n_in  # [s0, s_g)
-            ok &= (c_both[sr - o] - c_both[sg - o]) == n_both  # [s_g, s_r)
-            ok &= (c_out[send + 1 - o] - c_out[sr - o]) == n_out + 1  # [s_r, s_end]
-            if not ok.any():
-                continue
-            first = int(s0[np.argmax(ok)])
-            new_entry = first + n_next
+            first = int(s0[0])
+            new_entry = first + hs.n_next
             if new_entry < entry.get(k2, n_samples):
                 entry[k2] = new_entry
                 came_from[k2] = (k, first)

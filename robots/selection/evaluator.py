@@ -61,6 +61,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -98,9 +99,11 @@ from robots.prediction.motion_extrapolation import extrapolate_motion
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
+from robots.selection.chain_lookahead import ArmState, ChainLookahead, ChainPlan, HandoverOption
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
+    Selection,
     SelectionCandidate,
     accel_weights,
     operator_speed_scale,
@@ -205,6 +208,18 @@ class Evaluator:
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
         self._speed_scale = 1.0
         """The operator speed scale of the last cycle (robots.selection.decision_function.operator_speed_scale)."""
+        self._chain = (
+            ChainLookahead(cell, arms, margin_s=m.selection.lookahead_margin_s)
+            if m.selection.chain_horizon_s > 0.0 and m.selection.lookahead_step_s > 0.0
+            else None
+        )
+        """The chain look-ahead (robots.selection.chain_lookahead); None when off."""
+        self.last_plan: ChainPlan | None = None
+        """The chain look-ahead's plan the last cycle followed (None: none applied)."""
+        self._plan: _HeldPlan | None = None
+        self._planning = False
+        """The caller refreshes the plan every cycle (:meth:`refresh_plan`): a new hold waits for its plan."""
+        self._plan_request: tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None = None
         self._last_selected: str | None = None
         self._live_last: dict[str, frozenset[int]] = {}
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
@@ -324,6 +339,13 @@ class Evaluator:
             todo.append((r, grasps))
         candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
         forecasts = self._lookahead(inp, candidates, T_means, pred.times_s)
+        plan = self._plan_for(inp)
+        self.last_plan = plan
+        plan_grasp: dict[str, HandoverOption] = {}
+        if plan is not None:
+            plan_grasp = dict(plan.allowed)
+            if plan.handover is not None:
+                plan_grasp[plan.handover.robot_id] = plan.handover
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
@@ -350,7 +372,14 @@ class Evaluator:
         sel_candidates: list[SelectionCandidate] = []
         for r in inp.robots:
             ev = self._robot_evaluation(
-                r, candidates.get(r.robot_id), inp, t_imp_top, t_imp_active, T_now, forecasts.get(r.robot_id)
+                r,
+                candidates.get(r.robot_id),
+                inp,
+                t_imp_top,
+                t_imp_active,
+                T_now,
+                forecasts.get(r.robot_id),
+                plan_grasp.get(r.robot_id),
             )
             self._history[r.robot_id].append(inp.time_s, ev.Reval)
             slope = self._history[r.robot_id].slope(cycles=m.selection.slope_cycles)
@@ -374,15 +403,29 @@ class Evaluator:
             A=A,
             hysteresis_k=k_hyst,
             urgency_availability=m.selection.urgency_availability if threatened else None,
-            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts else None,
+            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
         )
-        self._speed_scale = operator_speed_scale(
-            sel_candidates,
-            active_id=inp.active_id,
-            margin_s=m.selection.lookahead_margin_s,
-            previous=self._speed_scale,
-            minimum=m.selection.min_operator_speed_scale,
-        )
+        if plan is not None:
+            selection = self._follow_plan(plan, selection, evaluations, inp.active_id)
+            assert self._plan is not None
+            self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
+        elif self._chain is not None and self._transfer_under_way(inp):
+            pass  # the speed the chain was planned for holds until the handover is over
+        elif self._planning and self._situation(inp) is not None and _moving(T_means, pred.times_s):
+            # a new hold (or the first cycle): its plan comes with the next cycle; no transfer starts blind
+            # (the plan would check that the incoming arm can grasp and this one release), unless the active
+            # arm cannot go on at all
+            act = evaluations.get(inp.active_id) if inp.active_id is not None else None
+            if selection.selected not in (None, inp.active_id) and act is not None and act.available:
+                selection = dataclasses.replace(selection, selected=inp.active_id, urgent=False)
+        else:
+            self._speed_scale = operator_speed_scale(
+                sel_candidates,
+                active_id=inp.active_id,
+                margin_s=m.selection.lookahead_margin_s,
+                previous=self._speed_scale,
+                minimum=m.selection.min_operator_speed_scale,
+            )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)
         if selection.selected is not None:
@@ -390,6 +433,9 @@ class Evaluator:
         for c in sel_candidates:
             ev = evaluations[c.robot_id]
             evaluations[c.robot_id] = dataclasses.replace(ev, dReval_dt=c.dreval_dt, Q=selection.Q[c.robot_id])
+
+        # the chain look-ahead for the next cycle, computed by refresh_plan() once this result is sent
+        self._plan_request = self._chain_request(inp, candidates, T_means, pred.times_s)
 
         # learn d' from the active robot: its IK along the predicted means vs. the joints it will measure
         if active is not None and active.robot_id in candidates:
@@ -429,10 +475,7 @@ class Evaluator:
         c = self._cell.method.selection
         if c.lookahead_horizon_s <= 0.0 or inp.object_held or T_means.shape[0] < 2:
             return {}
-        span_s = float(times_s[-1] - times_s[0])
-        moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
-        turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
-        if moved_m < 1e-4 * span_s and turned < 1e-3 * span_s:  # slower than 0.1 mm/s and ~1 mrad/s: still
+        if not _moving(T_means, times_s):
             return {}
         times = np.arange(1, int(c.lookahead_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
         poses = extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)
@@ -459,6 +502,117 @@ class Evaluator:
                     forecasts[j] = f
             out[rid] = forecasts
         return out
+
+    def refresh_plan(self) -> ChainPlan | None:
+        """Make the chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) from the cycle just
+        evaluated, for the next cycle's :meth:`evaluate` (None: no plan applies).
+
+        It takes tens of milliseconds: the selection worker calls it once the cycle's result is sent, so the
+        plan never delays an answer; the next cycle, one T_s later, follows it (its handover windows are
+        ``lookahead_step_s`` wide). A caller that never calls it gets the evaluation without the chain
+        look-ahead (the time-to-trouble rule)."""
+        self._planning = True
+        req, self._plan_request = self._plan_request, None
+        if req is None or self._chain is None:
+            self._plan = None
+            return None
+        key, time_s, scale_now, kwargs = req
+        plan = self._chain.plan(**kwargs)
+        self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
+        return plan
+
+    def _plan_for(self, inp: EvaluationInput) -> ChainPlan | None:
+        """The plan :meth:`refresh_plan` made after the previous cycle, if it is for this situation: the same
+        arm holding with the same grasp, no transfer under way, the object moving, at most two periods old."""
+        held = self._plan
+        if held is None or self._chain is None:
+            return None
+        if held.key != self._situation(inp) or not 0.0 <= inp.time_s - held.time_s <= 2.5 * self._T_s:
+            return None
+        return held.plan
+
+    def _situation(self, inp: EvaluationInput) -> tuple[str | None, int | None] | None:
+        """What a plan is for: (active robot, its grasp); None when no plan applies (held still, a transfer
+        under way, nobody holding alone)."""
+        if inp.object_held or inp.active_id is None or self._transfer_under_way(inp):
+            return None
+        active = next((r for r in inp.robots if r.robot_id == inp.active_id), None)
+        if active is None or active.faulted or active.grasp is None or not active.holding:
+            return None
+        return (active.robot_id, active.grasp)
+
+    def _chain_request(
+        self, inp: EvaluationInput, candidates: dict[str, _CandidateIndices], T_means: Array, times_s: Array
+    ) -> tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None:
+        """What :meth:`refresh_plan` needs to plan over the extrapolated motion, or None: off, the object held
+        still or not moving, no arm holding it alone, or a transfer under way."""
+        c = self._cell.method.selection
+        key = self._situation(inp)
+        if self._chain is None or key is None or T_means.shape[0] < 2 or not _moving(T_means, times_s):
+            return None  # (a transfer under way: the handover code follows it to its end)
+        robots = {r.robot_id: r for r in inp.robots}
+        active = robots[key[0]] if key[0] is not None else None
+        assert active is not None
+        assert active.grasp is not None
+        n = int(c.chain_horizon_s / c.lookahead_step_s)
+        times = np.arange(1, n + 1) * c.lookahead_step_s
+        poses = np.concatenate(
+            [np.asarray(inp.T_world_object, dtype=np.float64)[None],
+             extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)]
+        )  # fmt: skip
+        others = [
+            ArmState(rid, np.asarray(robots[rid].q, dtype=np.float64), tuple(cand.grasps))
+            for rid, cand in candidates.items()
+            if rid != active.robot_id and not robots[rid].faulted and cand.grasps
+        ]
+        kwargs: dict[str, Any] = dict(
+            poses=poses,
+            step_s=c.lookahead_step_s,
+            active=ArmState(
+                active.robot_id,
+                np.asarray(active.q, dtype=np.float64),
+                (active.grasp, *(g for g in range(len(self._grasp_faces)) if g != active.grasp)),
+            ),
+            others=others,
+            previous_scale=self._speed_scale,
+            min_scale=c.min_operator_speed_scale,
+            fine_samples=min(n + 1, int(c.chain_fine_horizon_s / c.lookahead_step_s) + 1),
+        )
+        return key, inp.time_s, self._speed_scale, kwargs
+
+    @staticmethod
+    def _transfer_under_way(inp: EvaluationInput) -> bool:
+        """Another robot than the active one is committed to a grasp (approaching, holding or retreating)."""
+        return any(r.grasp is not None for r in inp.robots if r.robot_id != inp.active_id)
+
+    @staticmethod
+    def _follow_plan(
+        plan: ChainPlan, selection: Selection, evaluations: dict[str, RobotEvaluation], active_id: str | None
+    ) -> Selection:
+        """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
+        :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
+        incoming arm's own evaluation sees a collision; a transfer Eq. (13) asks for only where the plan allows
+        it (else the active arm, when it is available, keeps the object)."""
+        h = plan.handover
+        if h is not None:
+            ev = evaluations.get(h.robot_id)
+            if ev is not None and ev.grasp == h.grasp and not (ev.reason or "").startswith(_NO_OVERRIDE):
+                if not ev.available:
+                    # the evaluator's indices are on the branch nearest the arm; the plan found this grasp
+                    # reachable, clear and away from singularities and limits on another branch (its approach
+                    # goes there: branch_ref), with the oracle's tests
+                    evaluations[h.robot_id] = dataclasses.replace(
+                        ev, available=True, reason=None, q_grasp=h.q_branch, branch_ref=h.q_branch,
+                        branch_ref_pose=h.T_world_object,
+                    )  # fmt: skip
+                return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
+        chosen = selection.selected
+        if chosen is None or chosen == active_id or chosen in plan.allowed:
+            return selection
+        act = evaluations.get(active_id) if active_id is not None else None
+        if act is not None and act.available:
+            return dataclasses.replace(selection, selected=active_id, hold_reason=None, urgent=False)
+        return selection
 
     def _check_input(self, inp: EvaluationInput) -> None:
         """Bad input raises before anything is learnt from it: every robot known, its measured joints (6,)
@@ -1103,6 +1257,7 @@ class Evaluator:
         t_imp_active: float,
         T_now: Array,
         forecast: list[TroubleForecast] | None = None,
+        planned: HandoverOption | None = None,
     ) -> RobotEvaluation:
         if cand is None:
             why = f"faulted: {r.fault_reason or 'backend fault'}" if r.faulted else "no free grasp"
@@ -1128,6 +1283,10 @@ class Evaluator:
                 min(f.time_s, horizon) // step if rv > 0.0 else -1.0 for f, rv in zip(forecast, Reval, strict=True)
             ]
             j = max(range(len(score)), key=lambda i: (score[i] > 0.0, window[i], score[i]))
+        branch_ref = branch_ref_pose = None
+        if planned is not None and planned.grasp in cand.grasps:
+            j = cand.grasps.index(planned.grasp)  # the chain look-ahead keeps the chain going
+            branch_ref, branch_ref_pose = planned.q_branch, planned.T_world_object
         reason: str | None = None
         if not cand.reachable_now[j]:
             reason = "unreachable"
@@ -1165,7 +1324,35 @@ class Evaluator:
             nearest_obstacle=cand.nearest[j],
             time_to_trouble_s=math.inf if forecast is None else forecast[j].time_s,
             trouble=None if forecast is None else forecast[j].reason,
+            branch_ref=branch_ref,
+            branch_ref_pose=branch_ref_pose,
         )
+
+
+@dataclass(frozen=True)
+class _HeldPlan:
+    """A plan made by :meth:`Evaluator.refresh_plan`, for the next cycle."""
+
+    key: tuple[str | None, int | None]
+    """(active robot, its grasp) it was made for."""
+    time_s: float
+    """The cycle it was made from [s]."""
+    plan: ChainPlan
+    speed_scale: float
+    """The operator speed scale it plans for (absolute)."""
+
+
+_NO_OVERRIDE = ("collision", "faulted")
+"""A robot whose evaluation says this is never handed the object on the chain look-ahead's word (the plan
+does not see the other arms' and dynamic obstacles' motion, nor faults)."""
+
+
+def _moving(T_means: Array, times_s: Array) -> bool:
+    """The predicted means (k+1, 4, 4) at ``times_s`` move at least 0.1 mm/s or turn ~1 mrad/s."""
+    span_s = float(times_s[-1] - times_s[0])
+    moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
+    turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
+    return not (moved_m < 1e-4 * span_s and turned < 1e-3 * span_s)
 
 
 def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:

@@ -74,16 +74,21 @@ class SelectionRunner:
         worker = self.worker
         if worker is None:
             self._pending.clear()
-            selection = self.core.selection
-            assert selection is not None
-            period_s = self.cell.method.timing.selection_period_s
-            return await asyncio.to_thread(selection.evaluate_and_plan, inp, selection_period_s=period_s)
+            return await asyncio.to_thread(self._evaluate_in_thread, inp)
         for name, T in self._pending.items():
             worker.set_obstacle_pose(name, T)
         self._pending.clear()
         # §IV parameters changed live (console: hysteresis k, the A/B map) reach the worker's copy
         worker.set_selection_config(self.cell.method.selection)
         return await worker.evaluate(inp)
+
+    def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
+        """The worker's job in this process: the cycle, then the chain look-ahead for the next one."""
+        selection = self.core.selection
+        assert selection is not None
+        result = selection.evaluate_and_plan(inp, selection_period_s=self.cell.method.timing.selection_period_s)
+        selection.evaluator.refresh_plan()  # the chain look-ahead for the next cycle (the worker: after sending)
+        return result
 
     def restart_worker(self) -> None:
         """Bring up a fresh worker in the background (nothing when one is already coming up)."""
