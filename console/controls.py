@@ -13,7 +13,7 @@ import concurrent.futures
 import logging
 import secrets
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Protocol
 
 import viser
 
@@ -21,12 +21,10 @@ from console.service_view import (
     ConsoleCommand,
     ConsoleCommandError,
     DemoRequest,
-    HoldRequest,
-    ResumeRequest,
     SelectionParametersRequest,
     ServiceView,
-    TargetPoseRequest,
 )
+from server.teleop.messages import HoldCommand, PoseCommand, ResumeCommand
 
 logger = logging.getLogger(__name__)
 
@@ -72,6 +70,12 @@ def warnings_markdown(view: ServiceView) -> str:
     return "  \n".join(f"⚠ {x}" for x in w) if w else "no warnings"
 
 
+class _Lockable(Protocol):
+    """A control the token unlocks (every viser input handle)."""
+
+    disabled: bool
+
+
 class OperatorControls:
     """The side panel of one client; see the module docstring."""
 
@@ -103,7 +107,7 @@ class OperatorControls:
         with gui.add_folder("Status"):
             self.status = gui.add_markdown("")
             self.warnings = gui.add_markdown("")
-        self._locked: list[Any] = [
+        self._locked: list[_Lockable] = [
             self.resume_button,
             self.gizmo_checkbox,
             self.k_slider,
@@ -116,7 +120,7 @@ class OperatorControls:
         if demos:
             self._locked += [self.demo_dropdown, self.demo_start, self.demo_stop]
         self.unlocked = False
-        self.gizmo: Any = None
+        self.gizmo: viser.TransformControlsHandle | None = None
         self._dragging = False
         self._wire()
 
@@ -137,25 +141,25 @@ class OperatorControls:
 
     def _wire(self) -> None:
         @self.hold_button.on_click
-        def _(_: Any) -> None:
-            self._send(HoldRequest("hold from the console"))
+        def _(_: viser.GuiEvent) -> None:
+            self._send(HoldCommand(type="hold"))
 
         @self.unlock_button.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             ok = secrets.compare_digest(self.token_input.value.encode(), self._token.encode())
             self.unlock(ok)
 
         @self.resume_button.on_click
-        def _(_: Any) -> None:
-            self._send(ResumeRequest())
+        def _(_: viser.GuiEvent) -> None:
+            self._send(ResumeCommand(type="resume"))
 
         @self.k_slider.on_update
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             if self.unlocked:
                 self._send(SelectionParametersRequest(hysteresis_k=float(self.k_slider.value)))
 
         @self.ab_button.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(
                 SelectionParametersRequest(
                     accel_low=float(self.accel_low.value),
@@ -166,15 +170,15 @@ class OperatorControls:
             )
 
         @self.demo_start.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(DemoRequest(str(self.demo_dropdown.value)))
 
         @self.demo_stop.on_click
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._send(DemoRequest(None))
 
         @self.gizmo_checkbox.on_update
-        def _(_: Any) -> None:
+        def _(_: viser.GuiEvent) -> None:
             self._set_gizmo(bool(self.gizmo_checkbox.value))
 
     def unlock(self, ok: bool) -> None:
@@ -204,11 +208,11 @@ class OperatorControls:
         )
 
         @gizmo.on_update
-        def _(event: Any) -> None:
+        def _(event: viser.TransformControlsEvent) -> None:
             self._dragging = event.phase != "end" if hasattr(event, "phase") else True
             p = tuple(float(x) for x in gizmo.position)
             q = tuple(float(x) for x in gizmo.wxyz)
-            self._send(TargetPoseRequest(position=(p[0], p[1], p[2]), orientation_wxyz=(q[0], q[1], q[2], q[3])))
+            self._send(PoseCommand(type="pose", position=(p[0], p[1], p[2]), orientation=(q[0], q[1], q[2], q[3])))
 
         self.gizmo = gizmo
 

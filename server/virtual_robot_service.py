@@ -19,13 +19,20 @@ A new hold also tells every backend to stop where it is (:meth:`ArmBackend.hold`
 faulted arm is not commanded; a command its backend refuses (``BackendError``) faults it. While an arm is
 faulted, and on the cycle its fault clears (reconnected, fresh feedback), the controller continues it from
 its measured joints (:meth:`CellController.resync`), never from commands it did not execute.
+
+The service is the wiring; the parts are their own objects: the core (:func:`~server.runtime.core.
+build_core`), where a selection cycle runs (:class:`~server.runtime.selection_runner.SelectionRunner`), which
+arms are faulted (:class:`~server.runtime.backend_supervisor.BackendSupervisor`, pure), the one hold latch
+(:class:`~server.runtime.hold_latch.HoldLatch`), the reach check (:func:`robots.kinematics.object_reach.
+object_reachable`), the state views (:mod:`server.runtime.state_views`), the clients' fan-out
+(:class:`~server.runtime.state_publisher.StatePublisher`) and the demos (:class:`~server.demo.demo_slot.
+DemoSlot`). Its clients see it through :class:`server.service_api.ServiceApi`.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import time
 from collections import deque
@@ -38,24 +45,30 @@ import numpy.typing as npt
 
 from config.schema import CellConfig, Pose
 from robots.collision.obstacle import validated_pose
-from robots.geometry.se3 import pose_matrix, pose_to_position_quat
+from robots.geometry.se3 import pose_matrix
 from robots.kinematics.cube_grasps import grasp_faces
+from robots.kinematics.object_reach import object_reachable
+from robots.planning.cell_controller import ControllerOutput
 from robots.selection.selection_result import (
     EvaluationInput,
-    OperatorTrajectory,
-    RobotInput,
     SelectionResult,
 )
 from server.backends import make_backend
 from server.backends.arm_backend import ArmBackend, BackendError, GripperState
-from server.backends.joint_limits import JointLimits
+from server.backends.joint_limits import HasJointLimits, JointLimits
+from server.demo.demo_slot import DemoSlot
 from server.recording.service_recording import ServiceRecording
 from server.recording.session_recorder import SessionRecorder
-from server.runtime.core import Core, CoreUnavailableError, load_core
+from server.runtime.backend_supervisor import BackendReport, BackendSupervisor, FaultEvent
+from server.runtime.core import Core, build_core
 from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 from server.runtime.following_error import FollowingErrorWatchdog
+from server.runtime.hold_latch import HoldLatch
 from server.runtime.prometheus_metrics import ServicePrometheus
-from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError, evaluate_and_plan
+from server.runtime.selection_runner import SelectionRunner
+from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
+from server.runtime.state_publisher import StatePublisher
+from server.runtime.state_views import evaluation_input, robot_info, state_message
 from server.teleop.messages import (
     ErrorCode,
     HoldCommand,
@@ -79,29 +92,8 @@ SELECTION_TIMEOUT_PERIODS = 4.0
 """An evaluation unanswered after this many selection periods is a worker fault (hold, restart) [T_s]."""
 HISTORY_S = 60.0
 """Index history kept per robot [s]."""
-CLIENT_QUEUE = 8
-"""State messages buffered per client; a slow client loses the oldest, never stalls the loops."""
-
-
-def _log_demo_failure(task: asyncio.Task[None]) -> None:
-    """A demo that stopped on an error says so (it has already released the operator slot: the robot holds)."""
-    if not task.cancelled() and (e := task.exception()) is not None:
-        logger.error("demo stopped by an error: %r", e, exc_info=e)
-
-
-FAULT_LOG_LEN = 256
-"""Fault events kept (all robots)."""
-
-
-@dataclass(frozen=True)
-class FaultEvent:
-    """An arm faulted (``cleared`` False) or its fault cleared (True)."""
-
-    time_s: float
-    """When the service saw it (monotonic [s])."""
-    robot_id: str
-    reason: str
-    cleared: bool
+HOLD_REASONS = {"console": "hold from the console"}
+"""The reason a ``hold`` command latches, by its source (``handle_command``'s); any other: "operator hold"."""
 
 
 @dataclass
@@ -113,15 +105,6 @@ class ServiceMetrics:
     selection_compute_s: deque[float] = field(default_factory=lambda: deque(maxlen=1024))
     """evaluator.evaluate durations [s]."""
     commands_sent: int = 0
-
-
-def _pose_dict(T: Array) -> dict[str, list[float]]:
-    p, q = pose_to_position_quat(T)
-    return {"position": [float(x) for x in p], "orientation": [float(x) for x in q]}
-
-
-def _finite_or_none(x: float | None) -> float | None:
-    return None if x is None or not np.isfinite(x) else float(x)
 
 
 class VirtualRobotService:
@@ -150,24 +133,16 @@ class VirtualRobotService:
         self.selection_period_s = timing.selection_period_s
         self.core_error: str | None = None
         if core is None and load:
-            try:
-                core = load_core(cell, evaluator=not selection_worker)
-            except CoreUnavailableError as e:
-                logger.warning("%s: the service runs held", e)
-                self.core_error = str(e)
+            core = build_core(cell, selection=not selection_worker)
         elif core is None:
             self.core_error = "algorithm core not loaded"
         self.core = core
         self.worker: SelectionWorker | None = None
-        if core is not None and core.evaluator is None:
+        """The selection's worker process (None: the selection runs in a thread, or there is no core)."""
+        if core is not None and core.selection is None:
             self.worker = SelectionWorker(cell, timeout_s=SELECTION_TIMEOUT_PERIODS * self.selection_period_s)
-        self._worker_restart: asyncio.Task[None] | None = None
         self._stop_task: asyncio.Task[None] | None = None
-        self._approach: Any = None
-        """``ApproachPlanning`` when the evaluator runs in this process (built on first use)."""
-        self._idle_planning: Any = None
-        """``IdlePlanning`` likewise."""
-        self.limits: dict[str, Any] = {
+        self.limits: dict[str, HasJointLimits] = {
             r.id: (core.arms[r.id] if core is not None else JointLimits.from_robot(r)) for r in cell.robots
         }
         holder = cell.object.initial_holder or cell.robots[0].id
@@ -188,27 +163,29 @@ class VirtualRobotService:
         }
         o = cell.object.initial_pose
         self.T_world_object: Array = pose_matrix(o.position, o.orientation)
+        self.hold_latch = HoldLatch()
+        """The one hold latch (see the module docstring); the operator target refuses motion from it too."""
         self.target = OperatorTarget(
-            cell.server, timing, T_world_target=self.T_world_object, reachable=self.reachable
+            cell.server,
+            timing,
+            T_world_target=self.T_world_object,
+            reachable=self.reachable,
+            hold_latch=self.hold_latch,
         )
+        self._faces = grasp_faces(cell.object)
+        """The cube face of each grasp (a held face is busy at every jaw angle)."""
         self.obstacle_poses: dict[str, Pose] = {ob.name: ob.pose for ob in cell.obstacles}
-        self._pending_obstacles: dict[str, Array] = {}
-        self.faults: dict[str, str] = {}
+        self.selection_runner = (
+            SelectionRunner(cell, core, worker=self.worker, obstacle_poses=self.obstacle_poses)
+            if core is not None
+            else None
+        )
+        """Where each selection cycle runs (:class:`~server.runtime.selection_runner.SelectionRunner`)."""
         self.following = FollowingErrorWatchdog([r.id for r in cell.robots], comm_period_s=self.comm_period_s)
         """Measured vs commanded joints of every arm: a following error faults the arm until a resume."""
-        """The arms faulted now, with the reason (never selected nor commanded)."""
-        self.fault_log: deque[FaultEvent] = deque(maxlen=FAULT_LOG_LEN)
-        """Every fault and its clearing, latest last: a fault shorter than a client's polling period (a
-        link reset and reconnected within 0.3 s) is still seen here and in ``/api/robots/{id}``."""
-        self._prev_check_s: float | None = None
-        """When the backends were last checked (monotonic [s]): a feedback silence counts only while awake."""
-        self._prev_awake = False
-        """The previous check ran on time (within the staleness limit of the one before it)."""
-        self._old_feedback: dict[str, bool] = {}
-        """Per robot: its feedback was already older than the staleness limit at the previous check."""
-        self._hold_reason: str | None = None
-        self._demo_task: asyncio.Task[None] | None = None
-        self.last_output: Any = None
+        self.demos = DemoSlot(self)
+        """The built-in demos, at most one playing as the operator."""
+        self.last_output: ControllerOutput | None = None
         self.last_result: SelectionResult | None = None
         self.last_state: dict[str, Any] | None = None
         self.cycle = 0
@@ -222,12 +199,21 @@ class VirtualRobotService:
         self.metrics = ServiceMetrics()
         self.prometheus = ServicePrometheus(self._scrape_values)
         """``GET /metrics``: the same figures as histograms and counters."""
-        self._subscribers: set[asyncio.Queue[str]] = set()
+        self.publisher = StatePublisher()
+        """The state messages' fan-out to the WebSocket clients."""
         self.operator: object | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._command_tick_done = asyncio.Event()
         """Set (and replaced) after every command tick: the selection loop applies its result then."""
         self.started_at_s = self.clock()
+        self.supervisor = BackendSupervisor(
+            stale_s=max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S), started_at_s=self.started_at_s
+        )
+        """Which arms are faulted and why (:meth:`_check_backends` feeds it every command tick)."""
+        self.faults = self.supervisor.faults
+        """The arms faulted now, with the reason (never selected nor commanded)."""
+        self.fault_log = self.supervisor.fault_log
+        """Every fault and its clearing, latest last (``/api/robots/{id}``)."""
         if self.core_error is not None:
             self._latch_hold(self.core_error)
 
@@ -257,12 +243,8 @@ class VirtualRobotService:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
-        if self._worker_restart is not None:
-            self._worker_restart.cancel()
-            with contextlib.suppress(asyncio.CancelledError, SelectionWorkerError):
-                await self._worker_restart
-        if self.worker is not None:
-            await asyncio.to_thread(self.worker.stop)
+        if self.selection_runner is not None:
+            await self.selection_runner.stop()
         if self._stop_task is not None:
             with contextlib.suppress(Exception):
                 await self._stop_task
@@ -276,33 +258,20 @@ class VirtualRobotService:
 
     @property
     def demo_names(self) -> tuple[str, ...]:
-        """The built-in demos this cell can play (``pipe`` needs a cylinder obstacle named ``pipe``)."""
-        from server.demo.demo_player import DEMOS
-
-        has_pipe = any(o.name == "pipe" and o.kind == "cylinder" for o in self.cell.obstacles)
-        return tuple(d for d in DEMOS if d != "pipe" or has_pipe)
+        """The built-in demos this cell can play."""
+        return self.demos.names
 
     @property
     def demo_playing(self) -> bool:
-        return self._demo_task is not None and not self._demo_task.done()
+        return self.demos.playing
 
     def start_demo(self, name: str) -> None:
         """Play a built-in trajectory as the operator (refused while an operator or another demo is on)."""
-        from server.demo.demo_player import DemoPlayer
-
-        if name not in self.demo_names:
-            raise ValueError(f"unknown demo {name!r} for this cell; available: {', '.join(self.demo_names)}")
-        if self.demo_playing:
-            raise ValueError("a demo is already playing; stop it first")
-        if self.operator is not None:
-            raise ValueError("an operator is connected; the demo would take the operator's place")
-        self._demo_task = DemoPlayer.for_cell(self, name).start()
-        self._demo_task.add_done_callback(_log_demo_failure)
+        self.demos.start(name)
 
     def stop_demo(self) -> None:
         """Stop the demo: it gives the operator slot back and the Virtual Robot holds (an operator left)."""
-        if self._demo_task is not None and not self._demo_task.done():
-            self._demo_task.cancel()
+        self.demos.stop()
 
     def claim_operator(self, client: object) -> bool:
         """Make ``client`` the operator if nobody is; one operator at a time."""
@@ -324,13 +293,13 @@ class VirtualRobotService:
 
         ``raw``: the text it was parsed from (recorded as received; default: the command's JSON)."""
         try:
-            self._apply_command(msg)
+            self._apply_command(msg, source)
         except ProtocolError as e:
             self.recording.operator_input(source, raw or msg.model_dump_json(), str(e.code))
             raise
         self.recording.operator_input(source, raw or msg.model_dump_json(), None)
 
-    def _apply_command(self, msg: OperatorCommand) -> None:
+    def _apply_command(self, msg: OperatorCommand, source: str) -> None:
         now = self.clock()
         if isinstance(msg, PoseCommand):
             self._refuse_if_held()
@@ -339,7 +308,7 @@ class VirtualRobotService:
             self._refuse_if_held()
             self.target.set_twist(msg.linear, msg.angular, now_s=now)
         elif isinstance(msg, HoldCommand):
-            self._latch_hold("operator hold")
+            self._latch_hold(HOLD_REASONS.get(source, "operator hold"))
         elif isinstance(msg, ResumeCommand):
             self._resume()
 
@@ -362,7 +331,7 @@ class VirtualRobotService:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, self.core_error or "algorithm core not loaded")
         if self.worker is not None and not self.worker.alive:
             raise ProtocolError(ErrorCode.CANNOT_RESUME, "the selection worker is not running (restarting)")
-        holders = self._holders()
+        holders = self.holders()
         # a following error is cleared by this resume (below): only the backends' own faults refuse it
         faults = {r: f for r, f in self.faults.items() if f != self.following.fault(r)}
         faulted_holders = [r for r in holders if r in faults]
@@ -371,10 +340,10 @@ class VirtualRobotService:
                 ErrorCode.CANNOT_RESUME,
                 "faulted: " + ", ".join(f"{r}: {faults[r]}" for r in (faulted_holders or faults)),
             )
-        self._hold_reason = None
+        self.hold_latch.release()
         for rid in self.following.clear_faults():  # the operator saw the reason; a still blocked arm trips again
             if rid in self.faults:
-                self.fault_log.append(FaultEvent(self.clock(), rid, self.faults.pop(rid), cleared=True))
+                self.supervisor.clear(rid, self.clock())
             fb = self.backends[rid].feedback()
             if fb is not None:
                 # the arm stopped short of its commands: continue from where it is, and so does the target (the
@@ -387,16 +356,15 @@ class VirtualRobotService:
 
     @property
     def held(self) -> bool:
-        return self._hold_reason is not None
+        return self.hold_latch.held
 
     @property
     def hold_reason(self) -> str | None:
-        return self._hold_reason
+        return self.hold_latch.reason
 
     def _latch_hold(self, reason: str) -> None:
-        if self._hold_reason is None:
+        if self.hold_latch.latch(reason):
             logger.warning("hold: %s", reason)
-            self._hold_reason = reason
             self.prometheus.hold(reason)
             self._stop_arms()
         self.target.hold(reason)
@@ -422,43 +390,36 @@ class VirtualRobotService:
         self._stop_task = asyncio.create_task(stop_all(), name="hold-backends")
 
     def _refuse_if_held(self) -> None:
-        if self._hold_reason is not None:
-            raise ProtocolError(ErrorCode.HELD, f"held ({self._hold_reason}); send resume first")
+        if self.hold_latch.held:
+            raise ProtocolError(ErrorCode.HELD, f"held ({self.hold_latch.reason}); send resume first")
 
     # ------------------------------------------------------------------ reach check (IK of every arm)
 
     def reachable(self, T_world_object: Array) -> bool:
-        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp (IK of each).
+        """Some non-faulted arm reaches ``T_world_object`` (4, 4) with a free grasp
+        (:func:`~robots.kinematics.object_reach.object_reachable`, from the arms' measured joints).
 
         The operator target calls it on every pose message and every twist step (``pose_matrix`` of a unit
-        quaternion: rigid); any other pose is checked here once, like the IK would."""
+        quaternion: rigid); any other pose is checked there once, like the IK would."""
         if self.core is None:
             return False
-        validated_pose(T_world_object, what="T_world_object")
-        holders = self._holders()
-        faces = grasp_faces(self.cell.object)
-        busy_faces = {faces[g] for g in self._committed_grasps().values()}  # every jaw angle of a held face
-        # the holders first (their own grasp usually answers), each arm's grasps in ONE batched IK call:
-        # this runs every command tick while a twist streams
-        order = sorted(self.core.arms, key=lambda rid: holders.get(rid) is None)
-        for rid in order:
-            if rid in self.faults:
-                continue
-            arm = self.core.arms[rid]
-            fb = self.backends[rid].feedback()
-            q_ref = fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
-            own = holders.get(rid)
-            grasps = [own] if own is not None else [g for g, f in enumerate(faces) if f not in busy_faces]
-            if not grasps:
-                continue
-            T = np.broadcast_to(T_world_object, (len(grasps), 4, 4))
-            # unvalidated: T is rigid by construction (checked once above), T_tool_object are the cell's grasps
-            sol = arm.ik(T, self.core.T_tool_object[grasps], q_ref, validate=False)
-            if bool(np.any(sol.reachable)):
-                return True
-        return False
+        return object_reachable(
+            T_world_object,
+            self.core.arms,
+            self.core.T_tool_object,
+            self._faces,
+            q_ref={rid: self._measured_q(rid) for rid in self.core.arms},
+            holders=self.holders(),
+            committed=self.committed_grasps(),
+            faulted=self.faults,
+        )
 
-    def _holders(self) -> dict[str, int | None]:
+    def _measured_q(self, rid: str) -> Array:
+        """(6,) the arm's measured joints, or its home before any feedback [rad]."""
+        fb = self.backends[rid].feedback()
+        return fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q)
+
+    def holders(self) -> dict[str, int | None]:
         """robot id → grasp, for the arms holding the object (the controller's word)."""
         out = self.last_output
         grasps = self.core.controller.committed_grasps if self.core is not None else {}
@@ -467,7 +428,7 @@ class VirtualRobotService:
             return {holder: grasps.get(holder, self.cell.object.initial_grasp)}
         return {rid: grasps.get(rid) for rid in sorted(out.holders)}
 
-    def _committed_grasps(self) -> dict[str, int]:
+    def committed_grasps(self) -> dict[str, int]:
         """robot id → grasp of every arm on the object or approaching/leaving it (busy for the others)."""
         return self.core.controller.committed_grasps if self.core is not None else {}
 
@@ -482,100 +443,58 @@ class VirtualRobotService:
         # raises InvalidPoseError before anything changes: a pose the scene would refuse at the next cycle
         T = validated_pose(pose_matrix(pose.position, pose.orientation), what=f"pose of obstacle {name!r}")
         self.obstacle_poses[name] = pose
-        self._pending_obstacles[name] = T
+        if self.selection_runner is not None:
+            self.selection_runner.move_obstacle(name, T)
 
     # ------------------------------------------------------------------ publishing
 
     def subscribe(self) -> asyncio.Queue[str]:
-        q: asyncio.Queue[str] = asyncio.Queue(maxsize=CLIENT_QUEUE)
-        self._subscribers.add(q)
-        return q
+        """A queue of every ``state`` message from now on (JSON text)."""
+        return self.publisher.subscribe()
 
     def unsubscribe(self, q: asyncio.Queue[str]) -> None:
-        self._subscribers.discard(q)
+        self.publisher.unsubscribe(q)
 
     @property
     def client_count(self) -> int:
-        return len(self._subscribers)
-
-    def _publish(self, message: dict[str, Any]) -> None:
-        text = json.dumps(message)
-        for q in self._subscribers:
-            if q.full():
-                with contextlib.suppress(asyncio.QueueEmpty):
-                    q.get_nowait()
-            q.put_nowait(text)
+        return self.publisher.client_count
 
     # ------------------------------------------------------------------ command loop (T_c)
 
     def _check_backends(self, now: float, *, readers_had_turn: bool = True) -> set[str]:
         """Mark faulted arms (and hold); return the arms whose fault cleared in this cycle.
 
+        The decision is :meth:`BackendSupervisor.step`'s, from each backend's status and feedback age;
         ``readers_had_turn``: the loop's other tasks (the backends' readers) ran since the previous check
         (False for a tick the command timer runs straight after an overrun one, without sleeping).
         """
-        stale_s = max(3.0 * self.comm_period_s, FEEDBACK_SILENCE_S)
-        cleared: set[str] = set()
-        # A silence only counts when this process was awake to hear it: the backends' readers run on this same
-        # loop, so after a stall of the loop itself (a loaded host) every stream looks old at the first tick.
-        # A stream is stale when it was already old at the previous tick and that tick was awake, and so is
-        # this one. Awake: on time (within the staleness limit of the check before it) AND the readers had a
-        # turn before it. After a stall the command timer runs its catch-up ticks back to back without
-        # yielding: they follow each other closely, but no reader has published in between, so they see the
-        # same old feedback and must not count.
-        # (A backend that supervises its own feedback (val3) keeps the plain on-time rule: its silence is its
-        # own fault report, only a missing first frame is judged here.)
-        on_time = self._prev_check_s is not None and now - self._prev_check_s <= stale_s
-        prev_awake = self._prev_awake
-        self._prev_awake = on_time and readers_had_turn
-        self._prev_check_s = now
-        awake_strict = on_time and readers_had_turn and prev_awake
+        reports = {}
         for rid, backend in self.backends.items():
             st = backend.status()
             fb = backend.feedback()
-            reason: str | None = None
-            # a backend with its own watchdog (val3) reports silence as a fault itself
-            old = fb is None or (not backend.supervises_feedback and now - fb.time_s > stale_s)
-            was_old = self._old_feedback.get(rid, False)
-            self._old_feedback[rid] = old
-            if (following := self.following.fault(rid)) is not None:
-                reason = following  # latched until the operator resumes
-            elif not st.connected:
-                reason = f"disconnected: {st.reason or 'link lost'}"
-            elif st.faulted:
-                reason = f"faulted: {st.reason or 'controller error'}"
-            elif old and was_old and (on_time if backend.supervises_feedback else awake_strict):
-                reason = f"no feedback for {1000 * (now - (fb.time_s if fb else self.started_at_s)):.0f} ms"
-            elif old and rid in self.faults and self.faults[rid].startswith("no feedback"):
-                continue  # still silent: keep the fault
-            if reason is not None and rid not in self.faults:
-                self._mark_faulted(rid, reason)
-            elif (
-                reason is not None
-                and reason != self.faults[rid]
-                and not (reason.startswith("no feedback") and self.faults[rid].startswith("no feedback"))
-            ):
-                # still faulted, for a new reason (a link that died, then reconnects and waits for feedback):
-                # the log keeps each one
-                logger.warning("%s: %s", rid, reason)
-                self._set_fault(rid, reason)
-            elif reason is None and rid in self.faults:
-                reason_was = self.faults.pop(rid)
-                logger.info("%s: fault cleared (%s)", rid, reason_was)
-                self.fault_log.append(FaultEvent(now, rid, reason_was, cleared=True))
-                cleared.add(rid)
-        return cleared
+            reports[rid] = BackendReport(
+                connected=st.connected,
+                faulted=st.faulted,
+                reason=st.reason,
+                feedback_time_s=None if fb is None else fb.time_s,
+                supervises_feedback=backend.supervises_feedback,
+                following_error=self.following.fault(rid),
+            )
+        step = self.supervisor.step(now, reports, readers_had_turn=readers_had_turn)
+        for e in step.faulted:
+            self.prometheus.fault(e.robot_id)
+            self._latch_hold(f"{e.robot_id} {e.reason}")
+        for e in step.changed:
+            logger.warning("%s: %s", e.robot_id, e.reason)
+        for e in step.cleared:
+            logger.info("%s: fault cleared (%s)", e.robot_id, e.reason)
+        return {e.robot_id for e in step.cleared}
 
     def _mark_faulted(self, rid: str, reason: str) -> None:
         """The arm is never selected nor commanded until its backend reports it sound again; hold."""
-        self._set_fault(rid, reason)
-        self._latch_hold(f"{rid} {reason}")
-
-    def _set_fault(self, rid: str, reason: str) -> None:
-        if rid not in self.faults:
+        if self.supervisor.fault(rid, reason, self.clock()):
             self.prometheus.fault(rid)
-        self.faults[rid] = reason
-        self.fault_log.append(FaultEvent(self.clock(), rid, reason, cleared=False))
+        self._latch_hold(f"{rid} {reason}")
 
     async def _command_loop(self) -> None:
         while True:
@@ -679,7 +598,7 @@ class VirtualRobotService:
         result: SelectionResult | None = None
         if self.core is not None:
             # the active arm the evaluation's input is built with (see _evaluation_input)
-            active_at_request = getattr(self.last_output, "active_id", None)
+            active_at_request = self.last_output.active_id if self.last_output is not None else None
             result = await self._evaluate(now)
             if result is not None and self._command_loop_running():
                 # the result came at an arbitrary moment: apply it right after the next command tick, so
@@ -693,7 +612,7 @@ class VirtualRobotService:
                             {"time": now, "RJ": ev.RJ, "Phi": ev.Phi, "CR": ev.CR, "Reval": ev.Reval, "Q": ev.Q}
                         )
         self.last_state = self.state_message(now)
-        self._publish(self.last_state)
+        self.publisher.publish(self.last_state)
         self.recording.selection_tick(self.cycle, now, result, self.last_state)
 
     def apply_selection(self, result: SelectionResult, *, time_s: float, computed_for_active: str | None) -> None:
@@ -705,105 +624,29 @@ class VirtualRobotService:
         self.target.speed_scale = result.operator_speed_scale
 
     async def _evaluate(self, now: float) -> SelectionResult | None:
-        """One evaluation (worker process, or a thread); None when the worker failed (then held)."""
-        assert self.core is not None
-        worker = self.worker
-        if worker is not None and not worker.alive:  # died between cycles, or restarting
+        """One evaluation (worker process, or a thread); None when the worker failed (then held, restarting)."""
+        runner = self.selection_runner
+        assert runner is not None
+        if not runner.alive:  # died between cycles, or restarting
             self._latch_hold("selection worker not running")
-            self._restart_worker()
+            runner.restart_worker()
             return None
-        for name, T in self._pending_obstacles.items():
-            self.core.scene.set_obstacle_pose(name, T)
-            if self.core.selection_scene is not None:  # between two evaluations: the thread is not running
-                self.core.selection_scene.set_obstacle_pose(name, T)
+        runner.apply_obstacle_moves()
         inp = self._evaluation_input(now)
         t0 = self.clock()
         try:
-            if worker is None:
-                self._pending_obstacles.clear()
-                result: SelectionResult = await asyncio.to_thread(self._evaluate_in_thread, inp)
-            else:
-                for name, T in self._pending_obstacles.items():
-                    worker.set_obstacle_pose(name, T)
-                self._pending_obstacles.clear()
-                # §IV parameters changed live (console: hysteresis k, the A/B map) reach the worker's copy
-                worker.set_selection_config(self.cell.method.selection)
-                result = await worker.evaluate(inp)
+            result = await runner.evaluate(inp)
         except SelectionWorkerError as e:
             self._latch_hold(e.reason)
-            self._restart_worker()
+            runner.restart_worker()
             return None
         self.metrics.selection_compute_s.append(self.clock() - t0)
         self.prometheus.selection_compute_s.observe(self.metrics.selection_compute_s[-1])
         return result
 
-    def _evaluate_in_thread(self, inp: EvaluationInput) -> SelectionResult:
-        """The worker's job (:func:`~server.runtime.selection_worker.evaluate_and_plan`) in this process."""
-        assert self.core is not None
-        if self._approach is None:
-            from robots.planning.approach_path import ApproachPlanning
-            from robots.planning.idle_path import IdlePlanning
-
-            self._approach = ApproachPlanning(self.cell, self.core.arms, self.core.selection_scene)
-            self._idle_planning = IdlePlanning(self.cell, self.core.arms, self.core.selection_scene)
-        result = evaluate_and_plan(
-            self.core.evaluator,
-            self._approach,
-            self._idle_planning,
-            inp,
-            selection_period_s=self.selection_period_s,
-        )
-        self.core.evaluator.refresh_plan()  # the chain look-ahead for the next cycle (the worker: after sending)
-        return result
-
-    def _restart_worker(self) -> None:
-        """Bring up a fresh worker in the background (the service stays held until an operator resumes)."""
-        if self.worker is None or (self._worker_restart is not None and not self._worker_restart.done()):
-            return
-
-        async def restart(worker: SelectionWorker) -> None:
-            try:
-                await asyncio.to_thread(worker.restart)
-            except SelectionWorkerError as e:
-                logger.error("selection worker restart failed: %s", e.reason)
-                return
-            # the fresh worker's scene starts from the cell: bring it to the obstacles' current poses
-            for name, pose in self.obstacle_poses.items():
-                self._pending_obstacles.setdefault(name, pose_matrix(pose.position, pose.orientation))
-
-        self._worker_restart = asyncio.create_task(restart(self.worker), name="selection-worker-restart")
-
     def _evaluation_input(self, now: float) -> EvaluationInput:
-        holders = self._holders()
-        committed = self._committed_grasps()
-        robots = []
-        for rid, b in self.backends.items():
-            fb = b.feedback()
-            robots.append(
-                RobotInput(
-                    robot_id=rid,
-                    q=fb.q if fb is not None else np.asarray(self.cell.robot(rid).home_q, dtype=np.float64),
-                    holding=rid in holders,
-                    grasp=committed.get(rid),
-                    faulted=rid in self.faults,
-                    fault_reason=self.faults.get(rid),
-                )
-            )
-        times, positions, quats = zip(*self._trajectory, strict=True)
-        active = getattr(self.last_output, "active_id", None) if self.last_output is not None else None
-        return EvaluationInput(
-            time_s=now,
-            robots=tuple(robots),
-            trajectory=OperatorTrajectory(
-                times_s=np.asarray(times),
-                positions=np.asarray(positions),
-                orientations_wxyz=np.asarray(quats),
-            ),
-            active_id=active if active is not None else next(iter(holders), None),
-            T_world_object=self.T_world_object,
-            busy_grasps=frozenset(committed.values()),
-            object_held=self.held or bool(getattr(self.last_output, "held", False)),
-        )
+        """This cycle's input to the evaluation (:func:`.state_views.evaluation_input`)."""
+        return evaluation_input(self, now, self._trajectory)
 
     # ------------------------------------------------------------------ state
 
@@ -826,81 +669,12 @@ class VirtualRobotService:
         }
 
     def state_message(self, now: float | None = None) -> dict[str, Any]:
-        """The ``state`` message of docs/teleop-protocol.md."""
-        now = self.clock() if now is None else now
-        out = self.last_output
-        result = self.last_result
-        holders = self._holders()
-        held = self.held or bool(getattr(out, "held", False))
-        reason = self._hold_reason or (getattr(out, "hold_reason", None) if out is not None else None)
-        transfer = getattr(out, "transfer", None)
-        robots = []
-        for rid, b in self.backends.items():
-            fb = b.feedback()
-            ev = result.robots.get(rid) if result is not None else None
-            robots.append(
-                {
-                    "id": rid,
-                    "q": [float(x) for x in (fb.q if fb is not None else self.cell.robot(rid).home_q)],
-                    "grasp": holders.get(rid, ev.grasp if ev is not None else None),
-                    "holding": rid in holders,
-                    "gripper": str(b.gripper.state),
-                    "available": rid not in self.faults and (ev.available if ev is not None else False),
-                    "fault": self.faults.get(rid),
-                    "RJ": _finite_or_none(ev.RJ) if ev else None,
-                    "Phi": _finite_or_none(ev.Phi) if ev else None,
-                    "CR": _finite_or_none(ev.CR) if ev else None,
-                    "Reval": _finite_or_none(ev.Reval) if ev else None,
-                    "Q": _finite_or_none(ev.Q) if ev else None,
-                    "reason": ev.reason if ev else None,
-                }
-            )
-        return {
-            "type": "state",
-            "cycle": self.cycle,
-            "time": now - self.started_at_s,
-            "active": getattr(out, "active_id", None) if out is not None else next(iter(holders), None),
-            "transfer": {
-                "phase": str(getattr(transfer, "phase", "none")),
-                "from": getattr(transfer, "from_id", None),
-                "to": getattr(transfer, "to_id", None),
-            },
-            "held": held,
-            "reason": reason,
-            "operator_speed_scale": self.operator_speed_scale,
-            "object": _pose_dict(self.T_world_object),
-            "target": _pose_dict(self.target.T_world_target),
-            "robots": robots,
-        }
+        """The ``state`` message of docs/teleop-protocol.md (:func:`.state_views.state_message`)."""
+        return state_message(self, self.clock() if now is None else now)
 
     def robot_info(self, rid: str) -> dict[str, Any]:
-        """Joints, limits and backend status of one robot (REST)."""
-        b = self.backends[rid]
-        lim = self.limits[rid]
-        st = b.status()
-        fb = b.feedback()
-        return {
-            "id": rid,
-            "q": None if fb is None else [float(x) for x in fb.q],
-            "q_lower": [float(x) for x in lim.q_lower],
-            "q_upper": [float(x) for x in lim.q_upper],
-            "v_max": [float(x) for x in lim.v_max],
-            "gripper": str(b.gripper.state),
-            "backend": {
-                "kind": self.cell.robot(rid).backend.kind,
-                "connected": st.connected,
-                "faulted": st.faulted,
-                "reason": st.reason,
-                "feedback_age_s": None if fb is None else self.clock() - fb.time_s,
-                "in_motion": st.in_motion,
-            },
-            "fault": self.faults.get(rid),
-            "fault_log": [
-                {"age_s": self.clock() - e.time_s, "reason": e.reason, "cleared": e.cleared}
-                for e in self.fault_log
-                if e.robot_id == rid
-            ],
-        }
+        """Joints, limits and backend status of one robot, for REST (:func:`.state_views.robot_info`)."""
+        return robot_info(self, rid)
 
 
 __all__ = ["FaultEvent", "GripperState", "ServiceMetrics", "VirtualRobotService"]
