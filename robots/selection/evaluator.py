@@ -226,11 +226,11 @@ class Evaluator:
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
         self._psi_ref = {rid: self._psi_reference(arm) for rid, arm in arms.items()}
         self._moving_caps = {
-            rid: np.array([i for i, c in enumerate(arm.capsules) if c.name != "base_link"], dtype=np.int64)
+            rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.moves], dtype=np.int64)
             for rid, arm in arms.items()
         }
         self._gripper_caps = {
-            rid: np.array([i for i, c in enumerate(arm.capsules) if c.name.startswith("gripper")], dtype=np.int64)
+            rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.is_gripper], dtype=np.int64)
             for rid, arm in arms.items()
         }
         self._body_caps = {
@@ -241,7 +241,7 @@ class Evaluator:
             rid: [
                 int(np.flatnonzero(self._moving_caps[rid] == i)[0])
                 for i, c in enumerate(arm.capsules)
-                if c.name.startswith("gripper_finger")
+                if c.role.is_finger
             ]
             for rid, arm in arms.items()
         }
