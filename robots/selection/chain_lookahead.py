@@ -56,7 +56,7 @@ RECOVERY = 1.25
 """A slowed operator is tried at this times its speed (at most 1) before the ladder: the scale recovers as soon
 as the faster speed keeps the chain."""
 
-SLOWDOWN_WITHIN_S = 4.0
+SLOWDOWN_WITHIN_S = 8.0
 """The operator is slowed only when the chain ends sooner than this [s] (far ahead, the extrapolated motion is
 a guess: a steady turn stays a turn, a hand's motion does not; the plan is made again every cycle)."""
 
