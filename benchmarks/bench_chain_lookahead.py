@@ -27,10 +27,11 @@ from server.simulation.tasks import TASKS
 def _probe(seconds: float, n: int = 30) -> tuple[list[float], list[float]]:
     """A fixed numpy workload of about ``seconds``, timed ``n`` times (wall, CPU)."""
     a = np.random.default_rng(0).standard_normal((64, 64))
-    reps = 1
+    np.linalg.svd(a)  # warm
     t = time.perf_counter()
-    np.linalg.svd(a)
-    one = max(time.perf_counter() - t, 1e-6)
+    for _ in range(50):
+        np.linalg.svd(a)
+    one = max((time.perf_counter() - t) / 50, 1e-7)
     reps = max(1, int(seconds / one))
     wall, cpu = [], []
     for _ in range(n):
