@@ -528,6 +528,11 @@ class Evaluator:
         self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
         return plan
 
+    def keep_plan(self) -> None:
+        """No new plan this cycle: the next one follows the last plan if it is still for its situation and at
+        most 2.5 periods old (:meth:`_plan_for`), else none."""
+        self._plan_request = None
+
     def drop_plan(self) -> None:
         """No plan for the next cycle (the caller had no time to make it): that cycle decides without one."""
         self._plan_request = None

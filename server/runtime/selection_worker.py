@@ -62,6 +62,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     selection = build_selection_core(cell)
     warm_up()  # the first evaluation does not compile (robots/compiled.py)
     conn.send(("ready", os.getpid()))
+    last_plan_s = 0.0  # how long the last chain look-ahead plan took [s] (wall)
     while True:
         try:
             msg = conn.recv()
@@ -81,14 +82,25 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
                 result = selection.evaluate_and_plan(inp, selection_period_s=period_s)
                 conn.send(("result", seq, result))
                 # the chain look-ahead for the next cycle, after the answer; skipped when the next request is
-                # already waiting (a loaded host): that cycle goes without it rather than late
+                # already waiting (a loaded host): that cycle goes without it rather than late. A plan that took
+                # over half the period is made every other cycle (the last one stays valid two periods), so the
+                # worker never spends more than about half of a core on it
                 if conn.poll(0):
                     selection.evaluator.drop_plan()
+                elif last_plan_s > PLAN_EVERY_OTHER_FRACTION * period_s:
+                    selection.evaluator.keep_plan()
+                    last_plan_s = 0.0
                 else:
+                    t0 = time.perf_counter()
                     selection.evaluator.refresh_plan()
+                    last_plan_s = time.perf_counter() - t0
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))
+
+
+PLAN_EVERY_OTHER_FRACTION = 0.5
+"""A chain look-ahead plan that took longer than this fraction of T_s is made again only every other cycle."""
 
 
 class SelectionWorker:
