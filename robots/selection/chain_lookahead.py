@@ -222,6 +222,14 @@ class ChainLookahead:
             self._track_cache[key] = got
         return got
 
+    def _ready_at(self, track: BranchTrack, q_from: Array, free_at: int, dt: float, n: int) -> int:
+        """The first sample of ``track`` (from ``free_at`` on) that its arm, free at sample ``free_at`` at
+        ``q_from``, can reach in time (:func:`travel_time_s`); ``n`` when none."""
+        i = np.arange(max(track.start, free_at), track.stop + 1)
+        need = self._travel(track.robot_id, q_from, track.q[i - track.start])
+        fits = np.flatnonzero(need <= (i - free_at) * dt)
+        return int(i[fits[0]]) if fits.size else n
+
     def _travel(self, robot_id: str, q_from: Array, q_to: Array) -> Array:
         return travel_time_s(q_from, q_to, self._v_max[robot_id])
 
@@ -273,12 +281,8 @@ class ChainLookahead:
         earliest: dict[int, int] = {}
         for k, t in enumerate(tracks):
             q0 = q_of.get(t.robot_id)
-            if q0 is None:
-                continue
-            ready = travel_time_s(q0, t.q, self._v_max[t.robot_id])  # per sample of the track
-            at = (t.start + np.arange(t.q.shape[0])) * dt
-            fits = np.flatnonzero(ready <= at)
-            earliest[k] = t.start + int(fits[0]) if fits.size else n
+            if q0 is not None:
+                earliest[k] = self._ready_at(t, q0, 0, dt, n)
         wait = max(1, math.ceil(self.margin_s * scale / step_s))
 
         def search(initial: dict[int, int], starts: Mapping[int, int]) -> int:
@@ -305,10 +309,7 @@ class ChainLookahead:
             after = dict(earliest)
             for k3, t3 in enumerate(tracks):
                 if t3.robot_id == active.robot_id and t3.stop > entry:
-                    i = np.arange(max(t3.start, entry), t3.stop + 1)
-                    need = self._travel(active.robot_id, q_left, t3.q[i - t3.start])
-                    fits = np.flatnonzero(need <= (i - entry) * dt)
-                    after[k3] = int(i[fits[0]]) if fits.size else n
+                    after[k3] = self._ready_at(t3, q_left, entry, dt, n)
             reach = search({k2: entry}, after)
             T2 = tracks[k2]
             q2 = T2.q[first - T2.start]
