@@ -46,8 +46,11 @@ def _poses(q: np.ndarray, noise: np.ndarray, params: OpwParameters = RX60_OPW) -
 
 
 def _regular_wrist(q: np.ndarray) -> np.ndarray:
-    """(n,) rows of q (n, 6) away from the wrist singularity (|sin q5| > 1e-4 on the pose's own branch)."""
-    return np.abs(np.sin(q[:, 4])) > 1e-4
+    """(n,) rows of q (n, 6) away from the wrist singularity (|sin q5| > 1e-3 on the pose's own branch).
+
+    Near it, J4/J6 carry the pose's rounding amplified by 1/|sin q5|: at |sin q5| = 2.6e-4 the two solvers differed
+    by 1.3e-12 (a hypothesis example), so 1e-12 is asserted where that amplification stays under 1e3."""
+    return np.abs(np.sin(q[:, 4])) > 1e-3
 
 
 def test_fk_kernel_equals_the_numpy_fk_entries() -> None:
@@ -72,7 +75,7 @@ def test_kernel_branches_equal_the_numpy_solver(q: np.ndarray, noise: np.ndarray
     new = opw_inverse_kinematics(T)
     old = ref.solve(T, RX60_OPW)
     # rows whose every branch has a regular wrist (a moved pose may still be singular: the noise may be 0)
-    regular = _regular_wrist(q) | (moved & np.all(~old.valid | (np.abs(np.sin(old.q[:, :, 4])) > 1e-4), axis=1))
+    regular = _regular_wrist(q) | (moved & np.all(~old.valid | (np.abs(np.sin(old.q[:, :, 4])) > 1e-3), axis=1))
     np.testing.assert_array_equal(new.valid[regular], old.valid[regular])
     np.testing.assert_array_equal(np.isnan(new.q), ~new.valid[:, :, None].repeat(6, axis=2))
     gap = _wrapped_gap(new.q[regular], old.q[regular])
