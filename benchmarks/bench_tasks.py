@@ -15,7 +15,10 @@ from its holder's gripper): it must print 0.
     python -m benchmarks.bench_tasks --tasks turn_+z --seconds 30 --no-single
     python -m benchmarks.bench_tasks --tasks turn_+z --no-single --acceleration-limits off
 
-Per task: the oracle's limit (``n/a`` until a feasibility oracle is on this branch), each arm alone (progress),
+Per task: the oracle's limit from where the service starts (its initial holder on the grasp and IK branch of
+:func:`robots.planning.initial_hold.initial_hold`: the limit to compare the pair with) and from any grasp and
+branch of that arm (``any``: what a cell that names its ``object.initial_grasp`` for the task could reach;
+``n/a`` for the random trajectories, which have no oracle task), each arm alone (progress),
 and the pair: progress, holds / time held, transfers, slowdown (time taken for the progress made over the time
 at the operator's speed; the smallest speed scale the state showed), the smallest link clearance to obstacles
 and the line of sight, the arm–arm clearance, handover phase durations (median / p90: approach start →
@@ -42,6 +45,7 @@ import websockets
 from config.loader import load_cell
 from robots.feasibility import HandoverTiming, named_task, report_at, sample_task
 from robots.geometry.se3 import pose_matrix
+from robots.planning.initial_hold import initial_hold
 from server.app import create_app
 from server.http_server import serve_in_thread
 from server.simulation.task_runner import (
@@ -67,16 +71,20 @@ ORACLE_TASKS = {
 """The feasibility oracle's task (``vrobot feasibility CELL TASK``) for each row; the random ones have none."""
 
 
-def oracle_limit(task: Task) -> str:
+def oracle_limit(task: Task, *, from_service_start: bool = True) -> str:
     """The oracle's limit for ``task`` at the task's own rate ("n/a" without an oracle task): how far chained
-    handovers can carry it with the service's handover durations."""
+    handovers can carry it with the service's handover durations. ``from_service_start``: the chain starts
+    where the service starts, its initial holder on the grasp and IK branch :func:`initial_hold` gives (the
+    limit to compare the service with); else on any grasp and branch of the initial holder."""
     name = ORACLE_TASKS.get(task.name)
     if name is None:
         return "n/a"
     cell = load_cell(task.cell_name)
     path = named_task(cell, name)
     rate = getattr(task, "rate_rad_s", None) or getattr(task, "speed_m_s", None)
-    report = report_at(sample_task(cell, path), float(rate), HandoverTiming.from_cell(cell))
+    geometry = sample_task(cell, path)
+    start = initial_hold(cell, geometry.arms) if from_service_start else None
+    report = report_at(geometry, float(rate), HandoverTiming.from_cell(cell), start=start)
     if report.chain.complete:
         return "all"
     if path.progress_unit == "rad":
@@ -95,11 +103,11 @@ def _mm(x: float) -> str:
     return "—" if x == float("inf") else f"{x:.1f}"
 
 
-def _row(pair: TaskResult, singles: list[TaskResult], oracle: str) -> str:
+def _row(pair: TaskResult, singles: list[TaskResult], oracle: str, oracle_any: str) -> str:
     alone = " ".join(f"{s.arms.split()[0]}:{s.progress_text}" for s in singles) or "—"
     slow = "—" if pair.slowdown is None else f"{pair.slowdown:.2f}"
     return (
-        f"{pair.task:22s} {oracle:>6s} {alone:>18s} | "
+        f"{pair.task:22s} {oracle:>6s} {oracle_any:>6s} {alone:>18s} | "
         f"{pair.progress_text:>6s} {'done' if pair.done else '':4s} "
         f"{pair.holds:3d} {pair.held_s:6.1f} {pair.transfers:3d} {slow:>5s} {pair.min_scale:5.2f} "
         f"{_mm(pair.min_clearance_mm):>6s} {_mm(pair.min_arm_arm_mm):>6s} "
@@ -111,9 +119,9 @@ def _row(pair: TaskResult, singles: list[TaskResult], oracle: str) -> str:
 
 
 HEADER = (
-    f"{'task':22s} {'oracle':>6s} {'single arm':>18s} | {'pair':>6s} {'':4s} {'hld':>3s} {'held s':>6s} "
-    f"{'trf':>3s} {'slow':>5s} {'scale':>5s} {'clr mm':>6s} {'arm mm':>6s} {'handover':>9s} {'approach':>9s} "
-    f"{'grasp':>9s} {'release':>9s} {'retreat':>9s} {'floor':>9s} violations"
+    f"{'task':22s} {'oracle':>6s} {'any':>6s} {'single arm':>18s} | {'pair':>6s} {'':4s} {'hld':>3s} "
+    f"{'held s':>6s} {'trf':>3s} {'slow':>5s} {'scale':>5s} {'clr mm':>6s} {'arm mm':>6s} {'handover':>9s} "
+    f"{'approach':>9s} {'grasp':>9s} {'release':>9s} {'retreat':>9s} {'floor':>9s} violations"
 )
 
 
@@ -248,11 +256,12 @@ def main(argv: list[str] | None = None) -> int:
             ]
         total_violations += pair.violations + sum(s.violations for s in singles)
         oracle = oracle_limit(task)
+        oracle_any = oracle_limit(task, from_service_start=False)
         if args.json:
             for r in (pair, *singles):
-                print(json.dumps({**r.as_dict(), "oracle_limit": oracle}), flush=True)
+                print(json.dumps({**r.as_dict(), "oracle_limit": oracle, "oracle_limit_any_start": oracle_any}))
         else:
-            print(_row(pair, singles, oracle), flush=True)
+            print(_row(pair, singles, oracle, oracle_any), flush=True)
             detail = f"    ended: {pair.end}; refusals {pair.refusals or 0}; wall {pair.wall_s:.0f} s"
             if pair.aborted_transfers:
                 detail += f"; {pair.aborted_transfers} aborted transfers"

@@ -10,18 +10,22 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig
-from robots.feasibility.arm_windows import ArmWindowSampler, GraspSamples
+from robots.feasibility.arm_windows import BRANCH_STEP_RAD, ArmWindowSampler, GraspSamples
 from robots.feasibility.branch_tracks import BranchTrack, branch_tracks
 from robots.feasibility.chain_search import ChainResult, chain_search, handover_samples
 from robots.feasibility.handover_timing import HandoverTiming
 from robots.feasibility.task_path import TaskPath
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import grasp_faces, object_grasps
+
+if TYPE_CHECKING:
+    from robots.planning.initial_hold import InitialHold
 
 Array = npt.NDArray[np.float64]
 
@@ -120,14 +124,26 @@ def tracks_at(geometry: TaskGeometry, rate: float) -> tuple[BranchTrack, ...]:
     return tuple(out)
 
 
-def report_at(geometry: TaskGeometry, rate: float, timing: HandoverTiming | None = None) -> FeasibilityReport:
-    """The windows and the chain at ``rate`` [task unit / s] (``timing``: default the cell's)."""
+def report_at(
+    geometry: TaskGeometry,
+    rate: float,
+    timing: HandoverTiming | None = None,
+    *,
+    start: InitialHold | None = None,
+) -> FeasibilityReport:
+    """The windows and the chain at ``rate`` [task unit / s] (``timing``: default the cell's).
+
+    The chain starts with the cell's initial holder on any grasp and IK branch at the task's start (on
+    ``object.initial_grasp`` when the cell names one), or, with ``start``, only on its grasp and on the IK
+    branch its joints are on: where the service starts (:func:`robots.planning.initial_hold.initial_hold`), for
+    a limit to compare the service with."""
     if not (math.isfinite(rate) and rate > 0.0):
         raise ValueError(f"rate must be positive, got {rate}")
     cell = geometry.cell
     timing = HandoverTiming.from_cell(cell) if timing is None else timing
     tracks = tracks_at(geometry, rate)
     holder = cell.object.initial_holder or cell.robots[0].id
+    entries = None if start is None else _entries_at(tracks, start.robot_id, start.grasp, start.q)
     chain = chain_search(
         tracks,
         geometry.arms,
@@ -139,8 +155,24 @@ def report_at(geometry: TaskGeometry, rate: float, timing: HandoverTiming | None
         object_size=cell.object.size,
         safety_distance=cell.method.collision.safety_distance,
         handover_safety_distance=cell.method.collision.handover_safety_distance,
+        initial_entries=entries,
     )
     return FeasibilityReport(geometry, rate, timing, tracks, chain)
+
+
+def _entries_at(
+    tracks: tuple[BranchTrack, ...], holder: str, grasp: int | None, q: npt.ArrayLike
+) -> dict[int, int]:
+    """The track (index → entry sample 0) of ``holder`` on ``grasp`` (any when None) starting at sample 0 whose
+    first configuration is nearest ``q`` (6,) [rad], within :data:`BRANCH_STEP_RAD` (none: an empty chain)."""
+    q0 = np.asarray(q, dtype=np.float64)
+    best, best_dq = -1, BRANCH_STEP_RAD
+    for k, t in enumerate(tracks):
+        if t.start == 0 and t.robot_id == holder and grasp in (None, t.grasp):
+            dq = float(np.max(np.abs(t.q[0] - q0)))
+            if dq <= best_dq:
+                best, best_dq = k, dq
+    return {} if best < 0 else {best: 0}
 
 
 def feasibility(

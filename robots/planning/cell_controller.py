@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.errors import InvalidInputError
-from robots.geometry.se3 import pose_inverse, pose_matrix
+from robots.geometry.se3 import pose_inverse
 from robots.kinematics.arm_model import rigid_poses
 from robots.kinematics.cube_grasps import object_grasps
 from robots.kinematics.gripper_state import GripperState
@@ -38,6 +38,7 @@ from robots.planning.arm_ik import arm_ik
 from robots.planning.coupled_motion import CoupledArm, brake_together, coupled_step
 from robots.planning.handover import Handover, HandoverMotion, HandoverPhase, TransferState
 from robots.planning.idle_posture import idle_posture
+from robots.planning.initial_hold import initial_hold
 from robots.planning.joint_acceleration import accel_limited_step, braking_step
 from robots.planning.joint_motion import joint_step
 from robots.planning.path_timing import commands_joining_plan
@@ -136,22 +137,13 @@ class CellController:
             T.flags.writeable = False
         self._home = {r.id: np.array(r.home_q, dtype=np.float64) for r in cell.robots}
 
-        # initial holder and grasp, placed at object.initial_pose by IK
+        # initial holder and grasp, placed at object.initial_pose by IK (robots.planning.initial_hold)
+        start = initial_hold(cell, self.arms)
         holder = cell.object.initial_holder or ids[0]
-        T0 = pose_matrix(cell.object.initial_pose.position, cell.object.initial_pose.orientation)
-        n_grasps = self.T_object_tool.shape[0]
-        grasps = [cell.object.initial_grasp] if cell.object.initial_grasp is not None else list(range(n_grasps))
-        q0: Array | None = None
-        chosen = None
-        best = np.inf
-        for g in grasps:
-            sol = arm_ik(self.arms[holder], T0[None], pose_inverse(self.T_object_tool[g]), self._home[holder])
-            if bool(sol.reachable[0]):
-                d = float(np.linalg.norm(sol.q[0] - self._home[holder]))
-                if d < best:
-                    best, chosen, q0 = d, g, np.asarray(sol.q[0], dtype=np.float64)
-        if q0 is None or chosen is None:
-            raise ControllerError(f"{holder} cannot hold the object at its initial pose with grasps {grasps}")
+        if start is None:
+            which = "any grasp" if cell.object.initial_grasp is None else f"grasp {cell.object.initial_grasp}"
+            raise ControllerError(f"{holder} cannot hold the object at its initial pose with {which}")
+        chosen, q0 = start.grasp, start.q.copy()
         self.active_id = holder
         self.grasp: dict[str, int | None] = {rid: None for rid in ids}
         self.grasp[holder] = chosen

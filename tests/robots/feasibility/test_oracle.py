@@ -116,3 +116,24 @@ def test_a_longer_handover_shortens_the_chain() -> None:
     slow = HandoverTiming(2.4, base.grasp_s, 0.144, base.release_s, 2.4)
     assert report_at(g, 0.25, base).chain.complete
     assert report_at(g, 0.25, slow).limit < report_at(g, 0.25, base).limit
+
+
+def test_from_where_the_service_starts_the_chain_begins_on_its_grasp_and_branch() -> None:
+    """The task table compares the service with the oracle started where the service starts: its initial
+    holder on the grasp and IK branch the controller picks (nearest home), not the best of all of them."""
+    from robots.planning.cell_controller import CellController
+    from robots.planning.initial_hold import initial_hold
+
+    cell = load_cell("pipe")
+    geometry = sample_task(cell, named_task(cell, "orbit-turning", length=math.radians(120.0)))
+    start = initial_hold(cell, geometry.arms)
+    assert start is not None
+    controller = CellController(cell, geometry.arms, None)
+    assert controller.grasp[start.robot_id] == start.grasp
+    np.testing.assert_allclose(controller.initial_q[start.robot_id], start.q)
+    free = report_at(geometry, 0.3)
+    fixed = report_at(geometry, 0.3, start=start)
+    first = fixed.tracks[fixed.chain.links[0].track]
+    assert (first.robot_id, first.grasp) == (start.robot_id, start.grasp)
+    assert np.max(np.abs(first.q[0] - start.q)) <= BRANCH_STEP_RAD
+    assert fixed.limit <= free.limit
