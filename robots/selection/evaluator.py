@@ -407,7 +407,11 @@ class Evaluator:
             lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
         )
         if plan is not None:
-            selection = self._follow_plan(plan, selection, evaluations, inp.active_id, inp.time_s)
+            assert self._plan is not None
+            selection = self._follow_plan(
+                plan, selection, evaluations, inp.active_id, inp.time_s, plan_age_s=inp.time_s - self._plan.time_s,
+                T_s=self._T_s,
+            )  # fmt: skip
             assert self._plan is not None
             self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
         elif self._chain is not None and self._transfer_under_way(inp):
@@ -609,11 +613,24 @@ class Evaluator:
         evaluations: dict[str, RobotEvaluation],
         active_id: str | None,
         time_s: float,
+        *,
+        plan_age_s: float = 0.0,
+        T_s: float = 0.144,
     ) -> Selection:
         """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
         :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
         incoming arm's own evaluation sees a collision; a transfer Eq. (13) asks for only where the plan allows
-        it (else the active arm, when it is available, keeps the object)."""
+        it (else the active arm, when it is available, keeps the object).
+
+        **Up to the limit, not a horizon before it** ("hold only when the target cannot be followed at all",
+        issue 11 item 5): when Eq. (13) finds no robot because the active one's Φ or RJ fall to 0 *along the
+        prediction* (its reason "singularity" / "dexterity": a predicted pose within k·T_s is singular or at a
+        limit) and no other arm can take over, the active arm keeps the object while the plan's own test of the
+        poses ahead (the oracle's hold test: limits, σ_min against the guard's threshold, clearance, one IK
+        branch) still passes one period beyond this cycle (``plan.hold_s`` from the plan's cycle,
+        ``plan_age_s`` ago). The object then stops at the last pose the arm can hold, about one plan step
+        (``lookahead_step_s``) before its limit, instead of k·T_s (0.72 s of motion) before it; every command is
+        still the guard's to check. A collision, a fault or an unreachable pose now still holds at once."""
         h = plan.handover
         if h is not None:
             ev = evaluations.get(h.robot_id)
@@ -628,7 +645,17 @@ class Evaluator:
                     )  # fmt: skip
                 return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
         chosen = selection.selected
-        if chosen is None or chosen == active_id or chosen in plan.allowed:
+        if chosen is None and active_id is not None:
+            act = evaluations.get(active_id)
+            if (
+                act is not None
+                and act.reason in _PREDICTED_TROUBLE
+                and plan.hold_s - plan_age_s > T_s
+                and not any(ev.available for rid, ev in evaluations.items() if rid != active_id)
+            ):
+                return dataclasses.replace(selection, selected=active_id, hold_reason=None, urgent=False)
+            return selection
+        if chosen == active_id or chosen in plan.allowed:
             return selection
         act = evaluations.get(active_id) if active_id is not None else None
         if act is not None and act.available:
@@ -1364,6 +1391,10 @@ class _HeldPlan:
     speed_scale: float
     """The operator speed scale it plans for (absolute)."""
 
+
+_PREDICTED_TROUBLE = ("singularity", "dexterity")
+"""An active robot unavailable for these reasons is unavailable along its predicted poses, not at its pose now:
+under a plan it may carry the object on to its limit (:meth:`Evaluator._follow_plan`)."""
 
 _NO_OVERRIDE = ("collision", "faulted")
 """A robot whose evaluation says this is never handed the object on the chain look-ahead's word (the plan

@@ -23,3 +23,13 @@ def test_one_arm_alone_cannot_turn_it_far() -> None:
     assert not result.done
     assert result.progress < 0.2  # under 144° of 720°
     assert result.violations == 0
+
+
+def test_an_arm_that_meets_a_singularity_carries_the_object_up_to_it_not_a_horizon_before() -> None:
+    """About +x neither arm can take over (the oracle: R1 alone to 87°, then σ_min falls below the guard's
+    threshold). Φ falls to 0 0.72 s of motion (≈ 10°) before that; the object must still go on to the last pose
+    R1 can hold, one plan step short of the oracle's limit at most (it stopped at 77° when Φ = 0 held it)."""
+    result = run_task(TASKS["turn_+x"], seconds=10.0)
+    reached_deg = 720.0 * result.progress
+    assert 83.0 <= reached_deg <= 87.5, result.end
+    assert result.violations == 0, result.first_violations
