@@ -70,9 +70,17 @@ class PathProgress:
         """Progress in [0, 1]."""
         return self.index / max(1, len(self._path) - 1)
 
-    def update(self, T_world_object: Array) -> bool:
-        """Take the object's pose now (4, 4); True when it advanced."""
-        window = self._path[self.index : self.index + self._window + 1]
+    def update(self, T_world_object: Array, *, operator_index: int | None = None) -> bool:
+        """Take the object's pose now (4, 4); True when it advanced.
+
+        ``operator_index``: the path sample the operator has sent last, when it streams the path's poses
+        itself. After a hold such an operator is ahead: the target goes straight to its latest pose (the
+        saturated pose stream, issue 11 item 6), and the object rejoins the path there, past the window; the
+        search then reaches up to the operator's sample (never past what it has sent)."""
+        stop = self.index + self._window + 1
+        if operator_index is not None:
+            stop = max(stop, operator_index + 1)
+        window = self._path[self.index : stop]
         dp, dr = pose_error(window, T_world_object)
         near = np.flatnonzero((np.asarray(dp) <= PROGRESS_TOL_M) & (np.asarray(dr) <= PROGRESS_TOL_RAD))
         if near.size and int(near[-1]) > 0:
@@ -293,7 +301,7 @@ def _run_task(
             transfers += int(now_active != active)
             active = now_active
             handovers.tick(t, getattr(out, "transfer", None), getattr(out, "commands", None))
-            if progress.update(svc.T_world_object):
+            if progress.update(svc.T_world_object, operator_index=operator.path_index(dt)):
                 t_progress = t
             if progress.u >= 1.0:
                 end = "done"

@@ -92,6 +92,11 @@ class Operator(ABC):
         """This period's message (None: send nothing); ``state`` is the last state message received;
         ``session`` the simulated session (None: live, the operator knows what the states tell it)."""
 
+    def path_index(self, comm_period_s: float) -> int | None:
+        """The task path's sample (one per T_c of the operator's own clock) it sent last, for an operator that
+        streams the path's poses; None for one that sends twists (its target stays with the object)."""
+        return None
+
 
 def _target_position(session: SimulatedSession | None, state: dict[str, Any] | None) -> Array:
     """The operator target's position (3,) [m]: exact on simulated time, the last state's when live."""
@@ -318,6 +323,9 @@ class _PoseStreamOperator(Operator):
         scale = float(state.get("operator_speed_scale", 1.0)) if state is not None else 1.0
         self.s = min(self._task.nominal_s, self.s + self._dt * scale)
         return _pose(self._task.pose_at(self._cell, self.s))
+
+    def path_index(self, comm_period_s: float) -> int | None:
+        return int(self.s / comm_period_s + 1e-9)
 
 
 @dataclass
