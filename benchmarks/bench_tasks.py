@@ -18,7 +18,8 @@ from its holder's gripper): it must print 0.
 Per task: the oracle's limit from where the service starts (its initial holder on the grasp and IK branch of
 :func:`robots.planning.initial_hold.initial_hold`: the limit to compare the pair with) and from any grasp and
 branch of that arm (``any``: what a cell that names its ``object.initial_grasp`` for the task could reach;
-``n/a`` for the random trajectories, which have no oracle task), each arm alone (progress),
+for the random trajectories the oracle runs on the operator's own poses, progress its time), each arm alone
+(progress),
 and the pair: progress, holds / time held, transfers, slowdown (time taken for the progress made over the time
 at the operator's speed; the smallest speed scale the state showed), the smallest link clearance to obstacles
 and the line of sight, the arm–arm clearance, handover phase durations (median / p90: approach start →
@@ -43,7 +44,7 @@ import numpy as np
 import websockets
 
 from config.loader import load_cell
-from robots.feasibility import HandoverTiming, named_task, report_at, sample_task
+from robots.feasibility import HandoverTiming, TaskPath, TimedPathTask, named_task, report_at, sample_task
 from robots.geometry.se3 import pose_matrix
 from robots.planning.initial_hold import initial_hold
 from server.app import create_app
@@ -56,7 +57,7 @@ from server.simulation.task_runner import (
     TaskResult,
     run_task,
 )
-from server.simulation.tasks import TASKS, Task
+from server.simulation.tasks import TASKS, RandomTask, Task
 
 TOKEN = "bench-tasks"
 
@@ -76,12 +77,16 @@ def oracle_limit(task: Task, *, from_service_start: bool = True) -> str:
     handovers can carry it with the service's handover durations. ``from_service_start``: the chain starts
     where the service starts, its initial holder on the grasp and IK branch :func:`initial_hold` gives (the
     limit to compare the service with); else on any grasp and branch of the initial holder."""
-    name = ORACLE_TASKS.get(task.name)
-    if name is None:
-        return "n/a"
     cell = load_cell(task.cell_name)
-    path = named_task(cell, name)
-    rate = getattr(task, "rate_rad_s", None) or getattr(task, "speed_m_s", None)
+    name = ORACLE_TASKS.get(task.name)
+    path: TaskPath
+    if isinstance(task, RandomTask):  # the operator's own trajectory, progress its own time
+        path, rate = TimedPathTask(task.name, task.nominal_s, lambda t_s: task.pose_at(cell, t_s)), 1.0
+    elif name is None:
+        return "n/a"
+    else:
+        path = named_task(cell, name)
+        rate = float(getattr(task, "rate_rad_s", None) or getattr(task, "speed_m_s", None) or 0.0)
     geometry = sample_task(cell, path)
     start = initial_hold(cell, geometry.arms) if from_service_start else None
     report = report_at(geometry, float(rate), HandoverTiming.from_cell(cell), start=start)

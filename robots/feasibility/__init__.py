@@ -17,7 +17,7 @@ from robots.feasibility.feasibility_report import (
     sample_task,
 )
 from robots.feasibility.handover_timing import HandoverTiming
-from robots.feasibility.task_path import OrbitTask, PathTask, RotationTask, TaskPath, named_task
+from robots.feasibility.task_path import OrbitTask, PathTask, RotationTask, TaskPath, TimedPathTask, named_task
 
 __all__ = [
     "ChainResult",
@@ -28,6 +28,7 @@ __all__ = [
     "RotationTask",
     "TaskGeometry",
     "TaskPath",
+    "TimedPathTask",
     "chain_search",
     "feasibility",
     "max_feasible_rate",

@@ -31,8 +31,8 @@ Array = npt.NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
-DEFAULT_STEP = {"rad": math.radians(0.5), "m": 0.005}
-"""Sample spacing by progress unit: 0.5° along turns and orbits, 5 mm along paths."""
+DEFAULT_STEP = {"rad": math.radians(0.5), "m": 0.005, "s": 0.04}
+"""Sample spacing by progress unit: 0.5° along turns and orbits, 5 mm along paths, 40 ms along timed paths."""
 
 
 @dataclass(frozen=True)

@@ -11,11 +11,14 @@ task table (``benchmarks/bench_tasks.py``) can pass its own; :func:`named_task` 
   orientation stays fixed (``turning=False``) or turns with the orbit (a rigid rotation about that axis).
 - :class:`PathTask`: straight segments between waypoints, progress = arc length of the object's centre [m],
   orientation interpolated per segment (SLERP).
+- :class:`TimedPathTask`: any trajectory given as a pose per time (e.g. the task table's seeded random 6-dof
+  operators), progress = the operator's own time [s]; its rate is 1 (s/s) at the operator's own speed.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
@@ -28,7 +31,7 @@ from robots.geometry.se3 import pose_matrix, quat_conjugate, quat_exp, quat_log,
 
 Array = npt.NDArray[np.float64]
 
-ProgressUnit = Literal["rad", "m"]
+ProgressUnit = Literal["rad", "m", "s"]
 
 TAU = 2.0 * math.pi
 
@@ -188,6 +191,33 @@ class PathTask:
         rel = np.where(rel[:, :1] < 0.0, -rel, rel)  # the short way round
         quat = quat_multiply(Qw[k], quat_exp(u[:, None] * quat_log(rel)))
         return np.stack([pose_matrix(p, q) for p, q in zip(pos, quat, strict=True)])
+
+
+@dataclass(frozen=True)
+class TimedPathTask:
+    """A trajectory given by its pose at each time of the operator's own clock; progress is that time [s]."""
+
+    name: str
+    duration_s: float
+    pose_at: Callable[[float], Array]
+    """``T_world_object`` (4, 4) at the operator's time [s], for any time in [0, ``duration_s``]."""
+    progress_unit: ProgressUnit = field(default="s", init=False)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0.0):
+            raise InvalidInputError("duration_s", f"must be positive, got {self.duration_s!r}")
+
+    @property
+    def period(self) -> float | None:
+        return None
+
+    @property
+    def length(self) -> float:
+        return float(self.duration_s)
+
+    def poses(self, progress: npt.ArrayLike) -> Array:
+        s = _checked_progress(progress, self.duration_s)
+        return np.stack([np.asarray(self.pose_at(float(t)), dtype=np.float64) for t in s])
 
 
 def _initial_pose(cell: CellConfig) -> Array:
