@@ -81,3 +81,18 @@ def test_every_task_has_the_same_path_for_one_arm_alone_as_for_the_pair() -> Non
         pair = task.path(cell)
         for r in cell.robots:
             np.testing.assert_array_equal(task.path(single_arm_cell(cell, r.id)), pair)
+
+
+def test_progress_of_a_pose_stream_resumes_where_the_object_rejoins_the_operators_path() -> None:
+    """After a hold the operator of a pose stream is ahead; the object goes straight to its latest pose and
+    follows the path from there: progress counts it from there on, but never past what the operator sent."""
+    cell = load_cell("inspection")
+    task = TASKS["random_2"]
+    path = task.path(cell)
+    progress = PathProgress(path, window=task.progress_window)
+    progress.update(path[10])  # held near sample 10 while the operator went on to sample 400
+    assert not progress.update(path[400])  # past the window: not found without the operator's sample
+    progress.update(path[400], operator_index=400)
+    assert progress.u == pytest.approx(400 / (len(path) - 1))
+    progress.update(path[900], operator_index=500)  # a pose the operator has not sent yet is not progress
+    assert progress.u == pytest.approx(400 / (len(path) - 1))
