@@ -20,7 +20,8 @@ oracle, over a receding horizon:
 4. the reach if the handover waits ``lookahead_margin_s`` more (**reach_wait**).
 
 The rule: when the best option now reaches farther than waiting, start that handover now (its arm, its grasp:
-the grasp that keeps the chain going). Otherwise Eq. (13) and its hysteresis decide as in the paper, but a
+the grasp that keeps the chain going), if it meets the object within :data:`MEET_COMMIT_S`; a farther one waits
+for a later plan. Otherwise Eq. (13) and its hysteresis decide as in the paper, but a
 transfer it asks for starts only where the oracle's test passes now and loses no reach (``allowed``). When no
 chain covers the horizon at the operator's speed, the same is planned at lower speeds (the phases take the same
 time, the object moves less meanwhile): the fastest of :data:`SPEED_LADDER` that reaches farthest is the
@@ -60,6 +61,16 @@ SLOWDOWN_WITHIN_S = 8.0
 """The operator is slowed only when the chain ends sooner than this [s] (far ahead, the extrapolated motion is
 a guess: a steady turn stays a turn, a hand's motion does not; the plan is made again every cycle)."""
 
+MARGIN_WINDOW_S = 3.0
+"""An option's dexterity margin is the smallest σ_min of its incoming arm over this long after the handover
+starts [s] (the near part of the prediction, where it can be trusted)."""
+
+MEET_COMMIT_S = 2.0
+"""A handover starts (now, or when Eq. (13) asks) only if it meets the object within this [s]: a meeting
+predicted farther out is a guess about the operator (a hand's motion curves; the extrapolation is a constant
+twist), and a transfer under way is not re-planned. A farther option is left to a later plan: every cycle
+re-plans, and the option comes back, nearer, if the operator goes where it was predicted."""
+
 TRAVEL_OVERHEAD_S = 0.15
 """Added to the joint-space time to the pre-grasp at the speed limits (the planned path's ramps and detours)."""
 
@@ -92,6 +103,10 @@ class HandoverOption:
     """(4, 4) the object's predicted pose at the handover's start (where ``q_branch`` grasps it)."""
     meet_in_s: float = 0.0
     """When the object is predicted there, from the plan's cycle [s]."""
+    sigma_min: float = 0.0
+    """The incoming arm's smallest σ_min (the singularity guard's scaled object Jacobian, Eqs. 4–8) over the
+    first :data:`MARGIN_WINDOW_S` of its hold [m/s per rad/s]: its distance from a singularity and the edge of
+    its reach, which a misjudged extrapolation eats first."""
 
 
 @dataclass(frozen=True)
@@ -230,6 +245,15 @@ class ChainLookahead:
         fits = np.flatnonzero(need <= (i - free_at) * dt)
         return int(i[fits[0]]) if fits.size else n
 
+    def _sigma_margin(self, track: BranchTrack, first: int, dt: float) -> float:
+        """:attr:`HandoverOption.sigma_min` of a handover to ``track`` starting at sample ``first``."""
+        i = np.arange(first, min(track.stop, first + math.ceil(MARGIN_WINDOW_S / dt)) + 1) - track.start
+        Q = track.q[i]
+        T_to = np.repeat(self.sampler.T_tool_object[track.grasp][None], Q.shape[0], axis=0)
+        J = np.array(self.arms[track.robot_id].object_jacobians(Q, T_to), dtype=np.float64)
+        J[:, 3:] *= self.cell.method.dexterity.characteristic_length
+        return float(np.min(np.linalg.svd(J, compute_uv=False)[:, -1]))
+
     def _travel(self, robot_id: str, q_from: Array, q_to: Array) -> Array:
         return travel_time_s(q_from, q_to, self._v_max[robot_id])
 
@@ -314,17 +338,23 @@ class ChainLookahead:
             T2 = tracks[k2]
             q2 = T2.q[first - T2.start]
             opt = HandoverOption(
-                T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), q2, poses[first], first * dt
-            )
-            key = (reach, T2.stop)
+                T2.robot_id, T2.grasp, seconds(reach), seconds(T2.stop), q2, poses[first], first * dt,
+                self._sigma_margin(T2, first, dt),
+            )  # fmt: skip
             prev = options.get(T2.robot_id)
-            if prev is None or key > (_sample(prev.reach_s, dt, n), _sample(prev.window_s, dt, n)):
+            if prev is None or _rank(opt, dt, n) > _rank(prev, dt, n):
                 options[T2.robot_id] = opt
-            if best is None or key > (_sample(best.reach_s, dt, n), _sample(best.window_s, dt, n)):
+            if best is None or _rank(opt, dt, n) > _rank(best, dt, n):
                 best = opt
         best_reach = max(reach_wait, -1 if best is None else _sample(best.reach_s, dt, n))
         handover = best if best is not None and _sample(best.reach_s, dt, n) > reach_wait else None
-        allowed = {rid: o for rid, o in options.items() if _sample(o.reach_s, dt, n) >= reach_wait}
+        if handover is not None and handover.meet_in_s > MEET_COMMIT_S:
+            handover = None  # a later plan starts it if the operator goes where it was predicted
+        allowed = {
+            rid: o
+            for rid, o in options.items()
+            if _sample(o.reach_s, dt, n) >= reach_wait and o.meet_in_s <= MEET_COMMIT_S
+        }
         return ChainPlan(
             handover=handover,
             allowed=allowed,
@@ -336,9 +366,15 @@ class ChainLookahead:
         )
 
 
+def _rank(o: HandoverOption, dt: float, n: int) -> tuple[int, int, float]:
+    """How options compare: the farther chain, then the longer hold of the incoming arm, then (on a tie,
+    common when both last the horizon) the larger dexterity margin :attr:`HandoverOption.sigma_min`."""
+    return (_sample(o.reach_s, dt, n), _sample(o.window_s, dt, n), o.sigma_min)
+
+
 def _sample(seconds: float, dt: float, n: int) -> int:
     """The sample index of a time given by :class:`ChainPlan` (``inf``: the last)."""
     return n - 1 if math.isinf(seconds) else round(seconds / dt)
 
 
-__all__ = ["ArmState", "ChainLookahead", "ChainPlan", "HandoverOption", "travel_time_s"]
+__all__ = ["MEET_COMMIT_S", "ArmState", "ChainLookahead", "ChainPlan", "HandoverOption", "travel_time_s"]

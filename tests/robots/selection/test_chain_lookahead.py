@@ -109,3 +109,33 @@ def test_travel_time_is_the_slowest_joint_at_its_speed_limit_plus_the_overhead()
     q1 = np.zeros((1, 6))
     q1[0, 5] = v[5] * 0.5  # half a second on J6
     assert travel_time_s(q0, q1, v)[0] == pytest.approx(0.5 + 0.15)
+
+
+def test_no_handover_starts_for_a_meeting_predicted_far_ahead(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An R2 that needs seconds to reach its pre-grasp (here: at a tenth of its speed): the plan would start a
+    handover meeting the object 3.6 s ahead on the extrapolated turn; it does not commit to a meeting beyond
+    MEET_COMMIT_S (a guess about the operator: a transfer under way is not re-planned), a later plan does."""
+    from robots.kinematics.arm_model import ArmModel
+    from robots.selection import chain_lookahead
+
+    cell = CELL.model_copy(deep=True)
+    cell.robots[1].speed_scale = 0.1
+    arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
+    slow = ChainLookahead(cell, arms, margin_s=cell.method.selection.lookahead_margin_s)
+    poses = _turn(0.0)
+    q1 = _holding("R1", 3, poses[0])
+    q2 = np.asarray(cell.robots[1].home_q, dtype=np.float64)
+
+    def plan() -> chain_lookahead.ChainPlan:
+        return slow.plan(
+            poses, STEP_S, ArmState("R1", q1, (3,)), _others(q2, (3,)), previous_scale=1.0, min_scale=0.2,
+            fine_samples=33,
+        )  # fmt: skip
+
+    committed = plan()
+    assert committed.handover is None
+    assert not committed.allowed
+    monkeypatch.setattr(chain_lookahead, "MEET_COMMIT_S", math.inf)
+    unbounded = plan()  # what it found: a meeting farther out than the bound
+    assert unbounded.handover is not None
+    assert unbounded.handover.meet_in_s > 2.0
