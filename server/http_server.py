@@ -4,6 +4,10 @@
   uvicorn closes the connection (code 1009) on a longer frame before it is buffered, so a client cannot make
   the service hold megabytes per message; frames up to that size reach the protocol, which answers anything
   over ``server.teleop.messages.MAX_MESSAGE_BYTES`` with a ``too_large`` error.
+- No permessage-deflate on the WebSocket: a state is serialised once and the same text queued to every client
+  (:mod:`server.runtime.state_publisher`), but deflate compresses it again per client, on the command loop's
+  event loop (under issue 13's load, 50 observers, a fifth of the loop's WebSocket time). A state is a few
+  KiB every 144 ms: the bytes saved are worth less than the loop's time.
 - :func:`serve_in_thread`: the same server in a background thread on an ephemeral 127.0.0.1 port, for the
   tests, the benchmarks and the scripts that drive the real service over its sockets.
 """
@@ -30,7 +34,15 @@ def server_config(
     """The uvicorn configuration of the service (``app``: the ASGI app of ``server.app.create_app``);
     ``log_config``: uvicorn's logging configuration (default: its own)."""
     extra: dict[str, Any] = {} if log_config is None else {"log_config": log_config}
-    return uvicorn.Config(app, host=host, port=port, log_level=log_level, ws_max_size=WS_MAX_SIZE_BYTES, **extra)
+    return uvicorn.Config(
+        app,
+        host=host,
+        port=port,
+        log_level=log_level,
+        ws_max_size=WS_MAX_SIZE_BYTES,
+        ws_per_message_deflate=False,
+        **extra,
+    )
 
 
 @contextmanager

@@ -20,6 +20,7 @@ from robots.selection.selection_result import SelectionResult
 from server.backends.arm_backend import ArmBackend
 from server.recording.service_recording import ServiceRecording
 from server.runtime.core import Core
+from server.runtime.state_publisher import StatePublisher
 from server.teleop.messages import OperatorCommand
 from server.teleop.operator_target import OperatorTarget
 
@@ -143,6 +144,11 @@ class ServiceApi(Protocol):
         ...
 
     def unsubscribe(self, q: asyncio.Queue[str]) -> None: ...
+
+    @property
+    def publisher(self) -> StatePublisher:
+        """The state messages' fan-out (its :meth:`~StatePublisher.last_text_of`: the text clients got)."""
+        ...
 
     @property
     def client_count(self) -> int:

@@ -91,7 +91,8 @@ async def teleop(ws: WebSocket) -> None:
     try:
         await ws.send_json(_welcome(service, role))
         if service.last_state is not None:
-            await ws.send_json(service.last_state)
+            last_text = service.publisher.last_text_of(service.last_state)  # the text every client got
+            await (ws.send_json(service.last_state) if last_text is None else ws.send_text(last_text))
         while True:
             text = await ws.receive_text()
             try:

@@ -13,7 +13,7 @@ router = APIRouter(prefix="/api", tags=["cell"])
 
 
 @router.get("/cell", response_model=CellConfig, response_model_exclude={"server": {"token"}})
-def get_cell(service: ServiceDep) -> dict[str, Any]:
+async def get_cell(service: ServiceDep) -> dict[str, Any]:
     data = service.cell.model_dump(mode="json")
     data["server"].pop("token", None)
     for ob in data["obstacles"]:

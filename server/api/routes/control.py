@@ -14,13 +14,13 @@ router = APIRouter(prefix="/api", tags=["control"])
 
 
 @router.post("/hold", response_model=HoldStateOut, responses=UNAUTHORIZED)
-def hold(service: ServiceDep, _: TokenDep) -> dict[str, Any]:
+async def hold(service: ServiceDep, _: TokenDep) -> dict[str, Any]:
     service.hold("hold requested over REST")
     return {"held": True, "reason": service.hold_reason}
 
 
 @router.post("/resume", response_model=HoldStateOut, responses={**UNAUTHORIZED, **CONFLICT})
-def resume(service: ServiceDep, _: TokenDep) -> dict[str, Any]:
+async def resume(service: ServiceDep, _: TokenDep) -> dict[str, Any]:
     try:
         service.resume()
     except ProtocolError as e:

@@ -25,7 +25,7 @@ def _percentiles_ms(samples: Collection[float]) -> dict[str, float] | None:
 
 
 @router.get("/health", response_model=HealthOut)
-def health(service: ServiceDep) -> dict[str, Any]:
+async def health(service: ServiceDep) -> dict[str, Any]:
     jitter = _percentiles_ms(service.command_timer.lateness_s)
     latency = _percentiles_ms(service.metrics.latency_s)
     compute = _percentiles_ms(service.metrics.selection_compute_s)

@@ -16,6 +16,6 @@ router = APIRouter(tags=["metrics"])
     response_class=Response,
     responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}, "description": "Prometheus text"}},
 )
-def metrics(service: ServiceDep) -> Response:
+async def metrics(service: ServiceDep) -> Response:
     """Jitter, latency and selection-compute histograms, missed deadlines, holds, faults, transfers, clients."""
     return Response(service.prometheus.exposition(), media_type=CONTENT_TYPE)

@@ -15,7 +15,7 @@ router = APIRouter(prefix="/api/obstacles", tags=["obstacles"])
 
 
 @router.put("/{name}", response_model=ObstacleMovedOut, responses={**UNAUTHORIZED, **NOT_FOUND, **BAD_REQUEST})
-def move_obstacle(name: str, pose: Pose, service: ServiceDep, _: TokenDep) -> dict[str, Any]:
+async def move_obstacle(name: str, pose: Pose, service: ServiceDep, _: TokenDep) -> dict[str, Any]:
     try:
         service.move_obstacle(name, pose)
     except KeyError:

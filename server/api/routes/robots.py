@@ -18,18 +18,18 @@ def _check(service: ServiceDep, robot_id: str) -> None:
 
 
 @router.get("", response_model=list[RobotInfoOut])
-def list_robots(service: ServiceDep) -> list[dict[str, Any]]:
+async def list_robots(service: ServiceDep) -> list[dict[str, Any]]:
     return [service.robot_info(rid) for rid in service.backends]
 
 
 @router.get("/{robot_id}", response_model=RobotInfoOut, responses=NOT_FOUND)
-def get_robot(robot_id: str, service: ServiceDep) -> dict[str, Any]:
+async def get_robot(robot_id: str, service: ServiceDep) -> dict[str, Any]:
     _check(service, robot_id)
     return service.robot_info(robot_id)
 
 
 @router.get("/{robot_id}/history", response_model=HistoryOut, responses=NOT_FOUND)
-def get_history(robot_id: str, service: ServiceDep) -> dict[str, Any]:
+async def get_history(robot_id: str, service: ServiceDep) -> dict[str, Any]:
     """Index values (RJ, Φ, CR, Reval, Q) of the last minute, one entry per selection cycle."""
     _check(service, robot_id)
     return {
