@@ -102,3 +102,29 @@ def test_rest_state_is_the_text_the_websocket_clients_got_and_a_rest_hold_stops_
         assert sorted(stops) == ["R1", "R2"]  # the STOP every hold sends, from a REST hold too
         assert svc.held
         assert svc.hold_reason == "hold requested over REST"
+
+
+def test_health_timing_percentiles_are_computed_once_per_selection_cycle() -> None:
+    from collections import deque
+    from types import SimpleNamespace
+
+    from server.api.routes.health import _timing_percentiles
+
+    class Service:  # the attributes /api/health reads
+        def __init__(self) -> None:
+            self.cycle = 1
+            self.command_timer = SimpleNamespace(lateness_s=deque([0.001, 0.002, 0.003]))
+            self.metrics = SimpleNamespace(latency_s=deque([0.010]), selection_compute_s=deque())
+
+    svc = Service()
+    jitter, latency, compute = _timing_percentiles(svc)
+    assert jitter is not None
+    assert jitter["p50"] == 2.0
+    assert latency == {"p50": 10.0, "p90": 10.0, "p99": 10.0}
+    assert compute is None
+    svc.command_timer.lateness_s.append(0.100)
+    assert _timing_percentiles(svc)[0] == jitter  # the same cycle: the same figures
+    svc.cycle = 2
+    again = _timing_percentiles(svc)[0]
+    assert again is not None
+    assert again["p99"] > 90.0  # the next cycle sees the new sample

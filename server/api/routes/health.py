@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Collection
 from dataclasses import asdict
 from typing import Any
@@ -24,11 +25,32 @@ def _percentiles_ms(samples: Collection[float]) -> dict[str, float] | None:
     return {"p50": float(p50), "p90": float(p90), "p99": float(p99)}
 
 
+_Percentiles = tuple[dict[str, float] | None, dict[str, float] | None, dict[str, float] | None]
+
+_per_cycle: weakref.WeakKeyDictionary[object, tuple[int, _Percentiles]] = weakref.WeakKeyDictionary()
+"""service → (selection cycle, its jitter, latency and selection-compute percentiles)."""
+
+
+def _timing_percentiles(service: Any) -> _Percentiles:
+    """Jitter, latency and selection-compute percentiles [ms], computed once per selection cycle: a poll
+    runs on the command loop's event loop, and sorting 4096 + 4096 + 1024 samples for each of 10 polls a
+    second (issue 13's load: 20 clients, every other request a health) is the loop's time for nothing new."""
+    cached = _per_cycle.get(service)
+    if cached is not None and cached[0] == service.cycle:
+        return cached[1]
+    fresh = (
+        _percentiles_ms(service.command_timer.lateness_s),
+        _percentiles_ms(service.metrics.latency_s),
+        _percentiles_ms(service.metrics.selection_compute_s),
+    )
+    _per_cycle[service] = (service.cycle, fresh)
+    return fresh
+
+
 @router.get("/health", response_model=HealthOut)
 async def health(service: ServiceDep) -> dict[str, Any]:
-    jitter = _percentiles_ms(service.command_timer.lateness_s)
-    latency = _percentiles_ms(service.metrics.latency_s)
-    compute = _percentiles_ms(service.metrics.selection_compute_s)
+    """Liveness, hold and faults now; the timing percentiles as of this selection cycle (at most T_s old)."""
+    jitter, latency, compute = _timing_percentiles(service)
     return {
         "ok": True,
         "core": service.core_error or "loaded",
