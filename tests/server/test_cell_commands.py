@@ -23,7 +23,7 @@ def _cell_file(tmp_path: Path, edit: object = None) -> Path:
 def test_check_cell_prints_reach_per_arm_and_grasp_for_a_valid_cell(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert vrobot(["check-cell", str(_cell_file(tmp_path))]) == 0
+    assert vrobot(["check-cell", str(_cell_file(tmp_path)), "--no-oracle"]) == 0
     out = capsys.readouterr().out
     rows = [line.split() for line in out.splitlines() if line.strip().startswith(("R1 ", "R2 "))]
     assert len(rows) == 12  # 2 arms × 6 grasps
@@ -31,6 +31,53 @@ def test_check_cell_prints_reach_per_arm_and_grasp_for_a_valid_cell(
     # the inspection cell: each arm holds the cube from its own side at the initial pose
     assert reached == {("R1", "3"), ("R2", "2")}
     assert "handover possible at the initial pose" in out
+    assert "what the cell can do" not in out  # --no-oracle
+
+
+def test_check_cell_prints_what_the_inspection_cell_can_do_with_the_oracle(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert vrobot(["check-cell", "inspection", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "what the cell can do" in out
+    rows = {
+        line.split()[0]: line.split()[1:]
+        for line in out.splitlines()
+        if line.strip().startswith(("turn", "orbit", "carry"))
+    }
+    # the turns about the three axes and the carry; no orbit (the camera stand is not beside the cube)
+    assert set(rows) == {"turn+x", "turn-x", "turn+y", "turn-y", "turn+z", "turn-z", "carry"}
+
+    def pair(task: str) -> str:
+        return rows[task][2].rstrip(",")
+
+    def alone(task: str) -> list[str]:
+        cols = " ".join(rows[task]).split("handover")[1].split()[1:]  # after "N handover(s)"
+        return [c for c in cols if c != "deg"]
+
+    # README's oracle table: the y- and z-turns are done whole by chained handovers (8 grasps), x stops at 87°
+    for task in ("turn+y", "turn-y", "turn+z", "turn-z"):
+        assert pair(task) == "all", task
+        assert all(a != "all" and float(a) < 360.0 for a in alone(task)), task  # one arm alone: not even a turn
+    for task in ("turn+x", "turn-x"):
+        assert 80.0 <= float(pair(task)) <= 90.0, task
+    assert "rad/s" in rows["turn+z"][1]
+    assert rows["turn+z"][0] == "0.25"
+    assert "oracle:" in out
+
+
+def test_check_cell_skips_the_oracle_when_the_initial_holder_cannot_reach(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def far(data: dict) -> None:  # type: ignore[type-arg]
+        data["object"]["initial_pose"]["position"] = [0.0, 0.0, 3.0]
+
+    assert vrobot(["check-cell", str(_cell_file(tmp_path, far)), "--quick"]) == 1
+    captured = capsys.readouterr()
+    assert "does not reach it" in captured.err
+    assert "oracle skipped" in captured.out
+    with pytest.raises(SystemExit):  # --quick and --no-oracle contradict each other: argparse's usage error
+        vrobot(["check-cell", "inspection", "--quick", "--no-oracle"])
 
 
 def test_check_cell_names_the_field_path_and_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
