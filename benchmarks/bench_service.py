@@ -110,11 +110,18 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
 
 def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
     """The host's floor: a bare asyncio loop in its own process ticking the service's command timer (a
-    DeadlineTimer with the precise tail) every ``period_s`` with no work at all; sends its lateness samples [s]."""
-    from benchmarks.bench_host_floor import deadline_timer_lateness_s
-    from server.runtime.deadline_timer import PRECISE_TAIL_S
+    DeadlineTimer with the precise tail) every ``period_s`` with no work at all; sends its lateness samples [s]
+    and the deadlines it missed (a wake-up more than a period late: the host's own missed deadlines)."""
+    from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 
-    out.send(deadline_timer_lateness_s(seconds, period_s=period_s, precise_tail_s=PRECISE_TAIL_S))
+    async def run() -> tuple[list[float], int]:
+        timer = DeadlineTimer(period_s, history=int(seconds / period_s) + 16, precise_tail_s=PRECISE_TAIL_S)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            await timer.wait()
+        return list(timer.lateness_s), timer.missed
+
+    out.send(asyncio.run(run()))
 
 
 def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[str, Any]:
@@ -149,7 +156,7 @@ def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[
             _clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers, args.rest_clients)
         )
         h = httpx.get(f"{base}/api/health").json()
-        probe_lateness = probe_rx.recv() if probe_rx.poll(10.0) else []
+        probe_lateness, probe_missed = probe_rx.recv() if probe_rx.poll(10.0) else ([], None)
         probe.join(5.0)
     finally:
         proc.terminate()
@@ -180,7 +187,10 @@ def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[
     print(row("  host floor: idle 18 ms timer, own process [ms]", floor, "(same time, no work)"))
     print(row("selection compute: evaluate + plan + IPC [ms]", h["selection_compute_ms"], "< 144"))
     print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
-    print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
+    print(
+        f"missed command deadlines:   {h['command_missed'] - before['command_missed']}  (goal 0; the idle "
+        f"timer, own process, same time: {'n/a' if probe_missed is None else probe_missed})"
+    )
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])
     print(f"state messages received by observers: {states}")
     rec = h.get("recording") or {}

@@ -17,6 +17,7 @@ from server.api.errors import install_error_handlers
 from server.api.routes import cell as cell_routes
 from server.api.routes import control, health, metrics, obstacles, recordings, robots, state
 from server.recording.session_recorder import SessionRecorder
+from server.runtime.heap_freeze import freeze_startup_heap
 from server.teleop import websocket
 from server.virtual_robot_service import VirtualRobotService
 
@@ -51,10 +52,13 @@ def create_app(
     viewer_host: str = "127.0.0.1",
     selection_worker: bool = True,
     recorder: SessionRecorder | None = None,
+    freeze_heap: bool = False,
 ) -> FastAPI:
     """The service app for ``cell``; ``demo`` plays a built-in trajectory; ``viewer`` starts the console;
     ``selection_worker`` runs the evaluator in its own process (False: in a thread of the service);
-    ``recorder`` records the session (None: not recorded)."""
+    ``recorder`` records the session (None: not recorded); ``freeze_heap``: once started, freeze the
+    start-up heap out of the garbage collector (:mod:`server.runtime.heap_freeze`; ``vrobot serve``, not the
+    tests, which start many services in one process)."""
     resolved, generated = resolve_token(cell, token)
     if generated:
         logger.warning("no operator token configured; generated one for this run")
@@ -67,6 +71,8 @@ def create_app(
             service.start_demo(demo)
         if viewer:
             app.state.console = start_console(service, host=viewer_host, port=cell.server.viewer_port)
+        if freeze_heap:
+            freeze_startup_heap("service")
         try:
             yield
         finally:

@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
         viewer_host=host,
         selection_worker=not args.selection_in_thread,
         recorder=recorder,
+        freeze_heap=True,
     )
     if generated:
         print(f"operator token (generated for this run): {token}")

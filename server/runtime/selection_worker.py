@@ -57,10 +57,12 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
     # the core's imports (and their compiled kernels' loading) run at the worker's lower priority
     from robots.compiled import warm_up
     from server.runtime.core import build_selection_core
+    from server.runtime.heap_freeze import freeze_startup_heap
 
     cell = CellConfig.model_validate_json(cell_json)
     selection = build_selection_core(cell)
     warm_up()  # the first evaluation does not compile (robots/compiled.py)
+    freeze_startup_heap("selection worker")  # a full collection no longer walks the core (heap_freeze.py)
     conn.send(("ready", os.getpid()))
     last_plan_s = 0.0  # how long the last chain look-ahead plan took [s] (wall)
     while True:

@@ -128,3 +128,27 @@ def test_health_timing_percentiles_are_computed_once_per_selection_cycle() -> No
     again = _timing_percentiles(svc)[0]
     assert again is not None
     assert again["p99"] > 90.0  # the next cycle sees the new sample
+
+
+def test_after_the_startup_freeze_a_full_collection_no_longer_walks_the_core() -> None:
+    # in a child process: freezing the test process's heap would keep every later test's garbage cycles
+    import subprocess
+    import sys
+
+    code = (
+        "import gc\n"
+        "from config.loader import load_cell\n"
+        "from server.runtime.core import build_selection_core\n"
+        "from server.runtime.heap_freeze import freeze_startup_heap\n"
+        "core = build_selection_core(load_cell('inspection'))\n"
+        "gc.collect()\n"
+        "before = len(gc.get_objects(generation=2))\n"
+        "frozen = freeze_startup_heap('test')\n"
+        "after = len(gc.get_objects(generation=2))\n"
+        "print(before, frozen, after)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    before, frozen, after = (int(x) for x in out.stdout.split())
+    assert before > 100_000  # the core's modules, models and scene: what every full collection walked
+    assert frozen >= 0.99 * before
+    assert after < before // 100
