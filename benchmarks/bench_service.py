@@ -44,7 +44,14 @@ import websockets
 TOKEN = "bench-token"
 
 
-async def _clients(url: str, seconds: float, observers: int, rest_clients: int = 0) -> tuple[int, int, int]:
+async def _clients(
+    url: str, seconds: float, observers: int, rest_clients: int = 0, holds: dict[str, Any] | None = None
+) -> tuple[int, int, int]:
+    """Run the clients; ``holds`` (filled in): the operator's count of ``states`` and ``held`` ones, and
+    ``first`` = (when [s after the clients started], reason) of the first held state."""
+    holds = {} if holds is None else holds
+    holds.update(states=0, held=0, first=None)
+
     async def observer() -> int:
         n = 0
         async with websockets.connect(url, ping_interval=None) as ws:
@@ -67,8 +74,14 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
             async def drain() -> None:
                 # read the states: a client that never reads stops answering the server's keepalive pings
                 # (its receive queue fills), and uvicorn closes the connection after 20 + 20 s
-                async for _ in ws:
-                    pass
+                async for text in ws:
+                    m = json.loads(text)
+                    if m.get("type") == "state":
+                        holds["states"] += 1
+                        if m.get("held"):
+                            holds["held"] += 1
+                            if holds["first"] is None:
+                                holds["first"] = (time.monotonic() - t_start, str(m.get("reason")))
 
             reader = asyncio.create_task(drain())
             end = time.monotonic() + seconds
@@ -100,6 +113,7 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
                 next_s += 0.1
         return ok, failed
 
+    t_start = time.monotonic()
     results = await asyncio.gather(
         *(observer() for _ in range(observers)), *(rest_client(i) for i in range(rest_clients)), operator()
     )
@@ -152,8 +166,9 @@ def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[
             target=_timer_probe, args=(args.seconds, 0.018, probe_tx), daemon=True
         )
         probe.start()
+        holds: dict[str, Any] = {}
         states, rest_ok, rest_failed = asyncio.run(
-            _clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers, args.rest_clients)
+            _clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers, args.rest_clients, holds)
         )
         h = httpx.get(f"{base}/api/health").json()
         probe_lateness, probe_missed = probe_rx.recv() if probe_rx.poll(10.0) else ([], None)
@@ -193,6 +208,11 @@ def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[
     )
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])
     print(f"state messages received by observers: {states}")
+    first = holds["first"]
+    print(
+        f"held states seen by the operator: {holds['held']} of {holds['states']}"
+        + ("" if first is None else f", the first {first[0]:.1f} s after the clients started: {first[1]}")
+    )
     rec = h.get("recording") or {}
     if recording:
         elapsed_min = (h["command_ticks"] * 0.018) / 60.0
