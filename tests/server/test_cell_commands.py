@@ -66,6 +66,20 @@ def test_check_cell_prints_what_the_inspection_cell_can_do_with_the_oracle(
     assert "oracle:" in out
 
 
+def test_check_cell_orbits_the_pipe_in_the_pipe_cell(capsys: pytest.CaptureFixture[str]) -> None:
+    assert vrobot(["check-cell", "pipe", "--quick"]) == 0
+    rows = {
+        line.split()[0]: " ".join(line.split()[1:])
+        for line in capsys.readouterr().out.splitlines()
+        if line.strip().startswith(("turn", "orbit", "carry"))
+    }
+    assert {"orbit+", "orbit-", "orbit+turning", "orbit-turning"} <= set(rows)
+    for task in ("orbit+", "orbit-"):  # README: both fixed orbits whole with 4 handovers; neither arm alone
+        assert rows[task].startswith("0.3 rad/s all, 4 handovers"), rows[task]
+        assert rows[task].endswith("-")  # R2 cannot hold the start
+    assert not rows["orbit-turning"].split("rad/s")[1].strip().startswith("all")
+
+
 def test_check_cell_skips_the_oracle_when_the_initial_holder_cannot_reach(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
