@@ -44,7 +44,14 @@ import websockets
 TOKEN = "bench-token"
 
 
-async def _clients(url: str, seconds: float, observers: int, rest_clients: int = 0) -> tuple[int, int, int]:
+async def _clients(
+    url: str, seconds: float, observers: int, rest_clients: int = 0, holds: dict[str, Any] | None = None
+) -> tuple[int, int, int]:
+    """Run the clients; ``holds`` (filled in): the operator's count of ``states`` and ``held`` ones, and
+    ``first`` = (when [s after the clients started], reason) of the first held state."""
+    holds = {} if holds is None else holds
+    holds.update(states=0, held=0, first=None)
+
     async def observer() -> int:
         n = 0
         async with websockets.connect(url, ping_interval=None) as ws:
@@ -67,8 +74,14 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
             async def drain() -> None:
                 # read the states: a client that never reads stops answering the server's keepalive pings
                 # (its receive queue fills), and uvicorn closes the connection after 20 + 20 s
-                async for _ in ws:
-                    pass
+                async for text in ws:
+                    m = json.loads(text)
+                    if m.get("type") == "state":
+                        holds["states"] += 1
+                        if m.get("held"):
+                            holds["held"] += 1
+                            if holds["first"] is None:
+                                holds["first"] = (time.monotonic() - t_start, str(m.get("reason")))
 
             reader = asyncio.create_task(drain())
             end = time.monotonic() + seconds
@@ -100,6 +113,7 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
                 next_s += 0.1
         return ok, failed
 
+    t_start = time.monotonic()
     results = await asyncio.gather(
         *(observer() for _ in range(observers)), *(rest_client(i) for i in range(rest_clients)), operator()
     )
@@ -110,11 +124,18 @@ async def _clients(url: str, seconds: float, observers: int, rest_clients: int =
 
 def _timer_probe(seconds: float, period_s: float, out: Connection) -> None:
     """The host's floor: a bare asyncio loop in its own process ticking the service's command timer (a
-    DeadlineTimer with the precise tail) every ``period_s`` with no work at all; sends its lateness samples [s]."""
-    from benchmarks.bench_host_floor import deadline_timer_lateness_s
-    from server.runtime.deadline_timer import PRECISE_TAIL_S
+    DeadlineTimer with the precise tail) every ``period_s`` with no work at all; sends its lateness samples [s]
+    and the deadlines it missed (a wake-up more than a period late: the host's own missed deadlines)."""
+    from server.runtime.deadline_timer import PRECISE_TAIL_S, DeadlineTimer
 
-    out.send(deadline_timer_lateness_s(seconds, period_s=period_s, precise_tail_s=PRECISE_TAIL_S))
+    async def run() -> tuple[list[float], int]:
+        timer = DeadlineTimer(period_s, history=int(seconds / period_s) + 16, precise_tail_s=PRECISE_TAIL_S)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            await timer.wait()
+        return list(timer.lateness_s), timer.missed
+
+    out.send(asyncio.run(run()))
 
 
 def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[str, Any]:
@@ -145,11 +166,12 @@ def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[
             target=_timer_probe, args=(args.seconds, 0.018, probe_tx), daemon=True
         )
         probe.start()
+        holds: dict[str, Any] = {}
         states, rest_ok, rest_failed = asyncio.run(
-            _clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers, args.rest_clients)
+            _clients(f"ws://127.0.0.1:{port}/ws/teleop", args.seconds, args.observers, args.rest_clients, holds)
         )
         h = httpx.get(f"{base}/api/health").json()
-        probe_lateness = probe_rx.recv() if probe_rx.poll(10.0) else []
+        probe_lateness, probe_missed = probe_rx.recv() if probe_rx.poll(10.0) else ([], None)
         probe.join(5.0)
     finally:
         proc.terminate()
@@ -180,9 +202,17 @@ def run_once(args: argparse.Namespace, selection: str, recording: bool) -> dict[
     print(row("  host floor: idle 18 ms timer, own process [ms]", floor, "(same time, no work)"))
     print(row("selection compute: evaluate + plan + IPC [ms]", h["selection_compute_ms"], "< 144"))
     print(f"missed selection deadlines: {h['selection_missed'] - before['selection_missed']}  (goal 0)")
-    print(f"missed command deadlines:   {h['command_missed'] - before['command_missed']}")
+    print(
+        f"missed command deadlines:   {h['command_missed'] - before['command_missed']}  (goal 0; the idle "
+        f"timer, own process, same time: {'n/a' if probe_missed is None else probe_missed})"
+    )
     print(f"selection cycles: {h['cycle']}, command ticks: {h['command_ticks']}, held: {h['held']}", h["reason"])
     print(f"state messages received by observers: {states}")
+    first = holds["first"]
+    print(
+        f"held states seen by the operator: {holds['held']} of {holds['states']}"
+        + ("" if first is None else f", the first {first[0]:.1f} s after the clients started: {first[1]}")
+    )
     rec = h.get("recording") or {}
     if recording:
         elapsed_min = (h["command_ticks"] * 0.018) / 60.0
