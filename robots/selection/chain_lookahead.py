@@ -34,7 +34,7 @@ Sample spacing: the horizon's poses are ``lookahead_step_s`` apart in time at th
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,6 +137,10 @@ def travel_time_s(q_from: Array, q_to: Array, v_max: Array) -> Array:
     )
 
 
+class PlanCutShortError(Exception):
+    """:meth:`ChainLookahead.plan` was stopped by its caller (``should_stop``) before it was done."""
+
+
 class ChainLookahead:
     """Plans the handover chain over a receding horizon (see the module doc) for one cell."""
 
@@ -150,6 +154,7 @@ class ChainLookahead:
         self._v_max = {rid: np.asarray(a.v_max, dtype=np.float64) for rid, a in arms.items()}
         self._track_cache: dict[bytes, list[BranchTrack]] = {}
         self._clearance_cache: dict[int, Clearance] = {}
+        self._should_stop: Callable[[], bool] | None = None
 
     def plan(
         self,
@@ -161,6 +166,7 @@ class ChainLookahead:
         previous_scale: float,
         min_scale: float,
         fine_samples: int | None = None,
+        should_stop: Callable[[], bool] | None = None,
     ) -> ChainPlan:
         """The plan for the object's poses ``poses`` (n, 4, 4), ``step_s`` apart at the current speed (sample
         0: now), the active arm holding with ``active.grasps[0]``, ``others`` free (see the module doc).
@@ -169,7 +175,12 @@ class ChainLookahead:
         never takes it below ``min_scale`` (absolute) nor above 1. ``fine_samples``: only the first this many
         poses are evaluated each; beyond, every second one, and the one between takes its predecessor's
         windows (None: all). The far part only ranks the options (is there a successor after the next
-        hold?); every decision falls in the near part, and the plan is made again every cycle."""
+        hold?); every decision falls in the near part, and the plan is made again every cycle.
+
+        ``should_stop()``: asked between the steps of the plan (after the sampling, before each speed of the
+        ladder and each option); True raises :class:`PlanCutShortError` (the caller's time is up: the next cycle's
+        request waits, and a plan must never delay an answer)."""
+        self._should_stop = should_stop
         n = poses.shape[0]
         index = np.arange(n)
         if fine_samples is not None and fine_samples < n:
@@ -195,6 +206,7 @@ class ChainLookahead:
             ]
         self._track_cache = {}
         self._clearance_cache = {}
+        self._check_time()
         lowest = min_scale / previous_scale
         ladder = [min(RECOVERY, 1.0 / previous_scale)] if previous_scale < 1.0 else []
         ladder += [s for s in SPEED_LADDER if s > lowest + 1e-9]
@@ -202,6 +214,7 @@ class ChainLookahead:
 
         def at(s: float) -> ChainPlan:
             if s not in plans:
+                self._check_time()
                 plans[s] = self._plan_at(samples, poses, step_s, active, others, s)
             return plans[s]
 
@@ -225,6 +238,10 @@ class ChainLookahead:
         return floor
 
     # ------------------------------------------------------------------------------------------------------
+
+    def _check_time(self) -> None:
+        if self._should_stop is not None and self._should_stop():
+            raise PlanCutShortError
 
     def _tracks(self, samples: Sequence[GraspSamples], dt: float) -> list[BranchTrack]:
         """Every hold window at ``dt`` [s] between samples; the same for every ``dt`` at which no joint's speed
@@ -323,6 +340,7 @@ class ChainLookahead:
         for k2, e in earliest.items():
             if e >= n or not hs.can_follow(k_act, k2):
                 continue
+            self._check_time()
             s0 = hs.starts(k_act, k2, e, e + 1)
             if not s0.size:
                 continue
@@ -377,4 +395,12 @@ def _sample(seconds: float, dt: float, n: int) -> int:
     return n - 1 if math.isinf(seconds) else round(seconds / dt)
 
 
-__all__ = ["MEET_COMMIT_S", "ArmState", "ChainLookahead", "ChainPlan", "HandoverOption", "travel_time_s"]
+__all__ = [
+    "MEET_COMMIT_S",
+    "ArmState",
+    "ChainLookahead",
+    "ChainPlan",
+    "HandoverOption",
+    "PlanCutShortError",
+    "travel_time_s",
+]

@@ -99,7 +99,7 @@ from robots.prediction.motion_extrapolation import extrapolate_motion
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
-from robots.selection.chain_lookahead import ArmState, ChainLookahead, ChainPlan, HandoverOption
+from robots.selection.chain_lookahead import ArmState, ChainLookahead, ChainPlan, HandoverOption, PlanCutShortError
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
@@ -514,21 +514,28 @@ class Evaluator:
             out[rid] = forecasts
         return out
 
-    def refresh_plan(self) -> ChainPlan | None:
+    def refresh_plan(self, should_stop: Callable[[], bool] | None = None) -> ChainPlan | None:
         """Make the chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) from the cycle just
         evaluated, for the next cycle's :meth:`evaluate` (None: no plan applies).
 
         It takes tens of milliseconds: the selection worker calls it once the cycle's result is sent, so the
         plan never delays an answer; the next cycle, one T_s later, follows it (its handover windows are
         ``lookahead_step_s`` wide). A caller that never calls it gets the evaluation without the chain
-        look-ahead (the time-to-trouble rule)."""
+        look-ahead (the time-to-trouble rule).
+
+        ``should_stop()`` (:meth:`ChainLookahead.plan`): True when the caller's time is up (the next request
+        waits); the plan is then cut short and, as with :meth:`keep_plan`, the last one stays for the next
+        cycle if it is still for its situation and fresh enough."""
         self._planning = self._chain is not None
         req, self._plan_request = self._plan_request, None
         if req is None or self._chain is None:
             self._plan = None
             return None
         key, time_s, scale_now, kwargs = req
-        plan = self._chain.plan(**kwargs)
+        try:
+            plan = self._chain.plan(**kwargs, should_stop=should_stop)
+        except PlanCutShortError:
+            return None
         self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
         return plan
 

@@ -79,6 +79,7 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
             cell.method.selection = SelectionConfig.model_validate_json(msg[1])
         elif kind == "evaluate":
             seq, inp = msg[1], msg[2]
+            t_request = time.perf_counter()
             try:
                 period_s = cell.method.timing.selection_period_s
                 result = selection.evaluate_and_plan(inp, selection_period_s=period_s)
@@ -94,12 +95,23 @@ def _worker_main(conn: Connection, cell_json: str, niceness: int) -> None:  # pr
                     last_plan_s = 0.0
                 else:
                     t0 = time.perf_counter()
-                    selection.evaluator.refresh_plan()
+                    deadline = t_request + PLAN_DEADLINE_FRACTION * period_s
+
+                    def time_up(deadline: float = deadline) -> bool:
+                        return time.perf_counter() > deadline or conn.poll(0)
+
+                    selection.evaluator.refresh_plan(should_stop=time_up)
                     last_plan_s = time.perf_counter() - t0
             except Exception as e:  # the service holds with this reason; the worker stays up
                 logging.getLogger(__name__).exception("evaluation failed")
                 conn.send(("error", seq, f"{type(e).__name__}: {e}"))
 
+
+PLAN_DEADLINE_FRACTION = 0.8
+"""A plan still running this fraction of T_s after its cycle's request arrived, or when the next request is
+already waiting, is cut short (:meth:`Evaluator.refresh_plan`'s ``should_stop``): a loaded host makes a plan
+take several periods of wall time, and the request after it waited until the service's timeout killed the
+worker (issue 13's load run: the service held for the rest of the minute)."""
 
 PLAN_EVERY_OTHER_FRACTION = 0.5
 """A chain look-ahead plan that took longer than this fraction of T_s is made again only every other cycle."""

@@ -139,3 +139,30 @@ def test_no_handover_starts_for_a_meeting_predicted_far_ahead(monkeypatch: pytes
     unbounded = plan()  # what it found: a meeting farther out than the bound
     assert unbounded.handover is not None
     assert unbounded.handover.meet_in_s > 2.0
+
+
+def test_a_plan_whose_time_is_up_stops_between_its_steps(lookahead: ChainLookahead) -> None:
+    """The worker's deadline (a loaded host): the plan asks between its steps and stops at the first True,
+    instead of running on while the next cycle's request waits."""
+    from robots.selection.chain_lookahead import PlanCutShortError
+
+    poses = _turn(0.0)
+    q1 = _holding("R1", 3, poses[0])
+    q2 = np.asarray(CELL.robots[1].home_q, dtype=np.float64)
+    asked = []
+
+    def time_up() -> bool:
+        asked.append(True)
+        return len(asked) >= 3
+
+    with pytest.raises(PlanCutShortError):
+        lookahead.plan(
+            poses, STEP_S, ArmState("R1", q1, (3,)), _others(q2, (3,)), previous_scale=1.0, min_scale=0.2,
+            fine_samples=33, should_stop=time_up,
+        )  # fmt: skip
+    assert len(asked) == 3
+    whole = lookahead.plan(
+        poses, STEP_S, ArmState("R1", q1, (3,)), _others(q2, (3,)), previous_scale=1.0, min_scale=0.2,
+        fine_samples=33, should_stop=lambda: False,
+    )  # fmt: skip
+    assert whole.reach_s > 0.0
