@@ -61,7 +61,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -95,20 +94,19 @@ from robots.kinematics.ik_branch import approach_branches, measured_branches, on
 from robots.kinematics.ik_solution import IkSolution, OpwSolutions
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
-from robots.prediction.motion_extrapolation import extrapolate_motion
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
-from robots.selection.chain_lookahead import ArmState, ChainLookahead, ChainPlan, HandoverOption
+from robots.selection.candidate_indices import CandidateIndices
+from robots.selection.chain_lookahead import ChainPlan, HandoverOption
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
-    Selection,
     SelectionCandidate,
     accel_weights,
-    operator_speed_scale,
     select_robot,
 )
+from robots.selection.lookahead_plans import LookaheadPlans, planned_grasps
 from robots.selection.selection_result import (
     EvaluationInput,
     ManipulabilityEllipsoid,
@@ -117,7 +115,7 @@ from robots.selection.selection_result import (
     RobotInput,
     SelectionResult,
 )
-from robots.selection.time_to_trouble import TroubleForecast, time_to_trouble
+from robots.selection.time_to_trouble import TroubleForecast
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -130,25 +128,6 @@ _PSI_REF_SAMPLES = 4000
 """Random configurations used for ψ_ref (fixed seed: a property of the arm model, not of the run)."""
 _PSI_REF_CACHE: dict[tuple[object, ...], float] = {}
 """ψ_ref by everything it depends on (kinematics with the base pose, limits, gripper, grasp, dexterity options)."""
-
-
-@dataclass(frozen=True)
-class _CandidateIndices:
-    """One robot's candidates (C grasps) after steps 2–5, before the choice of its best grasp."""
-
-    grasps: tuple[int, ...]
-    q_now: Array  # (C, 6) NaN where unreachable
-    reachable_now: BoolArray  # (C,)
-    J_bar: Array  # (C, 6)
-    RJ: Array  # (C,)
-    Phi: Array  # (C,)
-    singular: BoolArray  # (C,)
-    t_imp: Array  # (C,)
-    t_transf: Array  # (C,)
-    min_distance: Array  # (C,) [m] now, before the margins
-    nearest: tuple[str | None, ...]  # (C,) None where unreachable now
-    J_now: Array  # (C, 6, 6)
-    theta_means: Array  # (C, k+1, 6)
 
 
 @dataclass(frozen=True)
@@ -206,21 +185,8 @@ class Evaluator:
         self.joint_deviation = JointPredictionDeviation(m.prediction, step_s=self._T_s)
         self._history = {rid: RevalHistory(max_len=max(50, 2 * m.selection.slope_cycles)) for rid in arms}
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
-        self._speed_scale = 1.0
-        """The operator speed scale of the last cycle (robots.selection.decision_function.operator_speed_scale)."""
-        self._chain = (
-            ChainLookahead(cell, arms, margin_s=m.selection.lookahead_margin_s)
-            if m.selection.chain_horizon_s > 0.0 and m.selection.lookahead_step_s > 0.0
-            else None
-        )
-        """The chain look-ahead (robots.selection.chain_lookahead); None when off."""
-        self.last_plan: ChainPlan | None = None
-        """The chain look-ahead's plan the last cycle followed (None: none applied)."""
-        self._plan: _HeldPlan | None = None
-        self._planning = False
-        self._last_situation: tuple[str | None, int | None] | None = None
-        """The caller refreshes the plan every cycle (:meth:`refresh_plan`): a new hold waits for its plan."""
-        self._plan_request: tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None = None
+        self._lookahead = LookaheadPlans(cell, arms, self.T_tool_object)
+        """The look-ahead's state between cycles (robots.selection.lookahead_plans)."""
         self._last_selected: str | None = None
         self._live_last: dict[str, frozenset[int]] = {}
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
@@ -339,14 +305,9 @@ class Evaluator:
                 continue
             todo.append((r, grasps))
         candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
-        forecasts = self._lookahead(inp, candidates, T_means, pred.times_s)
-        plan = self._plan_for(inp)
-        self.last_plan = plan
-        plan_grasp: dict[str, HandoverOption] = {}
-        if plan is not None:
-            plan_grasp = dict(plan.allowed)
-            if plan.handover is not None:
-                plan_grasp[plan.handover.robot_id] = plan.handover
+        forecasts = self._lookahead.forecasts(inp, candidates, T_means, pred.times_s)
+        plan = self._lookahead.plan_for(inp)
+        plan_grasp = planned_grasps(plan)
 
         # Eq. (10) across robots, Eq. (9) against the active robot's impact time
         T_max = m.collision.t_max_s
@@ -406,32 +367,15 @@ class Evaluator:
             urgency_availability=m.selection.urgency_availability if threatened else None,
             lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
         )
-        if plan is not None:
-            selection = self._follow_plan(plan, selection, evaluations, inp.active_id, inp.time_s)
-            assert self._plan is not None
-            self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
-        elif self._chain is not None and self._transfer_under_way(inp):
-            pass  # the speed the chain was planned for holds until the handover is over
-        elif (
-            self._planning
-            and self._situation(inp) is not None
-            and self._situation(inp) != self._last_situation
-            and _moving(T_means, pred.times_s)
-        ):
-            # the first cycle of a new hold: its plan comes with the next cycle; no transfer starts blind
-            # (the plan would check that the incoming arm can grasp and this one release), unless the active
-            # arm cannot go on at all
-            act = evaluations.get(inp.active_id) if inp.active_id is not None else None
-            if selection.selected not in (None, inp.active_id) and act is not None and act.available:
-                selection = dataclasses.replace(selection, selected=inp.active_id, urgent=False)
-        else:
-            self._speed_scale = operator_speed_scale(
-                sel_candidates,
-                active_id=inp.active_id,
-                margin_s=m.selection.lookahead_margin_s,
-                previous=self._speed_scale,
-                minimum=m.selection.min_operator_speed_scale,
-            )
+        selection = self._lookahead.decide(
+            selection,
+            plan,
+            inp=inp,
+            sel_candidates=sel_candidates,
+            evaluations=evaluations,
+            T_means=T_means,
+            times_s=pred.times_s,
+        )
         if self._tuner is not None and selection.selected not in (None, self._last_selected):
             self._tuner.note_transfer(inp.time_s)
         if selection.selected is not None:
@@ -441,8 +385,7 @@ class Evaluator:
             evaluations[c.robot_id] = dataclasses.replace(ev, dReval_dt=c.dreval_dt, Q=selection.Q[c.robot_id])
 
         # the chain look-ahead for the next cycle, computed by refresh_plan() once this result is sent
-        self._plan_request = self._chain_request(inp, candidates, T_means, pred.times_s)
-        self._last_situation = self._situation(inp)
+        self._lookahead.end_cycle(inp, candidates, T_means, pred.times_s)
 
         # learn d' from the active robot: its IK along the predicted means vs. the joints it will measure
         if active is not None and active.robot_id in candidates:
@@ -464,51 +407,14 @@ class Evaluator:
             robots=evaluations,
             A=A,
             compute_time_s=time.perf_counter() - t0,
-            operator_speed_scale=self._speed_scale,
+            operator_speed_scale=self._lookahead.speed_scale,
             urgent=selection.urgent,
         )
 
-    def _lookahead(
-        self,
-        inp: EvaluationInput,
-        candidates: dict[str, _CandidateIndices],
-        T_means: Array,
-        times_s: Array,
-    ) -> dict[str, list[TroubleForecast]]:
-        """Per robot, one :class:`TroubleForecast` per candidate grasp (:mod:`robots.selection.time_to_trouble`):
-        the active robot's time to trouble, the others' grasp windows, along the predicted means (``T_means``
-        (k+1, 4, 4) at ``times_s``) extrapolated (:mod:`robots.prediction.motion_extrapolation`). Empty when
-        the look-ahead is off, the object is held still or does not move."""
-        c = self._cell.method.selection
-        if c.lookahead_horizon_s <= 0.0 or inp.object_held or T_means.shape[0] < 2:
-            return {}
-        if not _moving(T_means, times_s):
-            return {}
-        times = np.arange(1, int(c.lookahead_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
-        poses = extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)
-        dex = self._cell.method.dexterity
-        out: dict[str, list[TroubleForecast]] = {}
-        robots = {r.robot_id: r for r in inp.robots}
-        for rid, cand in candidates.items():
-            r = robots[rid]
-            rows = [j for j in range(len(cand.grasps)) if bool(cand.reachable_now[j])]
-            forecasts = [TroubleForecast(0.0, "unreachable")] * len(cand.grasps)
-            if rows:
-                # the active robot from its measured joints; another from its IK at the object's pose now
-                q_start = np.stack([r.q if rid == inp.active_id else cand.q_now[j] for j in rows])
-                got = time_to_trouble(
-                    self._arms[rid],
-                    self.T_tool_object[[cand.grasps[j] for j in rows]],
-                    q_start,
-                    poses,
-                    times,
-                    sigma_threshold=dex.sigma_threshold,
-                    characteristic_length_m=dex.characteristic_length,
-                )
-                for j, f in zip(rows, got, strict=True):
-                    forecasts[j] = f
-            out[rid] = forecasts
-        return out
+    @property
+    def last_plan(self) -> ChainPlan | None:
+        """The chain look-ahead's plan the last cycle followed (None: none applied)."""
+        return self._lookahead.last_plan
 
     def refresh_plan(self) -> ChainPlan | None:
         """Make the chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) from the cycle just
@@ -518,122 +424,16 @@ class Evaluator:
         plan never delays an answer; the next cycle, one T_s later, follows it (its handover windows are
         ``lookahead_step_s`` wide). A caller that never calls it gets the evaluation without the chain
         look-ahead (the time-to-trouble rule)."""
-        self._planning = self._chain is not None
-        req, self._plan_request = self._plan_request, None
-        if req is None or self._chain is None:
-            self._plan = None
-            return None
-        key, time_s, scale_now, kwargs = req
-        plan = self._chain.plan(**kwargs)
-        self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
-        return plan
+        return self._lookahead.refresh()
 
     def keep_plan(self) -> None:
         """No new plan this cycle: the next one follows the last plan if it is still for its situation and at
-        most 2.5 periods old (:meth:`_plan_for`), else none."""
-        self._plan_request = None
+        most 2.5 periods old, else none."""
+        self._lookahead.keep()
 
     def drop_plan(self) -> None:
         """No plan for the next cycle (the caller had no time to make it): that cycle decides without one."""
-        self._plan_request = None
-        self._plan = None
-
-    def _plan_for(self, inp: EvaluationInput) -> ChainPlan | None:
-        """The plan :meth:`refresh_plan` made after the previous cycle, if it is for this situation: the same
-        arm holding with the same grasp, no transfer under way, the object moving, at most two periods old."""
-        held = self._plan
-        if held is None or self._chain is None:
-            return None
-        if held.key != self._situation(inp) or not 0.0 <= inp.time_s - held.time_s <= 2.5 * self._T_s:
-            return None
-        return held.plan
-
-    def _situation(self, inp: EvaluationInput) -> tuple[str | None, int | None] | None:
-        """What a plan is for: (active robot, its grasp); None when no plan applies (held still, a transfer
-        under way, nobody holding alone)."""
-        if inp.object_held or inp.active_id is None or self._transfer_under_way(inp):
-            return None
-        active = next((r for r in inp.robots if r.robot_id == inp.active_id), None)
-        if active is None or active.faulted or active.grasp is None or not active.holding:
-            return None
-        return (active.robot_id, active.grasp)
-
-    def _chain_request(
-        self, inp: EvaluationInput, candidates: dict[str, _CandidateIndices], T_means: Array, times_s: Array
-    ) -> tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None:
-        """What :meth:`refresh_plan` needs to plan over the extrapolated motion, or None: off, the object held
-        still or not moving, no arm holding it alone, or a transfer under way."""
-        c = self._cell.method.selection
-        key = self._situation(inp)
-        if self._chain is None or key is None or T_means.shape[0] < 2 or not _moving(T_means, times_s):
-            return None  # (a transfer under way: the handover code follows it to its end)
-        robots = {r.robot_id: r for r in inp.robots}
-        active = robots[key[0]] if key[0] is not None else None
-        assert active is not None
-        assert active.grasp is not None
-        n = int(c.chain_horizon_s / c.lookahead_step_s)
-        times = np.arange(1, n + 1) * c.lookahead_step_s
-        poses = np.concatenate(
-            [np.asarray(inp.T_world_object, dtype=np.float64)[None],
-             extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)]
-        )  # fmt: skip
-        others = [
-            ArmState(rid, np.asarray(robots[rid].q, dtype=np.float64), tuple(cand.grasps))
-            for rid, cand in candidates.items()
-            if rid != active.robot_id and not robots[rid].faulted and cand.grasps
-        ]
-        kwargs: dict[str, Any] = dict(
-            poses=poses,
-            step_s=c.lookahead_step_s,
-            active=ArmState(
-                active.robot_id,
-                np.asarray(active.q, dtype=np.float64),
-                (active.grasp, *(g for g in range(len(self._grasp_faces)) if g != active.grasp)),
-            ),
-            others=others,
-            previous_scale=self._speed_scale,
-            min_scale=c.min_operator_speed_scale,
-            fine_samples=min(n + 1, int(c.chain_fine_horizon_s / c.lookahead_step_s) + 1),
-        )
-        return key, inp.time_s, self._speed_scale, kwargs
-
-    @staticmethod
-    def _transfer_under_way(inp: EvaluationInput) -> bool:
-        """Another robot than the active one is committed to a grasp (approaching, holding or retreating)."""
-        return any(r.grasp is not None for r in inp.robots if r.robot_id != inp.active_id)
-
-    @staticmethod
-    def _follow_plan(
-        plan: ChainPlan,
-        selection: Selection,
-        evaluations: dict[str, RobotEvaluation],
-        active_id: str | None,
-        time_s: float,
-    ) -> Selection:
-        """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
-        :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
-        incoming arm's own evaluation sees a collision; a transfer Eq. (13) asks for only where the plan allows
-        it (else the active arm, when it is available, keeps the object)."""
-        h = plan.handover
-        if h is not None:
-            ev = evaluations.get(h.robot_id)
-            if ev is not None and ev.grasp == h.grasp and not (ev.reason or "").startswith(_NO_OVERRIDE):
-                if not ev.available:
-                    # the evaluator's indices are on the branch nearest the arm; the plan found this grasp
-                    # reachable, clear and away from singularities and limits on another branch (its approach
-                    # goes there: branch_ref), with the oracle's tests
-                    evaluations[h.robot_id] = dataclasses.replace(
-                        ev, available=True, reason=None, q_grasp=h.q_branch, branch_ref=h.q_branch,
-                        branch_ref_pose=h.T_world_object, branch_ref_time_s=time_s + h.meet_in_s,
-                    )  # fmt: skip
-                return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
-        chosen = selection.selected
-        if chosen is None or chosen == active_id or chosen in plan.allowed:
-            return selection
-        act = evaluations.get(active_id) if active_id is not None else None
-        if act is not None and act.available:
-            return dataclasses.replace(selection, selected=active_id, hold_reason=None, urgent=False)
-        return selection
+        self._lookahead.drop()
 
     def _check_input(self, inp: EvaluationInput) -> None:
         """Bad input raises before anything is learnt from it: every robot known, its measured joints (6,)
@@ -718,7 +518,7 @@ class Evaluator:
         T_means: Array,
         samples: _CycleSamples,
         active: RobotInput | None,
-    ) -> dict[str, _CandidateIndices]:
+    ) -> dict[str, CandidateIndices]:
         """Steps 2–5 for every robot that has candidates: ``todo`` (robot, its C grasps).
 
         For speed the robots share each batched call (same RX60 model: one OPW IK of every robot's stage-A
@@ -828,7 +628,7 @@ class Evaluator:
         frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
         open_ids = {r.robot_id for r, _ in todo if r.robot_id in Qn and self._open_approach_needed(r, active)}
         distances, open_d = self._distances(Qn, robots, T_means, frames_of, open_ids) if Qn else ({}, {})
-        out: dict[str, _CandidateIndices] = {}
+        out: dict[str, CandidateIndices] = {}
         c = m.collision
         for (r, grasps), arm, (Q, ok, Q_safe, theta, J_bar, RJ, live), Phi, singular, J_now in zip(
             todo, arms, stage, Phis, singulars, J_nows, strict=True
@@ -856,7 +656,7 @@ class Evaluator:
                     r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
                 )
                 t_transf = np.where(both, t_transf, np.inf)
-            out[r.robot_id] = _CandidateIndices(
+            out[r.robot_id] = CandidateIndices(
                 grasps=grasps,
                 q_now=np.where(ok[:, 0, None], Q[:, 0], np.nan),
                 reachable_now=ok[:, 0].copy(),
@@ -1263,7 +1063,7 @@ class Evaluator:
         return out, open_d
 
     @staticmethod
-    def _eligible(cand: _CandidateIndices, is_active: bool, t_imp_active: float) -> BoolArray:
+    def _eligible(cand: CandidateIndices, is_active: bool, t_imp_active: float) -> BoolArray:
         """(C,) the candidates that pass every test of the selection but CR: reachable now, RJ > 0, Φ > 0 and
         able to take over in time (Av ≥ 0, Eq. (9))."""
         Av = np.array(availability_of(cand.t_transf.tolist(), t_imp_active, is_active=is_active))
@@ -1272,7 +1072,7 @@ class Evaluator:
     def _robot_evaluation(
         self,
         r: RobotInput,
-        cand: _CandidateIndices | None,
+        cand: CandidateIndices | None,
         inp: EvaluationInput,
         t_imp_top: float,
         t_imp_active: float,
@@ -1350,32 +1150,6 @@ class Evaluator:
             branch_ref_pose=branch_ref_pose,
             branch_ref_time_s=branch_ref_time_s,
         )
-
-
-@dataclass(frozen=True)
-class _HeldPlan:
-    """A plan made by :meth:`Evaluator.refresh_plan`, for the next cycle."""
-
-    key: tuple[str | None, int | None]
-    """(active robot, its grasp) it was made for."""
-    time_s: float
-    """The cycle it was made from [s]."""
-    plan: ChainPlan
-    speed_scale: float
-    """The operator speed scale it plans for (absolute)."""
-
-
-_NO_OVERRIDE = ("collision", "faulted")
-"""A robot whose evaluation says this is never handed the object on the chain look-ahead's word (the plan
-does not see the other arms' and dynamic obstacles' motion, nor faults)."""
-
-
-def _moving(T_means: Array, times_s: Array) -> bool:
-    """The predicted means (k+1, 4, 4) at ``times_s`` move at least 0.1 mm/s or turn ~1 mrad/s."""
-    span_s = float(times_s[-1] - times_s[0])
-    moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
-    turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
-    return not (moved_m < 1e-4 * span_s and turned < 1e-3 * span_s)
 
 
 def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
