@@ -60,7 +60,6 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -69,7 +68,6 @@ from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.obstacle import validated_pose
 from robots.geometry.se3 import pose_inverse
-from robots.geometry.se3_compiled import matrix_quaternion, pose_matrices
 from robots.indices.collision_risk import (
     availability_of,
     collision_risk_of,
@@ -77,13 +75,9 @@ from robots.indices.collision_risk import (
     transfer_times,
 )
 from robots.indices.dexterity_index import (
-    guard_core,
     horizon_weights,
-    psi_reference_from_jacobians,
-    step_directions,
 )
 from robots.indices.dexterity_kernel import dexterity_kernel
-from robots.indices.distribution_sampling import sample_distribution
 from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.impact_time_scale import impact_time_scale
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
@@ -99,6 +93,7 @@ from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
 from robots.selection.candidate_indices import CandidateIndices
 from robots.selection.chain_lookahead import ChainPlan, HandoverOption
+from robots.selection.cycle_samples import CycleSamples, cycle_means, sample_cycle
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
@@ -107,10 +102,10 @@ from robots.selection.decision_function import (
     select_robot,
 )
 from robots.selection.lookahead_plans import LookaheadPlans, planned_grasps
+from robots.selection.psi_reference import psi_reference
 from robots.selection.selection_result import (
     EvaluationInput,
     ManipulabilityEllipsoid,
-    PredictedTrajectory,
     RobotEvaluation,
     RobotInput,
     SelectionResult,
@@ -122,27 +117,6 @@ BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
-
-
-_PSI_REF_SAMPLES = 4000
-"""Random configurations used for ψ_ref (fixed seed: a property of the arm model, not of the run)."""
-_PSI_REF_CACHE: dict[tuple[object, ...], float] = {}
-"""ψ_ref by everything it depends on (kinematics with the base pose, limits, gripper, grasp, dexterity options)."""
-
-
-@dataclass(frozen=True)
-class _CycleSamples:
-    """The sampled object poses of one cycle and what only depends on them (shared by every robot and grasp)."""
-
-    tgt_T: Array  # (k, N, 4, 4) the N samples of Ω(p_i), i = 1..k (Eq. (5)'s targets of step i−1)
-    tgt_densities: Array  # (k, N)
-    src_T: Array | None  # (k−1, M, 4, 4) samples of Ω(p_i), i = 1..k−1, when M ≠ N; None when the targets serve
-    src_densities: Array  # (k, M): step 0 one sample (the current pose, density 1) padded with zeros
-    u: Array  # (k, M, N, m) unit motions (Δp, L·Δθ) source → target, Eq. (4)
-    moving: BoolArray  # (k, M, N)
-    next_std: Array  # (k, 6) d_{i+1}
-    tgt_guard: BoolArray | None = None  # (k, N) targets inside the singularity guard's core; None: all
-    src_guard: BoolArray | None = None  # (k, M) sources inside it (step 0: the current pose); None: all
 
 
 def singularity_guard_mode(cell: CellConfig, override: str | None = None) -> str:
@@ -190,7 +164,7 @@ class Evaluator:
         self._last_selected: str | None = None
         self._live_last: dict[str, frozenset[int]] = {}
         """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
-        self._psi_ref = {rid: self._psi_reference(arm) for rid, arm in arms.items()}
+        self._psi_ref = {rid: psi_reference(arm, self.T_tool_object[0], m.dexterity) for rid, arm in arms.items()}
         self._moving_caps = {
             rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.moves], dtype=np.int64)
             for rid, arm in arms.items()
@@ -251,29 +225,6 @@ class Evaluator:
         """ψ_ref of an arm [m/s per rad/s] (§C): the configured percentile of σ_max of J_s over its workspace."""
         return self._psi_ref[robot_id]
 
-    def _psi_reference(self, arm: ArmModel) -> float:
-        d = self._cell.method.dexterity
-        T_to = self.T_tool_object[0]
-        key = (
-            arm.model.name,
-            tuple(np.asarray(pl.homogeneous).tobytes() for pl in arm.model.jointPlacements),
-            arm.q_lower.tobytes(),
-            arm.q_upper.tobytes(),
-            arm.T_flange_tool.tobytes(),
-            T_to.tobytes(),
-            d.characteristic_length,
-            d.psi_ref_percentile,
-            d.translation_only,
-        )
-        if key not in _PSI_REF_CACHE:  # the same arm model gives the same ψ_ref: computed once per process
-            rng = np.random.default_rng(20090601)
-            Q = rng.uniform(arm.q_lower, arm.q_upper, size=(_PSI_REF_SAMPLES, 6))
-            J = arm.object_jacobians(Q, T_to)
-            _PSI_REF_CACHE[key] = psi_reference_from_jacobians(
-                J, d.characteristic_length, d.psi_ref_percentile, translation_only=d.translation_only
-            )
-        return _PSI_REF_CACHE[key]
-
     # ------------------------------------------------------------------------------------------------------
 
     def evaluate(self, inp: EvaluationInput) -> SelectionResult:
@@ -282,17 +233,16 @@ class Evaluator:
         m = self._cell.method
         self._check_input(inp)  # before any learnt state (predictor, deviations, histories) is updated
         pred = self.predictor.predict(inp.trajectory)
-        std = pred.std.copy()
-        std[0] = 0.0  # point 0 is the object where it is now
-        positions = pred.positions.copy()
-        quats = pred.orientations_wxyz.copy()
         T_now = np.asarray(inp.T_world_object, dtype=np.float64)
-        positions[0] = T_now[:3, 3]
-        quats[0] = matrix_quaternion(T_now)
-        T_means = pose_matrices(positions, quats)  # (k+1, 4, 4)
-        T_means[0] = T_now
-
-        samples = self._cycle_samples(T_means, positions, quats, std)
+        means = cycle_means(pred, T_now)
+        T_means = means.T_world_means  # (k+1, 4, 4)
+        samples = sample_cycle(
+            means,
+            m.dexterity,
+            samples_next=self._N,
+            samples_current=self._M,
+            guard_core_only=self._guard_mode == "core",
+        )
 
         robots = {r.robot_id: r for r in inp.robots}
         active = robots.get(inp.active_id) if inp.active_id is not None else None
@@ -396,14 +346,7 @@ class Evaluator:
             time_s=inp.time_s,
             selected=selection.selected,
             hold_reason=selection.hold_reason,
-            prediction=PredictedTrajectory(
-                times_s=pred.times_s,
-                positions=positions,
-                orientations_wxyz=quats,
-                std=std,
-                acceleration=pred.acceleration,
-                window=pred.window,
-            ),
+            prediction=means.prediction,
             robots=evaluations,
             A=A,
             compute_time_s=time.perf_counter() - t0,
@@ -449,58 +392,6 @@ class Evaluator:
 
     # ------------------------------------------------------------------------------------------------------
 
-    def _cycle_samples(self, T_means: Array, positions: Array, quats: Array, std: Array) -> _CycleSamples:
-        """N samples of each Ω(p_i), i = 1..k (M more when M ≠ N), and the source → target directions."""
-        d = self._cell.method.dexterity
-        k, N, M = self._k, self._N, self._M
-        tgt = sample_distribution(
-            positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas, validate=False
-        )
-        core = self._guard_mode == "core"
-        tgt_guard = guard_core(tgt.offsets, std[1:], validate=False) if core else None
-        if M == N:
-            src_T = None
-            src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
-            src_core = None if tgt_guard is None else tgt_guard[:-1]
-        else:
-            src = sample_distribution(
-                positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas, validate=False
-            )
-            src_T = src.poses
-            src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
-            src_core = guard_core(src.offsets, std[1:k], validate=False) if core else None
-        src_guard = None
-        if src_core is not None:
-            g0 = np.zeros((1, M), dtype=bool)
-            g0[0, 0] = True  # the current pose
-            src_guard = np.concatenate([g0, src_core], axis=0)
-        # step 0: the current pose alone (padded to M with zero-density copies, masked as invalid)
-        pos0 = np.broadcast_to(T_means[0, :3, 3], (1, M, 3))
-        quat0 = np.broadcast_to(quats[0], (1, M, 4))
-        dens0 = np.zeros((1, M))
-        dens0[0, 0] = 1.0
-        src_positions = np.concatenate([pos0, src_pos], axis=0)
-        src_quats = np.concatenate([quat0, src_quat], axis=0)
-        u, moving = step_directions(
-            src_positions,
-            src_quats,
-            tgt.positions,
-            tgt.quaternions,
-            L=d.characteristic_length,
-            translation_only=d.translation_only,
-        )
-        return _CycleSamples(
-            tgt_T=tgt.poses,
-            tgt_densities=tgt.densities,
-            src_T=src_T,
-            src_densities=np.concatenate([dens0, src_dens], axis=0),
-            u=u,
-            moving=moving,
-            next_std=std[1:],
-            tgt_guard=tgt_guard,
-            src_guard=src_guard,
-        )
-
     def _candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
         """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
         if r.robot_id == inp.active_id and r.grasp is not None:
@@ -516,7 +407,7 @@ class Evaluator:
         todo: list[tuple[RobotInput, tuple[int, ...]]],
         robots: dict[str, RobotInput],
         T_means: Array,
-        samples: _CycleSamples,
+        samples: CycleSamples,
         active: RobotInput | None,
     ) -> dict[str, CandidateIndices]:
         """Steps 2–5 for every robot that has candidates: ``todo`` (robot, its C grasps).
@@ -532,7 +423,7 @@ class Evaluator:
         # stage A, every candidate: the object now, the k means and the pre-grasp; in the same IK call the
         # stage-B samples of the candidates that reached the object last cycle (they usually still do: one OPW
         # call instead of two; a guess that turns out wrong only costs its rows, a missed one gets its own call)
-        T_b = _sample_poses(samples)  # (P, 4, 4)
+        T_b = samples.ik_poses()  # (P, 4, 4)
         P = T_b.shape[0]
         # row (c, j) of the stage-A block: the object at T_means[j] (j ≤ k) or at candidate c's pre-grasp pose
         # (j = k+1), held on grasp c; then the P sample rows of each guessed candidate (object at T_b[p])
@@ -679,7 +570,7 @@ class Evaluator:
         arms: list[ArmModel],
         T_to_all: list[Array],
         now: list[tuple[Array, IntArray]],
-        samples: _CycleSamples,
+        samples: CycleSamples,
         extra: list[Array],
         stage_b: list[IkSolution | None],
     ) -> tuple[list[Array], list[BoolArray], list[Array], list[ChainFrames]]:
@@ -1163,15 +1054,6 @@ def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
         else:
             groups.append([i])
     return groups
-
-
-def _sample_poses(samples: _CycleSamples) -> Array:
-    """(P, 4, 4) the object's sample poses of a cycle (the targets, then the sources when M ≠ N): the stage-B
-    IK targets, the same for every candidate."""
-    blocks = [samples.tgt_T.reshape(-1, 4, 4)]
-    if samples.src_T is not None:
-        blocks.append(samples.src_T.reshape(-1, 4, 4))
-    return np.concatenate(blocks)
 
 
 def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray, q_ref: Array) -> IkSolution:
