@@ -82,15 +82,15 @@ from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.impact_time_scale import impact_time_scale
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
-from robots.kinematics.arm_model import ArmModel, ik_arms_indexed_all
-from robots.kinematics.cube_grasps import grasp_faces, object_grasps, pregrasp_pose
-from robots.kinematics.ik_branch import approach_branches, measured_branches, on_branch
-from robots.kinematics.ik_solution import IkSolution, OpwSolutions
+from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.cube_grasps import grasp_faces, object_grasps
+from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
+from robots.selection.candidate_ik import CandidateIkSolver
 from robots.selection.candidate_indices import CandidateIndices
 from robots.selection.chain_lookahead import ChainPlan, HandoverOption
 from robots.selection.cycle_samples import CycleSamples, cycle_means, sample_cycle
@@ -162,8 +162,8 @@ class Evaluator:
         self._lookahead = LookaheadPlans(cell, arms, self.T_tool_object)
         """The look-ahead's state between cycles (robots.selection.lookahead_plans)."""
         self._last_selected: str | None = None
-        self._live_last: dict[str, frozenset[int]] = {}
-        """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
+        self._ik = CandidateIkSolver(arms, self.T_object_tool, pregrasp_standoff_m=cell.object.pregrasp_standoff)
+        """Step 2, the candidates' IK (robots.selection.candidate_ik)."""
         self._psi_ref = {rid: psi_reference(arm, self.T_tool_object[0], m.dexterity) for rid, arm in arms.items()}
         self._moving_caps = {
             rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.moves], dtype=np.int64)
@@ -417,57 +417,12 @@ class Evaluator:
         pass); the numbers are those of one robot at a time.
         """
         m = self._cell.method
-        k = self._k
         arms = [self._arms[r.robot_id] for r, _ in todo]
-        T_to_all = [self.T_tool_object[list(g)] for _, g in todo]  # (C, 4, 4) each
-        # stage A, every candidate: the object now, the k means and the pre-grasp; in the same IK call the
-        # stage-B samples of the candidates that reached the object last cycle (they usually still do: one OPW
-        # call instead of two; a guess that turns out wrong only costs its rows, a missed one gets its own call)
-        T_b = samples.ik_poses()  # (P, 4, 4)
-        P = T_b.shape[0]
-        # row (c, j) of the stage-A block: the object at T_means[j] (j ≤ k) or at candidate c's pre-grasp pose
-        # (j = k+1), held on grasp c; then the P sample rows of each guessed candidate (object at T_b[p])
-        T_o_all, obj_all, grasp_all, guessed = [], [], [], []
-        for (r, grasps), T_to in zip(todo, T_to_all, strict=True):
-            C = len(grasps)
-            T_ot = self.T_object_tool[list(grasps)]
-            T_pre = (
-                pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to
-            )  # object at pre-grasp
-            last = self._live_last.get(r.robot_id, frozenset())
-            g = [c for c, grasp in enumerate(grasps) if grasp in last]
-            guessed.append(g)
-            T_o_all.append(np.concatenate([T_means, T_pre, T_b]))  # (k+1 + C + P, 4, 4)
-            obj_a = np.empty((C, k + 2), dtype=np.int64)
-            obj_a[:, : k + 1] = np.arange(k + 1)
-            obj_a[:, k + 1] = np.arange(k + 1, k + 1 + C)
-            obj_b = np.tile(np.arange(k + 1 + C, k + 1 + C + P, dtype=np.int64), len(g))
-            obj_all.append(np.concatenate([obj_a.reshape(-1), obj_b]))
-            grasp_all.append(np.concatenate([np.repeat(np.arange(C, dtype=np.int64), k + 2), np.repeat(g, P)]))
-        sols_ab = ik_arms_indexed_all(arms, T_o_all, obj_all, T_to_all, grasp_all)  # rigid by construction
-        # every pose of a candidate on the branch its robot is on (or will be after its approach), never on a
-        # branch it cannot reach without a flip (robots.kinematics.ik_branch)
-        branches = [
-            self._branches(r, active, sol, len(grasps)) for (r, grasps), sol in zip(todo, sols_ab, strict=True)
-        ]
-        iks = [
-            _branch_rows(sol, 0, len(grasps) * (k + 2), np.repeat(b, k + 2), np.repeat(ref, k + 2, axis=0))
-            for sol, (b, ref), (_, grasps) in zip(sols_ab, branches, todo, strict=True)
-        ]
-
+        cands = self._ik.solve(todo, self.T_tool_object, T_means, samples, active)
+        T_to_all = [c.T_tool_object for c in cands]
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
-        thetas: list[Array] = []
-        Q_ok: list[tuple[Array, BoolArray]] = []
-        for (r, grasps), ik in zip(todo, iks, strict=True):
-            C = len(grasps)
-            Q = ik.q.reshape(C, k + 2, 6)
-            ok = ik.reachable.reshape(C, k + 2)
-            if r is active:  # the active robot is where it is: its measured joints, not an IK branch
-                Q[:, 0] = r.q
-                ok[:, 0] = True
-            thetas.append(np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan))
-            Q_ok.append((Q, ok))
+        thetas = [c.theta_means for c in cands]
         # §B, Eqs. (1)–(2), one call for the robots of the same joint limits
         jl: list[tuple[Array, Array] | None] = [None] * len(todo)
         for members in _groups(len(arms), lambda i, j: _same_limits(arms[i], arms[j])):
@@ -483,10 +438,9 @@ class Evaluator:
                 n_i = thetas[i].shape[0]
                 jl[i] = (J_bar_g[start : start + n_i], RJ_g[start : start + n_i])
                 start += n_i
-        for (Q, ok), theta, jl_i in zip(Q_ok, thetas, jl, strict=True):
+        for ci, jl_i in zip(cands, jl, strict=True):
             assert jl_i is not None
-            Q_safe = np.where(ok[..., None], Q, 0.0)
-            stage.append((Q, ok, Q_safe, theta, jl_i[0], jl_i[1], np.flatnonzero(ok[:, 0])))
+            stage.append((ci.q, ci.reachable, ci.q_safe, ci.theta_means, jl_i[0], jl_i[1], ci.live))
 
         # the configurations of §D (distances now and at p_1, for the candidates that reach the object now:
         # an unreachable grasp has t'_imp = 0 and no configuration to measure, distance inf, nearest None)
@@ -505,9 +459,7 @@ class Evaluator:
             else:
                 extra.append(r.q[None])
 
-        # stage B: the P sample poses of every live candidate (those that reach the object now), from the
-        # speculative rows of the first call, the missed ones in a second call
-        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, sols_ab, branches, T_b)
+        stage_b = [c.samples for c in cands]
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
@@ -697,84 +649,6 @@ class Evaluator:
             singulars[i][live] = singular[start : start + n]
             start += n
         return Phis, singulars, J_nows, extra_frames
-
-    def _stage_b(
-        self,
-        todo: list[tuple[RobotInput, tuple[int, ...]]],
-        arms: list[ArmModel],
-        T_to_all: list[Array],
-        live: list[IntArray],
-        guessed: list[list[int]],
-        sols_ab: list[OpwSolutions],
-        branches: list[tuple[IntArray, Array]],
-        T_b: Array,
-    ) -> list[IkSolution | None]:
-        """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
-        live-major (None without live candidates), each candidate on its branch (``branches[i]``: (C,) and the
-        configurations (C, 6) its poses are reached from, see :meth:`_branches`): the
-        rows the first call solved for the ``guessed`` candidates (after their (C, k+2) stage-A rows), the
-        others solved now in one call. Remembers who is live for the next cycle's guess. The same numbers as
-        one call per robot (IK is per pose)."""
-        k, P = self._k, T_b.shape[0]
-        missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
-        todo_m = [i for i, mi in enumerate(missing) if mi]
-        extra_iks = (
-            ik_arms_indexed_all(
-                [arms[i] for i in todo_m],
-                [T_b] * len(todo_m),
-                [np.tile(np.arange(P, dtype=np.int64), len(missing[i])) for i in todo_m],
-                [T_to_all[i] for i in todo_m],
-                [np.repeat(np.asarray(missing[i], dtype=np.int64), P) for i in todo_m],
-            )
-            if todo_m
-            else []
-        )
-        out: list[IkSolution | None] = []
-        for i, ((r, grasps), lv, g) in enumerate(zip(todo, live, guessed, strict=True)):
-            self._live_last[r.robot_id] = frozenset(grasps[c] for c in lv.tolist())
-            if not lv.size:
-                out.append(None)
-                continue
-            base = len(grasps) * (k + 2)
-            b, ref = branches[i]
-            if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
-                rows_b, rows_ref = np.repeat(b[lv], P), np.repeat(ref[lv], P, axis=0)
-                out.append(_branch_rows(sols_ab[i], base, base + len(g) * P, rows_b, rows_ref))
-                continue
-            parts = []
-            for c in lv.tolist():
-                if c in g:
-                    start = base + g.index(c) * P
-                    parts.append(_branch_rows(sols_ab[i], start, start + P, np.full(P, b[c]), ref[c]))
-                else:
-                    start = missing[i].index(c) * P
-                    sol_m = extra_iks[todo_m.index(i)]
-                    parts.append(_branch_rows(sol_m, start, start + P, np.full(P, b[c]), ref[c]))
-            out.append(
-                IkSolution(
-                    q=np.concatenate([s.q for s in parts]),
-                    reachable=np.concatenate([s.reachable for s in parts]),
-                    branch=np.concatenate([s.branch for s in parts]),
-                )
-            )
-        return out
-
-    def _branches(
-        self, r: RobotInput, active: RobotInput | None, sol: OpwSolutions, C: int
-    ) -> tuple[IntArray, Array]:
-        """The IK branch (C,) of each of robot ``r``'s C candidates (robots.kinematics.ik_branch) and the
-        configuration (C, 6) [rad] its poses are reached from continuously (NaN: none), from its stage-A rows
-        ``sol`` ((C, k+2) rows first: the object now, the k means, the pre-grasp): on the object (active, or
-        holding), the branch of its measured joints and those joints; else the branch its approach to each
-        grasp ends on and its grasp configuration there."""
-        k = self._k
-        q = sol.q[: C * (k + 2)].reshape(C, k + 2, 8, 6)
-        valid = sol.valid[: C * (k + 2)].reshape(C, k + 2, 8)
-        now = OpwSolutions(q=q[:, 0], valid=valid[:, 0])
-        if r is active or r.holding:
-            return measured_branches(now, r.q), np.broadcast_to(r.q, (C, 6))
-        b = approach_branches(OpwSolutions(q=q[:, k + 1], valid=valid[:, k + 1]), now, r.q)
-        return b, on_branch(now, b).q
 
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
@@ -1054,12 +928,6 @@ def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
         else:
             groups.append([i])
     return groups
-
-
-def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray, q_ref: Array) -> IkSolution:
-    """Rows ``start:stop`` of the branches ``sol``, each on its ``branch`` (stop − start,) (−1: none) and
-    reached continuously from ``q_ref`` (stop − start, 6) or (6,) [rad] (:func:`on_branch`)."""
-    return on_branch(OpwSolutions(q=sol.q[start:stop], valid=sol.valid[start:stop]), branch, q_ref)
 
 
 def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:

@@ -63,11 +63,11 @@ def test_any_guess_gives_the_same_results(guess: str) -> None:
             busy_grasps=frozenset(),
         )
         for case in (inp, inp_free):
-            plain._live_last.clear()  # never a guess: every live candidate in the second call
+            plain._ik.live_last.clear()  # never a guess: every live candidate in the second call
             if guess == "none":
-                guessed._live_last.clear()
+                guessed._ik.live_last.clear()
             elif guess == "all":
-                guessed._live_last.update({rid: frozenset(range(6)) for rid in guessed.arms})
+                guessed._ik.live_last.update({rid: frozenset(range(6)) for rid in guessed.arms})
             else:  # a wrong half of the grasps, changing every cycle
-                guessed._live_last.update({rid: frozenset(range(cycle % 2, 6, 2)) for rid in guessed.arms})
+                guessed._ik.live_last.update({rid: frozenset(range(cycle % 2, 6, 2)) for rid in guessed.arms})
             _assert_same(plain.evaluate(case), guessed.evaluate(case))
