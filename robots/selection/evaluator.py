@@ -74,22 +74,17 @@ from robots.indices.collision_risk import (
     link_impact_times,
     transfer_times,
 )
-from robots.indices.dexterity_index import (
-    horizon_weights,
-)
-from robots.indices.dexterity_kernel import dexterity_kernel
-from robots.indices.gram_factors import scaled_gram_factors
 from robots.indices.impact_time_scale import impact_time_scale
 from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
 from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import grasp_faces, object_grasps
-from robots.kinematics.ik_solution import IkSolution
 from robots.kinematics.kinematics_errors import InvalidJointInputError
 from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
 from robots.selection.arm_distances import arm_clearances
+from robots.selection.candidate_dexterity import candidate_dexterity
 from robots.selection.candidate_ik import CandidateIkSolver
 from robots.selection.candidate_indices import CandidateIndices
 from robots.selection.chain_lookahead import ChainPlan, HandoverOption
@@ -419,7 +414,6 @@ class Evaluator:
         m = self._cell.method
         arms = [self._arms[r.robot_id] for r, _ in todo]
         cands = self._ik.solve(todo, self.T_tool_object, T_means, samples, active)
-        T_to_all = [c.T_tool_object for c in cands]
         d_prime = self.joint_deviation.std()
         stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
         thetas = [c.theta_means for c in cands]
@@ -459,13 +453,11 @@ class Evaluator:
             else:
                 extra.append(r.q[None])
 
-        stage_b = [c.samples for c in cands]
-
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
-        Phis, singulars, J_nows, extra_frames = self._dexterity(
-            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra, stage_b
-        )
+        dex = candidate_dexterity(cands, self._arms, extra, samples, self._psi_ref, m.dexterity)
+        Phis, singulars, J_nows = [x.Phi for x in dex], [x.singular for x in dex], [x.J_now for x in dex]
+        extra_frames = [x.extra_frames for x in dex]
 
         # §D, Eqs. (9)–(10); the free robots' open-jaw approach check in the same scene query
         frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
@@ -515,140 +507,6 @@ class Evaluator:
                 theta_means=theta,
             )
         return out
-
-    def _dexterity(
-        self,
-        todo: list[tuple[RobotInput, tuple[int, ...]]],
-        arms: list[ArmModel],
-        T_to_all: list[Array],
-        now: list[tuple[Array, IntArray]],
-        samples: CycleSamples,
-        extra: list[Array],
-        stage_b: list[IkSolution | None],
-    ) -> tuple[list[Array], list[BoolArray], list[Array], list[ChainFrames]]:
-        """Φ, the singularity flag (C,) and J_now (C, 6, 6) of every robot's C candidates.
-
-        ``now[i]``: robot i's stage-A joints (C, k+2, 6) (0 where unreachable) and its live candidates (those
-        that reach the object now; the others keep Φ = 0). ``extra[i]`` (e, 6): more configurations of robot i
-        put through the same forward pass; their joint frames are returned last, one per robot.
-        ``stage_b[i]``: the IK of the P sample poses of robot i's live candidates (live-major), None without any.
-        """
-        d = self._cell.method.dexterity
-        k, N = self._k, self._N
-        reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
-        Mn = samples.src_densities.shape[1]
-        P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of _sample_poses (stage_b's rows each)
-        J_nows: list[Array] = []
-        extra_frames: list[ChainFrames] = []
-        idx: list[int] = []  # the robots with live candidates
-        J_parts: list[Array] = []  # per live robot: its C candidates now, then its live ones' P samples
-        ok_parts: list[BoolArray] = []
-        for i, (Q_safe_a, live) in enumerate(now):
-            C = Q_safe_a.shape[0]
-            ik = stage_b[i] if live.size else None
-            if ik is None:
-                Q_all = np.concatenate([Q_safe_a[:, 0], extra[i]])
-                n_J = C
-                grasp = np.zeros(Q_all.shape[0], dtype=np.int64)
-                grasp[:C] = np.arange(C)
-            else:
-                Cl = live.size
-                ok = ik.reachable.reshape(Cl, P)
-                Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
-                Q_all = np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6), extra[i]])
-                n_J = C + Cl * P
-                grasp = np.zeros(Q_all.shape[0], dtype=np.int64)  # the extras' Jacobians are not used
-                grasp[:C] = np.arange(C)
-                grasp[C:n_J] = np.repeat(live, P)
-            # one forward pass: the C candidates now, the live ones' P samples (their Jacobians), the extras
-            frames = arms[i].chain_frames(Q_all)
-            J = arms[i].object_jacobians_indexed(frames, T_to_all[i], grasp)
-            extra_frames.append(_frames_slice(frames, n_J, frames.n))
-            J_nows.append(J[:C])
-            if ik is not None:
-                idx.append(i)
-                ok_now = np.zeros(C, dtype=bool)
-                ok_now[live] = True
-                J_parts.append(J[:n_J])
-                ok_parts.append(np.concatenate([ok_now, ok.reshape(-1)]))
-        Phis = [np.zeros(len(g)) for _, g in todo]
-        singulars = [np.zeros(len(g), dtype=bool) for _, g in todo]
-        if not idx:
-            return Phis, singulars, J_nows, extra_frames
-        # the row of every source and target sample of every live candidate in the factor table: a step's
-        # targets are the next step's sources when M = N; step 0's one source is the current pose
-        C_l = [now[i][1].size for i in idx]
-        Ct = sum(C_l)
-        src_row = np.full((Ct, k, Mn), -1, dtype=np.int64)
-        tgt_row = np.empty((Ct, k, N), dtype=np.int64)
-        tgt_ok = np.empty((Ct, k, N), dtype=bool)
-        start = base = 0
-        for i, Cl, ok_i in zip(idx, C_l, ok_parts, strict=True):
-            C = now[i][0].shape[0]
-            samp = base + C + np.arange(Cl * P, dtype=np.int64).reshape(Cl, P)
-            ok = ok_i[C:].reshape(Cl, P)
-            tgt_row[start : start + Cl] = samp[:, : k * N].reshape(Cl, k, N)
-            tgt_ok[start : start + Cl] = ok[:, : k * N].reshape(Cl, k, N)
-            src_row[start : start + Cl, 0, 0] = base + now[i][1]
-            if reuse:
-                src, src_ok = tgt_row[start : start + Cl, : k - 1], tgt_ok[start : start + Cl, : k - 1]
-            else:
-                src = samp[:, k * N :].reshape(Cl, k - 1, Mn)
-                src_ok = ok[:, k * N :].reshape(Cl, k - 1, Mn)
-            src_row[start : start + Cl, 1:] = np.where(src_ok, src, -1)
-            start += Cl
-            base += ok_i.shape[0]
-        ok_all = np.concatenate(ok_parts)
-        # a source with a target at zero distance scores it with σ_min (Eq. (4), no direction): its SVD
-        no_direction = ~samples.moving.all(axis=2)  # (k, M)
-        svd_for = None
-        if no_direction.any():
-            svd_for = np.zeros(ok_all.shape[0], dtype=bool)
-            rows = src_row[:, no_direction]
-            svd_for[rows[rows >= 0]] = True
-        L, tr = d.characteristic_length, d.translation_only
-        f = scaled_gram_factors(
-            np.concatenate(J_parts),
-            ok_all,
-            L=L,
-            translation_only=tr,
-            sigma_threshold=d.sigma_threshold,
-            svd_for=svd_for,
-        )
-        psi_ref = np.concatenate(
-            [np.full(n, self._psi_ref[todo[i][0].robot_id]) for i, n in zip(idx, C_l, strict=True)]
-        )
-        k_ones = np.ones((k, Mn), dtype=bool), np.ones((k, N), dtype=bool)
-        Phi, singular = np.empty(Ct), np.empty(Ct, dtype=bool)
-        dexterity_kernel(  # Eqs. (4)–(8) and the guard, every live candidate of every robot at once
-            f.chol,
-            f.svd_slot,
-            f.U,
-            f.sigma,
-            f.below,
-            src_row,
-            tgt_ok,
-            f.below[tgt_row] & tgt_ok,
-            samples.u,
-            samples.moving,
-            samples.src_densities,
-            samples.tgt_densities,
-            k_ones[0] if samples.src_guard is None else samples.src_guard,
-            k_ones[1] if samples.tgt_guard is None else samples.tgt_guard,
-            psi_ref,
-            horizon_weights(samples.next_std, L=L, mode=d.horizon_weights, translation_only=tr),
-            np.empty((Ct, k)),
-            np.empty((Ct, k)),
-            Phi,
-            singular,
-        )
-        start = 0
-        for i, n in zip(idx, C_l, strict=True):
-            live = now[i][1]
-            Phis[i][live] = Phi[start : start + n]
-            singulars[i][live] = singular[start : start + n]
-            start += n
-        return Phis, singulars, J_nows, extra_frames
 
     @staticmethod
     def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
@@ -928,11 +786,6 @@ def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
         else:
             groups.append([i])
     return groups
-
-
-def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
-    """The joint frames of configurations ``start:stop`` of a forward pass."""
-    return ChainFrames(frames.G[..., start:stop], frames.p[..., start:stop])
 
 
 def _same_limits(a: ArmModel, b: ArmModel) -> bool:
