@@ -80,11 +80,14 @@ from robots.indices.manipulability import velocity_ellipsoid
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import grasp_faces, object_grasps
 from robots.kinematics.kinematics_errors import InvalidJointInputError
-from robots.kinematics.serial_chain import ChainFrames
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
-from robots.selection.arm_distances import arm_clearances
 from robots.selection.candidate_dexterity import candidate_dexterity
+from robots.selection.candidate_distances import (
+    CandidateDistanceQuery,
+    distance_configurations,
+    open_approach_needed,
+)
 from robots.selection.candidate_ik import CandidateIkSolver
 from robots.selection.candidate_indices import CandidateIndices
 from robots.selection.chain_lookahead import ChainPlan, HandoverOption
@@ -160,26 +163,8 @@ class Evaluator:
         self._ik = CandidateIkSolver(arms, self.T_object_tool, pregrasp_standoff_m=cell.object.pregrasp_standoff)
         """Step 2, the candidates' IK (robots.selection.candidate_ik)."""
         self._psi_ref = {rid: psi_reference(arm, self.T_tool_object[0], m.dexterity) for rid, arm in arms.items()}
-        self._moving_caps = {
-            rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.moves], dtype=np.int64)
-            for rid, arm in arms.items()
-        }
-        self._gripper_caps = {
-            rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.is_gripper], dtype=np.int64)
-            for rid, arm in arms.items()
-        }
-        self._body_caps = {
-            rid: np.setdiff1d(np.arange(len(arm.capsules)), self._gripper_caps[rid]) for rid, arm in arms.items()
-        }
-        """The arm's capsules other than the gripper's (as an obstacle of the other arms)."""
-        self._finger_caps = {
-            rid: [
-                int(np.flatnonzero(self._moving_caps[rid] == i)[0])
-                for i, c in enumerate(arm.capsules)
-                if c.role.is_finger
-            ]
-            for rid, arm in arms.items()
-        }
+        self._distance_query = CandidateDistanceQuery(arms, scene, m.collision, object_size_m=cell.object.size)
+        """§D's link distances (robots.selection.candidate_distances)."""
 
     # ------------------------------------------------------------------------------------------------------
 
@@ -436,22 +421,11 @@ class Evaluator:
             assert jl_i is not None
             stage.append((ci.q, ci.reachable, ci.q_safe, ci.theta_means, jl_i[0], jl_i[1], ci.live))
 
-        # the configurations of §D (distances now and at p_1, for the candidates that reach the object now:
-        # an unreachable grasp has t'_imp = 0 and no configuration to measure, distance inf, nearest None)
-        # and the robot where it is now (an obstacle of the others) join the FK pass of its Jacobians
-        # A free robot's live pre-grasp configurations (its open-jaw approach check) join the same pass:
-        # extra[i] = [now (L), at p_1 (L), pre-grasp (L, free robots only), measured joints (1)].
-        Qn: dict[str, Array] = {}
-        extra: list[Array] = []
-        for (r, _), (_, ok, Q_safe, _, _, _, live) in zip(todo, stage, strict=True):
-            if live.size:
-                q_act = Q_safe[:, 0]
-                q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
-                Qn[r.robot_id] = np.concatenate([q_act[live], q_next[live]])
-                pre = [Q_safe[live, -1]] if self._open_approach_needed(r, active) else []
-                extra.append(np.concatenate([Qn[r.robot_id], *pre, r.q[None]]))
-            else:
-                extra.append(r.q[None])
+        # the configurations of §D and the robot where it is now (an obstacle of the others) join the forward
+        # pass of its Jacobians
+        configs = [distance_configurations(ci, active) for ci in cands]
+        Qn = {ci.robot.robot_id: q for ci, (q, _) in zip(cands, configs, strict=True) if q is not None}
+        extra = [e for _, e in configs]
 
         # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
         # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
@@ -461,8 +435,8 @@ class Evaluator:
 
         # §D, Eqs. (9)–(10); the free robots' open-jaw approach check in the same scene query
         frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
-        open_ids = {r.robot_id for r, _ in todo if r.robot_id in Qn and self._open_approach_needed(r, active)}
-        distances, open_d = self._distances(Qn, robots, T_means, frames_of, open_ids) if Qn else ({}, {})
+        open_ids = {r.robot_id for r, _ in todo if r.robot_id in Qn and open_approach_needed(r, active)}
+        distances = self._distance_query.measure(Qn, robots, T_means, frames_of, open_ids) if Qn else {}
         out: dict[str, CandidateIndices] = {}
         c = m.collision
         for (r, grasps), arm, (Q, ok, Q_safe, theta, J_bar, RJ, live), Phi, singular, J_now in zip(
@@ -474,19 +448,22 @@ class Evaluator:
             dmin = np.full(C, np.inf)
             nearest: list[str | None] = [None] * C
             if live.size:
-                d_act, d_next, dmin_l, nearest_l = distances[r.robot_id]
-                t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
-                dmin[live] = dmin_l
-                for j, name in zip(live.tolist(), nearest_l, strict=True):
+                dist = distances[r.robot_id]
+                t_imp[live] = link_impact_times(
+                    dist.clearance_now, dist.clearance_next, T_s=self._T_s, T_max=c.t_max_s
+                ).min(axis=1)
+                dmin[live] = dist.min_distance_now_m
+                for j, name in zip(live.tolist(), dist.nearest_now, strict=True):
                     nearest[j] = name
             if r is active:
                 t_transf = np.zeros(C)
             else:
                 both = ok[:, -1] & ok[:, 0]
-                if r.robot_id in open_d:
+                d_open = distances[r.robot_id].open_clearance_m if r.robot_id in distances else None
+                if d_open is not None:
                     # a free robot must get there with its jaws OPEN: its pre-grasp and its grasp pose before
                     # closing, fingers included against the line of sight, outside every static margin
-                    both[live] &= self._open_approach_clear(open_d[r.robot_id])
+                    both[live] &= self._open_approach_clear(d_open)
                 t_transf = transfer_times(
                     r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
                 )
@@ -508,16 +485,11 @@ class Evaluator:
             )
         return out
 
-    @staticmethod
-    def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
-        """Whether robot ``r``'s candidates need the open-jaw approach check (a free robot, not active)."""
-        return r is not active and r.grasp is None and not r.holding
-
     def _open_approach_clear(self, d_open: Array) -> BoolArray:
         """(L,) whether the approach of L candidates can be made with open jaws, from ``d_open`` (2L,) [m]:
         the smallest distance of any moving capsule, gripper open, to the static obstacles and the camera's
         line of sight (fingers included) at the pre-grasp configurations (L), then at the grasp
-        configurations (L) (see :meth:`_distances`).
+        configurations (L) (robots.selection.candidate_distances).
 
         Both must be at least the safety distance: the guard refuses the approach legs otherwise (an open
         finger entering the line of sight next to the cube), so such a grasp cannot be taken over:
@@ -526,164 +498,6 @@ class Evaluator:
         L = d_open.shape[0] // 2
         margin = self._cell.method.collision.safety_distance
         return np.asarray((d_open[:L] >= margin) & (d_open[L:] >= margin), dtype=bool)
-
-    def _distances(
-        self,
-        Qn: dict[str, Array],
-        robots: dict[str, RobotInput],
-        T_means: Array,
-        frames_of: dict[str, ChainFrames],
-        open_ids: set[str],
-    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]], dict[str, Array]]:
-        """Link distances minus the margins, per robot id for its 2C configurations ``Qn`` (C now, then C at p_1).
-
-        Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``,
-        and for the robots of ``open_ids`` (free robots, see :meth:`_open_approach_clear`) ``d_open`` (2C,) [m]:
-        gripper open, the smallest distance to the static obstacles and the line of sight (fingers included)
-        at their pre-grasp configurations, then at their grasp configurations (Qn's first C).
-        Robots with the same link capsules share one scene query (their open-jaw rows included, every other
-        arm masked out of those) and one gripper query (each robot's own capsules masked out), the other arms'
-        capsules computed once per cycle. ``frames_of[robot]``: the joint frames of ``Qn[robot]`` (when it has
-        some), its pre-grasp configurations when in ``open_ids``, then its measured joints, from the
-        Jacobians' pass.
-        """
-        size = self._cell.object.size
-        # every configuration of a robot's forward pass in one capsule pass per jaw width: closed on the cube
-        # (its rows of Qn; its measured joints when it holds) and open (pre-grasps and grasps of a free robot;
-        # its measured joints when it does not hold)
-        closed: dict[str, Array] = {}
-        opened: dict[str, Array] = {}
-        for rid, f in frames_of.items():
-            holding = robots[rid].holding
-            if rid in Qn or holding:
-                closed[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=size)
-            if rid in open_ids or not holding:
-                opened[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=None)
-        body: dict[str, tuple[Array, Array]] = {}
-        grip: dict[str, tuple[Array, Array]] = {}
-        for oid, o in robots.items():  # every arm where it is now, as an obstacle of the others
-            oarm = self._arms[oid]
-            jaw = size if o.holding else None
-            if oid in frames_of:
-                seg = (closed if o.holding else opened)[oid][-1]  # the measured joints: the pass's last row
-            else:
-                seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
-            g = self._gripper_caps[oid]
-            b = self._body_caps[oid]
-            body[oid] = (seg[b], oarm.capsule_radii[b])
-            grip[oid] = (seg[g], oarm.capsule_radii[g])
-        groups: list[list[str]] = []  # robots whose moving capsules have the same radii and fingers
-        for rid in Qn:
-            radii = self._arms[rid].capsule_radii[self._moving_caps[rid]]
-            for members in groups:
-                lead = members[0]
-                if self._finger_caps[rid] == self._finger_caps[lead] and np.array_equal(
-                    radii, self._arms[lead].capsule_radii[self._moving_caps[lead]]
-                ):
-                    members.append(rid)
-                    break
-            else:
-                groups.append([rid])
-        out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
-        open_d: dict[str, Array] = {}
-        for members in groups:
-            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, closed, opened, open_ids)
-            out.update(d_m)
-            open_d.update(open_m)
-        return out, open_d
-
-    def _distances_of(
-        self,
-        members: list[str],
-        Qn: dict[str, Array],
-        robots: dict[str, RobotInput],
-        T_means: Array,
-        body: dict[str, tuple[Array, Array]],
-        grip: dict[str, tuple[Array, Array]],
-        closed: dict[str, Array],
-        opened: dict[str, Array],
-        open_ids: set[str],
-    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]], dict[str, Array]]:
-        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query.
-
-        ``closed[robot]``, ``opened[robot]``: the capsules (rows of its forward pass, see :meth:`_distances`)
-        with the jaws closed on the cube and open."""
-        m = self._cell.method.collision
-        lead = members[0]
-        radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
-        segs, open_segs, open_members = [], [], []
-        for rid in members:
-            C = Qn[rid].shape[0] // 2
-            mv = self._moving_caps[rid]
-            segs.append(closed[rid][: 2 * C, mv])
-            if rid in open_ids:  # gripper open: the pre-grasp configurations, then the grasp ones (Qn's first C)
-                S_o = opened[rid][: 3 * C, mv]
-                open_segs.append(np.concatenate([S_o[2 * C :], S_o[:C]]))
-                open_members.append(rid)
-        n_open = sum(s.shape[0] for s in open_segs)
-        S = np.concatenate(segs + open_segs)
-        sizes = [Qn[rid].shape[0] for rid in members]
-        n_closed = sum(sizes)
-        owner = np.repeat(np.arange(len(members)), sizes)  # (n,) index into members of each configuration
-        T_object = np.concatenate(
-            [np.stack([T_means[0]] * (n // 2) + [T_means[1]] * (n // 2)) for n in sizes]
-            + [np.broadcast_to(T_means[0], (n_open, 4, 4))]
-        )  # (n + n_open, 4, 4): now, then at p_1; the open-jaw rows now
-        # the scene query: static obstacles and the line of sight, every row (the open-jaw rows see only those,
-        # fingers included); the other arms are measured below, with their grippers, in one capsule pass
-        open_rows = np.concatenate([np.zeros(n_closed, dtype=bool), np.ones(n_open, dtype=bool)])
-        ld = self._scene.link_distances(
-            S,
-            radii,
-            T_world_object=T_object,
-            exclude_links_from_los=self._finger_caps[lead],
-            exclude_links_from_los_rows=~open_rows,
-        )
-        open_min = ld.distance[n_closed:].min(axis=1)
-        open_d: dict[str, Array] = {}
-        start = 0
-        for rid, S_o in zip(open_members, open_segs, strict=True):
-            open_d[rid] = open_min[start : start + S_o.shape[0]]
-            start += S_o.shape[0]
-        # every arm's body (safety margin) and gripper (handover margin) capsules against the closed-jaw rows,
-        # each robot's own left out, in one compiled pass (robots.selection.arm_distances); the nearest is the
-        # scene's unless an arm's body is strictly closer (as in one scene query with the arms as "others", up
-        # to exact ties between an arm and a coal obstacle), or another arm's gripper closer still
-        oids = list(robots)
-        n_b = sum(body[oid][1].shape[0] for oid in oids)
-        o_seg = np.concatenate([body[oid][0] for oid in oids] + [grip[oid][0] for oid in oids])
-        o_rad = np.concatenate([body[oid][1] for oid in oids] + [grip[oid][1] for oid in oids])
-        col_robot = np.concatenate(
-            [np.full(body[oid][1].shape[0], i) for i, oid in enumerate(oids)]
-            + [np.full(grip[oid][1].shape[0], i) for i, oid in enumerate(oids)]
-        )
-        row_robot = np.array([oids.index(rid) for rid in members])[owner]  # (n,) index into oids
-        ac = arm_clearances(
-            S[:n_closed],
-            radii,
-            o_seg,
-            o_rad,
-            col_robot,
-            n_b,
-            row_robot,
-            ld.distance[:n_closed],
-            safety_distance=m.safety_distance,
-            handover_safety_distance=m.handover_safety_distance,
-        )
-        sources = (*ld.sources, "")  # nearest_index −1: nothing in the cell
-        out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
-        start = 0
-        for rid, n in zip(members, sizes, strict=True):
-            C = n // 2
-            now, nxt = slice(start, start + C), slice(start + C, start + n)
-            nearest = []
-            for i in range(start, start + C):
-                j = int(ac.nearest_link[i])
-                who = int(ac.nearest_robot[i, j])
-                nearest.append((oids[who] if who >= 0 else sources[int(ld.nearest_index[i, j])]) or None)
-            out[rid] = (ac.clearance[now], ac.clearance[nxt], ac.min_distance[now], tuple(nearest))
-            start += n
-        return out, open_d
 
     @staticmethod
     def _eligible(cand: CandidateIndices, is_active: bool, t_imp_active: float) -> BoolArray:
