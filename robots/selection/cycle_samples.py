@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from config.schema import DexterityConfig
+from config.schema import CellConfig, DexterityConfig
 from robots.geometry.se3_compiled import matrix_quaternion, pose_matrices
 from robots.indices.dexterity_index import guard_core, step_directions
 from robots.indices.distribution_sampling import sample_distribution
@@ -25,6 +25,16 @@ from robots.selection.selection_result import PredictedTrajectory
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+
+
+def singularity_guard_mode(cell: CellConfig, override: str | None = None) -> str:
+    """``"core"`` (default: the guard looks at the samples in the 68 % region of Ω, see
+    robots.indices.dexterity_index) or ``"every_sample"`` (the paper's literal reading): ``override``, else
+    ``method.dexterity.singularity_guard``."""
+    mode = override if override is not None else cell.method.dexterity.singularity_guard
+    if mode not in ("core", "every_sample"):
+        raise ValueError(f"method.dexterity.singularity_guard must be 'core' or 'every_sample', got {mode!r}")
+    return mode
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,21 +95,14 @@ class CycleSamples:
         return np.concatenate(blocks)
 
 
-def sample_cycle(
-    means: CycleMeans,
-    dexterity: DexterityConfig,
-    *,
-    samples_next: int,
-    samples_current: int,
-    guard_core_only: bool,
-) -> CycleSamples:
+def sample_cycle(means: CycleMeans, dexterity: DexterityConfig, *, guard_core_only: bool) -> CycleSamples:
     """N = ``samples_next`` samples of each Ω(p_i), i = 1..k (M = ``samples_current`` more when M ≠ N), and
     the source → target directions of Eq. (4). ``guard_core_only``: the singularity guard looks at the samples
     in the core of Ω (robots.indices.dexterity_index.guard_core), else at every sample."""
     pred = means.prediction
     positions, quats, std = pred.positions, pred.orientations_wxyz, pred.std
     d = dexterity
-    k, N, M = positions.shape[0] - 1, samples_next, samples_current
+    k, N, M = positions.shape[0] - 1, d.samples_next, d.samples_current
     c = d.coverage_sigmas
     tgt = sample_distribution(positions[1:], quats[1:], std[1:], N, coverage_sigmas=c, validate=False)
     tgt_guard = guard_core(tgt.offsets, std[1:], validate=False) if guard_core_only else None

@@ -217,7 +217,6 @@ class LookaheadPlans:
         self,
         selection: Selection,
         plan: ChainPlan | None,
-        *,
         inp: EvaluationInput,
         sel_candidates: list[SelectionCandidate],
         evaluations: dict[str, RobotEvaluation],

@@ -23,7 +23,7 @@ def _numpy_reference(
     row_robot: np.ndarray,
     scene_d: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(clearance, raw distance, nearest robot or −1) as Evaluator._distances_of computed them with numpy."""
+    """(clearance, raw distance, nearest robot or −1) as selection.candidate_distances computed them with numpy."""
     X = capsule_surface_distances(S[:, :, None], radii[None, :, None], O[None, None], o_rad[None, None, :])
     X = np.where((row_robot[:, None] == col_robot[None, :])[:, None, :], np.inf, X)
     k_body = np.argmin(X[..., :n_b], axis=2)

@@ -1,4 +1,4 @@
-"""A free robot's grasp is only available when it can get there with its jaws open (robots.selection.evaluator).
+"""A free robot's grasp is only available when it can get there with its jaws open (selection.candidate_indices).
 
 Inspection cell with the paper's six grasps, the cube turned 60° about z and held by R2 on face +y: R1's best
 grasp by the indices is face −x, but with its jaws open (on the way in, before closing) a finger enters the
@@ -14,10 +14,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from config.loader import load_cell
 from config.schema import CellConfig
 from robots.kinematics.cube_grasps import pregrasp_pose
+from robots.selection import candidate_indices
 from robots.selection.selection_result import OperatorTrajectory
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -61,10 +63,12 @@ def test_a_grasp_whose_open_fingers_enter_the_line_of_sight_cannot_be_taken_over
     assert min(d) < cell.method.collision.safety_distance
 
 
-def test_without_the_open_jaw_check_that_grasp_would_have_been_offered() -> None:
+def test_without_the_open_jaw_check_that_grasp_would_have_been_offered(monkeypatch: pytest.MonkeyPatch) -> None:
     """The same cycle with the check switched off: R1 would be available on face −x (and its approach stall)."""
     ev = make_evaluator(_six_grasps())
-    ev._open_approach_clear = lambda d_open: np.ones(d_open.shape[0] // 2, dtype=bool)  # type: ignore[method-assign]
+    monkeypatch.setattr(
+        candidate_indices, "open_approach_clear", lambda d_open, margin: np.ones(d_open.shape[0] // 2, dtype=bool)
+    )
     r1 = ev.evaluate(holder_input(ev, _turned_cube(60.0), holder="R2", grasp=2)).robots["R1"]
     assert r1.grasp == 1
     assert r1.available
