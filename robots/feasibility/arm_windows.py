@@ -35,7 +35,6 @@ from robots.geometry.se3 import pose_inverse
 from robots.kinematics.arm_model import ArmModel
 from robots.kinematics.cube_grasps import pregrasp_pose
 from robots.kinematics.opw_inverse_kinematics import opw_inverse_kinematics, solutions_within_limits
-from robots.safety.command_guard import FINGER_CAPSULE_PREFIX
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -246,11 +245,9 @@ class ArmWindowSampler:
 
         ``jaw_width`` None: open jaws, every capsule against the line of sight; else closed on the cube, the
         fingers excluded from it (a holder's, as in the guard)."""
-        names = [c if isinstance(c, str) else str(c.name) for c in arm.capsules]
+        caps = arm.capsules
         segments = arm.capsule_segments(Q) if jaw_width is None else arm.capsule_segments(Q, jaw_width=jaw_width)
-        exclude = (
-            [] if jaw_width is None else [i for i, nm in enumerate(names) if nm.startswith(FINGER_CAPSULE_PREFIX)]
-        )
+        exclude = [] if jaw_width is None else [i for i, c in enumerate(caps) if c.role.is_finger]
         d = self.scene.link_distances(
             segments,
             arm.capsule_radii,
@@ -260,7 +257,7 @@ class ArmWindowSampler:
             cutoff=self.safety_distance,
         )
         dist = np.array(d.distance, dtype=np.float64)
-        dist[:, [i for i, nm in enumerate(names) if nm == "base_link"]] = np.inf
+        dist[:, [i for i, c in enumerate(caps) if not c.role.moves]] = np.inf  # the base: structural contact
         k = np.argmin(dist, axis=1)
         m = np.arange(Q.shape[0])
         bad = dist[m, k] < self.safety_distance

@@ -34,7 +34,6 @@ from robots.collision.segment_distance import capsule_surface_distances
 from robots.feasibility.branch_tracks import BranchTrack
 from robots.feasibility.handover_timing import HandoverTiming
 from robots.kinematics.arm_model import ArmModel
-from robots.safety.command_guard import GRIPPER_CAPSULE_PREFIX
 
 Array = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -127,8 +126,8 @@ class Clearance:
         d = capsule_surface_distances(
             sa[:, :, None], arm_a.capsule_radii[None, :, None], sb[:, None, :], arm_b.capsule_radii[None, None, :]
         )  # (m, ca, cb)
-        ga = np.array([str(getattr(c, "name", c)).startswith(GRIPPER_CAPSULE_PREFIX) for c in arm_a.capsules])
-        gb = np.array([str(getattr(c, "name", c)).startswith(GRIPPER_CAPSULE_PREFIX) for c in arm_b.capsules])
+        ga = np.array([c.role.is_gripper for c in arm_a.capsules])
+        gb = np.array([c.role.is_gripper for c in arm_b.capsules])
         margin = np.where(ga[:, None] & gb[None, :], self._handover, self._safety)
         return np.asarray(np.all(d >= margin[None], axis=(1, 2)))
 

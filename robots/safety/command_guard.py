@@ -59,11 +59,6 @@ IntArray = npt.NDArray[np.intp]
 
 logger = logging.getLogger(__name__)
 
-GRIPPER_CAPSULE_PREFIX = "gripper_"
-"""Capsules whose name starts with this belong to the gripper (body and fingers)."""
-FINGER_CAPSULE_PREFIX = "gripper_finger"
-"""Capsules whose name starts with this are the gripper's fingers."""
-
 SWEEP_STEP_RAD = 0.03
 """Largest joint step between two configurations the guard checks along one command step [rad]."""
 
