@@ -329,7 +329,7 @@ def _candidate(
         q_pre, ok_pre = solve(T_pre)
         if ok_pre and means[0][1] and r.grasp is None and not r.holding:
             # the approach with open jaws: pre-grasp and grasp, fingers against the line of sight too
-            moving = [i for i, cap in enumerate(arm.capsules) if cap.name != "base_link"]
+            moving = [i for i, cap in enumerate(arm.capsules) if cap.role.moves]
             for q_open in (q_pre, q_act):
                 seg = arm.capsule_segments(q_open[None], jaw_width=None)[:, moving]
                 ld = ev.scene.link_distances(seg, arm.capsule_radii[moving], T_world_object=T_means[0])
