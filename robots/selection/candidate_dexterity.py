@@ -79,7 +79,7 @@ def candidate_dexterity(
     now = [(c.q_safe, c.live) for c in cands]
     reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
     Mn = samples.src_densities.shape[1]
-    P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of _sample_poses (stage_b's rows each)
+    P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of CycleSamples.ik_poses (each live row)
     J_nows: list[Array] = []
     extra_frames: list[ChainFrames] = []
     idx: list[int] = []  # the robots with live candidates
