@@ -38,7 +38,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-import robots.selection.evaluator as evaluator_module
+import robots.selection.candidate_ik as candidate_ik_module
 from config.loader import load_cell
 from config.schema import CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
@@ -136,7 +136,7 @@ class CycleRig:
         candidate now, at the k means and the pre-grasp; those that reach the object now also at the k·N
         target samples (and (k−1)·M sources when M ≠ N)."""
         counted = [0]
-        original = evaluator_module.ik_arms_indexed_all
+        original = candidate_ik_module.ik_arms_indexed_all
 
         def counting(
             arms: Sequence[ArmModel],
@@ -148,11 +148,11 @@ class CycleRig:
             counted[0] += sum(int(np.shape(idx)[0]) for idx in object_index)
             return original(arms, T_world_object, object_index, T_tool_object, grasp_index)
 
-        evaluator_module.ik_arms_indexed_all = counting
+        candidate_ik_module.ik_arms_indexed_all = counting
         try:
             self.ev.evaluate(inp)
         finally:
-            evaluator_module.ik_arms_indexed_all = original
+            candidate_ik_module.ik_arms_indexed_all = original
         return counted[0]
 
 
