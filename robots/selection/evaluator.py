@@ -34,6 +34,7 @@ import dataclasses
 import time
 
 import numpy as np
+import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
@@ -255,7 +256,7 @@ class Evaluator:
         self,
         todo: list[RobotGrasps],
         robots: dict[str, RobotInput],
-        T_means: np.ndarray,
+        T_means: npt.NDArray[np.float64],
         samples: CycleSamples,
         active: RobotInput | None,
     ) -> dict[str, CandidateIndices]:
