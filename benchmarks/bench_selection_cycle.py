@@ -38,7 +38,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-import robots.selection.evaluator as evaluator_module
+import robots.selection.candidate_ik as candidate_ik_module
 from config.loader import load_cell
 from config.schema import CellConfig, Pose, RobotConfig
 from robots.collision.collision_scene import CollisionScene
@@ -136,7 +136,7 @@ class CycleRig:
         candidate now, at the k means and the pre-grasp; those that reach the object now also at the k·N
         target samples (and (k−1)·M sources when M ≠ N)."""
         counted = [0]
-        original = evaluator_module.ik_arms_indexed_all
+        original = candidate_ik_module.ik_arms_indexed_all
 
         def counting(
             arms: Sequence[ArmModel],
@@ -148,11 +148,11 @@ class CycleRig:
             counted[0] += sum(int(np.shape(idx)[0]) for idx in object_index)
             return original(arms, T_world_object, object_index, T_tool_object, grasp_index)
 
-        evaluator_module.ik_arms_indexed_all = counting
+        candidate_ik_module.ik_arms_indexed_all = counting
         try:
             self.ev.evaluate(inp)
         finally:
-            evaluator_module.ik_arms_indexed_all = original
+            candidate_ik_module.ik_arms_indexed_all = original
         return counted[0]
 
 
@@ -217,21 +217,24 @@ SECTIONS: tuple[tuple[str, str, str], ...] = (
     # (label, module, attribute path): the evaluator's steps, then what they call, in cycle order
     ("Evaluator.evaluate", "robots.selection.evaluator", "Evaluator.evaluate"),
     ("  predict (§A + deviations)", "robots.prediction.trajectory_predictor", "TrajectoryPredictor.predict"),
-    ("  _cycle_samples", "robots.selection.evaluator", "Evaluator._cycle_samples"),
-    ("    sample_distribution", "robots.selection.evaluator", "sample_distribution"),
-    ("    step_directions", "robots.selection.evaluator", "step_directions"),
-    ("  _evaluate_robots", "robots.selection.evaluator", "Evaluator._evaluate_robots"),
-    ("    ik_arms (stage A + B)", "robots.selection.evaluator", "ik_arms_indexed_all"),
-    ("    _dexterity", "robots.selection.evaluator", "Evaluator._dexterity"),
+    ("  sample_cycle", "robots.selection.evaluator", "sample_cycle"),
+    ("    sample_distribution", "robots.selection.cycle_samples", "sample_distribution"),
+    ("    step_directions", "robots.selection.cycle_samples", "step_directions"),
+    ("  _candidates (steps 2-5)", "robots.selection.evaluator", "Evaluator._candidates"),
+    ("    CandidateIkSolver.solve", "robots.selection.candidate_ik", "CandidateIkSolver.solve"),
+    ("      ik_arms (stage A + B)", "robots.selection.candidate_ik", "ik_arms_indexed_all"),
+    ("    joint_limit_indices", "robots.selection.evaluator", "joint_limit_indices"),
+    ("    candidate_dexterity", "robots.selection.evaluator", "candidate_dexterity"),
     ("      chain_frames (FK)", "robots.kinematics.arm_model", "ArmModel.chain_frames"),
     ("      object_jacobians_indexed", "robots.kinematics.arm_model", "ArmModel.object_jacobians_indexed"),
-    ("      scaled_gram_factors", "robots.selection.evaluator", "scaled_gram_factors"),
-    ("      dexterity_kernel (Eqs. 4-8)", "robots.selection.evaluator", "dexterity_kernel"),
-    ("    _distances", "robots.selection.evaluator", "Evaluator._distances"),
+    ("      scaled_gram_factors", "robots.selection.candidate_dexterity", "scaled_gram_factors"),
+    ("      dexterity_kernel (Eqs. 4-8)", "robots.selection.candidate_dexterity", "dexterity_kernel"),
+    ("    distances (§D)", "robots.selection.candidate_distances", "CandidateDistanceQuery.measure"),
     ("      capsule_segments_at", "robots.kinematics.arm_model", "ArmModel.capsule_segments_at"),
     ("      scene.link_distances", "robots.collision.collision_scene", "CollisionScene.link_distances"),
-    ("      arm_clearances", "robots.selection.evaluator", "arm_clearances"),
-    ("  _robot_evaluation", "robots.selection.evaluator", "Evaluator._robot_evaluation"),
+    ("      arm_clearances", "robots.selection.candidate_distances", "arm_clearances"),
+    ("    candidate_indices", "robots.selection.evaluator", "candidate_indices"),
+    ("  robot_evaluation", "robots.selection.evaluator", "robot_evaluation"),
     ("  deviations' observe (p and q)", "robots.prediction.prediction_deviation", "PredictionDeviation.observe"),
 )
 

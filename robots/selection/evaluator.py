@@ -4,64 +4,35 @@ One :class:`Evaluator` per service. Every selection period T_s the service calls
 with the arms' measured joints, who holds the object with which grasp, and the operator's recent object
 trajectory; it returns a :class:`~robots.selection.selection_result.SelectionResult`.
 
-Per cycle (EQUATIONS.md §A–F):
+The evaluator orchestrates; each stage is a module of robots/selection with a typed result (EQUATIONS.md §A–F):
 
-1. §A: predict the operator's trajectory k steps ahead, each point a distribution Ω(p_i, d_i). Point 0 is
-   where the object is now (the holding arm's pose, d_0 = 0); points 1..k are the prediction.
-2. For each robot, its candidate grasps: the active robot its current grasp, every other robot every free
-   grasp. A first batched IK per robot solves, for every candidate, the object now, the k predicted means and
-   the pre-grasp (every branch within limits, then each candidate's own branch: see the decisions below).
-   The candidates that reach the object now get a second batched IK of the N samples of each
-   Ω(p_i) (i = 1..k; they serve as Eq. (5)'s targets of step i−1 and, when M = N, as Eq. (7)'s sources of
-   step i) and one batched FK+Jacobian call; the others have Φ = 0 (φ = 0 at step 0, Eq. (7)) and
-   t'_imp = 0, so their samples are not solved. The candidates that reached the object last cycle have their
-   samples solved in the first call already (one OPW call per cycle in the steady state); a candidate that
-   became reachable gets them in a second call, one that no longer is wastes its rows: the same numbers.
-3. §B Eqs. (1)–(2): RJ from the joints along the means, limits tightened by the learnt joint deviations d'.
-4. §C Eqs. (3)–(8): one decomposition of every sampled Jacobian (reused across steps when M = N), then every
-   step at once (robots.indices.dexterity_index.dexterity_index_stacked), normalised by the arm's ψ_ref.
-   The sample poses and the source → target directions are computed once per cycle for all robots.
-5. §D Eqs. (9)–(10): link distances now and at p_1 (scene, camera line of sight, the other arms), impact
-   times, t_transf estimated from the approach motion, availability, CR.
-6. §E Eq. (11) Reval per candidate; each robot keeps its best grasp (highest Reval among those it can take
-   over in time).
-7. §F Eqs. (12)–(13): Q with the acceleration-dependent A/B and the hysteresis k; Rsel.
+1. §A: predict the operator's trajectory k steps ahead, each point a distribution Ω(p_i, d_i); point 0 is the
+   object where it is now (d_0 = 0). The N (and M) samples of each Ω and Eq. (4)'s directions, shared by every
+   robot: ``cycle_samples`` (:class:`CycleMeans`, :class:`CycleSamples`).
+2. Per robot its candidate grasps (:meth:`Evaluator.candidate_grasps`), and their IK on the branch the robot
+   follows: the object now, the k means, the pre-grasp, and the samples of Ω of the candidates that reach the
+   object now: ``candidate_ik`` (:class:`CandidateIk`).
+3. §B Eqs. (1)–(2): RJ along the means, limits tightened by the learnt joint deviations d':
+   ``candidate_joint_limits``.
+4. §C Eqs. (3)–(8): Φ, normalised by the arm's ψ_ref (``psi_reference``): ``candidate_dexterity``.
+5. §D Eqs. (9)–(10): link distances now and at p_1 (scene, camera line of sight, the other arms) and the
+   open-jaw approach: ``candidate_distances``; t'_imp and t_transf: ``candidate_indices``
+   (:class:`CandidateIndices`).
+6. §E Eq. (11) Reval per candidate; each robot keeps its best grasp: ``grasp_choice``.
+7. §F Eqs. (12)–(13): Q with the acceleration-dependent A/B and the hysteresis k; Rsel
+   (``decision_function``), under the look-ahead (``lookahead_plans``: time to trouble, the chain plan).
 
 Steps 2–5 run for all robots at once (issue #3, the cycle's cost is mostly a fixed cost per numpy call): the
-robots of one arm model share each call, each pose solved in its own arm's base frame
-(:func:`robots.kinematics.arm_model.ik_arms`: one OPW call for every robot's stage-A poses, one for every
-stage-B pose), one eigen/SVD pass and one Eqs. (5)–(8) pass over every robot's candidates (ψ_ref per
-candidate), one scene query and one gripper query over every robot's configurations (each robot's own
-capsules masked out; the free robots' open-jaw approach rows in the same scene query, the other arms masked
-out of them), one forward pass per robot for its Jacobians, distances, pre-grasps and measured joints. The
-numbers are those of one robot at a time (tests/robots/selection).
-
-Decisions of this module (beyond EQUATIONS.md):
-
-- Distances exclude the arm's ``base_link`` capsule (it cannot move: its contact with the table it is
-  mounted on is structural); the other arms' capsules, base included, are obstacles.
-- Eq. (10)'s denominator is T_max by default, or the paper's best t'_imp among the candidates that could take
-  the task on every other test (``method.collision.cr_scale``, robots.indices.impact_time_scale says why).
-- Gripper–gripper distances (two grippers on the shared cube) use ``handover_safety_distance``; every other
-  distance ``safety_distance``. A holding arm's fingers are not measured against the line of sight (they
-  touch the object the camera looks at; the line of sight stops short of it).
-- Every pose of a candidate (the k means, the pre-grasp, the samples of Ω) is solved on ONE IK branch: the
-  branch of the robot's measured joints when it is on the object, else the branch its approach to that grasp
-  ends on (robots.kinematics.ik_branch). A pose that branch does not reach within limits is unreachable
-  (J_eval = 0, ψ = 0), never solved on a branch the arm could only reach by a flip.
-- The joint deviations d' are learnt from the active robot (its IK along the predicted means vs. the joints
-  it then measured) and shared by all robots of the same model.
+robots of one arm model share each batched call; the numbers are those of one robot at a time
+(tests/robots/selection). The joint deviations d' are learnt from the active robot (its IK along the
+predicted means vs. the joints it then measured) and shared by all robots of the same model.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
-import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -70,110 +41,33 @@ from config.schema import CellConfig
 from robots.collision.collision_scene import CollisionScene
 from robots.collision.obstacle import validated_pose
 from robots.geometry.se3 import pose_inverse
-from robots.geometry.se3_compiled import matrix_quaternion, pose_matrices
-from robots.indices.collision_risk import (
-    availability_of,
-    collision_risk_of,
-    link_impact_times,
-    transfer_times,
-)
-from robots.indices.dexterity_index import (
-    guard_core,
-    horizon_weights,
-    psi_reference_from_jacobians,
-    step_directions,
-)
-from robots.indices.dexterity_kernel import dexterity_kernel
-from robots.indices.distribution_sampling import sample_distribution
-from robots.indices.gram_factors import scaled_gram_factors
-from robots.indices.impact_time_scale import impact_time_scale
-from robots.indices.joint_limit_index import weighted_joint_limit_index_batch
-from robots.indices.manipulability import velocity_ellipsoid
-from robots.kinematics.arm_model import ArmModel, ik_arms_indexed_all
-from robots.kinematics.cube_grasps import grasp_faces, object_grasps, pregrasp_pose
-from robots.kinematics.ik_branch import approach_branches, measured_branches, on_branch
-from robots.kinematics.ik_solution import IkSolution, OpwSolutions
+from robots.kinematics.arm_model import ArmModel
+from robots.kinematics.cube_grasps import grasp_faces, object_grasps
 from robots.kinematics.kinematics_errors import InvalidJointInputError
-from robots.kinematics.serial_chain import ChainFrames
-from robots.prediction.motion_extrapolation import extrapolate_motion
 from robots.prediction.prediction_deviation import JointPredictionDeviation
 from robots.prediction.trajectory_predictor import TrajectoryPredictor
-from robots.selection.arm_distances import arm_clearances
-from robots.selection.chain_lookahead import ArmState, ChainLookahead, ChainPlan, HandoverOption, PlanCutShortError
+from robots.selection.candidate_dexterity import candidate_dexterity
+from robots.selection.candidate_distances import (
+    CandidateDistanceQuery,
+    distance_configurations,
+    open_approach_needed,
+)
+from robots.selection.candidate_ik import CandidateIkSolver, RobotGrasps
+from robots.selection.candidate_indices import CandidateIndices, candidate_indices
+from robots.selection.candidate_joint_limits import joint_limit_indices
+from robots.selection.chain_lookahead import ChainPlan
+from robots.selection.cycle_samples import CycleSamples, cycle_means, sample_cycle, singularity_guard_mode
 from robots.selection.decision_function import (
     HysteresisTuner,
     RevalHistory,
-    Selection,
     SelectionCandidate,
     accel_weights,
-    operator_speed_scale,
     select_robot,
 )
-from robots.selection.selection_result import (
-    EvaluationInput,
-    ManipulabilityEllipsoid,
-    PredictedTrajectory,
-    RobotEvaluation,
-    RobotInput,
-    SelectionResult,
-)
-from robots.selection.time_to_trouble import TroubleForecast, time_to_trouble
-
-Array = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
-IntArray = npt.NDArray[np.intp]
-
-logger = logging.getLogger(__name__)
-
-
-_PSI_REF_SAMPLES = 4000
-"""Random configurations used for ψ_ref (fixed seed: a property of the arm model, not of the run)."""
-_PSI_REF_CACHE: dict[tuple[object, ...], float] = {}
-"""ψ_ref by everything it depends on (kinematics with the base pose, limits, gripper, grasp, dexterity options)."""
-
-
-@dataclass(frozen=True)
-class _CandidateIndices:
-    """One robot's candidates (C grasps) after steps 2–5, before the choice of its best grasp."""
-
-    grasps: tuple[int, ...]
-    q_now: Array  # (C, 6) NaN where unreachable
-    reachable_now: BoolArray  # (C,)
-    J_bar: Array  # (C, 6)
-    RJ: Array  # (C,)
-    Phi: Array  # (C,)
-    singular: BoolArray  # (C,)
-    t_imp: Array  # (C,)
-    t_transf: Array  # (C,)
-    min_distance: Array  # (C,) [m] now, before the margins
-    nearest: tuple[str | None, ...]  # (C,) None where unreachable now
-    J_now: Array  # (C, 6, 6)
-    theta_means: Array  # (C, k+1, 6)
-
-
-@dataclass(frozen=True)
-class _CycleSamples:
-    """The sampled object poses of one cycle and what only depends on them (shared by every robot and grasp)."""
-
-    tgt_T: Array  # (k, N, 4, 4) the N samples of Ω(p_i), i = 1..k (Eq. (5)'s targets of step i−1)
-    tgt_densities: Array  # (k, N)
-    src_T: Array | None  # (k−1, M, 4, 4) samples of Ω(p_i), i = 1..k−1, when M ≠ N; None when the targets serve
-    src_densities: Array  # (k, M): step 0 one sample (the current pose, density 1) padded with zeros
-    u: Array  # (k, M, N, m) unit motions (Δp, L·Δθ) source → target, Eq. (4)
-    moving: BoolArray  # (k, M, N)
-    next_std: Array  # (k, 6) d_{i+1}
-    tgt_guard: BoolArray | None = None  # (k, N) targets inside the singularity guard's core; None: all
-    src_guard: BoolArray | None = None  # (k, M) sources inside it (step 0: the current pose); None: all
-
-
-def singularity_guard_mode(cell: CellConfig, override: str | None = None) -> str:
-    """``"core"`` (default: the guard looks at the samples in the 68 % region of Ω, see
-    robots.indices.dexterity_index) or ``"every_sample"`` (the paper's literal reading): ``override``, else
-    ``method.dexterity.singularity_guard``."""
-    mode = override if override is not None else cell.method.dexterity.singularity_guard
-    if mode not in ("core", "every_sample"):
-        raise ValueError(f"method.dexterity.singularity_guard must be 'core' or 'every_sample', got {mode!r}")
-    return mode
+from robots.selection.grasp_choice import impact_reference, robot_evaluation, selection_candidate
+from robots.selection.lookahead_plans import LookaheadPlans, planned_grasps
+from robots.selection.psi_reference import psi_reference
+from robots.selection.selection_result import EvaluationInput, RobotEvaluation, RobotInput, SelectionResult
 
 
 class Evaluator:
@@ -187,66 +81,31 @@ class Evaluator:
         *,
         singularity_guard: str | None = None,
     ) -> None:
-        """``singularity_guard``: ``"core"`` or ``"every_sample"`` (see :func:`singularity_guard_mode`);
-        None takes the cell's."""
+        """``singularity_guard``: ``"core"`` or ``"every_sample"`` (robots.selection.cycle_samples
+        .singularity_guard_mode); None takes the cell's."""
         self._cell = cell
         self._arms = arms
         self._scene = scene
         m = cell.method
         self._T_s = m.timing.selection_period_s
-        self._k = m.prediction.horizon_steps
-        self._N = m.dexterity.samples_next
-        self._M = m.dexterity.samples_current
         self._guard_mode = singularity_guard_mode(cell, singularity_guard)
         self.T_object_tool = object_grasps(cell.object)
         """(n, 4, 4) the grasps (``object_grasps``: every face at 0°, some also at further jaw angles)."""
         self._grasp_faces = grasp_faces(cell.object)
         self.T_tool_object = pose_inverse(self.T_object_tool)
+        """(n, 4, 4) the object in the tool frame per grasp."""
         self.predictor = TrajectoryPredictor(m.prediction, selection_period_s=self._T_s)
         self.joint_deviation = JointPredictionDeviation(m.prediction, step_s=self._T_s)
         self._history = {rid: RevalHistory(max_len=max(50, 2 * m.selection.slope_cycles)) for rid in arms}
         self._tuner = HysteresisTuner(m.selection) if m.selection.auto_hysteresis else None
-        self._speed_scale = 1.0
-        """The operator speed scale of the last cycle (robots.selection.decision_function.operator_speed_scale)."""
-        self._chain = (
-            ChainLookahead(cell, arms, margin_s=m.selection.lookahead_margin_s)
-            if m.selection.chain_horizon_s > 0.0 and m.selection.lookahead_step_s > 0.0
-            else None
-        )
-        """The chain look-ahead (robots.selection.chain_lookahead); None when off."""
-        self.last_plan: ChainPlan | None = None
-        """The chain look-ahead's plan the last cycle followed (None: none applied)."""
-        self._plan: _HeldPlan | None = None
-        self._planning = False
-        self._last_situation: tuple[str | None, int | None] | None = None
-        """The caller refreshes the plan every cycle (:meth:`refresh_plan`): a new hold waits for its plan."""
-        self._plan_request: tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None = None
         self._last_selected: str | None = None
-        self._live_last: dict[str, frozenset[int]] = {}
-        """Each robot's grasps that reached the object last cycle: their stage-B IK joins the stage-A call."""
-        self._psi_ref = {rid: self._psi_reference(arm) for rid, arm in arms.items()}
-        self._moving_caps = {
-            rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.moves], dtype=np.int64)
-            for rid, arm in arms.items()
-        }
-        self._gripper_caps = {
-            rid: np.array([i for i, c in enumerate(arm.capsules) if c.role.is_gripper], dtype=np.int64)
-            for rid, arm in arms.items()
-        }
-        self._body_caps = {
-            rid: np.setdiff1d(np.arange(len(arm.capsules)), self._gripper_caps[rid]) for rid, arm in arms.items()
-        }
-        """The arm's capsules other than the gripper's (as an obstacle of the other arms)."""
-        self._finger_caps = {
-            rid: [
-                int(np.flatnonzero(self._moving_caps[rid] == i)[0])
-                for i, c in enumerate(arm.capsules)
-                if c.role.is_finger
-            ]
-            for rid, arm in arms.items()
-        }
-
-    # ------------------------------------------------------------------------------------------------------
+        self._psi_ref = {rid: psi_reference(arm, self.T_tool_object[0], m.dexterity) for rid, arm in arms.items()}
+        self._ik = CandidateIkSolver(arms, self.T_object_tool, pregrasp_standoff_m=cell.object.pregrasp_standoff)
+        """Step 2, the candidates' IK (robots.selection.candidate_ik)."""
+        self._distance_query = CandidateDistanceQuery(arms, scene, m.collision, object_size_m=cell.object.size)
+        """Step 5, §D's link distances (robots.selection.candidate_distances)."""
+        self._lookahead = LookaheadPlans(cell, arms, self.T_tool_object)
+        """The look-ahead's state between cycles (robots.selection.lookahead_plans)."""
 
     @property
     def cell(self) -> CellConfig:
@@ -277,242 +136,24 @@ class Evaluator:
         """The hysteresis k of Eq. (12) at ``time_s`` [s] (the tuner's when ``auto_hysteresis``)."""
         return self._tuner.k(time_s) if self._tuner is not None else self._cell.method.selection.hysteresis_k
 
-    def candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
-        """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
-        return self._candidate_grasps(r, inp)
-
     def psi_ref(self, robot_id: str) -> float:
         """ψ_ref of an arm [m/s per rad/s] (§C): the configured percentile of σ_max of J_s over its workspace."""
         return self._psi_ref[robot_id]
 
-    def _psi_reference(self, arm: ArmModel) -> float:
-        d = self._cell.method.dexterity
-        T_to = self.T_tool_object[0]
-        key = (
-            arm.model.name,
-            tuple(np.asarray(pl.homogeneous).tobytes() for pl in arm.model.jointPlacements),
-            arm.q_lower.tobytes(),
-            arm.q_upper.tobytes(),
-            arm.T_flange_tool.tobytes(),
-            T_to.tobytes(),
-            d.characteristic_length,
-            d.psi_ref_percentile,
-            d.translation_only,
-        )
-        if key not in _PSI_REF_CACHE:  # the same arm model gives the same ψ_ref: computed once per process
-            rng = np.random.default_rng(20090601)
-            Q = rng.uniform(arm.q_lower, arm.q_upper, size=(_PSI_REF_SAMPLES, 6))
-            J = arm.object_jacobians(Q, T_to)
-            _PSI_REF_CACHE[key] = psi_reference_from_jacobians(
-                J, d.characteristic_length, d.psi_ref_percentile, translation_only=d.translation_only
-            )
-        return _PSI_REF_CACHE[key]
+    def candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
+        """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
+        if r.grasp is not None:  # the active robot, or the incoming robot of a transfer, keeps its grasp
+            return (r.grasp,)
+        # a face another arm holds is busy at every jaw angle (two grippers never share a face)
+        busy_faces = {self._grasp_faces[g] for g in inp.busy_grasps}
+        return tuple(g for g, f in enumerate(self._grasp_faces) if f not in busy_faces)
 
-    # ------------------------------------------------------------------------------------------------------
+    # -- the chain look-ahead's plan, made by the selection worker between cycles --------------------------
 
-    def evaluate(self, inp: EvaluationInput) -> SelectionResult:
-        """One selection cycle (§III–IV)."""
-        t0 = time.perf_counter()
-        m = self._cell.method
-        self._check_input(inp)  # before any learnt state (predictor, deviations, histories) is updated
-        pred = self.predictor.predict(inp.trajectory)
-        std = pred.std.copy()
-        std[0] = 0.0  # point 0 is the object where it is now
-        positions = pred.positions.copy()
-        quats = pred.orientations_wxyz.copy()
-        T_now = np.asarray(inp.T_world_object, dtype=np.float64)
-        positions[0] = T_now[:3, 3]
-        quats[0] = matrix_quaternion(T_now)
-        T_means = pose_matrices(positions, quats)  # (k+1, 4, 4)
-        T_means[0] = T_now
-
-        samples = self._cycle_samples(T_means, positions, quats, std)
-
-        robots = {r.robot_id: r for r in inp.robots}
-        active = robots.get(inp.active_id) if inp.active_id is not None else None
-        todo: list[tuple[RobotInput, tuple[int, ...]]] = []
-        for r in inp.robots:
-            if r.faulted:
-                continue
-            grasps = self._candidate_grasps(r, inp)
-            if not grasps:
-                continue
-            todo.append((r, grasps))
-        candidates = self._evaluate_robots(todo, robots, T_means, samples, active) if todo else {}
-        forecasts = self._lookahead(inp, candidates, T_means, pred.times_s)
-        plan = self._plan_for(inp)
-        self.last_plan = plan
-        plan_grasp: dict[str, HandoverOption] = {}
-        if plan is not None:
-            plan_grasp = dict(plan.allowed)
-            if plan.handover is not None:
-                plan_grasp[plan.handover.robot_id] = plan.handover
-
-        # Eq. (10) across robots, Eq. (9) against the active robot's impact time
-        T_max = m.collision.t_max_s
-        t_imp_active = (
-            float(candidates[active.robot_id].t_imp[0])
-            if active is not None and active.robot_id in candidates
-            else T_max
-        )
-        # the urgency rule applies only when something actually approaches the active arm (t'_imp below the
-        # horizon T_max): a low Av that only reflects a long transfer against the T_max cap is no emergency
-        threatened = not inp.object_held and t_imp_active < T_max
-        if inp.object_held and t_imp_active > 0.0:
-            # held still, the active arm does not approach anything: no impact within the horizon (Eq. 9)
-            t_imp_active = T_max
-        # Eq. (10)'s denominator: T_max, or the best t'_imp of the candidates that could take the task
-        # (robots.indices.impact_time_scale)
-        t_imp_top = impact_time_scale(
-            ((c.t_imp, self._eligible(c, rid == inp.active_id, t_imp_active)) for rid, c in candidates.items()),
-            mode=m.collision.cr_scale,
-            t_max_s=T_max,
-        )
-        A, _B = accel_weights(pred.acceleration, m.selection)
-        evaluations: dict[str, RobotEvaluation] = {}
-        sel_candidates: list[SelectionCandidate] = []
-        for r in inp.robots:
-            ev = self._robot_evaluation(
-                r,
-                candidates.get(r.robot_id),
-                inp,
-                t_imp_top,
-                t_imp_active,
-                T_now,
-                forecasts.get(r.robot_id),
-                plan_grasp.get(r.robot_id),
-            )
-            self._history[r.robot_id].append(inp.time_s, ev.Reval)
-            slope = self._history[r.robot_id].slope(cycles=m.selection.slope_cycles)
-            evaluations[r.robot_id] = ev
-            sel_candidates.append(
-                SelectionCandidate(
-                    r.robot_id,
-                    ev.Reval,
-                    slope,
-                    available=ev.available,
-                    reason=ev.reason,
-                    availability=ev.availability,
-                    time_to_trouble_s=ev.time_to_trouble_s,
-                    t_transf_s=ev.t_transf_s,
-                )
-            )
-        k_hyst = self._tuner.k(inp.time_s) if self._tuner is not None else m.selection.hysteresis_k
-        selection = select_robot(
-            sel_candidates,
-            active_id=inp.active_id,
-            A=A,
-            hysteresis_k=k_hyst,
-            urgency_availability=m.selection.urgency_availability if threatened else None,
-            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
-        )
-        if plan is not None:
-            assert self._plan is not None
-            selection = self._follow_plan(
-                plan, selection, evaluations, inp.active_id, inp.time_s, plan_age_s=inp.time_s - self._plan.time_s,
-                T_s=self._T_s,
-            )  # fmt: skip
-            assert self._plan is not None
-            self._speed_scale = min(1.0, max(m.selection.min_operator_speed_scale, self._plan.speed_scale))
-        elif self._chain is not None and self._transfer_under_way(inp):
-            pass  # the speed the chain was planned for holds until the handover is over
-        elif (
-            self._planning
-            and self._situation(inp) is not None
-            and self._situation(inp) != self._last_situation
-            and _moving(T_means, pred.times_s)
-        ):
-            # the first cycle of a new hold: its plan comes with the next cycle; no transfer starts blind
-            # (the plan would check that the incoming arm can grasp and this one release), unless the active
-            # arm cannot go on at all
-            act = evaluations.get(inp.active_id) if inp.active_id is not None else None
-            if selection.selected not in (None, inp.active_id) and act is not None and act.available:
-                selection = dataclasses.replace(selection, selected=inp.active_id, urgent=False)
-        else:
-            self._speed_scale = operator_speed_scale(
-                sel_candidates,
-                active_id=inp.active_id,
-                margin_s=m.selection.lookahead_margin_s,
-                previous=self._speed_scale,
-                minimum=m.selection.min_operator_speed_scale,
-            )
-        if self._tuner is not None and selection.selected not in (None, self._last_selected):
-            self._tuner.note_transfer(inp.time_s)
-        if selection.selected is not None:
-            self._last_selected = selection.selected
-        for c in sel_candidates:
-            ev = evaluations[c.robot_id]
-            evaluations[c.robot_id] = dataclasses.replace(ev, dReval_dt=c.dreval_dt, Q=selection.Q[c.robot_id])
-
-        # the chain look-ahead for the next cycle, computed by refresh_plan() once this result is sent
-        self._plan_request = self._chain_request(inp, candidates, T_means, pred.times_s)
-        self._last_situation = self._situation(inp)
-
-        # learn d' from the active robot: its IK along the predicted means vs. the joints it will measure
-        if active is not None and active.robot_id in candidates:
-            self.joint_deviation.observe(np.array([inp.time_s]), active.q[None])
-            self.joint_deviation.record(inp.time_s, candidates[active.robot_id].theta_means[0])
-
-        return SelectionResult(
-            time_s=inp.time_s,
-            selected=selection.selected,
-            hold_reason=selection.hold_reason,
-            prediction=PredictedTrajectory(
-                times_s=pred.times_s,
-                positions=positions,
-                orientations_wxyz=quats,
-                std=std,
-                acceleration=pred.acceleration,
-                window=pred.window,
-            ),
-            robots=evaluations,
-            A=A,
-            compute_time_s=time.perf_counter() - t0,
-            operator_speed_scale=self._speed_scale,
-            urgent=selection.urgent,
-        )
-
-    def _lookahead(
-        self,
-        inp: EvaluationInput,
-        candidates: dict[str, _CandidateIndices],
-        T_means: Array,
-        times_s: Array,
-    ) -> dict[str, list[TroubleForecast]]:
-        """Per robot, one :class:`TroubleForecast` per candidate grasp (:mod:`robots.selection.time_to_trouble`):
-        the active robot's time to trouble, the others' grasp windows, along the predicted means (``T_means``
-        (k+1, 4, 4) at ``times_s``) extrapolated (:mod:`robots.prediction.motion_extrapolation`). Empty when
-        the look-ahead is off, the object is held still or does not move."""
-        c = self._cell.method.selection
-        if c.lookahead_horizon_s <= 0.0 or inp.object_held or T_means.shape[0] < 2:
-            return {}
-        if not _moving(T_means, times_s):
-            return {}
-        times = np.arange(1, int(c.lookahead_horizon_s / c.lookahead_step_s) + 1) * c.lookahead_step_s
-        poses = extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)
-        dex = self._cell.method.dexterity
-        out: dict[str, list[TroubleForecast]] = {}
-        robots = {r.robot_id: r for r in inp.robots}
-        for rid, cand in candidates.items():
-            r = robots[rid]
-            rows = [j for j in range(len(cand.grasps)) if bool(cand.reachable_now[j])]
-            forecasts = [TroubleForecast(0.0, "unreachable")] * len(cand.grasps)
-            if rows:
-                # the active robot from its measured joints; another from its IK at the object's pose now
-                q_start = np.stack([r.q if rid == inp.active_id else cand.q_now[j] for j in rows])
-                got = time_to_trouble(
-                    self._arms[rid],
-                    self.T_tool_object[[cand.grasps[j] for j in rows]],
-                    q_start,
-                    poses,
-                    times,
-                    sigma_threshold=dex.sigma_threshold,
-                    characteristic_length_m=dex.characteristic_length,
-                )
-                for j, f in zip(rows, got, strict=True):
-                    forecasts[j] = f
-            out[rid] = forecasts
-        return out
+    @property
+    def last_plan(self) -> ChainPlan | None:
+        """The chain look-ahead's plan the last cycle followed (None: none applied)."""
+        return self._lookahead.last_plan
 
     def refresh_plan(self, should_stop: Callable[[], bool] | None = None) -> ChainPlan | None:
         """Make the chain look-ahead's plan (:mod:`robots.selection.chain_lookahead`) from the cycle just
@@ -526,148 +167,83 @@ class Evaluator:
         ``should_stop()`` (:meth:`ChainLookahead.plan`): True when the caller's time is up (the next request
         waits); the plan is then cut short and, as with :meth:`keep_plan`, the last one stays for the next
         cycle if it is still for its situation and fresh enough."""
-        self._planning = self._chain is not None
-        req, self._plan_request = self._plan_request, None
-        if req is None or self._chain is None:
-            self._plan = None
-            return None
-        key, time_s, scale_now, kwargs = req
-        try:
-            plan = self._chain.plan(**kwargs, should_stop=should_stop)
-        except PlanCutShortError:
-            return None
-        self._plan = _HeldPlan(key, time_s, plan, scale_now * plan.speed_scale)
-        return plan
+        return self._lookahead.refresh(should_stop)
 
     def keep_plan(self) -> None:
         """No new plan this cycle: the next one follows the last plan if it is still for its situation and at
-        most 2.5 periods old (:meth:`_plan_for`), else none."""
-        self._plan_request = None
+        most 2.5 periods old, else none."""
+        self._lookahead.keep()
 
     def drop_plan(self) -> None:
         """No plan for the next cycle (the caller had no time to make it): that cycle decides without one."""
-        self._plan_request = None
-        self._plan = None
+        self._lookahead.drop()
 
-    def _plan_for(self, inp: EvaluationInput) -> ChainPlan | None:
-        """The plan :meth:`refresh_plan` made after the previous cycle, if it is for this situation: the same
-        arm holding with the same grasp, no transfer under way, the object moving, at most two periods old."""
-        held = self._plan
-        if held is None or self._chain is None:
-            return None
-        if held.key != self._situation(inp) or not 0.0 <= inp.time_s - held.time_s <= 2.5 * self._T_s:
-            return None
-        return held.plan
+    # -- a cycle ------------------------------------------------------------------------------------------
 
-    def _situation(self, inp: EvaluationInput) -> tuple[str | None, int | None] | None:
-        """What a plan is for: (active robot, its grasp); None when no plan applies (held still, a transfer
-        under way, nobody holding alone)."""
-        if inp.object_held or inp.active_id is None or self._transfer_under_way(inp):
-            return None
-        active = next((r for r in inp.robots if r.robot_id == inp.active_id), None)
-        if active is None or active.faulted or active.grasp is None or not active.holding:
-            return None
-        return (active.robot_id, active.grasp)
-
-    def _chain_request(
-        self, inp: EvaluationInput, candidates: dict[str, _CandidateIndices], T_means: Array, times_s: Array
-    ) -> tuple[tuple[str | None, int | None], float, float, dict[str, Any]] | None:
-        """What :meth:`refresh_plan` needs to plan over the extrapolated motion, or None: off, the object held
-        still or not moving, no arm holding it alone, or a transfer under way."""
-        c = self._cell.method.selection
-        key = self._situation(inp)
-        if self._chain is None or key is None or T_means.shape[0] < 2 or not _moving(T_means, times_s):
-            return None  # (a transfer under way: the handover code follows it to its end)
+    def evaluate(self, inp: EvaluationInput) -> SelectionResult:
+        """One selection cycle (§III–IV, the module docstring's steps)."""
+        t0 = time.perf_counter()
+        m = self._cell.method
+        self._check_input(inp)  # before any learnt state (predictor, deviations, histories) is updated
+        T_now = np.asarray(inp.T_world_object, dtype=np.float64)
+        means = cycle_means(self.predictor.predict(inp.trajectory), T_now)  # 1. §A
+        pred, T_means = means.prediction, means.T_world_means
+        samples = sample_cycle(means, m.dexterity, guard_core_only=self._guard_mode == "core")
         robots = {r.robot_id: r for r in inp.robots}
-        active = robots[key[0]] if key[0] is not None else None
-        assert active is not None
-        assert active.grasp is not None
-        n = int(c.chain_horizon_s / c.lookahead_step_s)
-        times = np.arange(1, n + 1) * c.lookahead_step_s
-        poses = np.concatenate(
-            [np.asarray(inp.T_world_object, dtype=np.float64)[None],
-             extrapolate_motion(T_means[:, :3, 3], T_means[:, :3, :3], times_s, times)]
-        )  # fmt: skip
-        others = [
-            ArmState(rid, np.asarray(robots[rid].q, dtype=np.float64), tuple(cand.grasps))
-            for rid, cand in candidates.items()
-            if rid != active.robot_id and not robots[rid].faulted and cand.grasps
-        ]
-        kwargs: dict[str, Any] = dict(
-            poses=poses,
-            step_s=c.lookahead_step_s,
-            active=ArmState(
-                active.robot_id,
-                np.asarray(active.q, dtype=np.float64),
-                (active.grasp, *(g for g in range(len(self._grasp_faces)) if g != active.grasp)),
-            ),
-            others=others,
-            previous_scale=self._speed_scale,
-            min_scale=c.min_operator_speed_scale,
-            fine_samples=min(n + 1, int(c.chain_fine_horizon_s / c.lookahead_step_s) + 1),
+        active = robots.get(inp.active_id) if inp.active_id is not None else None
+        todo = [(r, g) for r in inp.robots if not r.faulted and (g := self.candidate_grasps(r, inp))]
+        candidates = self._candidates(todo, robots, T_means, samples, active) if todo else {}  # 2.–5.
+
+        forecasts = self._lookahead.forecasts(inp, candidates, T_means, pred.times_s)
+        plan = self._lookahead.plan_for(inp)
+        plan_grasp = planned_grasps(plan)
+        impact = impact_reference(candidates, inp, m.collision)  # Eqs. (9)–(10) across robots
+        A, _B = accel_weights(pred.acceleration, m.selection)
+        evaluations: dict[str, RobotEvaluation] = {}
+        scored: list[SelectionCandidate] = []
+        for r in inp.robots:  # 6. §E
+            rid = r.robot_id
+            look, planned = forecasts.get(rid), plan_grasp.get(rid)
+            ev = robot_evaluation(r, candidates.get(rid), inp, impact, m.selection, look, planned)
+            self._history[rid].append(inp.time_s, ev.Reval)
+            slope = self._history[rid].slope(cycles=m.selection.slope_cycles)
+            evaluations[rid] = ev
+            scored.append(selection_candidate(ev, slope))
+        selection = select_robot(  # 7. §F, Eqs. (12)–(13)
+            scored,
+            active_id=inp.active_id,
+            A=A,
+            hysteresis_k=self.hysteresis_k(inp.time_s),
+            urgency_availability=m.selection.urgency_availability if impact.threatened else None,
+            lookahead_margin_s=m.selection.lookahead_margin_s if forecasts and plan is None else None,
         )
-        return key, inp.time_s, self._speed_scale, kwargs
+        selection = self._lookahead.decide(selection, plan, inp, scored, evaluations, T_means, pred.times_s)
+        if self._tuner is not None and selection.selected not in (None, self._last_selected):
+            self._tuner.note_transfer(inp.time_s)
+        if selection.selected is not None:
+            self._last_selected = selection.selected
+        for c in scored:
+            ev = evaluations[c.robot_id]
+            evaluations[c.robot_id] = dataclasses.replace(ev, dReval_dt=c.dreval_dt, Q=selection.Q[c.robot_id])
 
-    @staticmethod
-    def _transfer_under_way(inp: EvaluationInput) -> bool:
-        """Another robot than the active one is committed to a grasp (approaching, holding or retreating)."""
-        return any(r.grasp is not None for r in inp.robots if r.robot_id != inp.active_id)
+        # the chain look-ahead for the next cycle, computed by refresh_plan() once this result is sent
+        self._lookahead.end_cycle(inp, candidates, T_means, pred.times_s)
+        # learn d' from the active robot: its IK along the predicted means vs. the joints it will measure
+        if active is not None and active.robot_id in candidates:
+            self.joint_deviation.observe(np.array([inp.time_s]), active.q[None])
+            self.joint_deviation.record(inp.time_s, candidates[active.robot_id].theta_means[0])
 
-    @staticmethod
-    def _follow_plan(
-        plan: ChainPlan,
-        selection: Selection,
-        evaluations: dict[str, RobotEvaluation],
-        active_id: str | None,
-        time_s: float,
-        *,
-        plan_age_s: float = 0.0,
-        T_s: float = 0.144,
-    ) -> Selection:
-        """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
-        :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
-        incoming arm's own evaluation sees a collision; a transfer Eq. (13) asks for only where the plan allows
-        it (else the active arm, when it is available, keeps the object).
-
-        **Up to the limit, not a horizon before it** ("hold only when the target cannot be followed at all",
-        issue 11 item 5): when Eq. (13) finds no robot because the active one's Φ or RJ fall to 0 *along the
-        prediction* (its reason "singularity" / "dexterity": a predicted pose within k·T_s is singular or at a
-        limit) and no other arm can take over, the active arm keeps the object while the plan's own test of the
-        poses ahead (the oracle's hold test: limits, σ_min against the guard's threshold, clearance, one IK
-        branch) still passes one period beyond this cycle (``plan.hold_s`` from the plan's cycle,
-        ``plan_age_s`` ago). The object then stops at the last pose the arm can hold, about one plan step
-        (``lookahead_step_s``) before its limit, instead of k·T_s (0.72 s of motion) before it; every command is
-        still the guard's to check. A collision, a fault or an unreachable pose now still holds at once."""
-        h = plan.handover
-        if h is not None:
-            ev = evaluations.get(h.robot_id)
-            if ev is not None and ev.grasp == h.grasp and not (ev.reason or "").startswith(_NO_OVERRIDE):
-                if not ev.available:
-                    # the evaluator's indices are on the branch nearest the arm; the plan found this grasp
-                    # reachable, clear and away from singularities and limits on another branch (its approach
-                    # goes there: branch_ref), with the oracle's tests
-                    evaluations[h.robot_id] = dataclasses.replace(
-                        ev, available=True, reason=None, q_grasp=h.q_branch, branch_ref=h.q_branch,
-                        branch_ref_pose=h.T_world_object, branch_ref_time_s=time_s + h.meet_in_s,
-                    )  # fmt: skip
-                return dataclasses.replace(selection, selected=h.robot_id, hold_reason=None, urgent=True)
-        chosen = selection.selected
-        if chosen is None and active_id is not None:
-            act = evaluations.get(active_id)
-            if (
-                act is not None
-                and act.reason in _PREDICTED_TROUBLE
-                and plan.hold_s - plan_age_s > T_s
-                and not any(ev.available for rid, ev in evaluations.items() if rid != active_id)
-            ):
-                return dataclasses.replace(selection, selected=active_id, hold_reason=None, urgent=False)
-            return selection
-        if chosen == active_id or chosen in plan.allowed:
-            return selection
-        act = evaluations.get(active_id) if active_id is not None else None
-        if act is not None and act.available:
-            return dataclasses.replace(selection, selected=active_id, hold_reason=None, urgent=False)
-        return selection
+        return SelectionResult(
+            time_s=inp.time_s,
+            selected=selection.selected,
+            hold_reason=selection.hold_reason,
+            prediction=pred,
+            robots=evaluations,
+            A=A,
+            compute_time_s=time.perf_counter() - t0,
+            operator_speed_scale=self._lookahead.speed_scale,
+            urgent=selection.urgent,
+        )
 
     def _check_input(self, inp: EvaluationInput) -> None:
         """Bad input raises before anything is learnt from it: every robot known, its measured joints (6,)
@@ -681,793 +257,39 @@ class Evaluator:
                 raise InvalidJointInputError(f"{r.robot_id}: measured joints must be 6 finite values, got {q!r}")
         validated_pose(inp.T_world_object, what="T_world_object")
 
-    # ------------------------------------------------------------------------------------------------------
-
-    def _cycle_samples(self, T_means: Array, positions: Array, quats: Array, std: Array) -> _CycleSamples:
-        """N samples of each Ω(p_i), i = 1..k (M more when M ≠ N), and the source → target directions."""
-        d = self._cell.method.dexterity
-        k, N, M = self._k, self._N, self._M
-        tgt = sample_distribution(
-            positions[1:], quats[1:], std[1:], N, coverage_sigmas=d.coverage_sigmas, validate=False
-        )
-        core = self._guard_mode == "core"
-        tgt_guard = guard_core(tgt.offsets, std[1:], validate=False) if core else None
-        if M == N:
-            src_T = None
-            src_pos, src_quat, src_dens = tgt.positions[:-1], tgt.quaternions[:-1], tgt.densities[:-1]
-            src_core = None if tgt_guard is None else tgt_guard[:-1]
-        else:
-            src = sample_distribution(
-                positions[1:k], quats[1:k], std[1:k], M, coverage_sigmas=d.coverage_sigmas, validate=False
-            )
-            src_T = src.poses
-            src_pos, src_quat, src_dens = src.positions, src.quaternions, src.densities
-            src_core = guard_core(src.offsets, std[1:k], validate=False) if core else None
-        src_guard = None
-        if src_core is not None:
-            g0 = np.zeros((1, M), dtype=bool)
-            g0[0, 0] = True  # the current pose
-            src_guard = np.concatenate([g0, src_core], axis=0)
-        # step 0: the current pose alone (padded to M with zero-density copies, masked as invalid)
-        pos0 = np.broadcast_to(T_means[0, :3, 3], (1, M, 3))
-        quat0 = np.broadcast_to(quats[0], (1, M, 4))
-        dens0 = np.zeros((1, M))
-        dens0[0, 0] = 1.0
-        src_positions = np.concatenate([pos0, src_pos], axis=0)
-        src_quats = np.concatenate([quat0, src_quat], axis=0)
-        u, moving = step_directions(
-            src_positions,
-            src_quats,
-            tgt.positions,
-            tgt.quaternions,
-            L=d.characteristic_length,
-            translation_only=d.translation_only,
-        )
-        return _CycleSamples(
-            tgt_T=tgt.poses,
-            tgt_densities=tgt.densities,
-            src_T=src_T,
-            src_densities=np.concatenate([dens0, src_dens], axis=0),
-            u=u,
-            moving=moving,
-            next_std=std[1:],
-            tgt_guard=tgt_guard,
-            src_guard=src_guard,
-        )
-
-    def _candidate_grasps(self, r: RobotInput, inp: EvaluationInput) -> tuple[int, ...]:
-        """§V: the robot executing the task on its current grasp, every other robot on every free grasp."""
-        if r.robot_id == inp.active_id and r.grasp is not None:
-            return (r.grasp,)
-        if r.grasp is not None:  # the incoming robot of a transfer (approaching or holding) keeps its grasp
-            return (r.grasp,)
-        # a face another arm holds is busy at every jaw angle (two grippers never share a face)
-        busy_faces = {self._grasp_faces[g] for g in inp.busy_grasps}
-        return tuple(g for g, f in enumerate(self._grasp_faces) if f not in busy_faces)
-
-    def _evaluate_robots(
+    def _candidates(
         self,
-        todo: list[tuple[RobotInput, tuple[int, ...]]],
+        todo: list[RobotGrasps],
         robots: dict[str, RobotInput],
-        T_means: Array,
-        samples: _CycleSamples,
+        T_means: npt.NDArray[np.float64],
+        samples: CycleSamples,
         active: RobotInput | None,
-    ) -> dict[str, _CandidateIndices]:
-        """Steps 2–5 for every robot that has candidates: ``todo`` (robot, its C grasps).
-
-        For speed the robots share each batched call (same RX60 model: one OPW IK of every robot's stage-A
-        poses, one of every stage-B pose, one decomposition of every sampled Jacobian, one Eqs. (5)–(8)
-        pass); the numbers are those of one robot at a time.
-        """
+    ) -> dict[str, CandidateIndices]:
+        """Steps 2–5 for every robot that has candidates: ``todo`` (robot, its C grasps); ``T_means``
+        (k+1, 4, 4) the object's means, row 0 now."""
         m = self._cell.method
-        k = self._k
-        arms = [self._arms[r.robot_id] for r, _ in todo]
-        T_to_all = [self.T_tool_object[list(g)] for _, g in todo]  # (C, 4, 4) each
-        # stage A, every candidate: the object now, the k means and the pre-grasp; in the same IK call the
-        # stage-B samples of the candidates that reached the object last cycle (they usually still do: one OPW
-        # call instead of two; a guess that turns out wrong only costs its rows, a missed one gets its own call)
-        T_b = _sample_poses(samples)  # (P, 4, 4)
-        P = T_b.shape[0]
-        # row (c, j) of the stage-A block: the object at T_means[j] (j ≤ k) or at candidate c's pre-grasp pose
-        # (j = k+1), held on grasp c; then the P sample rows of each guessed candidate (object at T_b[p])
-        T_o_all, obj_all, grasp_all, guessed = [], [], [], []
-        for (r, grasps), T_to in zip(todo, T_to_all, strict=True):
-            C = len(grasps)
-            T_ot = self.T_object_tool[list(grasps)]
-            T_pre = (
-                pregrasp_pose(T_means[0], T_ot, self._cell.object.pregrasp_standoff) @ T_to
-            )  # object at pre-grasp
-            last = self._live_last.get(r.robot_id, frozenset())
-            g = [c for c, grasp in enumerate(grasps) if grasp in last]
-            guessed.append(g)
-            T_o_all.append(np.concatenate([T_means, T_pre, T_b]))  # (k+1 + C + P, 4, 4)
-            obj_a = np.empty((C, k + 2), dtype=np.int64)
-            obj_a[:, : k + 1] = np.arange(k + 1)
-            obj_a[:, k + 1] = np.arange(k + 1, k + 1 + C)
-            obj_b = np.tile(np.arange(k + 1 + C, k + 1 + C + P, dtype=np.int64), len(g))
-            obj_all.append(np.concatenate([obj_a.reshape(-1), obj_b]))
-            grasp_all.append(np.concatenate([np.repeat(np.arange(C, dtype=np.int64), k + 2), np.repeat(g, P)]))
-        sols_ab = ik_arms_indexed_all(arms, T_o_all, obj_all, T_to_all, grasp_all)  # rigid by construction
-        # every pose of a candidate on the branch its robot is on (or will be after its approach), never on a
-        # branch it cannot reach without a flip (robots.kinematics.ik_branch)
-        branches = [
-            self._branches(r, active, sol, len(grasps)) for (r, grasps), sol in zip(todo, sols_ab, strict=True)
-        ]
-        iks = [
-            _branch_rows(sol, 0, len(grasps) * (k + 2), np.repeat(b, k + 2), np.repeat(ref, k + 2, axis=0))
-            for sol, (b, ref), (_, grasps) in zip(sols_ab, branches, todo, strict=True)
-        ]
-
-        d_prime = self.joint_deviation.std()
-        stage: list[tuple[Array, BoolArray, Array, Array, Array, Array, IntArray]] = []
-        thetas: list[Array] = []
-        Q_ok: list[tuple[Array, BoolArray]] = []
-        for (r, grasps), ik in zip(todo, iks, strict=True):
-            C = len(grasps)
-            Q = ik.q.reshape(C, k + 2, 6)
-            ok = ik.reachable.reshape(C, k + 2)
-            if r is active:  # the active robot is where it is: its measured joints, not an IK branch
-                Q[:, 0] = r.q
-                ok[:, 0] = True
-            thetas.append(np.where(ok[:, : k + 1, None], Q[:, : k + 1], np.nan))
-            Q_ok.append((Q, ok))
-        # §B, Eqs. (1)–(2), one call for the robots of the same joint limits
-        jl: list[tuple[Array, Array] | None] = [None] * len(todo)
-        for members in _groups(len(arms), lambda i, j: _same_limits(arms[i], arms[j])):
-            J_bar_g, RJ_g = weighted_joint_limit_index_batch(
-                np.concatenate([thetas[i] for i in members]),
-                arms[members[0]].q_lower,
-                arms[members[0]].q_upper,
-                d_prime,
-                b=m.joint_limits.b,
+        cands = self._ik.solve(todo, self.T_tool_object, T_means, samples, active)  # 2.
+        arms = [self._arms[c.robot.robot_id] for c in cands]
+        limits = joint_limit_indices(cands, arms, self.joint_deviation.std(), b=m.joint_limits.b)  # 3. §B
+        # §D's configurations and the robot where it is now (an obstacle of the others) join the forward pass
+        # of §C's Jacobians
+        configs = [distance_configurations(c, active) for c in cands]
+        Qn = {c.robot.robot_id: q for c, (q, _) in zip(cands, configs, strict=True) if q is not None}
+        dex = candidate_dexterity(cands, self._arms, [e for _, e in configs], samples, self._psi_ref, m.dexterity)
+        frames_of = {c.robot.robot_id: d.extra_frames for c, d in zip(cands, dex, strict=True)}  # 4. §C
+        open_ids = {rid for rid in Qn if open_approach_needed(robots[rid], active)}
+        distances = self._distance_query.measure(Qn, robots, T_means, frames_of, open_ids) if Qn else {}  # 5.
+        return {
+            c.robot.robot_id: candidate_indices(
+                c,
+                jl,
+                d,
+                distances.get(c.robot.robot_id),
+                arm,
+                is_active=c.robot is active,
+                collision=m.collision,
+                gripper=self._cell.gripper,
+                selection_period_s=self._T_s,
             )
-            start = 0
-            for i in members:
-                n_i = thetas[i].shape[0]
-                jl[i] = (J_bar_g[start : start + n_i], RJ_g[start : start + n_i])
-                start += n_i
-        for (Q, ok), theta, jl_i in zip(Q_ok, thetas, jl, strict=True):
-            assert jl_i is not None
-            Q_safe = np.where(ok[..., None], Q, 0.0)
-            stage.append((Q, ok, Q_safe, theta, jl_i[0], jl_i[1], np.flatnonzero(ok[:, 0])))
-
-        # the configurations of §D (distances now and at p_1, for the candidates that reach the object now:
-        # an unreachable grasp has t'_imp = 0 and no configuration to measure, distance inf, nearest None)
-        # and the robot where it is now (an obstacle of the others) join the FK pass of its Jacobians
-        # A free robot's live pre-grasp configurations (its open-jaw approach check) join the same pass:
-        # extra[i] = [now (L), at p_1 (L), pre-grasp (L, free robots only), measured joints (1)].
-        Qn: dict[str, Array] = {}
-        extra: list[Array] = []
-        for (r, _), (_, ok, Q_safe, _, _, _, live) in zip(todo, stage, strict=True):
-            if live.size:
-                q_act = Q_safe[:, 0]
-                q_next = np.where(ok[:, 1, None], Q_safe[:, 1], q_act)
-                Qn[r.robot_id] = np.concatenate([q_act[live], q_next[live]])
-                pre = [Q_safe[live, -1]] if self._open_approach_needed(r, active) else []
-                extra.append(np.concatenate([Qn[r.robot_id], *pre, r.q[None]]))
-            else:
-                extra.append(r.q[None])
-
-        # stage B: the P sample poses of every live candidate (those that reach the object now), from the
-        # speculative rows of the first call, the missed ones in a second call
-        stage_b = self._stage_b(todo, arms, T_to_all, [s[6] for s in stage], guessed, sols_ab, branches, T_b)
-
-        # §C, Eqs. (3)–(8), only for the candidates that reach the object now (Φ = 0 for the others: an
-        # unreachable current pose has φ = 0 at step 0). Stage B: their k·N targets [and (k−1)·M sources].
-        Phis, singulars, J_nows, extra_frames = self._dexterity(
-            todo, arms, T_to_all, [(s[2], s[6]) for s in stage], samples, extra, stage_b
-        )
-
-        # §D, Eqs. (9)–(10); the free robots' open-jaw approach check in the same scene query
-        frames_of = {r.robot_id: f for (r, _), f in zip(todo, extra_frames, strict=True)}
-        open_ids = {r.robot_id for r, _ in todo if r.robot_id in Qn and self._open_approach_needed(r, active)}
-        distances, open_d = self._distances(Qn, robots, T_means, frames_of, open_ids) if Qn else ({}, {})
-        out: dict[str, _CandidateIndices] = {}
-        c = m.collision
-        for (r, grasps), arm, (Q, ok, Q_safe, theta, J_bar, RJ, live), Phi, singular, J_now in zip(
-            todo, arms, stage, Phis, singulars, J_nows, strict=True
-        ):
-            C = len(grasps)
-            q_act = Q_safe[:, 0]
-            t_imp = np.zeros(C)
-            dmin = np.full(C, np.inf)
-            nearest: list[str | None] = [None] * C
-            if live.size:
-                d_act, d_next, dmin_l, nearest_l = distances[r.robot_id]
-                t_imp[live] = link_impact_times(d_act, d_next, T_s=self._T_s, T_max=c.t_max_s).min(axis=1)
-                dmin[live] = dmin_l
-                for j, name in zip(live.tolist(), nearest_l, strict=True):
-                    nearest[j] = name
-            if r is active:
-                t_transf = np.zeros(C)
-            else:
-                both = ok[:, -1] & ok[:, 0]
-                if r.robot_id in open_d:
-                    # a free robot must get there with its jaws OPEN: its pre-grasp and its grasp pose before
-                    # closing, fingers included against the line of sight, outside every static margin
-                    both[live] &= self._open_approach_clear(open_d[r.robot_id])
-                t_transf = transfer_times(
-                    r.q, Q_safe[:, -1], q_act, arm.v_max, collision=c, gripper=self._cell.gripper
-                )
-                t_transf = np.where(both, t_transf, np.inf)
-            out[r.robot_id] = _CandidateIndices(
-                grasps=grasps,
-                q_now=np.where(ok[:, 0, None], Q[:, 0], np.nan),
-                reachable_now=ok[:, 0].copy(),
-                J_bar=J_bar,
-                RJ=RJ,
-                Phi=Phi,
-                singular=singular,
-                t_imp=t_imp,
-                t_transf=t_transf,
-                min_distance=dmin,
-                nearest=tuple(nearest),
-                J_now=J_now,
-                theta_means=theta,
-            )
-        return out
-
-    def _dexterity(
-        self,
-        todo: list[tuple[RobotInput, tuple[int, ...]]],
-        arms: list[ArmModel],
-        T_to_all: list[Array],
-        now: list[tuple[Array, IntArray]],
-        samples: _CycleSamples,
-        extra: list[Array],
-        stage_b: list[IkSolution | None],
-    ) -> tuple[list[Array], list[BoolArray], list[Array], list[ChainFrames]]:
-        """Φ, the singularity flag (C,) and J_now (C, 6, 6) of every robot's C candidates.
-
-        ``now[i]``: robot i's stage-A joints (C, k+2, 6) (0 where unreachable) and its live candidates (those
-        that reach the object now; the others keep Φ = 0). ``extra[i]`` (e, 6): more configurations of robot i
-        put through the same forward pass; their joint frames are returned last, one per robot.
-        ``stage_b[i]``: the IK of the P sample poses of robot i's live candidates (live-major), None without any.
-        """
-        d = self._cell.method.dexterity
-        k, N = self._k, self._N
-        reuse = samples.src_T is None  # M = N: the targets of step i−1 are the sources of step i
-        Mn = samples.src_densities.shape[1]
-        P = k * N + (0 if reuse else (k - 1) * Mn)  # the sample poses of _sample_poses (stage_b's rows each)
-        J_nows: list[Array] = []
-        extra_frames: list[ChainFrames] = []
-        idx: list[int] = []  # the robots with live candidates
-        J_parts: list[Array] = []  # per live robot: its C candidates now, then its live ones' P samples
-        ok_parts: list[BoolArray] = []
-        for i, (Q_safe_a, live) in enumerate(now):
-            C = Q_safe_a.shape[0]
-            ik = stage_b[i] if live.size else None
-            if ik is None:
-                Q_all = np.concatenate([Q_safe_a[:, 0], extra[i]])
-                n_J = C
-                grasp = np.zeros(Q_all.shape[0], dtype=np.int64)
-                grasp[:C] = np.arange(C)
-            else:
-                Cl = live.size
-                ok = ik.reachable.reshape(Cl, P)
-                Q_safe = np.where(ok[:, :, None], ik.q.reshape(Cl, P, 6), 0.0)
-                Q_all = np.concatenate([Q_safe_a[:, 0], Q_safe.reshape(-1, 6), extra[i]])
-                n_J = C + Cl * P
-                grasp = np.zeros(Q_all.shape[0], dtype=np.int64)  # the extras' Jacobians are not used
-                grasp[:C] = np.arange(C)
-                grasp[C:n_J] = np.repeat(live, P)
-            # one forward pass: the C candidates now, the live ones' P samples (their Jacobians), the extras
-            frames = arms[i].chain_frames(Q_all)
-            J = arms[i].object_jacobians_indexed(frames, T_to_all[i], grasp)
-            extra_frames.append(_frames_slice(frames, n_J, frames.n))
-            J_nows.append(J[:C])
-            if ik is not None:
-                idx.append(i)
-                ok_now = np.zeros(C, dtype=bool)
-                ok_now[live] = True
-                J_parts.append(J[:n_J])
-                ok_parts.append(np.concatenate([ok_now, ok.reshape(-1)]))
-        Phis = [np.zeros(len(g)) for _, g in todo]
-        singulars = [np.zeros(len(g), dtype=bool) for _, g in todo]
-        if not idx:
-            return Phis, singulars, J_nows, extra_frames
-        # the row of every source and target sample of every live candidate in the factor table: a step's
-        # targets are the next step's sources when M = N; step 0's one source is the current pose
-        C_l = [now[i][1].size for i in idx]
-        Ct = sum(C_l)
-        src_row = np.full((Ct, k, Mn), -1, dtype=np.int64)
-        tgt_row = np.empty((Ct, k, N), dtype=np.int64)
-        tgt_ok = np.empty((Ct, k, N), dtype=bool)
-        start = base = 0
-        for i, Cl, ok_i in zip(idx, C_l, ok_parts, strict=True):
-            C = now[i][0].shape[0]
-            samp = base + C + np.arange(Cl * P, dtype=np.int64).reshape(Cl, P)
-            ok = ok_i[C:].reshape(Cl, P)
-            tgt_row[start : start + Cl] = samp[:, : k * N].reshape(Cl, k, N)
-            tgt_ok[start : start + Cl] = ok[:, : k * N].reshape(Cl, k, N)
-            src_row[start : start + Cl, 0, 0] = base + now[i][1]
-            if reuse:
-                src, src_ok = tgt_row[start : start + Cl, : k - 1], tgt_ok[start : start + Cl, : k - 1]
-            else:
-                src = samp[:, k * N :].reshape(Cl, k - 1, Mn)
-                src_ok = ok[:, k * N :].reshape(Cl, k - 1, Mn)
-            src_row[start : start + Cl, 1:] = np.where(src_ok, src, -1)
-            start += Cl
-            base += ok_i.shape[0]
-        ok_all = np.concatenate(ok_parts)
-        # a source with a target at zero distance scores it with σ_min (Eq. (4), no direction): its SVD
-        no_direction = ~samples.moving.all(axis=2)  # (k, M)
-        svd_for = None
-        if no_direction.any():
-            svd_for = np.zeros(ok_all.shape[0], dtype=bool)
-            rows = src_row[:, no_direction]
-            svd_for[rows[rows >= 0]] = True
-        L, tr = d.characteristic_length, d.translation_only
-        f = scaled_gram_factors(
-            np.concatenate(J_parts),
-            ok_all,
-            L=L,
-            translation_only=tr,
-            sigma_threshold=d.sigma_threshold,
-            svd_for=svd_for,
-        )
-        psi_ref = np.concatenate(
-            [np.full(n, self._psi_ref[todo[i][0].robot_id]) for i, n in zip(idx, C_l, strict=True)]
-        )
-        k_ones = np.ones((k, Mn), dtype=bool), np.ones((k, N), dtype=bool)
-        Phi, singular = np.empty(Ct), np.empty(Ct, dtype=bool)
-        dexterity_kernel(  # Eqs. (4)–(8) and the guard, every live candidate of every robot at once
-            f.chol,
-            f.svd_slot,
-            f.U,
-            f.sigma,
-            f.below,
-            src_row,
-            tgt_ok,
-            f.below[tgt_row] & tgt_ok,
-            samples.u,
-            samples.moving,
-            samples.src_densities,
-            samples.tgt_densities,
-            k_ones[0] if samples.src_guard is None else samples.src_guard,
-            k_ones[1] if samples.tgt_guard is None else samples.tgt_guard,
-            psi_ref,
-            horizon_weights(samples.next_std, L=L, mode=d.horizon_weights, translation_only=tr),
-            np.empty((Ct, k)),
-            np.empty((Ct, k)),
-            Phi,
-            singular,
-        )
-        start = 0
-        for i, n in zip(idx, C_l, strict=True):
-            live = now[i][1]
-            Phis[i][live] = Phi[start : start + n]
-            singulars[i][live] = singular[start : start + n]
-            start += n
-        return Phis, singulars, J_nows, extra_frames
-
-    def _stage_b(
-        self,
-        todo: list[tuple[RobotInput, tuple[int, ...]]],
-        arms: list[ArmModel],
-        T_to_all: list[Array],
-        live: list[IntArray],
-        guessed: list[list[int]],
-        sols_ab: list[OpwSolutions],
-        branches: list[tuple[IntArray, Array]],
-        T_b: Array,
-    ) -> list[IkSolution | None]:
-        """Per robot, the IK of the P sample poses ``T_b`` (P, 4, 4) of each of its ``live`` candidates,
-        live-major (None without live candidates), each candidate on its branch (``branches[i]``: (C,) and the
-        configurations (C, 6) its poses are reached from, see :meth:`_branches`): the
-        rows the first call solved for the ``guessed`` candidates (after their (C, k+2) stage-A rows), the
-        others solved now in one call. Remembers who is live for the next cycle's guess. The same numbers as
-        one call per robot (IK is per pose)."""
-        k, P = self._k, T_b.shape[0]
-        missing = [[c for c in lv.tolist() if c not in g] for lv, g in zip(live, guessed, strict=True)]
-        todo_m = [i for i, mi in enumerate(missing) if mi]
-        extra_iks = (
-            ik_arms_indexed_all(
-                [arms[i] for i in todo_m],
-                [T_b] * len(todo_m),
-                [np.tile(np.arange(P, dtype=np.int64), len(missing[i])) for i in todo_m],
-                [T_to_all[i] for i in todo_m],
-                [np.repeat(np.asarray(missing[i], dtype=np.int64), P) for i in todo_m],
-            )
-            if todo_m
-            else []
-        )
-        out: list[IkSolution | None] = []
-        for i, ((r, grasps), lv, g) in enumerate(zip(todo, live, guessed, strict=True)):
-            self._live_last[r.robot_id] = frozenset(grasps[c] for c in lv.tolist())
-            if not lv.size:
-                out.append(None)
-                continue
-            base = len(grasps) * (k + 2)
-            b, ref = branches[i]
-            if lv.tolist() == g:  # the guess was right (the steady state): the first call's rows as they are
-                rows_b, rows_ref = np.repeat(b[lv], P), np.repeat(ref[lv], P, axis=0)
-                out.append(_branch_rows(sols_ab[i], base, base + len(g) * P, rows_b, rows_ref))
-                continue
-            parts = []
-            for c in lv.tolist():
-                if c in g:
-                    start = base + g.index(c) * P
-                    parts.append(_branch_rows(sols_ab[i], start, start + P, np.full(P, b[c]), ref[c]))
-                else:
-                    start = missing[i].index(c) * P
-                    sol_m = extra_iks[todo_m.index(i)]
-                    parts.append(_branch_rows(sol_m, start, start + P, np.full(P, b[c]), ref[c]))
-            out.append(
-                IkSolution(
-                    q=np.concatenate([s.q for s in parts]),
-                    reachable=np.concatenate([s.reachable for s in parts]),
-                    branch=np.concatenate([s.branch for s in parts]),
-                )
-            )
-        return out
-
-    def _branches(
-        self, r: RobotInput, active: RobotInput | None, sol: OpwSolutions, C: int
-    ) -> tuple[IntArray, Array]:
-        """The IK branch (C,) of each of robot ``r``'s C candidates (robots.kinematics.ik_branch) and the
-        configuration (C, 6) [rad] its poses are reached from continuously (NaN: none), from its stage-A rows
-        ``sol`` ((C, k+2) rows first: the object now, the k means, the pre-grasp): on the object (active, or
-        holding), the branch of its measured joints and those joints; else the branch its approach to each
-        grasp ends on and its grasp configuration there."""
-        k = self._k
-        q = sol.q[: C * (k + 2)].reshape(C, k + 2, 8, 6)
-        valid = sol.valid[: C * (k + 2)].reshape(C, k + 2, 8)
-        now = OpwSolutions(q=q[:, 0], valid=valid[:, 0])
-        if r is active or r.holding:
-            return measured_branches(now, r.q), np.broadcast_to(r.q, (C, 6))
-        b = approach_branches(OpwSolutions(q=q[:, k + 1], valid=valid[:, k + 1]), now, r.q)
-        return b, on_branch(now, b).q
-
-    @staticmethod
-    def _open_approach_needed(r: RobotInput, active: RobotInput | None) -> bool:
-        """Whether robot ``r``'s candidates need the open-jaw approach check (a free robot, not active)."""
-        return r is not active and r.grasp is None and not r.holding
-
-    def _open_approach_clear(self, d_open: Array) -> BoolArray:
-        """(L,) whether the approach of L candidates can be made with open jaws, from ``d_open`` (2L,) [m]:
-        the smallest distance of any moving capsule, gripper open, to the static obstacles and the camera's
-        line of sight (fingers included) at the pre-grasp configurations (L), then at the grasp
-        configurations (L) (see :meth:`_distances`).
-
-        Both must be at least the safety distance: the guard refuses the approach legs otherwise (an open
-        finger entering the line of sight next to the cube), so such a grasp cannot be taken over:
-        t_transf = ∞ (Eq. 9).
-        """
-        L = d_open.shape[0] // 2
-        margin = self._cell.method.collision.safety_distance
-        return np.asarray((d_open[:L] >= margin) & (d_open[L:] >= margin), dtype=bool)
-
-    def _distances(
-        self,
-        Qn: dict[str, Array],
-        robots: dict[str, RobotInput],
-        T_means: Array,
-        frames_of: dict[str, ChainFrames],
-        open_ids: set[str],
-    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]], dict[str, Array]]:
-        """Link distances minus the margins, per robot id for its 2C configurations ``Qn`` (C now, then C at p_1).
-
-        Returns by robot ``(d_act (C, c), d_next (C, c), min distance now (C,) [m], nearest obstacle now (C,))``,
-        and for the robots of ``open_ids`` (free robots, see :meth:`_open_approach_clear`) ``d_open`` (2C,) [m]:
-        gripper open, the smallest distance to the static obstacles and the line of sight (fingers included)
-        at their pre-grasp configurations, then at their grasp configurations (Qn's first C).
-        Robots with the same link capsules share one scene query (their open-jaw rows included, every other
-        arm masked out of those) and one gripper query (each robot's own capsules masked out), the other arms'
-        capsules computed once per cycle. ``frames_of[robot]``: the joint frames of ``Qn[robot]`` (when it has
-        some), its pre-grasp configurations when in ``open_ids``, then its measured joints, from the
-        Jacobians' pass.
-        """
-        size = self._cell.object.size
-        # every configuration of a robot's forward pass in one capsule pass per jaw width: closed on the cube
-        # (its rows of Qn; its measured joints when it holds) and open (pre-grasps and grasps of a free robot;
-        # its measured joints when it does not hold)
-        closed: dict[str, Array] = {}
-        opened: dict[str, Array] = {}
-        for rid, f in frames_of.items():
-            holding = robots[rid].holding
-            if rid in Qn or holding:
-                closed[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=size)
-            if rid in open_ids or not holding:
-                opened[rid] = self._arms[rid].capsule_segments_at(f, jaw_width=None)
-        body: dict[str, tuple[Array, Array]] = {}
-        grip: dict[str, tuple[Array, Array]] = {}
-        for oid, o in robots.items():  # every arm where it is now, as an obstacle of the others
-            oarm = self._arms[oid]
-            jaw = size if o.holding else None
-            if oid in frames_of:
-                seg = (closed if o.holding else opened)[oid][-1]  # the measured joints: the pass's last row
-            else:
-                seg = oarm.capsule_segments(o.q[None], jaw_width=jaw)[0]
-            g = self._gripper_caps[oid]
-            b = self._body_caps[oid]
-            body[oid] = (seg[b], oarm.capsule_radii[b])
-            grip[oid] = (seg[g], oarm.capsule_radii[g])
-        groups: list[list[str]] = []  # robots whose moving capsules have the same radii and fingers
-        for rid in Qn:
-            radii = self._arms[rid].capsule_radii[self._moving_caps[rid]]
-            for members in groups:
-                lead = members[0]
-                if self._finger_caps[rid] == self._finger_caps[lead] and np.array_equal(
-                    radii, self._arms[lead].capsule_radii[self._moving_caps[lead]]
-                ):
-                    members.append(rid)
-                    break
-            else:
-                groups.append([rid])
-        out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
-        open_d: dict[str, Array] = {}
-        for members in groups:
-            d_m, open_m = self._distances_of(members, Qn, robots, T_means, body, grip, closed, opened, open_ids)
-            out.update(d_m)
-            open_d.update(open_m)
-        return out, open_d
-
-    def _distances_of(
-        self,
-        members: list[str],
-        Qn: dict[str, Array],
-        robots: dict[str, RobotInput],
-        T_means: Array,
-        body: dict[str, tuple[Array, Array]],
-        grip: dict[str, tuple[Array, Array]],
-        closed: dict[str, Array],
-        opened: dict[str, Array],
-        open_ids: set[str],
-    ) -> tuple[dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]], dict[str, Array]]:
-        """:meth:`_distances` of robots with the same link capsules, in one scene and one gripper query.
-
-        ``closed[robot]``, ``opened[robot]``: the capsules (rows of its forward pass, see :meth:`_distances`)
-        with the jaws closed on the cube and open."""
-        m = self._cell.method.collision
-        lead = members[0]
-        radii = self._arms[lead].capsule_radii[self._moving_caps[lead]]
-        segs, open_segs, open_members = [], [], []
-        for rid in members:
-            C = Qn[rid].shape[0] // 2
-            mv = self._moving_caps[rid]
-            segs.append(closed[rid][: 2 * C, mv])
-            if rid in open_ids:  # gripper open: the pre-grasp configurations, then the grasp ones (Qn's first C)
-                S_o = opened[rid][: 3 * C, mv]
-                open_segs.append(np.concatenate([S_o[2 * C :], S_o[:C]]))
-                open_members.append(rid)
-        n_open = sum(s.shape[0] for s in open_segs)
-        S = np.concatenate(segs + open_segs)
-        sizes = [Qn[rid].shape[0] for rid in members]
-        n_closed = sum(sizes)
-        owner = np.repeat(np.arange(len(members)), sizes)  # (n,) index into members of each configuration
-        T_object = np.concatenate(
-            [np.stack([T_means[0]] * (n // 2) + [T_means[1]] * (n // 2)) for n in sizes]
-            + [np.broadcast_to(T_means[0], (n_open, 4, 4))]
-        )  # (n + n_open, 4, 4): now, then at p_1; the open-jaw rows now
-        # the scene query: static obstacles and the line of sight, every row (the open-jaw rows see only those,
-        # fingers included); the other arms are measured below, with their grippers, in one capsule pass
-        open_rows = np.concatenate([np.zeros(n_closed, dtype=bool), np.ones(n_open, dtype=bool)])
-        ld = self._scene.link_distances(
-            S,
-            radii,
-            T_world_object=T_object,
-            exclude_links_from_los=self._finger_caps[lead],
-            exclude_links_from_los_rows=~open_rows,
-        )
-        open_min = ld.distance[n_closed:].min(axis=1)
-        open_d: dict[str, Array] = {}
-        start = 0
-        for rid, S_o in zip(open_members, open_segs, strict=True):
-            open_d[rid] = open_min[start : start + S_o.shape[0]]
-            start += S_o.shape[0]
-        # every arm's body (safety margin) and gripper (handover margin) capsules against the closed-jaw rows,
-        # each robot's own left out, in one compiled pass (robots.selection.arm_distances); the nearest is the
-        # scene's unless an arm's body is strictly closer (as in one scene query with the arms as "others", up
-        # to exact ties between an arm and a coal obstacle), or another arm's gripper closer still
-        oids = list(robots)
-        n_b = sum(body[oid][1].shape[0] for oid in oids)
-        o_seg = np.concatenate([body[oid][0] for oid in oids] + [grip[oid][0] for oid in oids])
-        o_rad = np.concatenate([body[oid][1] for oid in oids] + [grip[oid][1] for oid in oids])
-        col_robot = np.concatenate(
-            [np.full(body[oid][1].shape[0], i) for i, oid in enumerate(oids)]
-            + [np.full(grip[oid][1].shape[0], i) for i, oid in enumerate(oids)]
-        )
-        row_robot = np.array([oids.index(rid) for rid in members])[owner]  # (n,) index into oids
-        ac = arm_clearances(
-            S[:n_closed],
-            radii,
-            o_seg,
-            o_rad,
-            col_robot,
-            n_b,
-            row_robot,
-            ld.distance[:n_closed],
-            safety_distance=m.safety_distance,
-            handover_safety_distance=m.handover_safety_distance,
-        )
-        sources = (*ld.sources, "")  # nearest_index −1: nothing in the cell
-        out: dict[str, tuple[Array, Array, Array, tuple[str | None, ...]]] = {}
-        start = 0
-        for rid, n in zip(members, sizes, strict=True):
-            C = n // 2
-            now, nxt = slice(start, start + C), slice(start + C, start + n)
-            nearest = []
-            for i in range(start, start + C):
-                j = int(ac.nearest_link[i])
-                who = int(ac.nearest_robot[i, j])
-                nearest.append((oids[who] if who >= 0 else sources[int(ld.nearest_index[i, j])]) or None)
-            out[rid] = (ac.clearance[now], ac.clearance[nxt], ac.min_distance[now], tuple(nearest))
-            start += n
-        return out, open_d
-
-    @staticmethod
-    def _eligible(cand: _CandidateIndices, is_active: bool, t_imp_active: float) -> BoolArray:
-        """(C,) the candidates that pass every test of the selection but CR: reachable now, RJ > 0, Φ > 0 and
-        able to take over in time (Av ≥ 0, Eq. (9))."""
-        Av = np.array(availability_of(cand.t_transf.tolist(), t_imp_active, is_active=is_active))
-        return np.asarray(cand.reachable_now & (cand.RJ > 0.0) & (cand.Phi > 0.0) & (Av >= 0.0), dtype=bool)
-
-    def _robot_evaluation(
-        self,
-        r: RobotInput,
-        cand: _CandidateIndices | None,
-        inp: EvaluationInput,
-        t_imp_top: float,
-        t_imp_active: float,
-        T_now: Array,
-        forecast: list[TroubleForecast] | None = None,
-        planned: HandoverOption | None = None,
-    ) -> RobotEvaluation:
-        if cand is None:
-            why = f"faulted: {r.fault_reason or 'backend fault'}" if r.faulted else "no free grasp"
-            return _unavailable(r.robot_id, why)
-        is_active = r.robot_id == inp.active_id
-        # plain floats for the C ≤ 6 candidates (a loop beats a dozen numpy calls on arrays this small)
-        CR = [min(cr, 1.0) for cr in collision_risk_of(cand.t_imp.tolist(), t_imp_top)]  # Eq. (10)
-        # Eq. (9); a grasp whose approach cannot be solved has no finite t_transf: Av = −1 (JSON-safe)
-        t_transf = cand.t_transf.tolist()
-        Av = availability_of(t_transf, t_imp_active, is_active=is_active)
-        RJ, Phi = cand.RJ.tolist(), cand.Phi.tolist()
-        Reval = [rj * phi * cr for rj, phi, cr in zip(RJ, Phi, CR, strict=True)]  # Eq. (11)
-        # best grasp: highest Reval among those that can be taken over in time, then among all (the first on ties)
-        score = [rv if av >= 0.0 else -1.0 + rv * 1e-3 for rv, av in zip(Reval, Av, strict=True)]
-        if forecast is None:
-            j = max(range(len(score)), key=score.__getitem__)
-        else:
-            # look-ahead: among the grasps that can be taken over in time, the one whose window lasts longest
-            # along the extrapolated motion keeps the chain going (windows within a look-ahead step are equal)
-            step = self._cell.method.selection.lookahead_step_s
-            horizon = self._cell.method.selection.lookahead_horizon_s
-            window = [
-                min(f.time_s, horizon) // step if rv > 0.0 else -1.0 for f, rv in zip(forecast, Reval, strict=True)
-            ]
-            j = max(range(len(score)), key=lambda i: (score[i] > 0.0, window[i], score[i]))
-        branch_ref = branch_ref_pose = branch_ref_time_s = None
-        if planned is not None and planned.grasp in cand.grasps:
-            j = cand.grasps.index(planned.grasp)  # the chain look-ahead keeps the chain going
-            branch_ref, branch_ref_pose = planned.q_branch, planned.T_world_object
-            branch_ref_time_s = inp.time_s + planned.meet_in_s
-        reason: str | None = None
-        if not cand.reachable_now[j]:
-            reason = "unreachable"
-        elif RJ[j] <= 0.0:
-            worst = int(np.argmin(cand.J_bar[j]))
-            reason = f"joint limit J{worst + 1}"
-        elif Phi[j] <= 0.0:
-            reason = "singularity" if cand.singular[j] else "dexterity"
-        elif CR[j] <= 0.0:
-            reason = f"collision with {cand.nearest[j]}"
-        elif Av[j] < 0.0:
-            reason = "cannot take over in time"
-        ellipsoid = None
-        if cand.reachable_now[j]:
-            axes, radii = velocity_ellipsoid(cand.J_now[j][:3])
-            ellipsoid = ManipulabilityEllipsoid(center=T_now[:3, 3].copy(), axes=axes, radii=radii)
-        return RobotEvaluation(
-            robot_id=r.robot_id,
-            grasp=cand.grasps[j],
-            q_grasp=cand.q_now[j] if cand.reachable_now[j] else None,
-            RJ=RJ[j],
-            J_bar=cand.J_bar[j],
-            Phi=Phi[j],
-            CR=CR[j],
-            t_imp_s=float(cand.t_imp[j]),
-            t_transf_s=t_transf[j] if math.isfinite(t_transf[j]) else math.inf,
-            availability=Av[j],
-            Reval=Reval[j] if reason is None or reason == "cannot take over in time" else 0.0,
-            dReval_dt=0.0,
-            Q=0.0,
-            available=reason is None,
-            reason=reason,
-            ellipsoid=ellipsoid,
-            min_distance_m=float(cand.min_distance[j]),
-            nearest_obstacle=cand.nearest[j],
-            time_to_trouble_s=math.inf if forecast is None else forecast[j].time_s,
-            trouble=None if forecast is None else forecast[j].reason,
-            branch_ref=branch_ref,
-            branch_ref_pose=branch_ref_pose,
-            branch_ref_time_s=branch_ref_time_s,
-        )
-
-
-@dataclass(frozen=True)
-class _HeldPlan:
-    """A plan made by :meth:`Evaluator.refresh_plan`, for the next cycle."""
-
-    key: tuple[str | None, int | None]
-    """(active robot, its grasp) it was made for."""
-    time_s: float
-    """The cycle it was made from [s]."""
-    plan: ChainPlan
-    speed_scale: float
-    """The operator speed scale it plans for (absolute)."""
-
-
-_PREDICTED_TROUBLE = ("singularity", "dexterity")
-"""An active robot unavailable for these reasons is unavailable along its predicted poses, not at its pose now:
-under a plan it may carry the object on to its limit (:meth:`Evaluator._follow_plan`)."""
-
-_NO_OVERRIDE = ("collision", "faulted")
-"""A robot whose evaluation says this is never handed the object on the chain look-ahead's word (the plan
-does not see the other arms' and dynamic obstacles' motion, nor faults)."""
-
-
-def _moving(T_means: Array, times_s: Array) -> bool:
-    """The predicted means (k+1, 4, 4) at ``times_s`` move at least 0.1 mm/s or turn ~1 mrad/s."""
-    span_s = float(times_s[-1] - times_s[0])
-    moved_m = float(np.linalg.norm(T_means[-1, :3, 3] - T_means[0, :3, 3]))
-    turned = float(np.abs(T_means[-1, :3, :3] - T_means[0, :3, :3]).max())
-    return not (moved_m < 1e-4 * span_s and turned < 1e-3 * span_s)
-
-
-def _groups(n: int, same: Callable[[int, int], bool]) -> list[list[int]]:
-    """Indices 0..n−1 grouped (in order) by ``same(i, first of the group)``."""
-    groups: list[list[int]] = []
-    for i in range(n):
-        for g in groups:
-            if same(i, g[0]):
-                g.append(i)
-                break
-        else:
-            groups.append([i])
-    return groups
-
-
-def _sample_poses(samples: _CycleSamples) -> Array:
-    """(P, 4, 4) the object's sample poses of a cycle (the targets, then the sources when M ≠ N): the stage-B
-    IK targets, the same for every candidate."""
-    blocks = [samples.tgt_T.reshape(-1, 4, 4)]
-    if samples.src_T is not None:
-        blocks.append(samples.src_T.reshape(-1, 4, 4))
-    return np.concatenate(blocks)
-
-
-def _branch_rows(sol: OpwSolutions, start: int, stop: int, branch: IntArray, q_ref: Array) -> IkSolution:
-    """Rows ``start:stop`` of the branches ``sol``, each on its ``branch`` (stop − start,) (−1: none) and
-    reached continuously from ``q_ref`` (stop − start, 6) or (6,) [rad] (:func:`on_branch`)."""
-    return on_branch(OpwSolutions(q=sol.q[start:stop], valid=sol.valid[start:stop]), branch, q_ref)
-
-
-def _frames_slice(frames: ChainFrames, start: int, stop: int) -> ChainFrames:
-    """The joint frames of configurations ``start:stop`` of a forward pass."""
-    return ChainFrames(frames.G[..., start:stop], frames.p[..., start:stop])
-
-
-def _same_limits(a: ArmModel, b: ArmModel) -> bool:
-    return a is b or a.ik_key[1:] == b.ik_key[1:]  # the joint limits' bytes (ArmModel.ik_key)
-
-
-def _unavailable(robot_id: str, reason: str) -> RobotEvaluation:
-    return RobotEvaluation(
-        robot_id=robot_id,
-        grasp=None,
-        q_grasp=None,
-        RJ=0.0,
-        J_bar=np.zeros(6),
-        Phi=0.0,
-        CR=0.0,
-        t_imp_s=0.0,
-        t_transf_s=float("inf"),
-        availability=-1.0,
-        Reval=0.0,
-        dReval_dt=0.0,
-        Q=0.0,
-        available=False,
-        reason=reason,
-    )
+            for c, jl, d, arm in zip(cands, limits, dex, arms, strict=True)
+        }
