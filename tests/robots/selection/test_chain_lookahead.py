@@ -112,14 +112,14 @@ def test_travel_time_is_the_slowest_joint_at_its_speed_limit_plus_the_overhead()
 
 
 def test_no_handover_starts_for_a_meeting_predicted_far_ahead(monkeypatch: pytest.MonkeyPatch) -> None:
-    """An R2 that needs seconds to reach its pre-grasp (here: at a tenth of its speed): the plan would start a
-    handover meeting the object 3.6 s ahead on the extrapolated turn; it does not commit to a meeting beyond
+    """An R2 that needs seconds to reach its pre-grasp (here: at 7 % of its speed): the plan would start a
+    handover meeting the object 5 s ahead on the extrapolated turn; it does not commit to a meeting beyond
     MEET_COMMIT_S (a guess about the operator: a transfer under way is not re-planned), a later plan does."""
     from robots.kinematics.arm_model import ArmModel
     from robots.selection import chain_lookahead
 
     cell = CELL.model_copy(deep=True)
-    cell.robots[1].speed_scale = 0.1
+    cell.robots[1].speed_scale = 0.07
     arms = {r.id: ArmModel(r, cell.gripper) for r in cell.robots}
     slow = ChainLookahead(cell, arms, margin_s=cell.method.selection.lookahead_margin_s)
     poses = _turn(0.0)
@@ -132,13 +132,14 @@ def test_no_handover_starts_for_a_meeting_predicted_far_ahead(monkeypatch: pytes
             fine_samples=33,
         )  # fmt: skip
 
+    bound_s = chain_lookahead.MEET_COMMIT_S
     committed = plan()
     assert committed.handover is None
     assert not committed.allowed
     monkeypatch.setattr(chain_lookahead, "MEET_COMMIT_S", math.inf)
     unbounded = plan()  # what it found: a meeting farther out than the bound
     assert unbounded.handover is not None
-    assert unbounded.handover.meet_in_s > 2.0
+    assert unbounded.handover.meet_in_s > bound_s
 
 
 def test_a_plan_whose_time_is_up_stops_between_its_steps(lookahead: ChainLookahead) -> None:
