@@ -234,8 +234,8 @@ class LookaheadPlans:
     ) -> Selection:
         """Eq. (13)'s ``selection`` under the look-ahead, and this cycle's operator speed scale
         (:attr:`speed_scale`): the plan's when one applies (:func:`follow_plan`, ``evaluations`` updated in
-        place); unchanged while a transfer is under way; without a plan while the caller plans (a new hold's
-        first cycle, a plan cut short) no transfer starts blind; else the time-to-trouble rule
+        place); unchanged while a transfer is under way; on the first cycle of a new hold (its plan comes with
+        the next cycle) no transfer starts blind; else the time-to-trouble rule
         (robots.selection.decision_function.operator_speed_scale)."""
         s = self._cell.method.selection
         if plan is not None:
@@ -247,12 +247,15 @@ class LookaheadPlans:
             self.speed_scale = min(1.0, max(s.min_operator_speed_scale, self._plan.speed_scale))
         elif self.chain is not None and transfer_under_way(inp):
             pass  # the speed the chain was planned for holds until the handover is over
-        elif self._planning and self.situation(inp) is not None and means_moving(T_means, times_s):
-            # no plan for this cycle although the caller plans: the first cycle of a new hold (its plan comes
-            # with the next cycle), or the last plan was cut short or skipped on a loaded host (the worker's
-            # deadline) and is too old. No transfer starts blind (the plan would check that the incoming arm
-            # can grasp and this one release: without it Eq. (13) hands over into the view's margin), unless
-            # the active arm cannot go on at all
+        elif (
+            self._planning
+            and self.situation(inp) is not None
+            and self.situation(inp) != self._last_situation
+            and means_moving(T_means, times_s)
+        ):
+            # the first cycle of a new hold: its plan comes with the next cycle; no transfer starts blind
+            # (the plan would check that the incoming arm can grasp and this one release), unless the active
+            # arm cannot go on at all
             act = evaluations.get(inp.active_id) if inp.active_id is not None else None
             if selection.selected not in (None, inp.active_id) and act is not None and act.available:
                 selection = dataclasses.replace(selection, selected=inp.active_id, urgent=False)
