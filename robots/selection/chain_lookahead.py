@@ -67,10 +67,11 @@ starts [s] (the near part of the prediction, where it can be trusted)."""
 
 MEET_COMMIT_S = 4.0
 """A handover starts (now, or when Eq. (13) asks) only if it meets the object within this [s]: a meeting
-predicted farther out is a guess about the operator (random_1 committed to one 5.5 s out that never came; at
-2 s the steady pipe orbit lost its chain, 720° → 542°, its far meetings being right) (a hand's motion curves; the extrapolation is a constant
+predicted farther out is a guess about the operator (a hand's motion curves; the extrapolation is a constant
 twist), and a transfer under way is not re-planned. A farther option is left to a later plan: every cycle
-re-plans, and the option comes back, nearer, if the operator goes where it was predicted."""
+re-plans, and the option comes back, nearer, if the operator goes where it was predicted. (random_1 committed
+to a meeting 5.5 s out that never came; at 2 s the steady pipe orbit lost its chain, 720° → 542°: its far
+meetings are right.)"""
 
 TRAVEL_OVERHEAD_S = 0.15
 """Added to the joint-space time to the pre-grasp at the speed limits (the planned path's ramps and detours)."""
