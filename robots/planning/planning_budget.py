@@ -31,11 +31,6 @@ def use_planning_clock(clock: Callable[[], float] | None) -> None:
     _clock = time.perf_counter if clock is None else clock
 
 
-def planning_on_wall_time() -> bool:
-    """The planning clock is the host's (no :class:`CountingClock` in use): wall-time deadlines apply."""
-    return _clock is time.perf_counter
-
-
 class CountingClock:
     """A deterministic stand-in for wall time: every reading advances it by ``step_s`` [s].
 

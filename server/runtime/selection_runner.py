@@ -12,7 +12,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import time
 from collections.abc import Mapping
 
 import numpy as np
@@ -20,10 +19,9 @@ import numpy.typing as npt
 
 from config.schema import CellConfig, Pose
 from robots.geometry.se3 import pose_matrix
-from robots.planning.planning_budget import planning_on_wall_time
 from robots.selection.selection_result import EvaluationInput, SelectionResult
 from server.runtime.core import Core
-from server.runtime.selection_worker import PLAN_DEADLINE_FRACTION, SelectionWorker, SelectionWorkerError
+from server.runtime.selection_worker import SelectionWorker, SelectionWorkerError
 
 logger = logging.getLogger(__name__)
 
@@ -88,16 +86,11 @@ class SelectionRunner:
         """The worker's job in this process: the cycle, then the chain look-ahead for the next one."""
         selection = self.core.selection
         assert selection is not None
-        period_s = self.cell.method.timing.selection_period_s
-        deadline = time.perf_counter() + PLAN_DEADLINE_FRACTION * period_s
-        result = selection.evaluate_and_plan(inp, selection_period_s=period_s)
-        # the chain look-ahead for the next cycle (the worker: after sending), cut short at the worker's deadline
-        # on wall time; a session on simulated time (planning budgets counted, replays, the task table) plans
-        # whole, the same on any host
-        if planning_on_wall_time():
-            selection.evaluator.refresh_plan(should_stop=lambda: time.perf_counter() > deadline)
-        else:
-            selection.evaluator.refresh_plan()
+        result = selection.evaluate_and_plan(inp, selection_period_s=self.cell.method.timing.selection_period_s)
+        # the chain look-ahead for the next cycle (the worker: after sending, cut short at its deadline). Here it
+        # is made whole: this path also runs the simulated sessions (task table, scripted recordings and their
+        # replays), which must not depend on the host's load
+        selection.evaluator.refresh_plan()
         return result
 
     def restart_worker(self) -> None:
