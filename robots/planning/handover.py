@@ -61,6 +61,13 @@ Array = npt.NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
+BLOCKING_APPROACH_ABORT_S = 0.3
+"""An approach sliding along the face normal that has made no progress this long [s] while it is what stops
+the object (the object's next step would bring a margin, e.g. the camera's line of sight that moves with the
+object, onto the incoming gripper) aborts, instead of after the ``stall_timeout_s`` (2 s) an approach gets
+otherwise: it holds the operator meanwhile, and the next plan chooses again with the arm out of the way
+(bench_service's sway: the operator held 2.1 s → 1.2 s)."""
+
 
 _REACHED_RAD = 1e-9
 """The joint leg is done when the command equals the pre-grasp IK to this [rad]."""
@@ -547,9 +554,23 @@ class Handover:
         T_obj = res.T_world_object
         commands.update(res.commands)
         if self.phase is HandoverPhase.APPROACH and self.offset_m > 0.0:
-            self._stalled(
-                time_s, blocked or res.reason or res.limited_by or "the approach along the face normal is blocked"
-            )
+            # the incoming gripper, coupled to the object on its slide, is what stops the object (a margin at
+            # it): it holds the operator too, so it gives up sooner (BLOCKING_APPROACH_ABORT_S)
+            # what stops the object: a refusal, or a step limited to nothing (the slide's own progress is
+            # checked below)
+            why = res.reason or (res.limited_by if res.fraction == 0.0 else None)
+            if (
+                why is not None
+                and why.startswith(f"{t}:")
+                and time_s - self._progress_s >= BLOCKING_APPROACH_ABORT_S
+                and self.can_abort
+            ):
+                self.abort(f"approach blocks the object: {why}", time_s)
+            else:
+                self._stalled(
+                    time_s,
+                    blocked or res.reason or res.limited_by or "the approach along the face normal is blocked",
+                )
         if self.phase is HandoverPhase.APPROACH and self.offset_m <= 0.0:
             self._gripper_closed[t] = True
             self._enter(HandoverPhase.GRASP, time_s)
