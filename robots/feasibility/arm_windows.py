@@ -144,7 +144,7 @@ class ArmWindowSampler:
         sources: tuple[str, ...] = ()
         if rows.size:
             Q = q.reshape(-1, 6)[rows]
-            singular = self._sigma_min(arm, Q, T_to_rows[rows // N_BRANCHES]) < self.sigma_threshold
+            singular = self.sigma_min(arm, Q, T_to_rows[rows // N_BRANCHES]) < self.sigma_threshold
             flat_hold = hold.reshape(-1)
             flat_hold[rows[singular]] = Blocked.SINGULAR
             rows = rows[~singular]
@@ -176,7 +176,7 @@ class ArmWindowSampler:
             q_leg, leg_ok = self._nearest_branch(arm, T_virtual, T_to, q_ref)
             idx = np.flatnonzero(leg_ok)
             if idx.size:
-                singular = self._sigma_min(arm, q_leg[idx], T_to[idx]) < self.sigma_threshold
+                singular = self.sigma_min(arm, q_leg[idx], T_to[idx]) < self.sigma_threshold
                 leg_ok[idx[singular]] = False
             idx = np.flatnonzero(leg_ok)
             which = np.full(rows.size, -1, dtype=np.int64)
@@ -232,7 +232,7 @@ class ArmWindowSampler:
         m = np.arange(q_ref.shape[0])
         return sol.q[m, b], dq[m, b] <= BRANCH_STEP_RAD
 
-    def _sigma_min(self, arm: ArmModel, Q: Array, T_tool_object: Array) -> Array:
+    def sigma_min(self, arm: ArmModel, Q: Array, T_tool_object: Array) -> Array:
         """(m,) σ_min of ``diag(I3, L·I3)·J`` [m/s per rad/s] at ``Q`` (m, 6)."""
         J = np.array(arm.object_jacobians(Q, T_tool_object), dtype=np.float64)
         J[:, 3:] *= self.L

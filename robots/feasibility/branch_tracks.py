@@ -10,6 +10,7 @@ track keeps its OPW branch when that branch qualifies, else takes the nearest on
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,3 +125,17 @@ def dominant_tracks(tracks: list[BranchTrack] | tuple[BranchTrack, ...]) -> list
         if not dominated:
             keep.append(a)
     return keep
+
+
+def track_at_start(tracks: Sequence[BranchTrack], robot_id: str, grasp: int | None, q: npt.ArrayLike) -> int:
+    """The index of the track of ``robot_id`` on ``grasp`` (any when None) starting at sample 0 whose first
+    configuration is nearest ``q`` (6,) [rad], within :data:`BRANCH_STEP_RAD` (the branch an arm at ``q`` is
+    on); −1 when there is none."""
+    q0 = np.asarray(q, dtype=np.float64)
+    best, best_dq = -1, BRANCH_STEP_RAD
+    for k, t in enumerate(tracks):
+        if t.start == 0 and t.robot_id == robot_id and grasp in (None, t.grasp):
+            dq = float(np.max(np.abs(t.q[0] - q0)))
+            if dq <= best_dq:
+                best, best_dq = k, dq
+    return best

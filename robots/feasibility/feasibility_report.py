@@ -16,8 +16,8 @@ import numpy as np
 import numpy.typing as npt
 
 from config.schema import CellConfig
-from robots.feasibility.arm_windows import BRANCH_STEP_RAD, ArmWindowSampler, GraspSamples
-from robots.feasibility.branch_tracks import BranchTrack, branch_tracks
+from robots.feasibility.arm_windows import ArmWindowSampler, GraspSamples
+from robots.feasibility.branch_tracks import BranchTrack, branch_tracks, track_at_start
 from robots.feasibility.chain_search import ChainResult, chain_search, handover_samples
 from robots.feasibility.handover_timing import HandoverTiming
 from robots.feasibility.task_path import TaskPath
@@ -143,7 +143,10 @@ def report_at(
     timing = HandoverTiming.from_cell(cell) if timing is None else timing
     tracks = tracks_at(geometry, rate)
     holder = cell.object.initial_holder or cell.robots[0].id
-    entries = None if start is None else _entries_at(tracks, start.robot_id, start.grasp, start.q)
+    entries = None
+    if start is not None:  # only the track the service's first hold is on (none: an empty chain)
+        k0 = track_at_start(tracks, start.robot_id, start.grasp, start.q)
+        entries = {} if k0 < 0 else {k0: 0}
     chain = chain_search(
         tracks,
         geometry.arms,
@@ -158,21 +161,6 @@ def report_at(
         initial_entries=entries,
     )
     return FeasibilityReport(geometry, rate, timing, tracks, chain)
-
-
-def _entries_at(
-    tracks: tuple[BranchTrack, ...], holder: str, grasp: int | None, q: npt.ArrayLike
-) -> dict[int, int]:
-    """The track (index → entry sample 0) of ``holder`` on ``grasp`` (any when None) starting at sample 0 whose
-    first configuration is nearest ``q`` (6,) [rad], within :data:`BRANCH_STEP_RAD` (none: an empty chain)."""
-    q0 = np.asarray(q, dtype=np.float64)
-    best, best_dq = -1, BRANCH_STEP_RAD
-    for k, t in enumerate(tracks):
-        if t.start == 0 and t.robot_id == holder and grasp in (None, t.grasp):
-            dq = float(np.max(np.abs(t.q[0] - q0)))
-            if dq <= best_dq:
-                best, best_dq = k, dq
-    return {} if best < 0 else {best: 0}
 
 
 def feasibility(

@@ -42,7 +42,7 @@ import numpy.typing as npt
 
 from config.schema import CellConfig
 from robots.feasibility.arm_windows import BRANCH_STEP_RAD, ArmWindowSampler, GraspSamples
-from robots.feasibility.branch_tracks import BranchTrack, branch_tracks
+from robots.feasibility.branch_tracks import BranchTrack, branch_tracks, track_at_start
 from robots.feasibility.chain_search import Clearance, HandoverStarts, chain_search, handover_samples
 from robots.feasibility.handover_timing import HandoverTiming
 from robots.kinematics.arm_model import ArmModel
@@ -269,9 +269,7 @@ class ChainLookahead:
         i = np.arange(first, min(track.stop, first + math.ceil(MARGIN_WINDOW_S / dt)) + 1) - track.start
         Q = track.q[i]
         T_to = np.repeat(self.sampler.T_tool_object[track.grasp][None], Q.shape[0], axis=0)
-        J = np.array(self.arms[track.robot_id].object_jacobians(Q, T_to), dtype=np.float64)
-        J[:, 3:] *= self.cell.method.dexterity.characteristic_length
-        return float(np.min(np.linalg.svd(J, compute_uv=False)[:, -1]))
+        return float(np.min(self.sampler.sigma_min(self.arms[track.robot_id], Q, T_to)))
 
     def _travel(self, robot_id: str, q_from: Array, q_to: Array) -> Array:
         return travel_time_s(q_from, q_to, self._v_max[robot_id])
@@ -295,13 +293,7 @@ class ChainLookahead:
             return math.inf if sample >= n - 1 else sample * dt
 
         # the active arm: the track its measured joints are on
-        k_act = -1
-        best_dq = BRANCH_STEP_RAD
-        for k, t in enumerate(tracks):
-            if t.robot_id == active.robot_id and t.grasp == active.grasps[0] and t.start == 0:
-                dq = float(np.max(np.abs(t.q[0] - active.q)))
-                if dq <= best_dq:
-                    k_act, best_dq = k, dq
+        k_act = track_at_start(tracks, active.robot_id, active.grasps[0], active.q)
         if k_act < 0:
             return ChainPlan(None, {}, 0.0, 0.0, "no branch here", scale, horizon)
         T_act = tracks[k_act]

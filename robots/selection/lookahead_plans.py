@@ -324,8 +324,8 @@ def follow_plan(
     active_id: str | None,
     time_s: float,
     *,
-    plan_age_s: float = 0.0,
-    T_s: float = 0.144,
+    plan_age_s: float,
+    T_s: float,
 ) -> Selection:
     """Eq. (13)'s ``selection`` under the chain look-ahead's plan (module doc of
     :mod:`robots.selection.chain_lookahead`): its handover now when waiting would lose reach, unless the
