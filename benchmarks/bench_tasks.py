@@ -44,7 +44,15 @@ import numpy as np
 import websockets
 
 from config.loader import load_cell
-from robots.feasibility import HandoverTiming, TaskPath, TimedPathTask, named_task, report_at, sample_task
+from robots.feasibility import (
+    FeasibilityReport,
+    HandoverTiming,
+    TaskPath,
+    TimedPathTask,
+    named_task,
+    report_at,
+    sample_task,
+)
 from robots.geometry.se3 import pose_matrix
 from robots.planning.initial_hold import initial_hold
 from server.app import create_app
@@ -72,29 +80,33 @@ ORACLE_TASKS = {
 """The feasibility oracle's task (``vrobot feasibility CELL TASK``) for each row; the random ones have none."""
 
 
-def oracle_limit(task: Task, *, from_service_start: bool = True) -> str:
-    """The oracle's limit for ``task`` at the task's own rate ("n/a" without an oracle task): how far chained
-    handovers can carry it with the service's handover durations. ``from_service_start``: the chain starts
-    where the service starts, its initial holder on the grasp and IK branch :func:`initial_hold` gives (the
-    limit to compare the service with); else on any grasp and branch of the initial holder."""
+def oracle_limits(task: Task) -> tuple[str, str]:
+    """The oracle's limits for ``task`` at the task's own rate ("n/a" without an oracle task): how far chained
+    handovers can carry it with the service's handover durations, (from where the service starts: its initial
+    holder on the grasp and IK branch :func:`initial_hold` gives, the limit to compare the service with; from
+    any grasp and branch of the initial holder). The task is sampled once for both."""
     cell = load_cell(task.cell_name)
     name = ORACLE_TASKS.get(task.name)
     path: TaskPath
     if isinstance(task, RandomTask):  # the operator's own trajectory, progress its own time
         path, rate = TimedPathTask(task.name, task.nominal_s, lambda t_s: task.pose_at(cell, t_s)), 1.0
     elif name is None:
-        return "n/a"
+        return "n/a", "n/a"
     else:
         path = named_task(cell, name)
         rate = float(getattr(task, "rate_rad_s", None) or getattr(task, "speed_m_s", None) or 0.0)
     geometry = sample_task(cell, path)
-    start = initial_hold(cell, geometry.arms) if from_service_start else None
-    report = report_at(geometry, float(rate), HandoverTiming.from_cell(cell), start=start)
-    if report.chain.complete:
-        return "all"
-    if path.progress_unit == "rad":
-        return f"{math.degrees(report.limit):.0f}°"
-    return f"{100.0 * report.limit / path.length:.0f} %"
+    timing = HandoverTiming.from_cell(cell)
+
+    def limit(report: FeasibilityReport) -> str:
+        if report.chain.complete:
+            return "all"
+        if path.progress_unit == "rad":
+            return f"{math.degrees(report.limit):.0f}°"
+        return f"{100.0 * report.limit / path.length:.0f} %"
+
+    from_start = report_at(geometry, rate, timing, start=initial_hold(cell, geometry.arms))
+    return limit(from_start), limit(report_at(geometry, rate, timing))
 
 
 def _median_p90(values: list[float]) -> str:
@@ -260,8 +272,7 @@ def main(argv: list[str] | None = None) -> int:
                 for r in load_cell(task.cell_name).robots
             ]
         total_violations += pair.violations + sum(s.violations for s in singles)
-        oracle = oracle_limit(task)
-        oracle_any = oracle_limit(task, from_service_start=False)
+        oracle, oracle_any = oracle_limits(task)
         if args.json:
             for r in (pair, *singles):
                 print(json.dumps({**r.as_dict(), "oracle_limit": oracle, "oracle_limit_any_start": oracle_any}))
